@@ -1,0 +1,32 @@
+# The two commands a newcomer needs:  make demo   (main job, on the emulator)
+#                                     make test   (every test)
+# Both create .venv and build what they need on first use.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+
+.PHONY: demo test venv sil header clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+sil: $(STAMP)
+	$(MAKE) -C firmware sil
+
+demo: $(STAMP) sil
+	$(BIN)/edarm demo $(DEMO_ARGS)
+
+test: $(STAMP) sil
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+header: $(STAMP)
+	$(BIN)/edarm-design emit config/ed7220c.toml -o firmware/core/generated/edarm_gains.h
+
+clean:
+	rm -rf $(VENV) firmware/build
