@@ -1,0 +1,1 @@
+"""edarm_codegen: ADRC/PD gain design, discretization, validation and C-header generation."""
