@@ -51,7 +51,11 @@ size_t edarm_sil_transmit(edarm_sil *sil, uint8_t *buf, size_t cap);      /* ret
 float edarm_sil_sample_period(void);
 const char *edarm_sil_config_hash(void);
 /* Debug / test visibility (not part of the board's protocol): a flat snapshot of one joint.
- * fields: 0 position, 1 reference, 2 drive applied, 3 z1, 4 z2, 5 z3, 6 fault bits, 7 controller */
+ * fields: 0 position, 1 reference, 2 drive applied, 3 z1, 4 z2, 5 z3, 6 fault bits, 7 controller,
+ *         8 flags (JointFlag bits), 9 homing state, 10 board fault bits.
+ * Fills min(nfields, 11) values and returns that count; -1 for a bad handle or joint.
+ * Notes: host_connected must be 1 for any output to appear (TX is dropped while the port is
+ * "closed", as on the Due). edarm_sil_create returns NULL once 8 instances exist. */
 int edarm_sil_probe(const edarm_sil *sil, int joint, float *fields, int nfields);
 
 #ifdef __cplusplus

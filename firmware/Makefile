@@ -1,0 +1,119 @@
+# edarm firmware builds. Run from the repo root as `make -C firmware <target>`.
+#   sil    build/libedarm_sil.so: the core behind the C ABI (firmware/sil/edarm_sil.h)
+#   check  host g++ -std=c++11 -Wall -Wextra -Werror over the core (and SIL)
+#   arm    arm-none-eabi-g++ build of the core + a tiny main: prints flash/RAM, fails on
+#          malloc / operator new / double helpers (__aeabi_d*) in the image
+#   glue   the Due sketch + HAL against the stand-in Arduino.h (tests/arduino_stub), host
+#          g++ and (if installed) arm-none-eabi-g++; proves it compiles, not that it runs
+#   tests  build and run every tests/test_*.cpp (one binary each)
+# Every object depends on the headers it includes (-MMD), the generated gains header too.
+
+CXX       ?= g++
+ARM_CXX   ?= arm-none-eabi-g++
+ARM_SIZE  ?= arm-none-eabi-size
+ARM_NM    ?= arm-none-eabi-nm
+BUILD     := build
+VENV_BIN  := ../.venv/bin
+CONFIG    := ../config/ed7220c.toml
+GAINS     := core/generated/edarm_gains.h
+
+CORE_SRCS := $(sort $(wildcard core/*.cpp))
+# Until the protocol layer exists the board discards RX (stub behind Board::serviceLink).
+ifeq ($(wildcard core/protocol.cpp),)
+CORE_DEFS := -DEDARM_NO_PROTOCOL
+endif
+
+WARN      := -Wall -Wextra -Werror -Wdouble-promotion
+HOST_STD  := -std=c++11 -fno-exceptions -fno-rtti
+HOST_FLAGS := $(HOST_STD) $(WARN) $(CORE_DEFS) -O2 -g -MMD -MP
+ARM_FLAGS := -std=gnu++11 -Os -mcpu=cortex-m3 -mthumb -fno-exceptions -fno-rtti \
+             -ffunction-sections -fdata-sections $(WARN) $(CORE_DEFS) -MMD -MP
+
+SIL_OBJS  := $(patsubst core/%.cpp,$(BUILD)/sil/core/%.o,$(CORE_SRCS)) $(BUILD)/sil/edarm_sil.o
+HOST_OBJS := $(patsubst core/%.cpp,$(BUILD)/host/core/%.o,$(CORE_SRCS))
+ARM_OBJS  := $(patsubst core/%.cpp,$(BUILD)/arm/core/%.o,$(CORE_SRCS)) $(BUILD)/arm/arm_size_main.o
+TEST_SRCS := $(sort $(wildcard tests/test_*.cpp))
+TEST_BINS := $(patsubst tests/%.cpp,$(BUILD)/tests/%,$(TEST_SRCS))
+GLUE_SRCS := $(sort $(wildcard edarm_due/*.cpp edarm_due/src/*.cpp))
+STUB_DIR  := tests/arduino_stub
+
+.PHONY: all sil check arm glue glue-host glue-arm tests clean
+all: sil check tests
+
+# ---- generated gains header: regenerated when the robot config changes
+$(GAINS): $(CONFIG)
+	@if [ -x $(VENV_BIN)/edarm-design ]; then \
+	  echo "regenerating $@ from $(CONFIG)"; \
+	  $(VENV_BIN)/edarm-design emit $(CONFIG) -o $@; \
+	else \
+	  echo "error: $@ is older than $(CONFIG) and edarm-design is not installed (run 'make venv' at the repo root)" >&2; exit 2; \
+	fi
+
+# ---- SIL shared library
+sil: $(BUILD)/libedarm_sil.so
+$(BUILD)/libedarm_sil.so: $(SIL_OBJS)
+	$(CXX) -shared -o $@.tmp $^ && mv $@.tmp $@
+$(BUILD)/sil/core/%.o: core/%.cpp $(GAINS) Makefile
+	@mkdir -p $(dir $@)
+	$(CXX) $(HOST_FLAGS) -fPIC -fvisibility=hidden -c $< -o $@
+$(BUILD)/sil/edarm_sil.o: sil/edarm_sil.cpp $(GAINS) Makefile
+	@mkdir -p $(dir $@)
+	$(CXX) $(HOST_FLAGS) -fPIC -DEDARM_SIL_BUILD -c $< -o $@
+
+# ---- host warning check (the same flags the SIL uses, plus -pedantic)
+check: $(HOST_OBJS) $(BUILD)/sil/edarm_sil.o
+	$(CXX) $(HOST_STD) $(WARN) -pedantic $(CORE_DEFS) -fsyntax-only sil/edarm_sil.cpp
+	@echo "check: core compiles warning-free with host $(CXX) -std=c++11 $(WARN)"
+$(BUILD)/host/core/%.o: core/%.cpp $(GAINS) Makefile
+	@mkdir -p $(dir $@)
+	$(CXX) $(HOST_FLAGS) -pedantic -c $< -o $@
+
+# ---- Cortex-M3 cross build: size and forbidden symbols
+arm: $(BUILD)/arm/edarm_core.elf
+	@$(ARM_SIZE) $<
+	@$(ARM_SIZE) -A $< | awk '/^\.(text|rodata|ARM|init_array|data)/ {f+=$$2} /^\.(data|bss)/ {r+=$$2} \
+	  END {printf "arm: flash %d bytes (of 524288), RAM %d bytes static (of 98304)\n", f, r}'
+	@if $(ARM_NM) $< | grep -E ' (malloc|_malloc_r|free|calloc|realloc|_Zn[wa][jm].*|__aeabi_d[a-z0-9]+|__aeabi_[fi]2d|__aeabi_d2[a-z]+)$$'; then \
+	  echo "arm: FAIL: heap or double-precision helpers linked (symbols above)" >&2; exit 1; \
+	else echo "arm: no malloc / operator new / __aeabi_d* in the image"; fi
+$(BUILD)/arm/edarm_core.elf: $(ARM_OBJS)
+	$(ARM_CXX) -mcpu=cortex-m3 -mthumb -nostartfiles --specs=nano.specs --specs=nosys.specs \
+	  -Wl,--gc-sections -Wl,-e,edarm_reset -o $@ $^ -lm
+$(BUILD)/arm/core/%.o: core/%.cpp $(GAINS) Makefile
+	@mkdir -p $(dir $@)
+	$(ARM_CXX) $(ARM_FLAGS) -c $< -o $@
+$(BUILD)/arm/arm_size_main.o: tests/arm_size_main.cpp $(GAINS) Makefile
+	@mkdir -p $(dir $@)
+	$(ARM_CXX) $(ARM_FLAGS) -c $< -o $@
+
+# ---- Due glue against the stand-in Arduino API (compile only)
+glue: glue-host glue-arm
+glue-host: $(GAINS)
+	@mkdir -p $(BUILD)/glue-host
+	$(CXX) $(HOST_STD) $(WARN) -I$(STUB_DIR) -Iedarm_due -x c++ -include Arduino.h -c edarm_due/edarm_due.ino -o $(BUILD)/glue-host/edarm_due.ino.o
+	@for f in $(GLUE_SRCS); do \
+	  echo "$(CXX) ... $$f"; \
+	  $(CXX) $(HOST_STD) $(WARN) -I$(STUB_DIR) -Iedarm_due -c $$f -o $(BUILD)/glue-host/$$(basename $$f).o || exit 1; \
+	done
+	@echo "glue-host: Due glue compiles against $(STUB_DIR)/Arduino.h with $(CXX)"
+glue-arm: $(GAINS)
+	@mkdir -p $(BUILD)/glue-arm
+	$(ARM_CXX) $(ARM_FLAGS) -I$(STUB_DIR) -Iedarm_due -x c++ -include Arduino.h -c edarm_due/edarm_due.ino -o $(BUILD)/glue-arm/edarm_due.ino.o
+	@for f in $(GLUE_SRCS); do \
+	  echo "$(ARM_CXX) ... $$f"; \
+	  $(ARM_CXX) $(ARM_FLAGS) -I$(STUB_DIR) -Iedarm_due -c $$f -o $(BUILD)/glue-arm/$$(basename $$f).o || exit 1; \
+	done
+	@echo "glue-arm: Due glue compiles against $(STUB_DIR)/Arduino.h with $(ARM_CXX)"
+
+# ---- C++ unit tests
+tests: $(TEST_BINS)
+	@fail=0; for t in $(TEST_BINS); do echo "== $$t"; (cd .. && firmware/$$t) || fail=1; done; \
+	if [ $$fail -ne 0 ]; then echo "tests: FAILED" >&2; exit 1; fi; echo "tests: all passed"
+$(BUILD)/tests/%: tests/%.cpp $(HOST_OBJS)
+	@mkdir -p $(dir $@)
+	$(CXX) $(HOST_FLAGS) -Icore -Itests -o $@ $< $(HOST_OBJS)
+
+clean:
+	rm -rf $(BUILD)
+
+-include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

@@ -1,0 +1,532 @@
+#include "board.h"
+
+#include "firmware_version.h"
+
+namespace edarm {
+
+namespace {
+
+const float kPeriod = gains::kSamplePeriodS;
+
+int32_t roundToCount(float v) { return static_cast<int32_t>(v >= 0.0f ? v + 0.5f : v - 0.5f); }
+bool isFinite(float v) { return v == v && (v - v) == 0.0f; }   // false for NaN and +-inf
+uint32_t msToTicks(uint32_t ms) {
+    uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / kPeriod + 0.5f);
+    return t < 1 ? 1 : t;
+}
+uint8_t bit(uint8_t j) { return static_cast<uint8_t>(1u << j); }
+
+BoardInfo makeInfo(uint32_t boot_id, ResetCause cause) {
+    BoardInfo info;
+    info.firmware_version = EDARM_FIRMWARE_VERSION;
+    info.config_hash = EDARM_CONFIG_HASH;
+    info.boot_id = boot_id;
+    info.reset_cause = cause;
+    info.sample_period_us = static_cast<uint32_t>(gains::kSamplePeriodS * 1.0e6f + 0.5f);
+    info.telemetry_max_hz = gains::kTelemetryMaxHz;
+    info.queue_capacity = gains::kSetpointQueueDepth;
+    for (uint8_t j = 0; j < kMaxJoints; ++j) {
+        info.soft_min[j] = j < gains::kJointCount ? gains::kJoints[j].soft_min : 0;
+        info.soft_max[j] = j < gains::kJointCount ? gains::kJoints[j].soft_max : 0;
+    }
+    return info;
+}
+
+} // namespace
+
+Board::Joints::Joints() {
+    for (uint8_t i = 0; i < kMaxJoints; ++i) {
+        Joint &jt = j[i];
+        jt.cfg = i < gains::kJointCount ? &gains::kJoints[i] : 0;
+        if (jt.cfg) {
+            jt.ctl.configure(jt.cfg->adrc, jt.cfg->pd);
+            jt.sup.configure(jt.cfg->supervisor, kPeriod);
+            jt.homing.configure(jt.cfg->homing, jt.cfg->motion, kPeriod);
+        }
+        jt.motion = Motion::Hold;
+        jt.profile_ticks = 0;
+        jt.raw_prev = 0;
+        jt.offset = 0;
+        jt.position = 0;
+        jt.raw_delta = 0;
+        jt.illegal = 0;
+        jt.current_a = 0.0f;
+        jt.switch_closed = false;
+        jt.reference = 0.0f;
+        jt.velocity = 0.0f;
+        jt.drive = 0.0f;
+        jt.hold_target = 0.0f;
+        jt.homed = false;
+        jt.faults = 0;
+        jt.safe_mode = BridgeMode::Brake;
+    }
+}
+
+Board::Board(uint32_t boot_id, ResetCause reset_cause)
+    : tick_(0), overruns_(0), frames_applied_(0), last_host_tick_(0),
+      host_timeout_ticks_(msToTicks(gains::kHostTimeoutMs)), board_faults_(0),
+      watchdog_armed_(false), estop_latched_(false), estop_input_(false), started_(false),
+      host_connected_(false), joints_(all_.j), info_(makeInfo(boot_id, reset_cause))
+#ifndef EDARM_NO_PROTOCOL
+      , tx_sink_(tx_), protocol_(*this, info_, tx_sink_)
+#endif
+{
+}
+
+const char *Board::jointName(uint8_t joint) const {
+    // From the config table, not joints_: the protocol may ask while the board is constructed.
+    return joint < gains::kJointCount ? gains::kJoints[joint].name : "?";
+}
+
+// ---------------------------------------------------------------- tick
+
+void Board::tick(const BoardInputs &in, BoardOutputs &out) {
+    ++tick_;
+    const uint8_t n = gains::kJointCount;
+
+    // 1. Sensors.
+    for (uint8_t i = 0; i < n; ++i) {
+        Joint &j = joints_[i];
+        const int32_t raw = in.encoder_count[i];
+        if (!started_) j.raw_prev = raw;
+        // Difference in unsigned arithmetic: a counter wrap is a small step, not a jump.
+        j.raw_delta = static_cast<int32_t>(static_cast<uint32_t>(raw) - static_cast<uint32_t>(j.raw_prev));
+        j.raw_prev = raw;
+        j.position = raw + j.offset;
+        j.illegal = in.encoder_illegal[i];
+        j.current_a = in.current_a[i];
+        j.switch_closed = in.limit_switch[i];
+    }
+    if (!started_) {
+        // Power-up: hold wherever the arm is, with the configured controller.
+        for (uint8_t i = 0; i < n; ++i) {
+            Joint &j = joints_[i];
+            holdHere(j);
+            const float y = static_cast<float>(j.position);
+            j.ctl.select(static_cast<ControllerKind>(j.cfg->initial_controller), y, y);
+            j.sup.reset(j.switch_closed);
+        }
+        started_ = true;
+    }
+
+    // 2. Hardware e-stop (latched; clear() refuses while the input is still active).
+    estop_input_ = in.estop_input;
+    if (estop_input_ && !estop_latched_) latchEstop();
+
+    // 3. Host link: commands act on this tick's positions.
+    serviceLink(in);
+
+    // 4. Host watchdog: silence after commanded motion => stop and hold, report.
+    if (watchdog_armed_ && tick_ - last_host_tick_ > host_timeout_ticks_) {
+        stopAll();
+        board_faults_ |= kBoardFaultHostTimeout;
+        watchdog_armed_ = false;
+    }
+
+    // 5. Streamed setpoints.
+    float refs[kMaxJoints];
+    float vels[kMaxJoints];
+    for (uint8_t i = 0; i < kMaxJoints; ++i) {
+        refs[i] = joints_[i].reference;
+        vels[i] = joints_[i].velocity;
+    }
+    const uint8_t queue_driven = estop_latched_ ? 0 : player_.step(refs, vels, kPeriod);
+    for (uint8_t i = 0; i < n; ++i) {
+        if ((queue_driven & bit(i)) && joints_[i].motion == Motion::Queue) {
+            joints_[i].reference = refs[i];
+            joints_[i].velocity = vels[i];
+        }
+    }
+
+    // 6. Per joint: reference, supervisor, controller, bridge.
+    for (uint8_t i = 0; i < n; ++i) {
+        updateMotion(i, queue_driven);
+        Joint &j = joints_[i];
+        const float y = static_cast<float>(j.position);
+
+        SupervisorInput si;
+        si.raw_delta = j.raw_delta;
+        si.illegal = j.illegal;
+        si.current_a = j.current_a;
+        si.switch_closed = j.switch_closed;
+        si.homing = j.homing.active();
+        si.following_applies = j.motion == Motion::Profile || j.motion == Motion::Queue;
+        si.following_error = j.reference - y;
+        si.drive = j.drive;
+        const uint16_t detected = j.sup.check(si);
+        if (detected & ~j.faults) latch(i, detected);
+
+        const float requested = j.ctl.compute(j.reference, y);
+        float applied = 0.0f;
+        BridgeCommand cmd;
+        if (estop_latched_) {
+            cmd = BridgeCommand::brake();
+        } else if (j.faults) {
+            cmd = j.safe_mode == BridgeMode::Coast ? BridgeCommand::coast() : BridgeCommand::brake();
+        } else if (j.ctl.kind() == ControllerKind::Off) {
+            cmd = BridgeCommand::coast();
+        } else {
+            applied = requested;
+            cmd = BridgeCommand::drive(applied * static_cast<float>(j.cfg->drive_polarity));
+        }
+        j.ctl.commit(applied, y);
+        j.drive = applied;
+        out.bridge[i] = cmd;
+    }
+    for (uint8_t i = n; i < kMaxJoints; ++i) out.bridge[i] = BridgeCommand::coast();
+
+    // 7. Telemetry, fault and event lines.
+    finishLink();
+}
+
+void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
+    Joint &j = joints_[index];
+    if (estop_latched_ || j.faults) return;   // held where the fault / e-stop found it
+    switch (j.motion) {
+    case Motion::Hold:
+        j.reference = j.hold_target;
+        j.velocity = 0.0f;
+        break;
+    case Motion::Profile: {
+        ++j.profile_ticks;
+        const float t = static_cast<float>(j.profile_ticks) * kPeriod;
+        j.profile.sample(t, j.reference, j.velocity);
+        if (j.profile.finished(t)) {
+            j.motion = Motion::Hold;
+            j.hold_target = j.profile.finalPosition();
+            j.velocity = 0.0f;
+        }
+        break;
+    }
+    case Motion::Queue:
+        if (!(queue_driven & bit(index)) && player_.idle()) {
+            j.motion = Motion::Hold;
+            j.hold_target = j.reference;
+            j.velocity = 0.0f;
+        }
+        break;
+    case Motion::Homing: {
+        const HomingMachine::Step s = j.homing.step(static_cast<float>(j.position), j.switch_closed);
+        if (s.rezero) {
+            const int32_t d = roundToCount(s.rezero_delta);
+            j.offset += d;
+            j.position += d;
+            j.ctl.shiftPosition(static_cast<float>(d));
+        }
+        j.reference = s.reference;
+        j.velocity = s.velocity;
+        if (j.homing.state() == HomingState::Homed) {
+            j.homed = true;
+            j.motion = Motion::Hold;
+            j.hold_target = j.reference;
+        } else if (j.homing.state() == HomingState::Failed) {
+            latch(index, kFaultHomingTimeout);
+        }
+        break;
+    }
+    }
+}
+
+// ---------------------------------------------------------------- faults and stops
+
+void Board::holdHere(Joint &j) {
+    j.motion = Motion::Hold;
+    j.reference = static_cast<float>(j.position);
+    j.hold_target = j.reference;
+    j.velocity = 0.0f;
+}
+
+// Controlled stop: decelerate from the current reference velocity at max_accel, then hold.
+void Board::decelerate(Joint &j) {
+    if (j.motion == Motion::Hold) return;
+    if (j.motion == Motion::Homing) j.homing.abort();
+    j.profile.planStop(j.reference, j.velocity, j.cfg->motion.max_accel_cps2);
+    j.profile_ticks = 0;
+    j.motion = Motion::Profile;
+}
+
+void Board::stopAll() {
+    player_.clear();
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) decelerate(joints_[i]);
+}
+
+void Board::latch(uint8_t index, uint16_t faults) {
+    Joint &j = joints_[index];
+    const bool first = j.faults == 0;
+    j.faults = static_cast<uint16_t>(j.faults | faults);
+    // Overcurrent: take the supply off the motor (coast); everything else brakes.
+    j.safe_mode = (j.faults & kFaultOvercurrent) ? BridgeMode::Coast : BridgeMode::Brake;
+    if (faults & kFaultEncoder) j.homed = false;   // the count can no longer be trusted
+    if (j.homing.active() || j.homing.state() == HomingState::Failed) {
+        j.homing.fail();
+        j.homed = false;
+    }
+    holdHere(j);
+    if (first) {
+        // Coordinated motion must not go on with one joint missing.
+        player_.clear();
+        for (uint8_t i = 0; i < gains::kJointCount; ++i)
+            if (i != index && joints_[i].faults == 0) decelerate(joints_[i]);
+    }
+}
+
+// ---------------------------------------------------------------- BoardControl
+
+ErrorCode Board::checkMotion(uint8_t mask, const int32_t *targets, bool queued) const {
+    const uint8_t n = gains::kJointCount;
+    if (mask == 0) return ErrorCode::Syntax;
+    if (mask >> n) return ErrorCode::BadJoint;
+    if (estop_latched_) return ErrorCode::EStop;
+    for (uint8_t i = 0; i < n; ++i)
+        if ((mask & bit(i)) && joints_[i].faults) return ErrorCode::Faulted;
+    for (uint8_t i = 0; i < n; ++i) {
+        if (!(mask & bit(i))) continue;
+        const Joint &j = joints_[i];
+        if (j.homing.active()) return ErrorCode::Busy;
+        if (!queued && (player_.streamingMask() & bit(i))) return ErrorCode::Busy;
+        if (queued && j.motion == Motion::Profile) return ErrorCode::Busy;
+    }
+    for (uint8_t i = 0; i < n; ++i)
+        if ((mask & bit(i)) && joints_[i].ctl.kind() == ControllerKind::Off) return ErrorCode::BadValue;
+    for (uint8_t i = 0; i < n; ++i)
+        if ((mask & bit(i)) && !joints_[i].homed) return ErrorCode::NotHomed;
+    for (uint8_t i = 0; i < n; ++i) {
+        if (!(mask & bit(i))) continue;
+        const gains::JointConfig &c = *joints_[i].cfg;
+        if (targets[i] < c.soft_min || targets[i] > c.soft_max) return ErrorCode::OutOfRange;
+    }
+    return ErrorCode::Ok;
+}
+
+ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
+    ++frames_applied_;
+    const ErrorCode err = checkMotion(mask, targets, false);
+    if (err != ErrorCode::Ok) return err;
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        if (!(mask & bit(i))) continue;
+        Joint &j = joints_[i];
+        j.profile.plan(j.reference, j.velocity, static_cast<float>(targets[i]),
+                       j.cfg->motion.max_speed_cps, j.cfg->motion.max_accel_cps2);
+        j.profile_ticks = 0;
+        j.motion = Motion::Profile;
+    }
+    armWatchdog();
+    return ErrorCode::Ok;
+}
+
+ErrorCode Board::stepTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
+    ++frames_applied_;
+    const ErrorCode err = checkMotion(mask, targets, false);
+    if (err != ErrorCode::Ok) return err;
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        if (!(mask & bit(i))) continue;
+        Joint &j = joints_[i];
+        j.motion = Motion::Hold;   // a raw jump: no profile, no following-error check
+        j.hold_target = static_cast<float>(targets[i]);
+        j.velocity = 0.0f;
+    }
+    armWatchdog();
+    return ErrorCode::Ok;
+}
+
+ErrorCode Board::setController(uint8_t joint, ControllerKind kind) {
+    ++frames_applied_;
+    if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
+    if (kind != ControllerKind::Off && kind != ControllerKind::Adrc && kind != ControllerKind::Pd)
+        return ErrorCode::BadValue;
+    Joint &j = joints_[joint];
+    if (j.homing.active() || (player_.streamingMask() & bit(joint))) return ErrorCode::Busy;
+    const ControllerKind before = j.ctl.kind();
+    // From off (coasting, the joint may have been moved by hand) or to off: hold here.
+    if (before == ControllerKind::Off || kind == ControllerKind::Off) holdHere(j);
+    j.ctl.select(kind, j.reference, static_cast<float>(j.position));
+    return ErrorCode::Ok;
+}
+
+ErrorCode Board::setPdGains(uint8_t joint, float kp, float td) {
+    ++frames_applied_;
+    if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
+    if (!isFinite(kp) || !isFinite(td) || kp < 0.0f || td < 0.0f) return ErrorCode::BadValue;
+    joints_[joint].ctl.setPdGains(kp, td, kPeriod);
+    return ErrorCode::Ok;
+}
+
+ErrorCode Board::home(uint8_t mask) {
+    ++frames_applied_;
+    const uint8_t n = gains::kJointCount;
+    if (mask == 0) return ErrorCode::Syntax;
+    if (mask >> n) return ErrorCode::BadJoint;
+    if (estop_latched_) return ErrorCode::EStop;
+    for (uint8_t i = 0; i < n; ++i)
+        if ((mask & bit(i)) && joints_[i].faults) return ErrorCode::Faulted;
+    for (uint8_t i = 0; i < n; ++i) {
+        if (!(mask & bit(i))) continue;
+        const Joint &j = joints_[i];
+        if (j.homing.active() || j.motion != Motion::Hold || (player_.streamingMask() & bit(i)))
+            return ErrorCode::Busy;
+    }
+    for (uint8_t i = 0; i < n; ++i)
+        if ((mask & bit(i)) && joints_[i].ctl.kind() == ControllerKind::Off) return ErrorCode::BadValue;
+    for (uint8_t i = 0; i < n; ++i) {
+        if (!(mask & bit(i))) continue;
+        Joint &j = joints_[i];
+        j.homed = false;
+        j.homing.start(j.reference, j.switch_closed);
+        j.motion = Motion::Homing;
+    }
+    armWatchdog();
+    return ErrorCode::Ok;
+}
+
+ErrorCode Board::queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint16_t duration_ms) {
+    ++frames_applied_;
+    const ErrorCode err = checkMotion(mask, targets, true);
+    if (err != ErrorCode::Ok) return err;
+    if (duration_ms == 0) return ErrorCode::BadValue;
+    const uint32_t ticks = msToTicks(duration_ms);
+    if (ticks > 0xFFFFu) return ErrorCode::BadValue;
+    const float seconds = static_cast<float>(ticks) * kPeriod;
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        if (!(mask & bit(i))) continue;
+        const Joint &j = joints_[i];
+        const float from = (player_.streamingMask() & bit(i)) ? player_.tailTarget(i) : j.reference;
+        float dist = static_cast<float>(targets[i]) - from;
+        if (dist < 0.0f) dist = -dist;
+        // A streamed segment faster than the joint's speed limit is refused, not slowed.
+        if (dist > j.cfg->motion.max_speed_cps * seconds * 1.0001f + 0.5f) return ErrorCode::BadValue;
+    }
+    if (player_.freeSlots() == 0) return ErrorCode::QueueFull;
+    TimedSetpoint s;
+    s.mask = mask;
+    s.duration_ticks = static_cast<uint16_t>(ticks);
+    float from[kMaxJoints];
+    for (uint8_t i = 0; i < kMaxJoints; ++i) {
+        s.target[i] = targets[i];
+        from[i] = joints_[i].reference;
+    }
+    player_.push(s, from);
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        if (!(mask & bit(i))) continue;
+        joints_[i].motion = Motion::Queue;
+        joints_[i].velocity = 0.0f;
+    }
+    armWatchdog();
+    return ErrorCode::Ok;
+}
+
+ErrorCode Board::queueClear() {
+    ++frames_applied_;
+    player_.clear();
+    for (uint8_t i = 0; i < gains::kJointCount; ++i)
+        if (joints_[i].motion == Motion::Queue) decelerate(joints_[i]);
+    return ErrorCode::Ok;
+}
+
+ErrorCode Board::stop() {
+    ++frames_applied_;
+    stopAll();
+    return ErrorCode::Ok;
+}
+
+void Board::estop() {
+    ++frames_applied_;
+    latchEstop();
+}
+
+void Board::latchEstop() {
+    estop_latched_ = true;
+    board_faults_ |= kBoardFaultEStop;
+    player_.clear();
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        Joint &j = joints_[i];
+        if (j.homing.active()) {
+            j.homing.abort();
+            j.homed = false;
+        }
+        holdHere(j);
+    }
+}
+
+ErrorCode Board::clear() {
+    ++frames_applied_;
+    if (estop_input_) return ErrorCode::EStop;   // the hardware button is still pressed
+    const bool was_estop = estop_latched_;
+    estop_latched_ = false;
+    board_faults_ = 0;
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        Joint &j = joints_[i];
+        if (!j.faults && !was_estop) continue;
+        j.faults = 0;
+        if (j.homing.state() == HomingState::Failed) j.homing.abort();
+        j.sup.reset(j.switch_closed);
+        holdHere(j);
+        const float y = static_cast<float>(j.position);
+        j.ctl.select(j.ctl.kind(), y, y);   // bumpless restart from the measured position
+    }
+    return ErrorCode::Ok;
+}
+
+void Board::hostActivity() {
+    last_host_tick_ = tick_;
+    board_faults_ = static_cast<uint16_t>(board_faults_ & ~kBoardFaultHostTimeout);
+}
+
+void Board::status(BoardStatus &out) const {
+    out.tick = tick_;
+    out.faults = board_faults_;
+    out.overruns = overruns_;
+    out.queue_free = player_.freeSlots();
+    out.queue_depth = player_.depth();
+    out.queue_applied = player_.applied();
+    out.frames_applied = frames_applied_;
+    for (uint8_t i = 0; i < kMaxJoints; ++i) {
+        JointStatus &s = out.joint[i];
+        const Joint &j = joints_[i];
+        s.position = j.position;
+        s.reference = j.reference;
+        s.drive = j.drive;
+        s.current_a = j.current_a;
+        s.faults = j.faults;
+        s.controller = j.ctl.kind();
+        s.homing = j.homing.state();
+        switch (j.motion) {
+        case Motion::Profile: s.target = roundToCount(j.profile.finalPosition()); break;
+        case Motion::Queue: s.target = roundToCount(player_.tailTarget(i)); break;
+        case Motion::Homing: s.target = j.cfg ? j.cfg->homing.park_counts : 0; break;
+        case Motion::Hold:
+        default: s.target = roundToCount(j.hold_target); break;
+        }
+        uint16_t flags = 0;
+        if (j.homed) flags |= kFlagHomed;
+        if (j.motion != Motion::Hold) flags |= kFlagMoving;
+        if (j.ctl.saturated() && j.drive != 0.0f) flags |= kFlagSaturated;
+        if (j.ctl.inDeadband()) flags |= kFlagInDeadband;
+        if (j.switch_closed) flags |= kFlagAtLimit;
+        s.flags = flags;
+    }
+}
+
+// ---------------------------------------------------------------- link
+
+void Board::serviceLink(const BoardInputs &in) {
+#ifdef EDARM_NO_PROTOCOL
+    (void)in;
+    uint8_t b;
+    while (rx_.pop(b)) {
+    }
+#else
+    if (in.host_connected != host_connected_) {
+        host_connected_ = in.host_connected;
+        protocol_.hostConnected(host_connected_);
+    }
+    protocol_.service(rx_, kRxBytesPerTick);
+#endif
+}
+
+void Board::finishLink() {
+#ifndef EDARM_NO_PROTOCOL
+    protocol_.tick(tick_);
+#endif
+}
+
+} // namespace edarm

@@ -1,0 +1,152 @@
+// The board: six joints {encoder -> controller (ADRC | PD | off) -> supervisor -> bridge},
+// LSPB profiles, the timed setpoint queue, homing, host watchdog, e-stop and the protocol.
+// Board::tick() runs once per sample period (SysTick on the Due, the emulator's clock in
+// the SIL) and is the only place anything moves: the protocol runs inside it, fed from the
+// RX ring, writing to the TX ring. Nothing here blocks, allocates or uses double.
+#ifndef EDARM_BOARD_H
+#define EDARM_BOARD_H
+
+#include <stdint.h>
+
+#include "board_control.h"
+#include "bridge.h"
+#include "controller.h"
+#include "generated/edarm_gains.h"
+#include "homing.h"
+#include "lspb.h"
+#include "protocol.h"
+#include "ring_buffer.h"
+#include "setpoint_queue.h"
+#include "supervisor.h"
+
+namespace edarm {
+
+static_assert(gains::kJointCount <= kMaxJoints, "generated header has more joints than the board");
+
+// Sensor readings for one tick (filled by the Due HAL or the SIL).
+struct BoardInputs {
+    int32_t encoder_count[kMaxJoints];     // raw quadrature count
+    uint16_t encoder_illegal[kMaxJoints];  // illegal transitions since the previous tick
+    float current_a[kMaxJoints];           // shunt current magnitude
+    bool limit_switch[kMaxJoints];         // true = closed
+    bool estop_input;                      // true = hardware e-stop pressed (or its wire broken)
+    bool host_connected;                   // host has the port open (DTR)
+};
+
+struct BoardOutputs {
+    BridgeCommand bridge[kMaxJoints];      // drive_polarity already applied
+};
+
+static const uint16_t kRxRingSize = 512;   // like the Due's SerialUSB RX buffer
+static const uint16_t kTxRingSize = 2048;
+static const uint16_t kRxBytesPerTick = 192;   // > one full host line per tick
+
+typedef SpscRing<kRxRingSize> RxRing;
+typedef SpscRing<kTxRingSize> TxRing;
+
+class Board : public BoardControl {
+public:
+    Board(uint32_t boot_id, ResetCause reset_cause);
+
+    void tick(const BoardInputs &in, BoardOutputs &out);
+
+    RxRing &rxRing() { return rx_; }     // producer: glue / SIL receive
+    TxRing &txRing() { return tx_; }     // consumer: glue / SIL transmit
+    void noteOverrun() { ++overruns_; }  // the glue measured a tick longer than the period
+
+    // BoardControl
+    ErrorCode moveTo(uint8_t mask, const int32_t targets[kMaxJoints]);
+    ErrorCode stepTo(uint8_t mask, const int32_t targets[kMaxJoints]);
+    ErrorCode setController(uint8_t joint, ControllerKind kind);
+    ErrorCode setPdGains(uint8_t joint, float kp, float td);
+    ErrorCode home(uint8_t mask);
+    ErrorCode queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint16_t duration_ms);
+    ErrorCode queueClear();
+    ErrorCode stop();
+    void estop();
+    ErrorCode clear();
+    void hostActivity();
+    void status(BoardStatus &out) const;
+    uint8_t jointCount() const { return gains::kJointCount; }
+    const char *jointName(uint8_t joint) const;
+
+    // Test / SIL visibility (not reachable from the protocol).
+    const JointController &controller(uint8_t joint) const { return joints_[joint].ctl; }
+    float reference(uint8_t joint) const { return joints_[joint].reference; }
+    float appliedDrive(uint8_t joint) const { return joints_[joint].drive; }
+    int32_t position(uint8_t joint) const { return joints_[joint].position; }
+    bool watchdogArmed() const { return watchdog_armed_; }
+    bool estopLatched() const { return estop_latched_; }
+    const BoardInfo &info() const { return info_; }
+#ifndef EDARM_NO_PROTOCOL
+    const Protocol &protocol() const { return protocol_; }
+#endif
+
+private:
+    enum class Motion : uint8_t { Hold, Profile, Queue, Homing };
+    struct Joint {
+        const gains::JointConfig *cfg;
+        JointController ctl;
+        JointSupervisor sup;
+        HomingMachine homing;
+        LspbProfile profile;
+        Motion motion;
+        uint32_t profile_ticks;
+        int32_t raw_prev;
+        int32_t offset;        // position = raw + offset (set by homing)
+        int32_t position;
+        int32_t raw_delta;
+        uint16_t illegal;
+        float current_a;
+        bool switch_closed;
+        float reference;
+        float velocity;
+        float drive;           // applied this tick, joint count direction
+        float hold_target;
+        bool homed;
+        uint16_t faults;
+        BridgeMode safe_mode;  // what the bridge does while faults are latched
+    };
+
+    ErrorCode checkMotion(uint8_t mask, const int32_t *targets, bool queued) const;
+    void latchEstop();
+    void holdHere(Joint &j);
+    void decelerate(Joint &j);
+    void latch(uint8_t index, uint16_t faults);
+    void stopAll();
+    void updateMotion(uint8_t index, uint8_t queue_driven);
+    void armWatchdog() { watchdog_armed_ = true; }
+    void serviceLink(const BoardInputs &in);
+    void finishLink();
+
+    // Declaration order = construction order: everything the protocol may read through
+    // BoardControl (status, names) is initialised before protocol_ is constructed.
+    struct Joints {
+        Joints();
+        Joint j[kMaxJoints];
+    };
+    uint32_t tick_;
+    uint32_t overruns_;
+    uint32_t frames_applied_;
+    uint32_t last_host_tick_;
+    uint32_t host_timeout_ticks_;
+    uint16_t board_faults_;
+    bool watchdog_armed_;
+    bool estop_latched_;
+    bool estop_input_;
+    bool started_;
+    bool host_connected_;
+    Joints all_;
+    Joint *const joints_;
+    SetpointPlayer<gains::kSetpointQueueDepth> player_;
+    RxRing rx_;
+    TxRing tx_;
+    BoardInfo info_;
+#ifndef EDARM_NO_PROTOCOL
+    RingSink<TxRing> tx_sink_;
+    Protocol protocol_;
+#endif
+};
+
+} // namespace edarm
+#endif

@@ -1,0 +1,63 @@
+// Per-joint discrete controller, exactly as shared spec B (docs/firmware.md): ESO + ADRC
+// (Tustin or ZOH-current observer from the generated coefficients), the PD baseline of
+// paper eq. 4.12, or off. float arithmetic only. The board calls compute() for the drive
+// the law requests, applies its supervisor, then commit() with the drive REALLY applied,
+// which is what the observer is fed (windup protection).
+#ifndef EDARM_CONTROLLER_H
+#define EDARM_CONTROLLER_H
+
+#include <stdint.h>
+
+#include "board_control.h"
+#include "generated/edarm_gains.h"
+
+namespace edarm {
+
+class JointController {
+public:
+    JointController();
+
+    void configure(const gains::AdrcGains &adrc, const gains::PdGains &pd);
+    // PD gains at run time (Ziegler-Nichols experiments); kd_discrete = kp*td/T.
+    void setPdGains(float kp, float td, float sample_period_s);
+
+    ControllerKind kind() const { return kind_; }
+    // Switch controller. r, y: this tick's reference and measurement. Into ADRC: bumpless
+    // observer init; into PD: e_prev = r - y (no derivative kick); off: drive 0.
+    void select(ControllerKind kind, float r, float y);
+    // Herbst bumpless init: x = [y, 0, -b0*u_last].
+    void resetObserver(float y);
+    // Shift the position state by delta (homing re-zeroes the count; the law sees no jump).
+    void shiftPosition(float delta);
+
+    // Steps 1-3 of spec B: returns the drive the law requests, clamped to +-drive_limit.
+    float compute(float r, float y);
+    // Step 4: advance the observer with the drive actually applied this tick.
+    void commit(float u_applied, float y);
+
+    const float *estimate() const { return z_; }   // z of step 1 (0 when not ADRC)
+    const float *observerState() const { return x_; }
+    bool inDeadband() const { return in_deadband_; }
+    bool saturated() const { return saturated_; }
+    float lastApplied() const { return u_last_; }
+    float driveLimit() const { return adrc_ ? adrc_->drive_limit : 0.0f; }
+    float pdKp() const { return pd_kp_; }
+    float pdKdDiscrete() const { return pd_kd_; }
+
+private:
+    float clampDrive(float u0);
+
+    const gains::AdrcGains *adrc_;
+    float pd_kp_;
+    float pd_kd_;
+    ControllerKind kind_;
+    float x_[3];      // observer state (Tustin: the estimate itself)
+    float z_[3];      // estimate used by the law this tick
+    float e_prev_;    // PD
+    float u_last_;    // last applied drive
+    bool in_deadband_;
+    bool saturated_;
+};
+
+} // namespace edarm
+#endif

@@ -1,0 +1,28 @@
+// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor), the
+// integrity check of every protocol line (docs/protocol.md). Check value: "123456789" -> 0x29B1.
+// Table-driven: a 160-byte line costs ~1.6 k cycles on the Cortex-M3 instead of ~6 k bitwise;
+// the table lives in flash (const).
+#ifndef EDARM_CRC16_H
+#define EDARM_CRC16_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+namespace edarm {
+
+static const uint16_t kCrc16Init = 0xFFFFu;
+
+// One entry per high byte; defined in protocol.cpp so there is one copy in flash.
+extern const uint16_t kCrc16Table[256];
+
+inline uint16_t crc16Update(uint16_t crc, uint8_t byte) {
+    return static_cast<uint16_t>((crc << 8) ^ kCrc16Table[((crc >> 8) ^ byte) & 0xFFu]);
+}
+
+inline uint16_t crc16(const uint8_t *data, size_t len, uint16_t crc = kCrc16Init) {
+    for (size_t i = 0; i < len; ++i) crc = crc16Update(crc, data[i]);
+    return crc;
+}
+
+} // namespace edarm
+#endif

@@ -1,0 +1,138 @@
+// Timed setpoint queue for streamed trajectories: each entry moves the joints in its mask
+// linearly from their previous queued target to the new one in duration_ticks control
+// ticks. Bounded (depth from the generated header); the board checks every entry before
+// it is pushed (homed, soft limits, speed), so the player only interpolates.
+#ifndef EDARM_SETPOINT_QUEUE_H
+#define EDARM_SETPOINT_QUEUE_H
+
+#include <stdint.h>
+
+#include "board_control.h"
+
+namespace edarm {
+
+struct TimedSetpoint {
+    uint8_t mask;
+    uint16_t duration_ticks;   // >= 1
+    int32_t target[kMaxJoints];
+};
+
+template <uint16_t Depth>
+class SetpointRing {
+public:
+    SetpointRing() : head_(0), count_(0) {}
+    bool push(const TimedSetpoint &s) {
+        if (count_ == Depth) return false;
+        items_[(head_ + count_) % Depth] = s;
+        ++count_;
+        return true;
+    }
+    bool pop(TimedSetpoint &out) {
+        if (count_ == 0) return false;
+        out = items_[head_];
+        head_ = static_cast<uint16_t>((head_ + 1) % Depth);
+        --count_;
+        return true;
+    }
+    void clear() { head_ = 0; count_ = 0; }
+    uint16_t size() const { return count_; }
+    uint16_t freeSlots() const { return static_cast<uint16_t>(Depth - count_); }
+    static uint16_t depth() { return Depth; }
+private:
+    TimedSetpoint items_[Depth];
+    uint16_t head_;
+    uint16_t count_;
+};
+
+// Plays the queue: one segment at a time, the next one starting the tick after the
+// previous one reached its target (no sample is repeated). When the queue runs dry the
+// joints stay at their last target.
+template <uint16_t Depth>
+class SetpointPlayer {
+public:
+    SetpointPlayer() : active_(false), elapsed_(0), streaming_mask_(0), applied_(0) {
+        for (uint8_t j = 0; j < kMaxJoints; ++j) {
+            start_[j] = 0.0f;
+            tail_[j] = 0.0f;
+        }
+        current_.mask = 0;
+        current_.duration_ticks = 1;
+    }
+
+    // The last target queued for joint j (where the next entry starts from).
+    float tailTarget(uint8_t j) const { return tail_[j]; }
+    // Joints with a queued or running entry.
+    uint8_t streamingMask() const { return streaming_mask_; }
+    bool idle() const { return !active_ && queue_.size() == 0; }
+
+    // `from` holds every joint's current reference; used for joints new to the stream.
+    bool push(const TimedSetpoint &s, const float from[kMaxJoints]) {
+        if (queue_.freeSlots() == 0) return false;
+        for (uint8_t j = 0; j < kMaxJoints; ++j) {
+            const uint8_t bit = static_cast<uint8_t>(1u << j);
+            if (!(s.mask & bit)) continue;
+            if (!(streaming_mask_ & bit)) tail_[j] = from[j];
+        }
+        queue_.push(s);
+        for (uint8_t j = 0; j < kMaxJoints; ++j)
+            if (s.mask & (1u << j)) tail_[j] = static_cast<float>(s.target[j]);
+        streaming_mask_ = static_cast<uint8_t>(streaming_mask_ | s.mask);
+        return true;
+    }
+
+    // Advance one tick. refs/vels: joints in the running entry's mask are overwritten.
+    // Returns the mask of joints the queue drives this tick (0 when idle).
+    uint8_t step(float refs[kMaxJoints], float vels[kMaxJoints], float sample_period_s) {
+        if (!active_) {
+            if (!queue_.pop(current_)) {
+                streaming_mask_ = 0;
+                return 0;
+            }
+            for (uint8_t j = 0; j < kMaxJoints; ++j) start_[j] = refs[j];
+            elapsed_ = 0;
+            active_ = true;
+            ++applied_;
+        }
+        ++elapsed_;
+        const float frac = static_cast<float>(elapsed_) / static_cast<float>(current_.duration_ticks);
+        const float seconds = static_cast<float>(current_.duration_ticks) * sample_period_s;
+        for (uint8_t j = 0; j < kMaxJoints; ++j) {
+            if (!(current_.mask & (1u << j))) continue;
+            const float goal = static_cast<float>(current_.target[j]);
+            refs[j] = elapsed_ >= current_.duration_ticks ? goal : start_[j] + (goal - start_[j]) * frac;
+            vels[j] = (goal - start_[j]) / seconds;
+        }
+        const uint8_t driven = current_.mask;
+        if (elapsed_ >= current_.duration_ticks) {
+            active_ = false;
+            if (queue_.size() == 0) {
+                streaming_mask_ = 0;
+                for (uint8_t j = 0; j < kMaxJoints; ++j)
+                    if (driven & (1u << j)) vels[j] = 0.0f;
+            }
+        }
+        return driven;
+    }
+
+    void clear() {
+        queue_.clear();
+        active_ = false;
+        streaming_mask_ = 0;
+    }
+    uint16_t freeSlots() const { return queue_.freeSlots(); }
+    uint16_t depth() const { return Depth; }
+    uint32_t applied() const { return applied_; }
+
+private:
+    SetpointRing<Depth> queue_;
+    TimedSetpoint current_;
+    bool active_;
+    uint16_t elapsed_;
+    uint8_t streaming_mask_;
+    uint32_t applied_;
+    float start_[kMaxJoints];
+    float tail_[kMaxJoints];
+};
+
+} // namespace edarm
+#endif

@@ -1,0 +1,78 @@
+#include "supervisor.h"
+
+namespace edarm {
+
+namespace {
+float absf(float v) { return v < 0.0f ? -v : v; }
+int32_t absi(int32_t v) { return v < 0 ? -v : v; }
+uint32_t msToTicks(uint32_t ms, float period) {
+    uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / period + 0.5f);
+    return t < 1 ? 1 : t;
+}
+} // namespace
+
+JointSupervisor::JointSupervisor()
+    : lim_(0), stall_limit_ticks_(1), window_ticks_(1), overcurrent_limit_ticks_(1),
+      stall_ticks_(0), window_elapsed_(0), window_motion_(0), overcurrent_ticks_(0),
+      switch_prev_(false) {}
+
+void JointSupervisor::configure(const gains::SupervisorLimits &limits, float sample_period_s) {
+    lim_ = &limits;
+    stall_limit_ticks_ = msToTicks(limits.stall_ms, sample_period_s);
+    // Stall = fewer than stall_min_counts of motion per 100 ms (scorbot retrofit rule).
+    window_ticks_ = msToTicks(limits.stall_ms < 100 ? limits.stall_ms : 100, sample_period_s);
+    overcurrent_limit_ticks_ = msToTicks(limits.overcurrent_ms, sample_period_s);
+}
+
+void JointSupervisor::reset(bool switch_closed) {
+    stall_ticks_ = 0;
+    window_elapsed_ = 0;
+    window_motion_ = 0;
+    overcurrent_ticks_ = 0;
+    switch_prev_ = switch_closed;
+}
+
+uint16_t JointSupervisor::check(const SupervisorInput &in) {
+    uint16_t faults = 0;
+    if (!lim_) return 0;
+
+    // Encoder: any illegal transition (a count was lost), or more counts in one tick than
+    // the motor can turn (noise, a loose connector).
+    if (in.illegal != 0 || absi(in.raw_delta) > lim_->encoder_jump_counts) faults |= kFaultEncoder;
+
+    // Overcurrent: peak at once, sustained level after overcurrent_ms.
+    if (in.current_a > lim_->peak_current_a) faults |= kFaultOvercurrent;
+    if (in.current_a > lim_->overcurrent_a) {
+        if (++overcurrent_ticks_ >= overcurrent_limit_ticks_) faults |= kFaultOvercurrent;
+    } else {
+        overcurrent_ticks_ = 0;
+    }
+
+    // Limit switch closing outside homing.
+    if (in.switch_closed && !switch_prev_ && !in.homing) faults |= kFaultLimitSwitch;
+    switch_prev_ = in.switch_closed;
+
+    // Following error: profiled / queued motion only.
+    if (in.following_applies && absf(in.following_error) > static_cast<float>(lim_->following_error_counts))
+        faults |= kFaultFollowing;
+
+    // Stall: drive above stall_drive for stall_ms while each motion window saw fewer than
+    // stall_min_counts. Motion in a window restarts the timer.
+    if (absf(in.drive) > lim_->stall_drive) {
+        ++stall_ticks_;
+        window_motion_ += in.raw_delta;
+        if (++window_elapsed_ >= window_ticks_) {
+            if (absi(window_motion_) >= lim_->stall_min_counts) stall_ticks_ = 0;
+            window_elapsed_ = 0;
+            window_motion_ = 0;
+        }
+        if (stall_ticks_ >= stall_limit_ticks_) faults |= kFaultStall;
+    } else {
+        stall_ticks_ = 0;
+        window_elapsed_ = 0;
+        window_motion_ = 0;
+    }
+    return faults;
+}
+
+} // namespace edarm

@@ -1,0 +1,658 @@
+/* ED-7220C plant for the edarm emulator: motors, gears, friction, arm rigid body, encoders,
+ * switches, and the lockstep runner that calls the firmware core's SIL tick between plant
+ * steps. Plain C99, built by hil_sim/native/build.py with the system cc.
+ *
+ * Units inside: SI (rad, m, s, N·m, A, V). Joint positions are stored in joint units
+ * (rad, or m for the gripper); "config counts" are the robot TOML's encoder frame.
+ * Model equations are written out in docs/emulator.md; the struct layouts are mirrored by
+ * hil_sim/plant.py (ctypes), which checks sizeof at load time.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "edarm_sil.h"
+
+#define PJ EDARM_SIL_MAX_JOINTS
+#define PLANT_ABI 3
+#define PLANT_PI 3.14159265358979323846
+
+enum { ROLE_INDEPENDENT = 0, ROLE_BASE = 1, ROLE_SHOULDER = 2, ROLE_ELBOW = 3, ROLE_WRIST_PITCH = 4 };
+
+typedef struct {
+    int32_t role;               /* ROLE_* */
+    int32_t linear;             /* 1: joint unit is m (gripper), else rad */
+    double counts_per_unit;     /* encoder counts per rad (or m), sign included */
+    double unit_at_count0;      /* joint position (rad or m) at config count 0 */
+    double wiring_sign;         /* +1/-1: direction of motion for a positive duty */
+    double gear_ratio;          /* motor rad per joint unit (> 0) */
+    double resistance_ohm;
+    double kt_nm_per_a;         /* = Ke in V·s/rad */
+    double rotor_inertia;       /* kg m^2, motor side (rotor + first gear stages) */
+    double coulomb_nm;          /* motor side */
+    double stiction_nm;         /* motor side, >= coulomb */
+    double viscous_nm_s;        /* motor side, N·m per rad/s */
+    double load_coulomb;        /* gear friction per N·m of joint gravity load (moving) */
+    double load_stiction;       /* same, at rest */
+    double joint_inertia;       /* constant joint-side inertia (kg m^2, or kg if linear) */
+    double stop_lo_counts, stop_hi_counts;  /* hard stops, config counts */
+    double switch_counts;       /* limit switch edge, config counts */
+    int32_t switch_dir;         /* -1: closed at or below switch_counts; +1: at or above; 0 none */
+    double switch_hysteresis_counts;
+    double start_counts;        /* where the arm rests at power-up, config counts */
+} plant_joint_params;
+
+typedef struct {
+    int32_t njoints;
+    int32_t substeps;           /* integration steps per control period */
+    double dt;                  /* control period, s */
+    double supply_v;            /* nominal bridge supply */
+    double bridge_drop_v;       /* L298 total saturation drop (both switches) */
+    double gravity;
+    double a2, a3, d5;          /* m: shoulder-elbow, elbow-wrist, wrist-gripper tip */
+    double link_mass[3];        /* upper arm, forearm, wrist + gripper (kg) */
+    double link_com[3];         /* COM distance from the link's proximal joint (m) */
+    double link_inertia[3];     /* inertia about the COM, transverse axis (kg m^2) */
+    double base_inertia;        /* turntable about the vertical axis (kg m^2) */
+    double stuck_speed_cps;     /* |speed| below this (counts/s) counts as "at rest" (Karnopp) */
+    uint64_t seed;
+    plant_joint_params joint[PJ];
+} plant_params;
+
+/* Faults and external inputs, writable by Python between runs. */
+typedef struct {
+    int32_t open_circuit;       /* motor lead open: no current, no torque */
+    int32_t jammed;             /* joint locked where it is */
+    int32_t encoder_stuck;      /* counter stops changing */
+    int32_t encoder_reversed;   /* A/B swapped: counts go the other way */
+    double glitch_rate_hz;      /* illegal-transition bursts per second */
+    int32_t glitch_max_counts;  /* each burst loses or gains 1..this many counts */
+    int32_t pad_;
+    double ext_torque;          /* N·m (N for the gripper) at the joint, constant */
+    double ext_sine_amp;        /* N·m amplitude ... */
+    double ext_sine_hz;         /* ... and frequency */
+    double ext_sine_t0;         /* s, phase origin */
+} plant_joint_faults;
+
+typedef struct {
+    double supply_v;            /* actual supply (sag fault) */
+    double payload_kg;          /* mass held at the gripper tip */
+    int32_t estop_input;
+    int32_t pad_;
+    plant_joint_faults joint[PJ];
+} plant_inputs;
+
+typedef struct {
+    double t;                   /* s since plant start */
+    uint64_t tick;
+    double q[PJ], qd[PJ];       /* joint units, joint units / s */
+    double current_a[PJ];       /* signed, averaged over the last period */
+    double counts[PJ];          /* true position, config counts */
+    int32_t encoder[PJ];        /* board counter (0 at boot) */
+    uint16_t illegal[PJ];       /* illegal transitions pending for the next tick */
+    uint8_t limit_switch[PJ];
+    uint8_t mode[PJ];           /* bridge mode applied */
+    double duty[PJ];
+    int64_t raw_last[PJ];       /* floor(counts) at the last sensor read */
+    uint64_t rng;
+} plant_state;
+
+typedef struct {
+    plant_params p;
+    plant_inputs in;
+    plant_state s;
+    /* Derived arm constants (recomputed when the payload changes). */
+    double K[3][3];             /* planar kinetic coefficients in absolute angles */
+    double Gc[3];               /* gravity moment coefficients (kg m) */
+    double m_eff[3], c_eff[3], i_eff[3];
+    double payload_cached;
+    int arm_idx[5];             /* joint index per role, -1 if absent */
+    edarm_actuators manual;     /* used when no SIL is attached */
+    FILE *log;
+    float probe[PJ][12];
+} plant;
+
+typedef void (*sil_tick_fn)(void *, const edarm_sensors *, edarm_actuators *);
+typedef size_t (*sil_receive_fn)(void *, const uint8_t *, size_t);
+typedef size_t (*sil_transmit_fn)(void *, uint8_t *, size_t);
+typedef int (*sil_probe_fn)(const void *, int, float *, int);
+
+typedef struct {
+    void *sil;                  /* NULL: no board (bootloader / plant alone) */
+    sil_tick_fn tick;
+    sil_receive_fn receive;
+    sil_transmit_fn transmit;
+    sil_probe_fn probe;         /* optional, for the log */
+} plant_board;
+
+typedef struct {
+    const uint8_t *rx_buf;      /* host -> board bytes waiting on the host side */
+    uint64_t rx_len, rx_pos;
+    uint8_t *tx_buf;            /* board -> host bytes (the host's input buffer) */
+    uint64_t tx_cap, tx_len;
+    double rx_per_tick, tx_per_tick;  /* USB byte budget per control period */
+    double rx_credit, tx_credit;
+    int32_t host_connected;
+    int32_t stop_byte;          /* stop after a tick that delivered this byte (-1: never) */
+    uint64_t stop_len;          /* stop once tx_len >= stop_len (0: never) */
+    uint64_t tx_discarded;      /* bytes written while no host had the port open */
+} plant_link;
+
+/* ------------------------------------------------------------------ helpers */
+
+static uint64_t rng_next(uint64_t *s) {
+    /* splitmix64: small, fast, and the same sequence on every platform */
+    uint64_t z = (*s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+
+static double rng_uniform(uint64_t *s) { return (double)(rng_next(s) >> 11) * (1.0 / 9007199254740992.0); }
+
+static double sgn(double x) { return (x > 0.0) - (x < 0.0); }
+
+static double to_counts(const plant_joint_params *jp, double q) { return (q - jp->unit_at_count0) * jp->counts_per_unit; }
+static double from_counts(const plant_joint_params *jp, double c) { return jp->unit_at_count0 + c / jp->counts_per_unit; }
+
+/* Fold the payload into the wrist link as one rigid body (parallel-axis theorem). */
+static void update_arm_constants(plant *pl) {
+    const plant_params *p = &pl->p;
+    double mp = pl->in.payload_kg > 0.0 ? pl->in.payload_kg : 0.0;
+    int i;
+    for (i = 0; i < 3; ++i) {
+        pl->m_eff[i] = p->link_mass[i];
+        pl->c_eff[i] = p->link_com[i];
+        pl->i_eff[i] = p->link_inertia[i];
+    }
+    if (mp > 0.0) {
+        double m4 = p->link_mass[2], c4 = p->link_com[2];
+        double m = m4 + mp, c = (m4 * c4 + mp * p->d5) / m;
+        pl->i_eff[2] = p->link_inertia[2] + m4 * (c4 - c) * (c4 - c) + mp * (p->d5 - c) * (p->d5 - c);
+        pl->m_eff[2] = m;
+        pl->c_eff[2] = c;
+    }
+    {
+        double m2 = pl->m_eff[0], m3 = pl->m_eff[1], m4 = pl->m_eff[2];
+        double c2 = pl->c_eff[0], c3 = pl->c_eff[1], c4 = pl->c_eff[2];
+        double a2 = p->a2, a3 = p->a3;
+        pl->K[0][0] = m2 * c2 * c2 + pl->i_eff[0] + (m3 + m4) * a2 * a2;
+        pl->K[1][1] = m3 * c3 * c3 + pl->i_eff[1] + m4 * a3 * a3;
+        pl->K[2][2] = m4 * c4 * c4 + pl->i_eff[2];
+        pl->K[0][1] = pl->K[1][0] = (m3 * c3 + m4 * a3) * a2;
+        pl->K[0][2] = pl->K[2][0] = m4 * a2 * c4;
+        pl->K[1][2] = pl->K[2][1] = m4 * a3 * c4;
+        pl->Gc[0] = m2 * c2 + (m3 + m4) * a2;
+        pl->Gc[1] = m3 * c3 + m4 * a3;
+        pl->Gc[2] = m4 * c4;
+    }
+    pl->payload_cached = pl->in.payload_kg;
+}
+
+/* Solve A x = b in place (n <= PJ), Gaussian elimination with partial pivoting. */
+static int solve(int n, double A[PJ][PJ], double *b) {
+    int i, j, k;
+    for (k = 0; k < n; ++k) {
+        int piv = k;
+        double best = fabs(A[k][k]);
+        for (i = k + 1; i < n; ++i)
+            if (fabs(A[i][k]) > best) { best = fabs(A[i][k]); piv = i; }
+        if (best < 1e-300) return -1;
+        if (piv != k) {
+            double t;
+            for (j = 0; j < n; ++j) { t = A[k][j]; A[k][j] = A[piv][j]; A[piv][j] = t; }
+            t = b[k]; b[k] = b[piv]; b[piv] = t;
+        }
+        for (i = k + 1; i < n; ++i) {
+            double f = A[i][k] / A[k][k];
+            if (f == 0.0) continue;
+            for (j = k; j < n; ++j) A[i][j] -= f * A[k][j];
+            b[i] -= f * b[k];
+        }
+    }
+    for (i = n - 1; i >= 0; --i) {
+        double s = b[i];
+        for (j = i + 1; j < n; ++j) s -= A[i][j] * b[j];
+        b[i] = s / A[i][i];
+    }
+    return 0;
+}
+
+/* Mass matrix M (joint space, including reflected rotor inertia), velocity + gravity
+ * bias h, and the gravity part alone (the load the gear friction scales with). */
+static void arm_terms(plant *pl, double M[PJ][PJ], double *h, double *grav) {
+    const plant_params *p = &pl->p;
+    int n = p->njoints, j, k;
+    const int ib = pl->arm_idx[ROLE_BASE], is = pl->arm_idx[ROLE_SHOULDER];
+    const int ie = pl->arm_idx[ROLE_ELBOW], iw = pl->arm_idx[ROLE_WRIST_PITCH];
+    for (j = 0; j < n; ++j) {
+        for (k = 0; k < n; ++k) M[j][k] = 0.0;
+        h[j] = 0.0;
+        grav[j] = 0.0;
+        {
+            const plant_joint_params *jp = &p->joint[j];
+            M[j][j] = jp->joint_inertia + jp->gear_ratio * jp->gear_ratio * jp->rotor_inertia;
+        }
+    }
+    if (is < 0) return;
+    {
+        /* Planar chain in absolute link angles phi (elevation above horizontal). */
+        int idx[3] = {is, ie, iw};
+        double phi[3], phid[3], c[3], s[3], H[3][3], cb[3], gb[3], dJ[3];
+        double r[3], L[3][3];
+        double q1d = ib >= 0 ? pl->s.qd[ib] : 0.0;
+        double acc = 0.0, accd = 0.0;
+        int a, b;
+        for (a = 0; a < 3; ++a) {
+            double qa = idx[a] >= 0 ? pl->s.q[idx[a]] : 0.0;
+            double qad = idx[a] >= 0 ? pl->s.qd[idx[a]] : 0.0;
+            acc += qa;
+            accd += qad;
+            phi[a] = acc;
+            phid[a] = accd;
+            c[a] = cos(phi[a]);
+            s[a] = sin(phi[a]);
+        }
+        for (a = 0; a < 3; ++a) {
+            cb[a] = 0.0;
+            for (b = 0; b < 3; ++b) {
+                double d = phi[a] - phi[b];
+                H[a][b] = pl->K[a][b] * (a == b ? 1.0 : cos(d));
+                if (a != b) cb[a] += pl->K[a][b] * sin(d) * phid[b] * phid[b];
+            }
+            gb[a] = p->gravity * pl->Gc[a] * c[a];
+        }
+        /* Base inertia J1 = Jb + sum m_i r_i^2 + sum I_i cos^2 phi_i, with r_i the COM
+         * radius from the vertical axis; dJ1/dphi gives the centrifugal coupling. */
+        {
+            double lens[3] = {p->a2, p->a3, 0.0};
+            for (a = 0; a < 3; ++a) {
+                r[a] = 0.0;
+                for (b = 0; b <= a; ++b) {
+                    L[a][b] = (b == a) ? pl->c_eff[a] : lens[b];
+                    r[a] += L[a][b] * c[b];
+                }
+                for (b = a + 1; b < 3; ++b) L[a][b] = 0.0;
+            }
+            for (b = 0; b < 3; ++b) {
+                dJ[b] = -2.0 * pl->i_eff[b] * c[b] * s[b];
+                for (a = b; a < 3; ++a) dJ[b] += 2.0 * pl->m_eff[a] * r[a] * (-L[a][b] * s[b]);
+            }
+            if (ib >= 0) {
+                double J1 = p->base_inertia, J1d = 0.0;
+                for (a = 0; a < 3; ++a) {
+                    J1 += pl->m_eff[a] * r[a] * r[a] + pl->i_eff[a] * c[a] * c[a];
+                    J1d += dJ[a] * phid[a];
+                }
+                M[ib][ib] += J1;
+                h[ib] += J1d * q1d;
+            }
+            for (a = 0; a < 3; ++a) cb[a] -= 0.5 * dJ[a] * q1d * q1d;
+        }
+        /* Relative joints: phi = S q with S lower-triangular ones, so M_q = S^T H S and
+         * the generalized forces add up from the distal end (row j sums rows >= j). */
+        for (a = 0; a < 3; ++a) {
+            double hs = 0.0, gs = 0.0;
+            if (idx[a] < 0) continue;
+            for (b = a; b < 3; ++b) { hs += cb[b] + gb[b]; gs += gb[b]; }
+            h[idx[a]] += hs;
+            grav[idx[a]] += gs;
+            for (b = 0; b < 3; ++b) {
+                double m = 0.0;
+                int x, y;
+                if (idx[b] < 0) continue;
+                for (x = a; x < 3; ++x)
+                    for (y = b; y < 3; ++y) m += H[x][y];
+                M[idx[a]][idx[b]] += m;
+            }
+        }
+    }
+}
+
+/* ------------------------------------------------------------------ public API */
+
+int plant_abi(void) { return PLANT_ABI; }
+size_t plant_sizeof(int which) {
+    switch (which) {
+    case 0: return sizeof(plant_params);
+    case 1: return sizeof(plant_inputs);
+    case 2: return sizeof(plant_state);
+    case 3: return sizeof(plant_link);
+    case 4: return sizeof(plant_board);
+    case 5: return sizeof(plant);
+    case 6: return sizeof(edarm_sensors);
+    case 7: return sizeof(edarm_actuators);
+    default: return 0;
+    }
+}
+
+size_t plant_offset_inputs(void) { return offsetof(plant, in); }
+size_t plant_offset_state(void) { return offsetof(plant, s); }
+size_t plant_offset_manual(void) { return offsetof(plant, manual); }
+
+/* Board (re)boot: the Due's counters start at 0 wherever the arm is. */
+void plant_board_reset(plant *pl) {
+    int j;
+    for (j = 0; j < pl->p.njoints; ++j) {
+        pl->s.encoder[j] = 0;
+        pl->s.illegal[j] = 0;
+        pl->s.raw_last[j] = (int64_t)floor(pl->s.counts[j]);
+    }
+}
+
+void plant_init(plant *pl, const plant_params *params) {
+    int j;
+    memset(pl, 0, sizeof(*pl));
+    pl->p = *params;
+    if (pl->p.substeps < 1) pl->p.substeps = 1;
+    pl->in.supply_v = pl->p.supply_v;
+    for (j = 0; j < 5; ++j) pl->arm_idx[j] = -1;
+    for (j = 0; j < pl->p.njoints; ++j) {
+        const plant_joint_params *jp = &pl->p.joint[j];
+        if (jp->role > 0 && jp->role < 5) pl->arm_idx[jp->role] = j;
+        pl->s.q[j] = from_counts(jp, jp->start_counts);
+        pl->s.counts[j] = jp->start_counts;
+        pl->manual.mode[j] = EDARM_BRIDGE_COAST;
+    }
+    pl->s.rng = pl->p.seed ^ 0x5DEECE66Dull;
+    update_arm_constants(pl);
+    plant_board_reset(pl);
+}
+
+/* Effective input gain seen at the motor encoder at the current pose, at rest:
+ * counts/s^2 per unit of drive (the b0 the ESO assumes). */
+double plant_input_gain(plant *pl, int j) {
+    double M[PJ][PJ], h[PJ], g[PJ];
+    const plant_joint_params *jp = &pl->p.joint[j];
+    double saved[PJ];
+    int k;
+    if (j < 0 || j >= pl->p.njoints) return 0.0;
+    if (pl->payload_cached != pl->in.payload_kg) update_arm_constants(pl);
+    for (k = 0; k < pl->p.njoints; ++k) { saved[k] = pl->s.qd[k]; pl->s.qd[k] = 0.0; }
+    arm_terms(pl, M, h, g);
+    for (k = 0; k < pl->p.njoints; ++k) pl->s.qd[k] = saved[k];
+    return fabs(jp->gear_ratio * jp->kt_nm_per_a * (pl->in.supply_v - pl->p.bridge_drop_v) / jp->resistance_ohm
+                / M[j][j] * jp->counts_per_unit);
+}
+
+/* Gravity load at the joint (N·m) at the current pose, for docs and tests. */
+double plant_gravity_torque(plant *pl, int j) {
+    double M[PJ][PJ], h[PJ], g[PJ];
+    if (j < 0 || j >= pl->p.njoints) return 0.0;
+    if (pl->payload_cached != pl->in.payload_kg) update_arm_constants(pl);
+    arm_terms(pl, M, h, g);
+    return g[j];
+}
+
+void plant_set_position(plant *pl, int j, double counts) {
+    if (j < 0 || j >= pl->p.njoints) return;
+    pl->s.q[j] = from_counts(&pl->p.joint[j], counts);
+    pl->s.qd[j] = 0.0;
+    pl->s.counts[j] = counts;
+}
+
+/* Sensors as the Due sees them at the start of a period. */
+static void read_sensors(plant *pl, edarm_sensors *out, int host_connected) {
+    int j;
+    double glitch_p;
+    memset(out, 0, sizeof(*out));
+    for (j = 0; j < pl->p.njoints; ++j) {
+        const plant_joint_params *jp = &pl->p.joint[j];
+        const plant_joint_faults *f = &pl->in.joint[j];
+        double cnt = pl->s.counts[j];
+        int64_t raw = (int64_t)floor(cnt);
+        int64_t delta = raw - pl->s.raw_last[j];
+        pl->s.raw_last[j] = raw;
+        if (f->encoder_stuck) delta = 0;
+        if (f->encoder_reversed) delta = -delta;
+        glitch_p = f->glitch_rate_hz * pl->p.dt;
+        if (glitch_p > 0.0 && rng_uniform(&pl->s.rng) < glitch_p) {
+            int32_t mx = f->glitch_max_counts > 0 ? f->glitch_max_counts : 1;
+            int32_t k = 1 + (int32_t)(rng_next(&pl->s.rng) % (uint64_t)mx);
+            delta += (rng_next(&pl->s.rng) & 1u) ? k : -k;
+            if (pl->s.illegal[j] < 0xFFFFu) pl->s.illegal[j]++;
+        }
+        pl->s.encoder[j] += (int32_t)delta;
+        out->encoder_count[j] = pl->s.encoder[j];
+        out->encoder_illegal[j] = pl->s.illegal[j];
+        pl->s.illegal[j] = 0;
+        out->current_a[j] = (float)fabs(pl->s.current_a[j]);
+        if (jp->switch_dir != 0) {
+            double edge = jp->switch_counts, hy = jp->switch_hysteresis_counts;
+            double d = (jp->switch_dir < 0) ? (edge - cnt) : (cnt - edge);
+            if (pl->s.limit_switch[j]) {
+                if (d < -hy) pl->s.limit_switch[j] = 0;
+            } else if (d >= 0.0) {
+                pl->s.limit_switch[j] = 1;
+            }
+        }
+        out->limit_switch[j] = pl->s.limit_switch[j];
+    }
+    out->estop_input = (uint8_t)(pl->in.estop_input != 0);
+    out->host_connected = (uint8_t)(host_connected != 0);
+}
+
+static void apply_actuators(plant *pl, const edarm_actuators *act) {
+    int j;
+    for (j = 0; j < pl->p.njoints; ++j) {
+        double d = act->duty[j];
+        if (!(d == d)) d = 0.0;  /* NaN from a broken controller: the PWM unit saturates */
+        if (d > 1.0) d = 1.0;
+        if (d < -1.0) d = -1.0;
+        pl->s.mode[j] = act->mode[j];
+        pl->s.duty[j] = (act->mode[j] == EDARM_BRIDGE_DRIVE) ? d : 0.0;
+    }
+}
+
+/* One integration step of length h: quasi-static motor current, coupled rigid body,
+ * Karnopp stick/slip friction with gear-load-dependent friction, hard stops. */
+static void step(plant *pl, double h, double *isum) {
+    const plant_params *p = &pl->p;
+    int n = p->njoints, j, k, it;
+    double M[PJ][PJ], bias[PJ], grav[PJ], F[PJ], Fc[PJ], Fs[PJ], acc[PJ];
+    int stuck[PJ], dir[PJ];
+    double vbus = pl->in.supply_v - p->bridge_drop_v;
+    if (vbus < 0.0) vbus = 0.0;
+    if (pl->payload_cached != pl->in.payload_kg) update_arm_constants(pl);
+    arm_terms(pl, M, bias, grav);
+    for (j = 0; j < n; ++j) {
+        const plant_joint_params *jp = &p->joint[j];
+        const plant_joint_faults *f = &pl->in.joint[j];
+        double wm = jp->gear_ratio * pl->s.qd[j] * jp->wiring_sign;  /* motor rad/s */
+        double i = 0.0, eps;
+        uint8_t mode = pl->s.mode[j];
+        if (!f->open_circuit) {
+            if (mode == EDARM_BRIDGE_DRIVE) i = (pl->s.duty[j] * vbus - jp->kt_nm_per_a * wm) / jp->resistance_ohm;
+            else if (mode == EDARM_BRIDGE_BRAKE) i = -jp->kt_nm_per_a * wm / jp->resistance_ohm;
+            /* COAST: bridge open, the back-EMF stays below the supply so no diode conducts */
+        }
+        isum[j] += i * h;
+        F[j] = jp->gear_ratio * (jp->kt_nm_per_a * i * jp->wiring_sign - jp->viscous_nm_s * jp->gear_ratio * pl->s.qd[j]);
+        F[j] += f->ext_torque;
+        if (f->ext_sine_amp != 0.0)
+            F[j] += f->ext_sine_amp * sin(2.0 * PLANT_PI * f->ext_sine_hz * (pl->s.t - f->ext_sine_t0));
+        Fc[j] = jp->gear_ratio * jp->coulomb_nm + jp->load_coulomb * fabs(grav[j]);
+        Fs[j] = jp->gear_ratio * jp->stiction_nm + jp->load_stiction * fabs(grav[j]);
+        eps = p->stuck_speed_cps / fabs(jp->counts_per_unit);
+        if (f->jammed) { stuck[j] = 2; dir[j] = 0; }
+        else if (fabs(pl->s.qd[j]) < eps) { stuck[j] = 1; dir[j] = 0; }
+        else { stuck[j] = 0; dir[j] = (int)sgn(pl->s.qd[j]); }
+    }
+    /* Stuck joints get zero acceleration; release any whose holding force exceeds
+     * stiction, in the direction the net force pushes, and solve again. */
+    for (it = 0; it <= n; ++it) {
+        double A[PJ][PJ], b[PJ];
+        int free_idx[PJ], nf = 0, released = 0, a, c;
+        for (j = 0; j < n; ++j)
+            if (!stuck[j]) free_idx[nf++] = j;
+        for (a = 0; a < nf; ++a) {
+            j = free_idx[a];
+            b[a] = F[j] - bias[j] - Fc[j] * dir[j];
+            for (c = 0; c < nf; ++c) A[a][c] = M[j][free_idx[c]];
+        }
+        for (j = 0; j < n; ++j) acc[j] = 0.0;
+        if (nf > 0 && solve(nf, A, b) == 0)
+            for (a = 0; a < nf; ++a) acc[free_idx[a]] = b[a];
+        for (j = 0; j < n; ++j) {
+            double net;
+            if (stuck[j] != 1) continue;
+            net = F[j] - bias[j];
+            for (k = 0; k < n; ++k) net -= M[j][k] * acc[k];
+            if (fabs(net) > Fs[j]) {
+                stuck[j] = 0;
+                dir[j] = (int)sgn(net);
+                released = 1;
+            }
+        }
+        if (!released) break;
+    }
+    for (j = 0; j < n; ++j) {
+        const plant_joint_params *jp = &p->joint[j];
+        double v = pl->s.qd[j], c;
+        if (stuck[j]) {
+            v = 0.0;
+        } else {
+            double nv = v + acc[j] * h;
+            /* Coulomb friction cannot reverse the motion: stop at zero, re-test stiction next step. */
+            if (dir[j] != 0 && sgn(v) == dir[j] && sgn(nv) == -dir[j]) nv = 0.0;
+            v = nv;
+        }
+        pl->s.q[j] += v * h;
+        c = to_counts(jp, pl->s.q[j]);
+        /* Hard stops: inelastic, in config counts (counts_per_unit may be negative). */
+        if (c < jp->stop_lo_counts) {
+            c = jp->stop_lo_counts;
+            pl->s.q[j] = from_counts(jp, c);
+            if (v * jp->counts_per_unit < 0.0) v = 0.0;
+        } else if (c > jp->stop_hi_counts) {
+            c = jp->stop_hi_counts;
+            pl->s.q[j] = from_counts(jp, c);
+            if (v * jp->counts_per_unit > 0.0) v = 0.0;
+        }
+        pl->s.qd[j] = v;
+        pl->s.counts[j] = c;
+    }
+    pl->s.t += h;
+}
+
+static void plant_period(plant *pl) {
+    double isum[PJ];
+    int j, k, ns = pl->p.substeps;
+    double h = pl->p.dt / ns;
+    for (j = 0; j < PJ; ++j) isum[j] = 0.0;
+    for (k = 0; k < ns; ++k) step(pl, h, isum);
+    for (j = 0; j < pl->p.njoints; ++j) pl->s.current_a[j] = isum[j] / pl->p.dt;
+    pl->s.tick++;
+    pl->s.t = (double)pl->s.tick * pl->p.dt;  /* no drift from summing substeps */
+}
+
+/* ------------------------------------------------------------------ log */
+
+int plant_log_open(plant *pl, const char *path, const char *header) {
+    if (pl->log) fclose(pl->log);
+    pl->log = fopen(path, "w");
+    if (!pl->log) return -1;
+    fputs(header, pl->log);
+    return 0;
+}
+
+int plant_log_close(plant *pl) {
+    int rc = 0;
+    if (pl->log) rc = fclose(pl->log);
+    pl->log = NULL;
+    return rc;
+}
+
+static void log_row(plant *pl, int have_board) {
+    int j;
+    FILE *f = pl->log;
+    fprintf(f, "%.3f", pl->s.t);
+    for (j = 0; j < pl->p.njoints; ++j) {
+        const float *pr = pl->probe[j];
+        fprintf(f, ",%.3f,%d,%.2f,%d,%.4f,%d,%.4f,%d", pl->s.counts[j], pl->s.encoder[j],
+                pl->s.qd[j] * pl->p.joint[j].counts_per_unit, pl->s.limit_switch[j],
+                pl->s.current_a[j], pl->s.mode[j], pl->s.duty[j], (int)pl->in.joint[j].jammed);
+        if (have_board)
+            fprintf(f, ",%.2f,%.4f,%.1f,%.0f", pr[1], pr[2], pr[5], pr[6]);
+        else
+            fputs(",,,,", f);
+    }
+    fputc('\n', f);
+}
+
+/* ------------------------------------------------------------------ runner */
+
+/* Run up to max_ticks control periods in lockstep: sensors -> receive -> SIL tick ->
+ * actuators -> plant -> transmit. Returns the number of periods run; stops early after a
+ * period that delivered link->stop_byte or filled tx to stop_len. */
+int64_t plant_run(plant *pl, const plant_board *board, plant_link *link, int64_t max_ticks) {
+    edarm_sensors sens;
+    edarm_actuators act;
+    uint8_t scratch[512];
+    int64_t n;
+    int have_board = board && board->sil && board->tick;
+    for (n = 0; n < max_ticks; ++n) {
+        int stop = 0;
+        read_sensors(pl, &sens, link ? link->host_connected : 0);
+        if (have_board) {
+            if (link && board->receive) {
+                uint64_t avail;
+                link->rx_credit += link->rx_per_tick;
+                avail = link->rx_len - link->rx_pos;
+                if (avail > 0 && link->rx_credit >= 1.0) {
+                    uint64_t want = (uint64_t)link->rx_credit;
+                    size_t got;
+                    if (want > avail) want = avail;
+                    got = board->receive(board->sil, link->rx_buf + link->rx_pos, (size_t)want);
+                    link->rx_pos += got;
+                    link->rx_credit -= (double)got;
+                }
+                /* a USB frame's unused bytes are gone; keep only the fractional carry */
+                if (link->rx_credit >= 1.0) link->rx_credit -= floor(link->rx_credit);
+            }
+            memset(&act, 0, sizeof(act));
+            board->tick(board->sil, &sens, &act);
+            apply_actuators(pl, &act);
+        } else if (board && board->sil == NULL && board->tick == NULL && board->receive == NULL) {
+            /* plant alone: the manual actuator command */
+            apply_actuators(pl, &pl->manual);
+        } else {
+            memset(&act, 0, sizeof(act));  /* board not running (boot loader): bridges coast */
+            apply_actuators(pl, &act);
+        }
+        plant_period(pl);
+        if (have_board && board->probe && pl->log) {
+            int j;
+            for (j = 0; j < pl->p.njoints; ++j) board->probe(board->sil, j, pl->probe[j], 12);
+        }
+        if (have_board && link && board->transmit) {
+            if (link->host_connected) {
+                uint64_t room = link->tx_cap - link->tx_len;
+                uint64_t want;
+                link->tx_credit += link->tx_per_tick;
+                want = (uint64_t)link->tx_credit;
+                if (want > room) want = room;
+                if (want > 0) {
+                    size_t got = board->transmit(board->sil, link->tx_buf + link->tx_len, (size_t)want);
+                    uint64_t a;
+                    if (link->stop_byte >= 0)
+                        for (a = 0; a < got; ++a)
+                            if (link->tx_buf[link->tx_len + a] == (uint8_t)link->stop_byte) stop = 1;
+                    link->tx_len += got;
+                    link->tx_credit -= (double)got;
+                }
+                if (link->tx_credit >= 1.0) link->tx_credit -= floor(link->tx_credit);
+                if (link->stop_len && link->tx_len >= link->stop_len) stop = 1;
+            } else {
+                /* SerialUSB drops writes while no host has the port open */
+                size_t got = board->transmit(board->sil, scratch, sizeof(scratch));
+                link->tx_discarded += got;
+            }
+        }
+        if (pl->log) log_row(pl, have_board && board->probe);
+        if (stop) return n + 1;
+    }
+    return n;
+}

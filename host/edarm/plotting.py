@@ -1,0 +1,110 @@
+"""Plots and CSV files for step tests and recordings. Files are written whole or not at all
+(temp file in the same folder, then os.replace)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+
+import numpy as np
+
+
+@contextlib.contextmanager
+def atomic_path(path: str, suffix: str = ""):
+    """Yield a temp path next to `path`; rename it over `path` only if the block succeeds."""
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".edarm-", suffix=suffix or os.path.splitext(path)[1], dir=folder)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def write_csv(path: str, columns: dict) -> None:
+    """columns: name -> 1-D array, all the same length; header row then one row per sample."""
+    names = list(columns)
+    arrays = [np.asarray(columns[n]) for n in names]
+    n = len(arrays[0]) if arrays else 0
+    if any(len(a) != n for a in arrays):
+        raise ValueError("write_csv: columns differ in length")
+    with atomic_path(path, ".csv") as tmp:
+        with open(tmp, "w", newline="") as fh:
+            fh.write(",".join(names) + "\n")
+            for i in range(n):
+                fh.write(",".join(_fmt(a[i]) for a in arrays) + "\n")
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (np.integer, int)):
+        return str(int(v))
+    v = float(v)
+    return repr(int(v)) if v.is_integer() and abs(v) < 1e15 else f"{v:.6g}"
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_step(path: str, result, title: str | None = None) -> None:
+    """Position and reference over time, drive below; metrics in the title."""
+    plt = _figure()
+    m = result.metrics
+    fig, (ax_pos, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(8, 6), height_ratios=(3, 1))
+    ax_pos.plot(result.t, result.r, "--", label="reference")
+    ax_pos.plot(result.t, result.y, label="position")
+    ax_pos.set_ylabel("counts")
+    ax_pos.legend(loc="best")
+    ax_pos.grid(True, alpha=0.3)
+
+    def show(v, fmt):
+        return "-" if v is None else fmt.format(v)
+
+    ax_pos.set_title(title or (
+        f"{result.joint} step {m['delta_counts']:+g} counts ({result.controller}): rise "
+        f"{show(m['rise_time_s'], '{:.3f}')} s, settle {show(m['settling_time_s'], '{:.3f}')} s, "
+        f"overshoot {show(m['overshoot_pct'], '{:.1f}')} %, ss error {m['steady_state_error_counts']:+.1f}"),
+        fontsize=9)
+    ax_u.plot(result.t, result.u, color="tab:red")
+    ax_u.set_ylabel("drive")
+    ax_u.set_xlabel("time (s)")
+    ax_u.grid(True, alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path, ".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    plt.close(fig)
+
+
+def plot_record(path: str, data: dict, joints, title: str = "recording") -> None:
+    """One panel per joint: position and reference (counts), drive on a twin axis.
+
+    data: as Arm.record() returns it: {"t": array, joint: {"pos", "ref", "drive": arrays}}."""
+    plt = _figure()
+    joints = list(joints)
+    fig, axes = plt.subplots(len(joints), 1, sharex=True, figsize=(8, 2.2 * len(joints) + 0.8), squeeze=False)
+    t = data["t"]
+    for ax, name in zip(axes[:, 0], joints):
+        ax.plot(t, data[name]["ref"], "--", label="ref")
+        ax.plot(t, data[name]["pos"], label="pos")
+        ax.set_ylabel(f"{name}\ncounts", fontsize=8)
+        ax.grid(True, alpha=0.3)
+        twin = ax.twinx()
+        twin.plot(t, data[name]["drive"], color="tab:red", alpha=0.5, linewidth=0.8)
+        twin.set_ylim(-1.05, 1.05)
+        twin.set_ylabel("drive", fontsize=8)
+    axes[0, 0].legend(loc="best", fontsize=8)
+    axes[0, 0].set_title(title, fontsize=9)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    with atomic_path(path, ".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    plt.close(fig)

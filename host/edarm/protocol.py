@@ -1,0 +1,497 @@
+"""Host side of the edarm wire protocol (docs/protocol.md is the specification).
+
+Public API (stable; the link is built on it):
+
+    crc16(data: bytes, crc: int = 0xFFFF) -> int
+    encode_frame(seq: int, command: str, *args, **joint_values) -> bytes
+        b"12 move base=1000*ABCD\\n"; joint_values become name=value pairs after *args.
+    encode_unframed(command: str) -> bytes          b"status\\n" (hello / status / help only)
+    next_seq(seq: int) -> int                        1..65535, wraps to 1
+    parse_line(line: bytes | str) -> Ok | Err | Hello | Telemetry | Fault | Event | Unframed | Corrupt
+        never raises on board output; a bad CRC gives Corrupt, a line without CRC Unframed.
+    Ok.status() -> Status                            for the reply to `status`
+    ERROR_CODES: dict[str, str]                      wire name -> meaning
+    JOINT_FAULTS, BOARD_FAULTS, JOINT_FLAGS: dict[int, str]   bit -> name
+    load_golden_vectors(path=None) -> list[GoldenVector]
+    load_golden_file(path=None) -> GoldenFile        fixture + vectors
+    ProtocolError(ValueError)                        bad arguments to the encoder
+
+Run `python -m edarm.protocol 5 move base=1000` to print a frame you can paste into a
+serial monitor (the CRC is computed for you).
+"""
+
+from __future__ import annotations
+
+import binascii
+import pathlib
+import sys
+from dataclasses import dataclass, field
+from typing import Iterable, Union
+
+PROTOCOL_VERSION = 1
+MAX_HOST_LINE = 159          # bytes before the terminator
+MAX_BOARD_LINE = 480         # terminator and CRC included
+SEQ_HISTORY = 16
+SEQ_MIN, SEQ_MAX = 1, 65535
+
+# Wire name -> meaning. Same order and names as ErrorCode in firmware/core/board_control.h
+# (a test checks both, and the table in docs/protocol.md).
+ERROR_CODES: dict[str, str] = {
+    "E_CRC": "frame integrity check failed (missing, malformed or wrong CRC); not applied",
+    "E_SEQ": "unexpected sequence number; not applied (detail: expected=N)",
+    "E_TOO_LONG": "line longer than the maximum; discarded whole, not applied",
+    "E_SYNTAX": "malformed frame or arguments; not applied",
+    "E_UNKNOWN": "unknown command; not applied",
+    "E_JOINT": "unknown or repeated joint name; not applied",
+    "E_RANGE": "target outside the soft limits; refused, not clamped",
+    "E_NOT_HOMED": "absolute move on a joint that is not homed",
+    "E_FAULT": "a fault is latched on the joint or board; clear first",
+    "E_ESTOP": "e-stop latched; clear first",
+    "E_BUSY": "joint is homing or the queue is streaming",
+    "E_QUEUE_FULL": "setpoint queue has no free slot",
+    "E_VALUE": "numeric argument outside its allowed range",
+}
+
+JOINT_FAULTS: dict[int, str] = {
+    1 << 0: "STALL",
+    1 << 1: "FOLLOWING",
+    1 << 2: "ENCODER",
+    1 << 3: "OVERCURRENT",
+    1 << 4: "LIMIT_SWITCH",
+    1 << 5: "HOMING_TIMEOUT",
+}
+BOARD_FAULTS: dict[int, str] = {
+    1 << 0: "ESTOP",
+    1 << 1: "HOST_TIMEOUT",
+}
+JOINT_FLAGS: dict[int, str] = {
+    1 << 0: "HOMED",
+    1 << 1: "MOVING",
+    1 << 2: "SATURATED",
+    1 << 3: "IN_DEADBAND",
+    1 << 4: "AT_LIMIT",
+}
+CONTROLLERS = ("off", "adrc", "pd")
+HOMING_STATES = ("not_homed", "seeking", "backing_off", "approaching", "parking", "homed", "failed")
+RESET_CAUSES = ("power_on", "watchdog", "software", "user")
+UNFRAMED_COMMANDS = ("hello", "status", "help")
+COMMANDS = ("hello", "status", "help", "move", "step", "ctl", "pd", "home", "stop", "estop",
+            "clear", "telem", "q", "qclear")
+
+GOLDEN_PATH = pathlib.Path(__file__).resolve().parents[2] / "tests" / "golden" / "protocol_vectors.txt"
+
+
+class ProtocolError(ValueError):
+    """An argument that cannot be put on the wire (the frame would be refused)."""
+
+
+def crc16(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor)."""
+    return binascii.crc_hqx(bytes(data), crc)
+
+
+def next_seq(seq: int) -> int:
+    return SEQ_MIN if seq >= SEQ_MAX else seq + 1
+
+
+def _arg_text(value) -> str:
+    if isinstance(value, bool):
+        raise ProtocolError(f"boolean argument {value!r} has no wire form")
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if value != value or value in (float("inf"), float("-inf")):
+            raise ProtocolError(f"argument {value!r} is not a finite number")
+        return format(value, ".7g")
+    text = str(value)
+    if not text or any(c in text for c in " \t\r\n*") or not text.isascii():
+        raise ProtocolError(f"argument {text!r} must be non-empty printable ASCII without spaces or '*'")
+    return text
+
+
+def encode_frame(seq: int, command: str, *args, **joint_values) -> bytes:
+    """One host frame, terminator included: b'<seq> <command> [args]*<CRC>\\n'."""
+    if not isinstance(seq, int) or not SEQ_MIN <= seq <= SEQ_MAX:
+        raise ProtocolError(f"sequence number {seq!r} outside {SEQ_MIN}..{SEQ_MAX}")
+    parts = [str(seq), _arg_text(command)]
+    parts += [_arg_text(a) for a in args]
+    parts += [f"{_arg_text(name)}={_arg_text(v)}" for name, v in joint_values.items()]
+    body = " ".join(parts).encode("ascii")
+    line = body + b"*%04X" % crc16(body)
+    if len(line) > MAX_HOST_LINE:
+        raise ProtocolError(f"frame is {len(line)} bytes, the board takes at most {MAX_HOST_LINE}")
+    return line + b"\n"
+
+
+def encode_unframed(command: str) -> bytes:
+    """A read-only command as a person types it (no seq, no CRC)."""
+    if command not in UNFRAMED_COMMANDS:
+        raise ProtocolError(f"only {', '.join(UNFRAMED_COMMANDS)} may be sent without seq and CRC")
+    return command.encode("ascii") + b"\n"
+
+
+# ---------------------------------------------------------------------------------------
+# Board lines -> typed objects
+
+
+def _seq(token: str) -> int | None:
+    return None if token == "-" else int(token)
+
+
+def _pairs(tokens: Iterable[str]) -> tuple[dict[str, str], dict[str, str]]:
+    """key=value pairs and joint groups (name:v1,v2,...)."""
+    fields: dict[str, str] = {}
+    joints: dict[str, str] = {}
+    for tok in tokens:
+        if "=" in tok:
+            k, v = tok.split("=", 1)
+            fields[k] = v
+        elif ":" in tok:
+            k, v = tok.split(":", 1)
+            joints[k] = v
+        else:
+            raise ValueError(f"token {tok!r} is neither key=value nor joint:values")
+    return fields, joints
+
+
+def bit_names(bits: int, table: dict[int, str]) -> list[str]:
+    """Names of the set bits (unknown bits as BIT<n>)."""
+    out = []
+    for i in range(16):
+        if bits & (1 << i):
+            out.append(table.get(1 << i, f"BIT{i}"))
+    return out
+
+
+@dataclass(frozen=True)
+class JointState:
+    name: str
+    position: int          # counts
+    target: int            # final target of the current move (counts)
+    reference: int         # reference this tick (counts, rounded)
+    drive: float           # applied drive -1..1
+    current_a: float
+    controller: str        # off | adrc | pd
+    homing: str            # one of HOMING_STATES
+    faults: int            # JOINT_FAULTS bits
+    flags: int             # JOINT_FLAGS bits
+
+    @property
+    def homed(self) -> bool:
+        return bool(self.flags & 1)
+
+    @property
+    def moving(self) -> bool:
+        return bool(self.flags & 2)
+
+    @property
+    def fault_names(self) -> list[str]:
+        return bit_names(self.faults, JOINT_FAULTS)
+
+
+@dataclass(frozen=True)
+class Status:
+    tick: int
+    board_faults: int
+    overruns: int
+    queue_free: int
+    queue_depth: int
+    queue_applied: int
+    frames_applied: int
+    link: dict             # crc, seqe, dup, long, rdrop, tskip (board-side link counters)
+    joints: tuple          # JointState, in board order
+    raw: bytes = b""
+
+    def joint(self, name: str) -> JointState:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(name)
+
+    @property
+    def board_fault_names(self) -> list[str]:
+        return bit_names(self.board_faults, BOARD_FAULTS)
+
+
+@dataclass(frozen=True)
+class Telemetry(Status):
+    """A periodic `t` line: the same fields as the reply to `status`."""
+
+
+STATUS_KEYS = ("tick", "bf", "ovr", "qf", "qd", "qa", "fa")
+LINK_KEYS = ("crc", "seqe", "dup", "long", "rdrop", "tskip")
+
+
+def _status_from(fields: dict[str, str], joints: dict[str, str], raw: bytes, cls=Status) -> Status:
+    missing = [k for k in STATUS_KEYS + LINK_KEYS if k not in fields]
+    if missing:
+        raise ValueError(f"status is missing {', '.join(missing)}")
+    js = []
+    for name, text in joints.items():
+        v = text.split(",")
+        if len(v) != 9:
+            raise ValueError(f"joint {name} has {len(v)} values, expected 9")
+        js.append(JointState(name, int(v[0]), int(v[1]), int(v[2]), float(v[3]), float(v[4]),
+                             v[5], v[6], int(v[7], 16), int(v[8], 16)))
+    return cls(
+        tick=int(fields["tick"]), board_faults=int(fields["bf"], 16), overruns=int(fields["ovr"]),
+        queue_free=int(fields["qf"]), queue_depth=int(fields["qd"]), queue_applied=int(fields["qa"]),
+        frames_applied=int(fields["fa"]), link={k: int(fields[k]) for k in LINK_KEYS},
+        joints=tuple(js), raw=raw)
+
+
+@dataclass(frozen=True)
+class Ok:
+    seq: int | None                    # None for a reply to an unframed command
+    fields: dict = field(default_factory=dict)
+    joints: dict = field(default_factory=dict)   # raw joint groups (status reply only)
+    raw: bytes = b""
+
+    def status(self) -> Status:
+        return _status_from(self.fields, self.joints, self.raw)
+
+
+@dataclass(frozen=True)
+class Err:
+    seq: int | None                    # None when the board could not trust the seq (E_CRC, E_TOO_LONG, ...)
+    code: str
+    detail: dict = field(default_factory=dict)
+    raw: bytes = b""
+
+    @property
+    def meaning(self) -> str:
+        return ERROR_CODES.get(self.code, "unknown error code")
+
+    def __str__(self) -> str:
+        extra = " ".join(f"{k}={v}" for k, v in self.detail.items())
+        return f"{self.code} ({self.meaning}){' ' + extra if extra else ''}"
+
+
+@dataclass(frozen=True)
+class Hello:
+    seq: int | None                    # None for a spontaneous hello (boot, port opened)
+    firmware: str
+    protocol: int
+    boot_id: int
+    reset_cause: str
+    config_hash: str
+    sample_period_s: float
+    telemetry_max_hz: int
+    queue_capacity: int
+    joints: tuple                      # joint names, board order
+    fields: dict = field(default_factory=dict)
+    raw: bytes = b""
+
+
+@dataclass(frozen=True)
+class Fault:
+    scope: str                         # joint name or "board"
+    name: str                          # JOINT_FAULTS / BOARD_FAULTS name
+    raw: bytes = b""
+
+
+@dataclass(frozen=True)
+class Event:
+    name: str                          # home | idle | watchdog | cleared
+    args: tuple = ()
+    raw: bytes = b""
+
+
+@dataclass(frozen=True)
+class Unframed:
+    """A line without a CRC suffix, or with a CRC but an unknown first word."""
+    text: str
+    reason: str = "no CRC"
+    raw: bytes = b""
+
+
+@dataclass(frozen=True)
+class Corrupt:
+    """A line whose CRC does not match: discard it (the host retransmits on its own timeout)."""
+    reason: str
+    raw: bytes = b""
+
+
+Parsed = Union[Ok, Err, Hello, Telemetry, Fault, Event, Unframed, Corrupt]
+
+
+def split_crc(line: bytes) -> tuple[bytes, int | None]:
+    """(body, crc) for b'body*ABCD'; crc None if the suffix is absent or malformed."""
+    star = line.rfind(b"*")
+    if star < 0 or len(line) - star != 5:
+        return line, None
+    digits = line[star + 1:]
+    if not all(c in b"0123456789ABCDEFabcdef" for c in digits):
+        return line, None
+    return line[:star], int(digits, 16)
+
+
+def parse_line(line: bytes | str) -> Parsed:
+    """One board line (terminator optional) -> typed object. Never raises."""
+    raw = line.encode("latin-1") if isinstance(line, str) else bytes(line)
+    text_line = raw.rstrip(b"\r\n")
+    body, crc = split_crc(text_line)
+    if crc is None:
+        return Unframed(text_line.decode("latin-1"), "no CRC", raw)
+    want = crc16(body)
+    if want != crc:
+        return Corrupt(f"CRC {crc:04X} != computed {want:04X}", raw)
+    try:
+        text = body.decode("ascii")
+        tok = text.split(" ")
+        kind = tok[0]
+        if kind == "ok":
+            fields, joints = _pairs(tok[2:])
+            return Ok(_seq(tok[1]), fields, joints, raw)
+        if kind == "err":
+            fields, _ = _pairs(tok[3:])
+            return Err(_seq(tok[1]), tok[2], fields, raw)
+        if kind == "hello":
+            f, _ = _pairs(tok[2:])
+            names = tuple(f["names"].split(",")) if f.get("names") else ()
+            if int(f["joints"]) != len(names):
+                raise ValueError("hello joints= does not match names=")
+            return Hello(_seq(tok[1]), f["fw"], int(f["proto"]), int(f["boot"], 16), f["reset"],
+                         f["config"], int(f["period_us"]) * 1e-6, int(f["tmax"]), int(f["queue"]),
+                         names, f, raw)
+        if kind == "t":
+            fields, joints = _pairs(tok[1:])
+            return _status_from(fields, joints, raw, Telemetry)
+        if kind == "fault":
+            if len(tok) != 3:
+                raise ValueError("fault line needs scope and name")
+            return Fault(tok[1], tok[2], raw)
+        if kind == "event":
+            return Event(tok[1], tuple(tok[2:]), raw)
+    except (ValueError, KeyError, IndexError, UnicodeDecodeError) as exc:
+        return Unframed(text_line.decode("latin-1"), f"malformed: {exc}", raw)
+    return Unframed(text_line.decode("latin-1"), "unknown line type", raw)
+
+
+# ---------------------------------------------------------------------------------------
+# Golden vectors (format: header of tests/golden/protocol_vectors.txt)
+
+
+@dataclass(frozen=True)
+class Step:
+    kind: str        # "send" | "tick" | "set" | "connect" | "disconnect"
+    data: bytes = b""          # send: bytes fed to the board
+    args: tuple = ()           # tick: (n,); set: (scope, field, value)
+    expect_lines: tuple = ()   # board lines (bytes, no terminator) expected after this step, in order
+    expect_calls: tuple = ()   # BoardControl calls expected after this step, in order
+
+
+@dataclass(frozen=True)
+class GoldenVector:
+    name: str
+    tags: tuple
+    boot_lines: tuple          # expected lines right after construction (empty = not checked)
+    steps: tuple
+    fixture: "GoldenFixture"
+
+
+@dataclass(frozen=True)
+class GoldenJoint:
+    name: str
+    soft_min: int
+    soft_max: int
+    homed: bool
+
+
+@dataclass(frozen=True)
+class GoldenFixture:
+    fields: dict               # fw, config, boot, reset, period_us, tmax, queue
+    joints: tuple              # GoldenJoint
+
+
+@dataclass(frozen=True)
+class GoldenFile:
+    fixture: GoldenFixture
+    vectors: tuple
+
+
+def load_golden_file(path: str | pathlib.Path | None = None) -> GoldenFile:
+    path = pathlib.Path(path) if path else GOLDEN_PATH
+    fixture_fields: dict = {}
+    joints: list = []
+    vectors: list = []
+    cur = None   # [name, tags, boot_lines, steps]
+
+    def close():
+        if cur is not None:
+            vectors.append(cur)
+
+    for lineno, raw in enumerate(path.read_bytes().split(b"\n"), 1):
+        line = raw.rstrip(b"\r")
+        if not line or line.startswith(b"#"):
+            continue
+        where = f"{path.name}:{lineno}"
+        if line.startswith(b"fixture "):
+            for tok in line.decode("ascii").split()[1:]:
+                k, v = tok.split("=", 1)
+                fixture_fields[k] = v
+        elif line.startswith(b"joint "):
+            _, name, lo, hi, homed = line.decode("ascii").split()
+            if homed not in ("homed", "not_homed"):
+                raise ValueError(f"{where}: joint state must be homed or not_homed")
+            joints.append(GoldenJoint(name, int(lo), int(hi), homed == "homed"))
+        elif line.startswith(b"vector "):
+            close()
+            words = line.decode("ascii").split()
+            cur = [words[1], tuple(words[2:]), [], []]
+        elif cur is None:
+            raise ValueError(f"{where}: directive outside a vector")
+        elif line.startswith(b">hex "):
+            cur[3].append(["send", bytes.fromhex(line[5:].decode("ascii")), (), [], []])
+        elif line.startswith(b"> "):
+            cur[3].append(["send", line[2:] + b"\n", (), [], []])
+        elif line.startswith(b"! "):
+            words = line[2:].decode("ascii").split()
+            if words[0] == "tick":
+                cur[3].append(["tick", b"", (int(words[1]),), [], []])
+            elif words[0] == "set":
+                k, v = words[2].split("=", 1)
+                cur[3].append(["set", b"", (words[1], k, v), [], []])
+            elif words[0] in ("connect", "disconnect"):
+                cur[3].append([words[0], b"", (), [], []])
+            else:
+                raise ValueError(f"{where}: unknown action {words[0]!r}")
+        elif line.startswith(b"< "):
+            (cur[3][-1][3] if cur[3] else cur[2]).append(line[2:])
+        elif line.startswith(b"= "):
+            if not cur[3]:
+                raise ValueError(f"{where}: expected call before any step")
+            cur[3][-1][4].append(line[2:].decode("ascii"))
+        else:
+            raise ValueError(f"{where}: cannot read {line[:40]!r}")
+    close()
+    fixture = GoldenFixture(fixture_fields, tuple(joints))
+    out = []
+    for name, tags, boot, steps in vectors:
+        out.append(GoldenVector(name, tags, tuple(boot),
+                                tuple(Step(k, d, a, tuple(el), tuple(ec)) for k, d, a, el, ec in steps),
+                                fixture))
+    return GoldenFile(fixture, tuple(out))
+
+
+def load_golden_vectors(path: str | pathlib.Path | None = None) -> list[GoldenVector]:
+    return list(load_golden_file(path).vectors)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """python -m edarm.protocol SEQ COMMAND [ARGS...]  -> prints the frame to paste."""
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) < 2 or not argv[0].isdigit():
+        print("usage: python -m edarm.protocol SEQ COMMAND [ARG...]   e.g. 2 move base=1000",
+              file=sys.stderr)
+        return 2
+    try:
+        sys.stdout.write(encode_frame(int(argv[0]), argv[1], *argv[2:]).decode("ascii"))
+    except ProtocolError as exc:
+        print(f"edarm.protocol: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

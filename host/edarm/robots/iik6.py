@@ -1,0 +1,250 @@
+"""6-DOF modular arm (seed 001): iterative inverse kinematics by sign change + bisection.
+
+Geometry (paper Table II, Craig's modified DH; joint limits Table I). Link lengths l1..l5 are
+not printed in the paper: they are parameters; the defaults below are assumptions of the
+same order as the modules in the paper's photos.
+
+Method (paper, with the corrections listed in docs/robots.md):
+  D = p + l5·a        wrist point (joint-5 origin), a = third column of R
+  B(θ1), C(θ1,θ2)     joint-3 base point and joint-4 point, C = B + l3·z3(θ1, θ2)
+  eq. 1  coplanarity of B, C, D, E:  z3 · ((D − B) × (E − D)) = 0  ->  tan θ2 (two branches)
+  eq. 2  ‖E‖(θ1) = |D − C|² − l4² = 0, scanned over θ1 for sign changes, then bisection
+  θ4 from the law of cosines in B-C-D, θ3 from the direction of D, θ5, θ6 from the
+  remaining rotation. Each (θ1, θ2) root gives two arm configurations (θ4 sign).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .chain import (DHLink, IKResult, SerialChain, evaluate_solutions, newton_ik, wrap_angle)
+
+DEG = math.pi / 180.0
+
+# Table I joint limits (degrees).
+JOINT_LIMITS_DEG = ((-160, 160), (-120, 95), (-160, 160), (-119, 119), (-119, 119), (-180, 180))
+
+
+@dataclasses.dataclass(frozen=True)
+class IIK6Params:
+    """Link lengths in metres (assumed defaults: not printed in the paper)."""
+
+    l1: float = 0.35   # base to shoulder height
+    l2: float = 0.08   # shoulder offset (a1)
+    l3: float = 0.35   # upper arm (d3)
+    l4: float = 0.30   # forearm (a4)
+    l5: float = 0.10   # wrist to tool point (−d6)
+
+
+def make_chain(params: IIK6Params = IIK6Params()) -> SerialChain:
+    p = params
+    lim = [(lo * DEG, hi * DEG) for lo, hi in JOINT_LIMITS_DEG]
+    links = [
+        DHLink(0.0, 0.0, p.l1, 0.0, qlim=lim[0]),
+        DHLink(p.l2, -90 * DEG, 0.0, -90 * DEG, qlim=lim[1]),
+        DHLink(0.0, -90 * DEG, p.l3, 0.0, qlim=lim[2]),
+        DHLink(0.0, -90 * DEG, 0.0, -90 * DEG, qlim=lim[3]),
+        DHLink(p.l4, 0.0, 0.0, 90 * DEG, qlim=lim[4]),
+        DHLink(0.0, -90 * DEG, -p.l5, 0.0, qlim=lim[5]),
+    ]
+    return SerialChain(links, "modified", name="iik6")
+
+
+def _rx_m90():
+    return np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])   # Rx(−90°)
+
+
+class IIK6Solver:
+    """All inverse-kinematics solutions of the 001 arm (up to 8), each with limit flags."""
+
+    name = "iik-bisection"
+
+    def __init__(self, params: IIK6Params = IIK6Params(), scan_points: int = 360,
+                 bisect_iters: int = 18):
+        self.params = params
+        self.chain = make_chain(params)
+        self.scan_points = scan_points
+        self.bisect_iters = bisect_iters
+
+    # ------------------------------------------------------------------ eq. 1 and eq. 2
+    def _error_function(self, theta1, D, E, branch):
+        """‖E‖ for θ1 on θ2 branch 0 or 1 (arrays, broadcast); also returns θ2."""
+        p = self.params
+        c1, s1 = np.cos(theta1), np.sin(theta1)
+        # B = (l2c1, l2s1, l1);  w = (D − B) × (E − D) written out to stay cheap.
+        bx, by, bz = p.l2 * c1, p.l2 * s1, p.l1
+        ux, uy, uz = D[0] - bx, D[1] - by, D[2] - bz
+        vx, vy, vz = E[0] - D[0], E[1] - D[1], E[2] - D[2]
+        wx, wy, wz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        # z3 = (c1c2, s1c2, −s2): eq. 1 is c2(c1wx + s1wy) − s2wz = 0.
+        num = c1 * wx + s1 * wy
+        sgn = 1.0 - 2.0 * np.asarray(branch)
+        theta2 = np.arctan2(sgn * num, sgn * wz)
+        c2, s2 = np.cos(theta2), np.sin(theta2)
+        ex, ey, ez = ux - p.l3 * c1 * c2, uy - p.l3 * s1 * c2, uz + p.l3 * s2
+        return ex * ex + ey * ey + ez * ez - p.l4 ** 2, theta2
+
+    def _roots(self, D, E):
+        """All (θ1, θ2) roots of eq. 1 + eq. 2 on both θ2 branches.
+
+        Brackets come from sign changes of ‖E‖ on a uniform θ1 grid; a pair of roots closer
+        than one grid cell shows no sign change, so every local minimum of |‖E‖| without
+        one is split at the extremum found by golden-section search. Brackets are then
+        narrowed by bisection and finished with secant steps (all brackets at once)."""
+        n = self.scan_points
+        grid1 = np.linspace(-math.pi, math.pi, n + 1)
+        scale = self.params.l4 ** 2
+        # Both θ2 branches side by side: rows of (2, n+1).
+        grid = np.stack([grid1, grid1])
+        branch_grid = np.array([[0.0], [1.0]])
+        f, _ = self._error_function(grid, D, E, branch_grid)
+        sign = np.sign(f)
+        br, idx = np.nonzero(sign[:, :-1] * sign[:, 1:] <= 0)
+        lo, hi, bb = [grid1[idx]], [grid1[idx + 1]], [br.astype(float)]
+        af = np.abs(f)
+        k = np.arange(1, n)
+        mask = ((sign[:, k - 1] == sign[:, k]) & (sign[:, k] == sign[:, k + 1])
+                & (af[:, k] <= af[:, k - 1]) & (af[:, k] <= af[:, k + 1]))
+        eb, ek = np.nonzero(mask)
+        if ek.size:
+            ext = k[ek]
+            ebf = eb.astype(float)
+            t_ext = self._golden_extremum(grid1[ext - 1], grid1[ext + 1], D, E, ebf,
+                                          sign[eb, ext])
+            f_ext, _ = self._error_function(t_ext, D, E, ebf)
+            split = np.sign(f_ext) != sign[eb, ext]
+            ext, t_ext, ebf = ext[split], t_ext[split], ebf[split]
+            lo += [grid1[ext - 1], t_ext]
+            hi += [t_ext, grid1[ext + 1]]
+            bb += [ebf, ebf]
+        lo, hi, bb = np.concatenate(lo), np.concatenate(hi), np.concatenate(bb)
+        if not lo.size:
+            return []
+        flo, _ = self._error_function(lo, D, E, bb)
+        for _ in range(self.bisect_iters):
+            mid = 0.5 * (lo + hi)
+            fm, _ = self._error_function(mid, D, E, bb)
+            left = np.sign(fm) == np.sign(flo)
+            lo, flo, hi = np.where(left, mid, lo), np.where(left, fm, flo), np.where(left, hi, mid)
+        fhi, _ = self._error_function(hi, D, E, bb)
+        for _ in range(3):                           # secant polish inside the bracket
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cand = hi - fhi * (hi - lo) / (fhi - flo)
+            cand = np.where(np.isfinite(cand), cand, hi)   # converged: f equal
+            lo, flo = hi, fhi
+            hi = cand
+            fhi, _ = self._error_function(hi, D, E, bb)
+        fr, t2 = self._error_function(hi, D, E, bb)
+        # A sign change across a branch discontinuity is not a root: |‖E‖| stays large.
+        good = np.abs(fr) < 1e-9 * scale
+        return list(zip(hi[good].tolist(), t2[good].tolist()))
+
+    def _golden_extremum(self, a, b, D, E, branch, sign):
+        """Vectorised golden-section search for the minimum of sign·‖E‖ on [a, b]."""
+        g = (math.sqrt(5) - 1) / 2
+        a, b = np.array(a, dtype=float), np.array(b, dtype=float)
+        for _ in range(24):
+            c, d = b - g * (b - a), a + g * (b - a)
+            fc, _ = self._error_function(c, D, E, branch)
+            fd, _ = self._error_function(d, D, E, branch)
+            keep_left = sign * fc < sign * fd
+            b = np.where(keep_left, d, b)
+            a = np.where(keep_left, a, c)
+        return 0.5 * (a + b)
+
+    # ------------------------------------------------------------------ θ3..θ6
+    def _complete(self, theta1, theta2, T, q_prev):
+        """The two arm configurations for one (θ1, θ2) root."""
+        p = self.params
+        chain = self.chain
+        q12 = np.array([theta1, theta2, 0, 0, 0, 0])
+        A = chain.link_transforms(q12)
+        F = A[0] @ A[1]
+        F[:3, :3] = F[:3, :3] @ _rx_m90()          # α2 = −90°, a2 = 0: frame before Rz(θ3)
+        D = T[:3, 3] + p.l5 * T[:3, 2]
+        P = F[:3, :3].T @ (D - F[:3, 3])
+        c4 = np.clip((P[2] - p.l3) / p.l4, -1.0, 1.0)
+        rho = math.hypot(P[0], P[1])
+        out = []
+        for sgn in (1.0, -1.0):
+            if rho < 1e-12:                          # D on the joint-3 axis: θ3 free
+                theta3 = q_prev[2] if q_prev is not None else 0.0
+            else:
+                theta3 = math.atan2(sgn * P[1], sgn * P[0])
+            theta4 = math.atan2(sgn * rho / p.l4, c4)
+            q = np.array([theta1, theta2, theta3, theta4, 0.0, 0.0])
+            A = chain.link_transforms(q)
+            T04 = A[0] @ A[1] @ A[2] @ A[3]
+            M = T04[:3, :3].T @ T[:3, :3]
+            psi = math.atan2(-M[0, 2], M[1, 2])      # ψ = θ5 + 90°
+            cz, sz = math.cos(psi), math.sin(psi)
+            Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1.0]])
+            N = _rx_m90().T @ Rz.T @ M
+            theta5 = psi - 90 * DEG
+            theta6 = math.atan2(N[1, 0], N[0, 0])
+            out.append(wrap_angle(np.array([theta1, theta2, theta3, theta4, theta5, theta6])))
+            if rho < 1e-12:
+                break
+        return out
+
+    def solve(self, T, q_prev=None) -> IKResult:
+        T = np.asarray(T, dtype=float)
+        p = self.params
+        E = T[:3, 3]
+        D = E + p.l5 * T[:3, 2]
+        candidates = []
+        roots = self._roots(D, E)
+        for t1, t2 in roots:
+            candidates += self._complete(t1, t2, T, q_prev)
+        sols = evaluate_solutions(self.chain, candidates, T, tol_position=1e-7,
+                                  tol_orientation=1e-7)
+        return IKResult(sols, solver=self.name, info={"roots": len(roots)})
+
+
+class NewtonSolver:
+    """Pseudo-inverse Newton-Raphson baseline (one solution per seed)."""
+
+    name = "newton-pinv"
+
+    def __init__(self, chain: SerialChain, tol: float = 1e-5, max_iter: int = 100):
+        self.chain = chain
+        self.tol = tol
+        self.max_iter = max_iter
+
+    def solve(self, T, q_seed) -> IKResult:
+        q, ok, it = newton_ik(self.chain, T, q_seed, tol=self.tol, max_iter=self.max_iter)
+        sols = evaluate_solutions(self.chain, [q], T, tol_position=self.tol,
+                                  tol_orientation=self.tol) if ok else []
+        return IKResult(sols, solver=self.name, iterations=it)
+
+
+def multistart_newton(chain: SerialChain, T, starts: int, rng: np.random.Generator,
+                      tol: float = 1e-10) -> list[np.ndarray]:
+    """Brute force: Newton from many random seeds over the full circle, distinct solutions."""
+    found: list[np.ndarray] = []
+    for seed in rng.uniform(-math.pi, math.pi, size=(starts, chain.n)):
+        q, ok, _ = newton_ik(chain, T, seed, tol=tol, max_iter=60)
+        if not ok:
+            continue
+        q = wrap_angle(q)
+        if not any(np.linalg.norm(wrap_angle(q - f)) < 1e-6 for f in found):
+            found.append(q)
+    return found
+
+
+def path_solutions(solver: IIK6Solver, poses, q_start):
+    """Follow a path of poses choosing, at each pose, the in-limit solution nearest to the
+    previous one (the paper's selection rule). Returns (n, 6) joints; raises if a pose
+    has no in-limit solution."""
+    q_prev = np.asarray(q_start, dtype=float)
+    out = []
+    for k, T in enumerate(poses):
+        best = solver.solve(T, q_prev).nearest(q_prev)
+        if best is None:
+            raise ValueError(f"iik6 path: pose {k} has no solution inside the joint limits")
+        q_prev = best.q
+        out.append(best.q)
+    return np.array(out)

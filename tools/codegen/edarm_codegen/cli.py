@@ -1,0 +1,190 @@
+"""`edarm-design`: design, inspect and emit the controller gains for the robot config.
+
+Exit codes follow host/edarm/errors.py: 0 ok, 2 bad usage or bad input (nothing written),
+1 a check failed (`emit --check` found a stale or missing header).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pathlib
+import sys
+
+from edarm.errors import EXIT_OK, EXIT_REFUSED, EXIT_USAGE
+
+from .config import DEFAULT_CONFIG, ConfigError, load_config, ziegler_nichols_pd
+
+PROG = "edarm-design"
+
+
+class _Usage(Exception):
+    """Bad input discovered after argparse (one line, exit 2)."""
+
+
+def _load(path):
+    cfg = load_config(path)
+    for w in cfg.warnings:
+        print(f"{PROG}: warning: {w}", file=sys.stderr)
+    return cfg
+
+
+def _selected(cfg, designs, joint):
+    if joint is None:
+        return list(zip(cfg.joints, designs))
+    if joint not in cfg.joint_names:
+        raise _Usage(f"{cfg.path}: --joint: no joint named {joint!r} (joints: {', '.join(cfg.joint_names)})")
+    return [(j, d) for j, d in zip(cfg.joints, designs) if j.name == joint]
+
+
+def cmd_design(args) -> int:
+    from .design import design_config
+
+    cfg = _load(args.config)
+    designs = design_config(cfg)
+    rows = _selected(cfg, designs, args.joint)
+    if args.json:
+        out = {"Ts": cfg.board.sample_period_s, "config_hash": cfg.config_hash,
+               "joints": [d.to_json() for _, d in rows]}
+        print(json.dumps(out, indent=2))
+        return EXIT_OK
+    T = cfg.board.sample_period_s
+    print(f"{cfg.robot}  T = {T:g} s ({cfg.board.sample_rate_hz} Hz)  config hash {cfg.config_hash}")
+    hdr = (f"{'joint':<12} {'method':<11} {'w0':>6} {'wc':>5} {'b0':>9} {'beta1':>7} {'beta2':>9} {'beta3':>11}"
+           f" {'kp':>7} {'kd':>5} {'w0*T':>6} {'observer pole (x3)':>18} {'Ts 2%':>7} {'PD kp':>8} {'PD td':>7}")
+    print(hdr)
+    print("-" * len(hdr))
+    for j, d in rows:
+        poles = d.observer_poles
+        triple = all(abs(p - poles[0]) < 1e-12 for p in poles)
+        pole_txt = f"{poles[0].real:.9f}" if triple else " ".join(f"{p:.4g}" for p in poles)
+        print(f"{j.name:<12} {d.method:<11} {d.omega_o:>6g} {d.omega_c:>5g} {d.b0:>9g} {d.beta[0]:>7g} {d.beta[1]:>9g}"
+              f" {d.beta[2]:>11g} {d.kp:>7g} {d.kd:>5g} {d.omega_o_T:>6.3g} {pole_txt:>18} {d.predicted_settling_s:>6.3f}s"
+              f" {d.pd_kp:>8.4g} {d.pd_td:>7.4g}")
+    print("Ts 2% = 5.83/wc (critically damped prediction); observer pole expected at "
+          "(1-w0T/2)/(1+w0T/2) for tustin, exp(-w0T) for zoh_current.")
+    return EXIT_OK
+
+
+def cmd_emit(args) -> int:
+    from .header import render_header, write_atomic
+
+    cfg = _load(args.config)
+    text = render_header(cfg)
+    out = pathlib.Path(args.output)
+    if args.check:
+        try:
+            current = out.read_text(encoding="ascii")
+        except FileNotFoundError:
+            print(f"{PROG}: {out}: missing (run: {PROG} emit {args.config} -o {out})", file=sys.stderr)
+            return EXIT_REFUSED
+        except (OSError, UnicodeDecodeError) as exc:
+            print(f"{PROG}: {out}: cannot read: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+        if current != text:
+            print(f"{PROG}: {out}: stale, differs from what {args.config} produces "
+                  f"(config hash {cfg.config_hash}; run: {PROG} emit {args.config} -o {out})", file=sys.stderr)
+            return EXIT_REFUSED
+        print(f"{out}: up to date (config hash {cfg.config_hash})")
+        return EXIT_OK
+    write_atomic(out, text)
+    print(f"wrote {out} (config hash {cfg.config_hash}, {len(cfg.joints)} joints)")
+    return EXIT_OK
+
+
+def _positive(name):
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(v) or v <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
+        return v
+    return parse
+
+
+def cmd_zn(args) -> int:
+    kp, td = ziegler_nichols_pd(args.ku, args.tu)
+    if args.json:
+        print(json.dumps({"kp": kp, "td": td}))
+    else:
+        print(f"Ziegler-Nichols PD (Table 4.1): Ku = {args.ku:g}, Tu = {args.tu:g} s  =>  Kp = 0.8 Ku = {kp:g},"
+              f" Td = Tu/8 = {td:g} s")
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    from .plots import plot_config
+
+    cfg = _load(args.config)
+    written = plot_config(cfg, pathlib.Path(args.output), joint=args.joint)
+    for p in written:
+        print(f"wrote {p}")
+    return EXIT_OK
+
+
+def cmd_paper(args) -> int:
+    from .paper import report_eq427
+
+    print(report_eq427(json_out=args.json))
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=PROG, description="ESO/ADRC and PD gain design and C-header generation "
+                                "for the ED-7220C controller (docs/design.md).")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    d = sub.add_parser("design", help="per-joint gains, discrete observer poles, predicted settling time")
+    d.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="robot TOML (default: %(default)s)")
+    d.add_argument("--joint", help="only this joint")
+    d.add_argument("--json", action="store_true", help="machine-readable output")
+    d.set_defaults(func=cmd_design)
+
+    e = sub.add_parser("emit", help="write the firmware gains header (atomically)")
+    e.add_argument("config", help="robot TOML")
+    e.add_argument("-o", "--output", required=True, help="header path, e.g. firmware/core/generated/edarm_gains.h")
+    e.add_argument("--check", action="store_true", help="do not write; exit 1 if the header is missing or stale")
+    e.set_defaults(func=cmd_emit)
+
+    z = sub.add_parser("zn", help="Ziegler-Nichols PD gains from the ultimate gain and period (Table 4.1)")
+    z.add_argument("--ku", required=True, type=_positive("--ku"), help="ultimate gain Ku")
+    z.add_argument("--tu", required=True, type=_positive("--tu"), help="ultimate period Tu (s)")
+    z.add_argument("--json", action="store_true")
+    z.set_defaults(func=cmd_zn)
+
+    pl = sub.add_parser("plot", help="step and Bode plots (PNG) of each joint's designed loop")
+    pl.add_argument("config", help="robot TOML")
+    pl.add_argument("-o", "--output", required=True, help="output folder")
+    pl.add_argument("--joint", help="only this joint")
+    pl.set_defaults(func=cmd_plot)
+
+    pe = sub.add_parser("paper-eq427", help="show that the paper's printed eq. 4.27 coefficients are no Tustin ESO")
+    pe.add_argument("--json", action="store_true")
+    pe.set_defaults(func=cmd_paper)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:  # already "<file>: <field>: <reason>"
+        print(str(exc), file=sys.stderr)
+        return EXIT_USAGE
+    except _Usage as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        print(f"{PROG}: {getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

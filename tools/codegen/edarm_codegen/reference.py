@@ -1,0 +1,233 @@
+"""Python reference of the firmware's discrete joint controller (shared spec B), sample by sample.
+
+This is the test oracle the C++ controller is checked against (tests/golden/controller_run.csv).
+It is written with plain Python floats and explicit loops, in the same operation order as the
+C++ code is expected to use, so it is bit-for-bit deterministic on every machine.
+`float32=True` rounds every intermediate to float32, which approximates the firmware's
+arithmetic and lets the golden generator check that its comparison tolerance is enough.
+
+Per tick (spec B):
+  ADRC  1. z = x + lc*(y - x1)
+        2. u0 = 0 if |r - y| < deadband else (kp*(r - z1) - kd*z2 - z3) * inv_b0
+        3. u = clamp(u0, ±drive_limit)            (the board may override u; pass the applied value)
+        4. x = phi*x + gamma_u*u_applied + gamma_y*y
+  PD    e = r - y; u0 = kp*e + kd_discrete*(e - e_prev); e_prev = e; u = clamp(u0)
+  Off   u = 0; the observer is not updated outside ADRC.
+  Bumpless ADRC enable / observer reset: x = [y, 0, -b0*u_last] (u_last = last applied drive).
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+OFF, ADRC, PD = "off", "adrc", "pd"
+
+# Spec B comparison tolerances for float32 firmware vs this float64 reference (open loop replay).
+U_ABS_TOL = 1e-4
+U_REL_TOL = 1e-4
+STATE_REL_TOL = 1e-4
+
+
+def state_tolerance(coeffs: "ControllerCoefficients", z_ref) -> tuple:
+    """|dz_i| allowed: 1e-4 relative, plus an absolute floor equal to U_ABS_TOL of drive mapped
+    back through the control law u = (kp*(r - z1) - kd*z2 - z3)/b0, i.e. b0*U_ABS_TOL/(kp, kd, 1).
+    (A pure relative bound is meaningless for z2 and z3, which cross zero; and an error of
+    b0*du in z3 is what a du bias in the logged drive alone produces.)"""
+    floor = coeffs.b0 * U_ABS_TOL
+    return (STATE_REL_TOL * abs(z_ref[0]) + floor / coeffs.kp,
+            STATE_REL_TOL * abs(z_ref[1]) + floor / coeffs.kd,
+            STATE_REL_TOL * abs(z_ref[2]) + floor)
+
+
+def _f32(v: float) -> float:
+    return struct.unpack("f", struct.pack("f", v))[0]
+
+
+def _ident(v: float) -> float:
+    return v
+
+
+@dataclass(frozen=True)
+class ControllerCoefficients:
+    """Exactly what the firmware's AdrcGains + PdGains hold for one joint."""
+
+    method: int            # 0 Tustin, 1 ZOH-current
+    kp: float
+    kd: float
+    b0: float
+    inv_b0: float
+    deadband_counts: float
+    drive_limit: float
+    pd_kp: float
+    pd_kd_discrete: float
+    phi: tuple             # 3 rows of 3
+    gamma_u: tuple
+    gamma_y: tuple
+    lc: tuple
+
+    FIELDS = ("method", "kp", "kd", "b0", "inv_b0", "deadband_counts", "drive_limit", "pd_kp", "pd_kd_discrete")
+
+    @classmethod
+    def from_design(cls, d) -> "ControllerCoefficients":
+        """From a design.JointDesign."""
+        e = d.eso
+        return cls(method=d.method_code, kp=float(d.kp), kd=float(d.kd), b0=float(d.b0), inv_b0=float(d.inv_b0),
+                   deadband_counts=float(d.deadband_counts), drive_limit=float(d.drive_limit),
+                   pd_kp=float(d.pd_kp), pd_kd_discrete=float(d.pd_kd_discrete),
+                   phi=tuple(tuple(float(v) for v in row) for row in e.phi),
+                   gamma_u=tuple(float(v) for v in e.gamma_u), gamma_y=tuple(float(v) for v in e.gamma_y),
+                   lc=tuple(float(v) for v in e.lc))
+
+    def numbers(self) -> list[float]:
+        """Gains-file order (after the joint column): method kp kd b0 inv_b0 deadband drive_limit
+        pd_kp pd_kd_discrete phi00..phi22 gu0..2 gy0..2 lc0..2."""
+        out = [float(getattr(self, f)) for f in self.FIELDS]
+        for row in self.phi:
+            out.extend(row)
+        out.extend(self.gamma_u)
+        out.extend(self.gamma_y)
+        out.extend(self.lc)
+        return out
+
+    @classmethod
+    def from_numbers(cls, nums) -> "ControllerCoefficients":
+        nums = [float(v) for v in nums]
+        if len(nums) != 27:
+            raise ValueError(f"expected 27 numbers after the joint index, got {len(nums)}")
+        if nums[0] not in (0.0, 1.0):
+            raise ValueError(f"method must be 0 or 1, got {nums[0]:g}")
+        head = dict(zip(cls.FIELDS, nums[:9]))
+        head["method"] = int(head["method"])
+        r = nums[9:]
+        return cls(phi=(tuple(r[0:3]), tuple(r[3:6]), tuple(r[6:9])), gamma_u=tuple(r[9:12]),
+                   gamma_y=tuple(r[12:15]), lc=tuple(r[15:18]), **head)
+
+    def rounded_to_float32(self) -> "ControllerCoefficients":
+        """What the firmware actually holds: every coefficient rounded to float32."""
+        nums = self.numbers()
+        return ControllerCoefficients.from_numbers([nums[0]] + [_f32(v) for v in nums[1:]])
+
+
+class ReferenceController:
+    """One joint's controller state machine. Call an event method (if any), then tick()."""
+
+    def __init__(self, coeffs: ControllerCoefficients, float32: bool = False, offset_form: bool = False):
+        self.c = coeffs.rounded_to_float32() if float32 else coeffs
+        self.offset_form = offset_form
+        self._r = _f32 if float32 else _ident
+        self.mode = OFF
+        self.x = [0.0, 0.0, 0.0]
+        self.z = [0.0, 0.0, 0.0]
+        self.e_prev = 0.0
+        self.u_last = 0.0
+        self.y_base = 0.0   # offset form only: the measurement x[0] is relative to
+
+    # ---------------------------------------------------------------- mode changes
+    def enable_adrc(self, y: float) -> None:
+        """Bumpless switch into ADRC (Herbst): observer starts at [y, 0, -b0*u_last]."""
+        self.mode = ADRC
+        self.reset_observer(y)
+
+    def reset_observer(self, y: float) -> None:
+        R = self._r
+        x3 = R(-R(self.c.b0 * self.u_last))
+        if self.offset_form:
+            self.y_base = float(y)
+            self.x = [0.0, 0.0, x3]
+        else:
+            self.x = [R(float(y)), 0.0, x3]
+
+    def enable_pd(self, r: float, y: float) -> None:
+        """Switch into PD with e_prev = r - y, so the derivative term does not kick."""
+        self.mode = PD
+        self.e_prev = self._r(float(r) - float(y))
+
+    def set_off(self) -> None:
+        self.mode = OFF
+
+    def event(self, name: str, r: float, y: float) -> None:
+        if name == "adrc":
+            self.enable_adrc(y)
+        elif name == "reset":
+            self.reset_observer(y)
+        elif name == "pd":
+            self.enable_pd(r, y)
+        elif name == "off":
+            self.set_off()
+        elif name != "none":
+            raise ValueError(f"unknown event {name!r}")
+
+    # ---------------------------------------------------------------- per tick
+    def compute(self, r: float, y: float) -> float:
+        """Steps 1-3 (ADRC) or the PD law: the saturated drive to apply this tick."""
+        R, c = self._r, self.c
+        r, y = R(float(r)), float(y)
+        lim = c.drive_limit
+        if self.mode == ADRC:
+            x = self.x
+            if self.offset_form:  # x[0] is stored relative to y_base (see commit)
+                innov = R(R(y - self.y_base) - x[0])
+                z0_rel = R(x[0] + R(c.lc[0] * innov))
+                r_minus_z0 = R(R(r - self.y_base) - z0_rel)
+                z = [R(self.y_base + z0_rel)] + [R(x[i] + R(c.lc[i] * innov)) for i in (1, 2)]
+            else:
+                innov = R(y - x[0])
+                z = [R(x[i] + R(c.lc[i] * innov)) for i in range(3)]
+                r_minus_z0 = R(r - z[0])
+            self.z = z
+            err = R(r - y)
+            if abs(err) < c.deadband_counts:
+                u0 = 0.0
+            else:
+                law = R(R(R(c.kp * r_minus_z0) - R(c.kd * z[1])) - z[2])
+                u0 = R(law * c.inv_b0)
+        elif self.mode == PD:
+            e = R(r - y)
+            u0 = R(R(c.pd_kp * e) + R(c.pd_kd_discrete * R(e - self.e_prev)))
+            self.e_prev = e
+            self.z = [0.0, 0.0, 0.0]
+        else:
+            self.z = [0.0, 0.0, 0.0]
+            return 0.0
+        return min(max(u0, -lim), lim)
+
+    def commit(self, u_applied: float, y: float) -> None:
+        """Step 4: advance the observer with the drive the board really applied."""
+        R, c = self._r, self.c
+        u = R(float(u_applied)) if self.mode != OFF else 0.0
+        if self.mode == ADRC:
+            x, y = self.x, float(y)
+            if self.offset_form:
+                # The same update written about the measurement. phi*e1 + gamma_y = e1 for
+                # both methods (a constant position is tracked exactly), so
+                #   x' = y*e1 + phi*(x - y*e1) + gamma_u*u,
+                # and x1 is kept relative to y. In float32 this avoids cancelling two ~1e7
+                # products (phi20*x1 vs gamma_y2*y) and storing x1 ~ 1e4 with a 1e-3 ulp.
+                d = [R(x[0] - R(y - self.y_base)), x[1], x[2]]
+                gy_used = (0.0, 0.0, 0.0)
+                self.y_base = y
+            else:
+                d = x
+                gy_used = c.gamma_y
+            nxt = []
+            for i in range(3):  # summation order: phi row, then gamma_u, then gamma_y
+                acc = R(c.phi[i][0] * d[0])
+                acc = R(acc + R(c.phi[i][1] * d[1]))
+                acc = R(acc + R(c.phi[i][2] * d[2]))
+                acc = R(acc + R(c.gamma_u[i] * u))
+                acc = R(acc + R(gy_used[i] * y))
+                nxt.append(acc)
+            self.x = nxt
+        self.u_last = u
+
+    def observer_state(self) -> list:
+        """The observer state x in absolute counts (whatever the internal form)."""
+        if self.offset_form:
+            return [self.y_base + self.x[0], self.x[1], self.x[2]]
+        return list(self.x)
+
+    def tick(self, r: float, y: float) -> float:
+        u = self.compute(r, y)
+        self.commit(u, y)
+        return u
