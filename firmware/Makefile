@@ -26,6 +26,7 @@ endif
 WARN      := -Wall -Wextra -Werror -Wdouble-promotion
 HOST_STD  := -std=c++11 -fno-exceptions -fno-rtti
 HOST_FLAGS := $(HOST_STD) $(WARN) $(CORE_DEFS) -O2 -g -MMD -MP
+TEST_FLAGS := $(HOST_STD) -Wall -Wextra -Werror $(CORE_DEFS) -O2 -g -MMD -MP
 ARM_FLAGS := -std=gnu++11 -Os -mcpu=cortex-m3 -mthumb -fno-exceptions -fno-rtti \
              -ffunction-sections -fdata-sections $(WARN) $(CORE_DEFS) -MMD -MP
 
@@ -111,7 +112,7 @@ tests: $(TEST_BINS)
 	if [ $$fail -ne 0 ]; then echo "tests: FAILED" >&2; exit 1; fi; echo "tests: all passed"
 $(BUILD)/tests/%: tests/%.cpp $(HOST_OBJS)
 	@mkdir -p $(dir $@)
-	$(CXX) $(HOST_FLAGS) -Icore -Itests -o $@ $< $(HOST_OBJS)
+	$(CXX) $(TEST_FLAGS) -Icore -Itests -o $@ $< $(HOST_OBJS)
 
 clean:
 	rm -rf $(BUILD)

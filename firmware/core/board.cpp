@@ -42,6 +42,9 @@ Board::Joints::Joints() {
             jt.ctl.configure(jt.cfg->adrc, jt.cfg->pd);
             jt.sup.configure(jt.cfg->supervisor, kPeriod);
             jt.homing.configure(jt.cfg->homing, jt.cfg->motion, kPeriod);
+            // Controller kind from the config now; the first tick re-initialises it bumplessly
+            // at the measured position.
+            jt.ctl.select(static_cast<ControllerKind>(jt.cfg->initial_controller), 0.0f, 0.0f);
         }
         jt.motion = Motion::Hold;
         jt.profile_ticks = 0;
@@ -98,10 +101,11 @@ void Board::tick(const BoardInputs &in, BoardOutputs &out) {
         j.switch_closed = in.limit_switch[i];
     }
     if (!started_) {
-        // Power-up: hold wherever the arm is, with the configured controller.
+        // Power-up: hold wherever the arm is, with the configured controller (a command
+        // given through the API before the first tick keeps its motion).
         for (uint8_t i = 0; i < n; ++i) {
             Joint &j = joints_[i];
-            holdHere(j);
+            if (j.motion == Motion::Hold) holdHere(j);
             const float y = static_cast<float>(j.position);
             j.ctl.select(static_cast<ControllerKind>(j.cfg->initial_controller), y, y);
             j.sup.reset(j.switch_closed);
@@ -116,7 +120,9 @@ void Board::tick(const BoardInputs &in, BoardOutputs &out) {
     // 3. Host link: commands act on this tick's positions.
     serviceLink(in);
 
-    // 4. Host watchdog: silence after commanded motion => stop and hold, report.
+    // 4. Host watchdog: silence while commanded motion runs => stop and hold, report.
+    //    Armed by a motion command, disarmed once every joint is at rest again.
+    if (watchdog_armed_ && !anyMotion()) watchdog_armed_ = false;
     if (watchdog_armed_ && tick_ - last_host_tick_ > host_timeout_ticks_) {
         stopAll();
         board_faults_ |= kBoardFaultHostTimeout;
@@ -243,6 +249,13 @@ void Board::decelerate(Joint &j) {
     j.profile.planStop(j.reference, j.velocity, j.cfg->motion.max_accel_cps2);
     j.profile_ticks = 0;
     j.motion = Motion::Profile;
+}
+
+bool Board::anyMotion() const {
+    if (!player_.idle()) return true;
+    for (uint8_t i = 0; i < gains::kJointCount; ++i)
+        if (joints_[i].motion != Motion::Hold) return true;
+    return false;
 }
 
 void Board::stopAll() {

@@ -114,6 +114,7 @@ private:
     void decelerate(Joint &j);
     void latch(uint8_t index, uint16_t faults);
     void stopAll();
+    bool anyMotion() const;
     void updateMotion(uint8_t index, uint8_t queue_driven);
     void armWatchdog() { watchdog_armed_ = true; }
     void serviceLink(const BoardInputs &in);

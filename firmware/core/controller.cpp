@@ -4,7 +4,7 @@ namespace edarm {
 
 JointController::JointController()
     : adrc_(0), pd_kp_(0.0f), pd_kd_(0.0f), kind_(ControllerKind::Off), e_prev_(0.0f),
-      u_last_(0.0f), in_deadband_(false), saturated_(false) {
+      u_last_(0.0f), y_base_(0.0f), in_deadband_(false), saturated_(false) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = 0.0f;
         z_[i] = 0.0f;
@@ -38,15 +38,18 @@ void JointController::select(ControllerKind kind, float r, float y) {
 }
 
 void JointController::resetObserver(float y) {
-    x_[0] = y;
+    y_base_ = y;
+    x_[0] = 0.0f;   // relative to y_base_: the estimate starts at the measurement
     x_[1] = 0.0f;
-    x_[2] = adrc_ ? -adrc_->b0 * u_last_ : 0.0f;
+    x_[2] = adrc_ ? -(adrc_->b0 * u_last_) : 0.0f;
 }
 
 void JointController::shiftPosition(float delta) {
-    x_[0] += delta;
+    y_base_ += delta;   // x_[0] is relative, so the whole estimate moves with the count
     z_[0] += delta;
 }
+
+float JointController::observerPosition() const { return y_base_ + x_[0]; }
 
 float JointController::clampDrive(float u0) {
     const float limit = adrc_->drive_limit;
@@ -69,8 +72,13 @@ float JointController::compute(float r, float y) {
     switch (kind_) {
     case ControllerKind::Adrc: {
         const gains::EsoCoefficients &e = adrc_->eso;
-        const float innovation = y - x_[0];
-        for (int i = 0; i < 3; ++i) z_[i] = x_[i] + e.lc[i] * innovation;
+        // Offset form (see commit): x_[0] is relative to y_base_, the previous measurement.
+        const float innovation = (y - y_base_) - x_[0];
+        const float z0_rel = x_[0] + e.lc[0] * innovation;
+        const float r_minus_z0 = (r - y_base_) - z0_rel;
+        z_[0] = y_base_ + z0_rel;
+        z_[1] = x_[1] + e.lc[1] * innovation;
+        z_[2] = x_[2] + e.lc[2] * innovation;
         const float error = r - y;
         float u0;
         if ((error < 0.0f ? -error : error) < adrc_->deadband_counts) {
@@ -78,7 +86,7 @@ float JointController::compute(float r, float y) {
             u0 = 0.0f;
             in_deadband_ = true;
         } else {
-            u0 = (adrc_->kp * (r - z_[0]) - adrc_->kd * z_[1] - z_[2]) * adrc_->inv_b0;
+            u0 = ((adrc_->kp * r_minus_z0 - adrc_->kd * z_[1]) - z_[2]) * adrc_->inv_b0;
         }
         return clampDrive(u0);
     }
@@ -100,11 +108,21 @@ void JointController::commit(float u_applied, float y) {
         for (int i = 0; i < 3; ++i) z_[i] = 0.0f;
         return;
     }
+    // Spec B step 4, x' = phi*x + gamma_u*u + gamma_y*y, written about the measurement:
+    // phi*e1 + gamma_y = e1 for both discretizations (a constant position is tracked
+    // exactly), so x' = y*e1 + phi*(x - y*e1) + gamma_u*u. In float32 this avoids
+    // cancelling two ~1e7 products (phi20*x1 against gamma_y2*y) and keeps x1 small.
+    // gamma_y is therefore implied by phi; the golden replay checks the equivalence.
     const gains::EsoCoefficients &e = adrc_->eso;
+    const float d[3] = {x_[0] - (y - y_base_), x_[1], x_[2]};
+    y_base_ = y;
     float next[3];
     for (int i = 0; i < 3; ++i) {
-        next[i] = e.phi[i][0] * x_[0] + e.phi[i][1] * x_[1] + e.phi[i][2] * x_[2] +
-                  e.gamma_u[i] * u_applied + e.gamma_y[i] * y;
+        float acc = e.phi[i][0] * d[0];
+        acc += e.phi[i][1] * d[1];
+        acc += e.phi[i][2] * d[2];
+        acc += e.gamma_u[i] * u_applied;
+        next[i] = acc;
     }
     for (int i = 0; i < 3; ++i) x_[i] = next[i];
 }

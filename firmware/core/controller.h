@@ -36,7 +36,8 @@ public:
     void commit(float u_applied, float y);
 
     const float *estimate() const { return z_; }   // z of step 1 (0 when not ADRC)
-    const float *observerState() const { return x_; }
+    // Observer position estimate x1 in absolute counts (the state is kept relative).
+    float observerPosition() const;
     bool inDeadband() const { return in_deadband_; }
     bool saturated() const { return saturated_; }
     float lastApplied() const { return u_last_; }
@@ -51,10 +52,11 @@ private:
     float pd_kp_;
     float pd_kd_;
     ControllerKind kind_;
-    float x_[3];      // observer state (Tustin: the estimate itself)
+    float x_[3];      // observer state; x_[0] relative to y_base_ (offset form, see commit())
     float z_[3];      // estimate used by the law this tick
     float e_prev_;    // PD
     float u_last_;    // last applied drive
+    float y_base_;    // measurement the position state is relative to
     bool in_deadband_;
     bool saturated_;
 };

@@ -119,15 +119,18 @@ Num parseFloat(const char *s, float &out) {
         uint32_t e = 0;
         if (parseU32(s, 99u, e) != Num::Ok) return Num::NotANumber;
         exp10 += eneg ? -static_cast<int>(e) : static_cast<int>(e);
-        s += 0;
     } else if (*s) {
         return Num::NotANumber;
     }
     float v = static_cast<float>(mant);
     if (mant != 0) {
         if (exp10 + digits > 30) return Num::Overflow;
-        for (; exp10 > 0; --exp10) v *= 10.0f;
-        for (; exp10 < 0 && v != 0.0f; ++exp10) v /= 10.0f;
+        if (exp10 + digits < -30) exp10 = -60;   // underflows to zero below
+        // One multiply or divide by an exact-ish power of ten keeps the rounding error small.
+        float p = 1.0f;
+        int e = exp10 < 0 ? -exp10 : exp10;
+        for (; e > 0 && p < 1e30f; --e) p *= 10.0f;
+        v = exp10 < 0 ? (e > 0 ? 0.0f : v / p) : v * p;
     }
     out = neg ? -v : v;
     return Num::Ok;
@@ -176,7 +179,7 @@ const char *resetCauseName(ResetCause cause) {
 // fit is cut (and flagged), never written past the buffer.
 class Protocol::LineWriter {
 public:
-    LineWriter() : len_(0), cut_(false) {}
+    LineWriter() : len_(0), cut_(false), finished_(false) {}
     void ch(char c) {
         if (len_ < kBody) buf_[len_++] = c;
         else cut_ = true;
@@ -225,13 +228,15 @@ public:
         }
     }
     void finish() {
+        if (finished_) return;
+        finished_ = true;
         static const char kHex[] = "0123456789ABCDEF";
         uint16_t crc = crc16(reinterpret_cast<const uint8_t *>(buf_), len_);
         buf_[len_++] = '*';
         for (int shift = 12; shift >= 0; shift -= 4) buf_[len_++] = kHex[(crc >> shift) & 0xFu];
         buf_[len_++] = '\n';
     }
-    void reset() { len_ = 0; cut_ = false; }
+    void reset() { len_ = 0; cut_ = false; finished_ = false; }
     const uint8_t *data() const { return reinterpret_cast<const uint8_t *>(buf_); }
     uint16_t size() const { return len_; }
     bool cut() const { return cut_; }
@@ -241,13 +246,14 @@ private:
     char buf_[kMaxBoardLine];
     uint16_t len_;
     bool cut_;
+    bool finished_;
 };
 
 Protocol::Protocol(BoardControl &board, const BoardInfo &info, ByteSink &tx)
     : board_(board), info_(info), tx_(tx), line_len_(0), line_overflow_(false), expected_seq_(1),
       history_next_(0), telemetry_hz_(0), telemetry_acc_(0), last_tick_(0), ticked_(false),
       hello_pending_(true), reported_board_faults_(0), reported_moving_(0),
-      last_code_(ErrorCode::Ok) {
+      async_synced_(false), last_code_(ErrorCode::Ok) {
     for (uint8_t i = 0; i < kSeqHistory; ++i) { history_[i].seq = 0; history_[i].len = 0; }
     for (uint8_t j = 0; j < kMaxJoints; ++j) {
         reported_joint_faults_[j] = 0;
@@ -364,14 +370,16 @@ uint8_t tokenize(char *s, char **tok) {
 
 void Protocol::handleUnframed(char *line, uint16_t len) {
     char *tok[kMaxTokens];
-    uint8_t ntok = printable(line, len) ? tokenize(line, tok) : 0;
+    bool text = printable(line, len);
+    uint8_t ntok = text ? tokenize(line, tok) : 0;
     LineWriter w;
     if (ntok == 1 && (streq(tok[0], "hello") || streq(tok[0], "status") || streq(tok[0], "help"))) {
+        // Read-only, so a person may type it; no seq effects (not a frame).
         execute(0, tok, ntok, w);
         sendLine(w, true, 0);
         return;
     }
-    if (printable(line, len) && ntok == 0) return;   // a line of spaces
+    if (text && ntok == 0) return;   // a line of spaces
     // Anything else needs seq and CRC (nothing without them can move a motor).
     ++counters_.crc_errors;
     errorLine(0, ErrorCode::Crc, w);
@@ -391,7 +399,7 @@ void Protocol::handleFrame(char *body, uint16_t len, uint16_t frame_crc) {
         return;
     }
     uint16_t seq = static_cast<uint16_t>(seq32);
-    bool is_hello = ntok >= 2 && ntok <= kMaxTokens && streq(tok[1], "hello");
+    bool is_hello = ntok == 2 && streq(tok[1], "hello");
     if (is_hello) {
         // Resynchronise: a new session starts, older seqs are forgotten.
         for (uint8_t i = 0; i < kSeqHistory; ++i) history_[i].seq = 0;
@@ -402,7 +410,7 @@ void Protocol::handleFrame(char *body, uint16_t len, uint16_t frame_crc) {
         if (h && h->frame_crc == frame_crc) {
             ++counters_.duplicates;
             board_.hostActivity();
-            if (h->replay) {
+            if (h->replay && ntok >= 2 && ntok <= kMaxTokens) {
                 execute(seq, tok + 1, static_cast<uint8_t>(ntok - 1), w);
             } else if (h->len) {
                 tx_.space() >= h->len ? (void)tx_.write(reinterpret_cast<const uint8_t *>(h->reply), h->len)
@@ -442,7 +450,8 @@ void Protocol::handleFrame(char *body, uint16_t len, uint16_t frame_crc) {
     sendLine(w, true, 0);
 }
 
-void Protocol::remember(uint16_t seq, uint16_t frame_crc, bool replay, const LineWriter &w) {
+void Protocol::remember(uint16_t seq, uint16_t frame_crc, bool replay, LineWriter &w) {
+    w.finish();
     HistoryEntry &h = history_[history_next_];
     history_next_ = static_cast<uint8_t>((history_next_ + 1) % kSeqHistory);
     h.seq = seq;
@@ -563,6 +572,12 @@ bool Protocol::execute(uint16_t seq, char **tok, uint8_t ntok, LineWriter &w) {
     last_code_ = ErrorCode::Ok;
     w.reset();
 
+    bool read_only = streq(cmd, "hello") || streq(cmd, "status") || streq(cmd, "help");
+    if (read_only && nargs != 0) {
+        errorLine(seq, ErrorCode::Syntax, w);
+        w.str(" reason=args");
+        return false;
+    }
     if (streq(cmd, "hello")) {
         writeHello(seq, w);
         return true;
@@ -849,6 +864,15 @@ void Protocol::emitAsync() {
     LineWriter w;
     uint8_t n = board_.jointCount();
     if (n > kMaxJoints) n = kMaxJoints;
+    if (!async_synced_) {
+        // Homing and motion state at boot are in hello / status, not news. Latched faults
+        // are reported (reported_*_faults_ start at 0).
+        async_synced_ = true;
+        for (uint8_t j = 0; j < n; ++j) {
+            reported_homing_[j] = static_cast<uint8_t>(s.joint[j].homing);
+            if (s.joint[j].flags & kFlagMoving) reported_moving_ = static_cast<uint8_t>(reported_moving_ | (1u << j));
+        }
+    }
 
     for (uint8_t bit = 0; bit < 16; ++bit) {
         uint16_t m = static_cast<uint16_t>(1u << bit);

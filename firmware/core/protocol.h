@@ -163,7 +163,7 @@ private:
     void writeStatusBody(LineWriter &w);
     void errorLine(uint16_t seq, ErrorCode code, LineWriter &w);
     bool sendLine(LineWriter &w, bool is_reply, uint16_t reserve);
-    void remember(uint16_t seq, uint16_t frame_crc, bool replay, const LineWriter &w);
+    void remember(uint16_t seq, uint16_t frame_crc, bool replay, LineWriter &w);
     const HistoryEntry *findHistory(uint16_t seq) const;
     int8_t jointIndex(const char *name) const;
     void emitAsync();
@@ -189,6 +189,7 @@ private:
     uint16_t reported_joint_faults_[kMaxJoints];
     uint8_t reported_homing_[kMaxJoints];
     uint8_t reported_moving_;
+    bool async_synced_;           // first tick seen: homing / moving state snapshotted
     ErrorCode last_code_;         // code of the reply being built (for the history)
     BoardStatus status_;   // scratch, filled by board_.status()
     ProtocolCounters counters_;

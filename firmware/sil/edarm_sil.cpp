@@ -33,7 +33,12 @@ edarm_sil *edarm_sil_create(uint32_t boot_id, uint8_t reset_cause) {
     for (int i = 0; i < kMaxInstances; ++i) {
         if (!g_slots[i].used) {
             g_slots[i].used = true;
-            return new (g_slots[i].storage) edarm_sil(boot_id, reset_cause);
+            edarm_sil *sil = new (g_slots[i].storage) edarm_sil(boot_id, reset_cause);
+            // At power-up no host can be listening yet (USB not enumerated), so the Due
+            // glue drops what the board queued at boot; the hello comes when a host opens
+            // the port (first tick with host_connected = 1).
+            sil->board.txRing().discard();
+            return sil;
         }
     }
     return 0;   // all slots taken: destroy one first

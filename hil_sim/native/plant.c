@@ -15,6 +15,11 @@
 
 #include "edarm_sil.h"
 
+#if defined(__SSE__) || defined(__x86_64__)
+#include <xmmintrin.h>
+#define PLANT_HAVE_MXCSR 1
+#endif
+
 #define PJ EDARM_SIL_MAX_JOINTS
 #define PLANT_ABI 3
 #define PLANT_PI 3.14159265358979323846
@@ -587,7 +592,28 @@ static void log_row(plant *pl, int have_board) {
 /* Run up to max_ticks control periods in lockstep: sensors -> receive -> SIL tick ->
  * actuators -> plant -> transmit. Returns the number of periods run; stops early after a
  * period that delivered link->stop_byte or filled tx to stop_len. */
+static int64_t run_loop(plant *pl, const plant_board *board, plant_link *link, int64_t max_ticks);
+
+/* The firmware's ESO states decay into float subnormals while a joint rests in the dead
+ * band; x86 handles those ~100x slower than normal floats (the Due's soft float does not
+ * care). Flush-to-zero + denormals-are-zero during the run changes only values below
+ * 1.2e-38 and keeps the emulator fast; the caller's FP mode is restored afterwards. */
+int plant_flush_subnormals = 1;
+
 int64_t plant_run(plant *pl, const plant_board *board, plant_link *link, int64_t max_ticks) {
+#ifdef PLANT_HAVE_MXCSR
+    unsigned int saved = _mm_getcsr();
+    int64_t n;
+    if (plant_flush_subnormals) _mm_setcsr(saved | 0x8040u);  /* FTZ | DAZ */
+    n = run_loop(pl, board, link, max_ticks);
+    _mm_setcsr(saved);
+    return n;
+#else
+    return run_loop(pl, board, link, max_ticks);
+#endif
+}
+
+static int64_t run_loop(plant *pl, const plant_board *board, plant_link *link, int64_t max_ticks) {
     edarm_sensors sens;
     edarm_actuators act;
     uint8_t scratch[512];

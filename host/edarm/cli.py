@@ -7,7 +7,7 @@ import importlib
 import sys
 
 from . import __version__
-from .errors import EXIT_USAGE, EdarmError
+from .errors import EXIT_LINK, EXIT_USAGE, EdarmError
 
 # Each module adds its own sub-commands; keep the list in the order `edarm --help` shows.
 COMMAND_MODULES = (
@@ -22,8 +22,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="edarm",
         description="Host tool for the ED-7220C retrofit controller (Arduino Due + L298).",
+        epilog="exit codes: 0 ok, 1 the board refused or faulted, 2 bad usage or input, "
+               "3 link failure or timeout. Example: edarm --port sim://demo home",
     )
     parser.add_argument("--version", action="version", version=f"edarm {__version__}")
+    from .commands.common import add_global_arguments
+
+    add_global_arguments(parser)   # --port, --config, --force, --json also before the command
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:
@@ -47,6 +52,9 @@ def main(argv: list[str] | None = None) -> int:
     except EdarmError as exc:
         print(f"edarm: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # serial.SerialException included: the port went away mid-command
+        print(f"edarm: link failure: {exc}", file=sys.stderr)
+        return EXIT_LINK
     except KeyboardInterrupt:
         print("edarm: interrupted", file=sys.stderr)
         return 130

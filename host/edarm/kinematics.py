@@ -358,6 +358,16 @@ class Kinematics:
             raise UsageError(f"board reported no position for joint {exc.args[0]!r}") from None
         return self.from_counts(np.asarray(counts, dtype=float))
 
+    def cartesian_resolution_mm(self, q_deg, counts: float = 1.0) -> float:
+        """Largest tool displacement at q from `counts` encoder counts on every joint at once
+        (sum over joints of |dp/dq_j| times the joint's count size): what "within encoder
+        resolution" means in millimetres at this pose."""
+        q = np.asarray(q_deg, dtype=float).reshape(5)
+        h = 1e-4
+        steps = np.eye(5) * h
+        dp = (self.fk(q + steps)[:, :3, 3] - self.fk(q - steps)[:, :3, 3]) / (2 * h)   # mm/deg, (5, 3)
+        return float(np.sum(np.linalg.norm(dp, axis=1) * self.resolution_deg() * counts))
+
     def resolution_deg(self) -> np.ndarray:
         """Degrees per encoder count, per joint (5,)."""
         return np.array([1.0 / abs(j.counts_per_unit) for j in self._need_joints()])

@@ -487,12 +487,16 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
     if not followed_ok.all():
         i = int(np.flatnonzero(~followed_ok)[0])
         goal_branches = [BRANCHES[k] for k in range(4) if ok[-1, k]]
+        whole = [BRANCHES[k] for k in range(4) if ok[:, k].all()]
+        if whole:
+            advice = f"the {'/'.join(whole)} solution covers the whole line: get there with a joint-space move first"
+        else:
+            advice = "no single solution covers it: use a joint-space move"
         raise BranchError(
-            f"straight line to {goal_text}: start and goal are reachable only in different IK "
-            f"solutions (the arm is {BRANCHES[idx[0]]}; the goal is reachable as "
-            f"{'/'.join(goal_branches)}); following the arm's solution, "
-            f"{'; '.join(kin.limit_violations(sol.joints_deg[i, idx[i]]))} "
-            f"{100 * s[i]:.0f}% of the way: use a joint-space move")
+            f"straight line to {goal_text}: every point is reachable, but not in one IK solution "
+            f"(paper 3.2.3): the arm starts {BRANCHES[idx[0]]} and that solution leaves the joint "
+            f"limits {100 * s[i]:.0f}% of the way ({'; '.join(kin.limit_violations(sol.joints_deg[i, idx[i]]))}); "
+            f"the goal is reachable as {'/'.join(goal_branches)}; {advice}")
 
     q = sol.joints_deg[rows, idx]
     plan = CartesianPlan(kin, p0, p1, pitch0, d_pitch, roll0, d_roll, s, q,
@@ -562,3 +566,332 @@ def rate_limits_deg(kin: Kinematics):
     v = np.array([j.motion.max_speed_cps / abs(j.counts_per_unit) for j in joints])
     a = np.array([j.motion.max_accel_cps2 / abs(j.counts_per_unit) for j in joints])
     return v, a
+
+
+# =========================================================================== files
+
+CARTESIAN_COLUMNS = ("x", "y", "z", "pitch", "roll")
+TIME_COLUMNS = ("t", "time")
+EXTRA_JOINTS = ("gripper",)
+
+
+@dataclass
+class PointsFile:
+    """Waypoints read from a CSV or TOML file (docs/kinematics.md, "Trajectory files").
+
+    space "joint": `values` (m, len(names)) in degrees (gripper in mm); space "cartesian":
+    `values` (m, 5) = x, y, z [mm], pitch, roll [deg], NaN where the file leaves pitch/roll
+    out (the previous point's value, or the arm's own, is kept).  `times` (m,) or None.
+    """
+
+    path: str
+    space: str
+    names: tuple
+    values: np.ndarray
+    times: np.ndarray | None = None
+    profile: str | None = None
+    linear: bool | None = None
+
+
+def read_points_file(path) -> PointsFile:
+    """Parse a .csv or .toml waypoint file; any problem is one TrajectoryError line naming it."""
+    import pathlib
+
+    p = pathlib.Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise TrajectoryError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise TrajectoryError(f"{p}: not UTF-8 text") from None
+    suffix = p.suffix.lower()
+    if suffix == ".csv":
+        pf = _parse_csv(str(p), text)
+    elif suffix == ".toml":
+        pf = _parse_toml(str(p), text)
+    else:
+        raise TrajectoryError(f"{p}: unknown file type {p.suffix!r}; use .csv or .toml")
+    if len(pf.values) < 1:
+        raise TrajectoryError(f"{p}: no points")
+    if pf.times is not None and (np.any(np.diff(pf.times) <= 0) or pf.times[0] < 0):
+        raise TrajectoryError(f"{p}: point times must be >= 0 and strictly increasing")
+    return pf
+
+
+def _classify(path, where, cols):
+    cols = tuple(cols)
+    unknown = [c for c in cols if c not in ARM_JOINTS + EXTRA_JOINTS + CARTESIAN_COLUMNS + TIME_COLUMNS]
+    if unknown:
+        raise TrajectoryError(f"{path}:{where}: unknown column {unknown[0]!r} (joint columns: "
+                              f"{', '.join(ARM_JOINTS + EXTRA_JOINTS)}; Cartesian: {', '.join(CARTESIAN_COLUMNS)}; "
+                              f"optional time)")
+    dup = [c for c in cols if cols.count(c) > 1]
+    if dup:
+        raise TrajectoryError(f"{path}:{where}: column {dup[0]!r} appears twice")
+    has_joint = any(c in ARM_JOINTS + EXTRA_JOINTS for c in cols)
+    has_cart = any(c in CARTESIAN_COLUMNS for c in cols)
+    if has_joint and has_cart:
+        raise TrajectoryError(f"{path}:{where}: mixes joint and Cartesian columns; use one kind per file")
+    if has_joint:
+        missing = [c for c in ARM_JOINTS if c not in cols]
+        if missing:
+            raise TrajectoryError(f"{path}:{where}: joint file without column {missing[0]!r} (needs {', '.join(ARM_JOINTS)})")
+        return "joint", ARM_JOINTS + tuple(c for c in EXTRA_JOINTS if c in cols)
+    if has_cart:
+        missing = [c for c in ("x", "y", "z") if c not in cols]
+        if missing:
+            raise TrajectoryError(f"{path}:{where}: Cartesian file without column {missing[0]!r}")
+        return "cartesian", CARTESIAN_COLUMNS
+    raise TrajectoryError(f"{path}:{where}: no joint or Cartesian columns")
+
+
+def _number(path, where, col, text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise TrajectoryError(f"{path}:{where}: column {col!r}: {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise TrajectoryError(f"{path}:{where}: column {col!r}: {text!r} is not finite")
+    return v
+
+
+def _parse_csv(path, text) -> PointsFile:
+    import csv
+
+    header, header_line, rows = None, 0, []
+    for lineno, line in enumerate(text.splitlines(), 1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        cells = [c.strip() for c in next(csv.reader([line]))]
+        if header is None:
+            header, header_line = [c.lower() for c in cells], lineno
+            continue
+        if len(cells) != len(header):
+            raise TrajectoryError(f"{path}:{lineno}: expected {len(header)} values ({', '.join(header)}), got {len(cells)}")
+        rows.append((lineno, cells))
+    if header is None:
+        raise TrajectoryError(f"{path}: empty file (needs a header line, e.g. x,y,z,pitch)")
+    space, names = _classify(path, header_line, header)
+    tcol = next((c for c in TIME_COLUMNS if c in header), None)
+    values = np.full((len(rows), len(names)), np.nan)
+    times = np.zeros(len(rows)) if tcol else None
+    for r, (lineno, cells) in enumerate(rows):
+        for col, cell in zip(header, cells):
+            if col == tcol:
+                times[r] = _number(path, lineno, col, cell)
+            elif cell == "" and col in ("pitch", "roll"):
+                continue  # keep the previous value
+            else:
+                values[r, names.index(col)] = _number(path, lineno, col, cell)
+    return PointsFile(path, space, names, values, times)
+
+
+def _parse_toml(path, text) -> PointsFile:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise TrajectoryError(f"{path}: {str(exc).splitlines()[0]}") from None
+    unknown = sorted(set(data) - {"profile", "linear", "point"})
+    if unknown:
+        raise TrajectoryError(f"{path}: unknown key {unknown[0]!r} (keys: profile, linear, [[point]])")
+    profile = data.get("profile")
+    if profile is not None and profile not in PROFILES:
+        raise TrajectoryError(f"{path}: profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+    linear = data.get("linear")
+    if linear is not None and not isinstance(linear, bool):
+        raise TrajectoryError(f"{path}: linear must be true or false, got {linear!r}")
+    points = data.get("point")
+    if not isinstance(points, list) or not points:
+        raise TrajectoryError(f"{path}: needs one or more [[point]] tables")
+    space = None
+    rows, times = [], []
+    for i, pt in enumerate(points):
+        where = f"point[{i}]"
+        if not isinstance(pt, dict):
+            raise TrajectoryError(f"{path}: {where} must be a table")
+        bad = sorted(set(pt) - {"joints", "gripper", "position", "pitch", "roll", "time"})
+        if bad:
+            raise TrajectoryError(f"{path}: {where}: unknown key {bad[0]!r}")
+        kind = "joint" if "joints" in pt else "cartesian" if "position" in pt else None
+        if kind is None:
+            raise TrajectoryError(f"{path}: {where}: needs joints = [5 angles] or position = [x, y, z]")
+        if "joints" in pt and "position" in pt:
+            raise TrajectoryError(f"{path}: {where}: give joints or position, not both")
+        if space is None:
+            space = kind
+        elif kind != space:
+            raise TrajectoryError(f"{path}: {where}: mixes joint and Cartesian points; use one kind per file")
+        if kind == "joint":
+            vals = _toml_list(path, where, "joints", pt["joints"], 5)
+            if "gripper" in pt:
+                vals.append(_toml_num(path, where, "gripper", pt["gripper"]))
+            if set(pt) & {"pitch", "roll"}:
+                raise TrajectoryError(f"{path}: {where}: pitch/roll belong to Cartesian points")
+        else:
+            vals = _toml_list(path, where, "position", pt["position"], 3)
+            vals += [_toml_num(path, where, k, pt[k]) if k in pt else math.nan for k in ("pitch", "roll")]
+            if "gripper" in pt:
+                raise TrajectoryError(f"{path}: {where}: gripper goes with joint points")
+        rows.append(vals)
+        times.append(_toml_num(path, where, "time", pt["time"]) if "time" in pt else None)
+    if any(t is None for t in times) and not all(t is None for t in times):
+        raise TrajectoryError(f"{path}: give a time for every point or for none")
+    if space == "joint":
+        lens = {len(r) for r in rows}
+        if len(lens) > 1:
+            raise TrajectoryError(f"{path}: give gripper for every joint point or for none")
+        names = ARM_JOINTS + (("gripper",) if lens == {6} else ())
+    else:
+        names = CARTESIAN_COLUMNS
+    tt = None if times[0] is None else np.array(times, dtype=float)
+    return PointsFile(path, space, names, np.array(rows, dtype=float), tt, profile, linear)
+
+
+def _toml_num(path, where, key, v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise TrajectoryError(f"{path}: {where}: {key} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _toml_list(path, where, key, v, n):
+    if not isinstance(v, list) or len(v) != n:
+        raise TrajectoryError(f"{path}: {where}: {key} must be a list of {n} numbers, got {v!r}")
+    return [_toml_num(path, where, key, x) for x in v]
+
+
+# =========================================================================== plans for the CLI
+
+
+@dataclass
+class SampledPlan:
+    """What gets streamed: joint values (deg; gripper mm) of `names` at times t."""
+
+    names: tuple
+    t: np.ndarray
+    q: np.ndarray
+    description: str = ""
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+
+def sample_plan(plan, dt: float, names=ARM_JOINTS, description="") -> SampledPlan:
+    t, q = plan.sample_uniform(dt)[:2]
+    return SampledPlan(tuple(names), t, q, description)
+
+
+def concatenate(plans: Sequence[SampledPlan], description="") -> SampledPlan:
+    """Run plans one after the other (each starts where the previous ended)."""
+    ts, qs, t0 = [], [], 0.0
+    for k, pl in enumerate(plans):
+        skip = 1 if k else 0   # the first sample repeats the previous end
+        ts.append(pl.t[skip:] + t0)
+        qs.append(pl.q[skip:])
+        t0 += pl.duration
+    return SampledPlan(plans[0].names, np.concatenate(ts), np.concatenate(qs), description)
+
+
+def limits_for(cfg, names):
+    """Speed/acceleration limits (units/s, units/s²) of config joints `names`."""
+    v, a = [], []
+    for name in names:
+        j = cfg.joint(name)
+        v.append(j.motion.max_speed_cps / abs(j.counts_per_unit))
+        a.append(j.motion.max_accel_cps2 / abs(j.counts_per_unit))
+    return np.array(v), np.array(a)
+
+
+def plan_points_file(pf: PointsFile, kin: Kinematics, cfg, current: dict, dt: float,
+                     profile: str | None = None, linear: bool | None = None,
+                     elbow: str | None = None) -> SampledPlan:
+    """Plan a file's points from the arm's current joint values `current` {name: value}.
+
+    The arm first moves from where it is to the first point (a joint-space move of the same
+    profile); file times, if given, count from that first point.
+    """
+    profile = profile or pf.profile or "quintic"
+    linear = bool(pf.linear if linear is None else linear)
+    if profile not in PROFILES:
+        raise TrajectoryError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+    if pf.space == "joint":
+        if linear:
+            raise TrajectoryError(f"{pf.path}: --linear needs Cartesian points (x, y, z, …)")
+        names = pf.names
+        start = np.array([current[n] for n in names], dtype=float)
+        points = pf.values
+        qs = [points[i] for i in range(len(points))]
+        for i, q in enumerate(qs):
+            if not kin.within_limits(q[:5]):
+                raise TrajectoryError(f"{pf.path}: point {i + 1} outside the joint limits "
+                                      f"({'; '.join(kin.limit_violations(q[:5]))})")
+            if len(names) > 5:
+                _check_extra(cfg, names[5:], q[5:], pf.path, i)
+    else:
+        names = ARM_JOINTS
+        start = np.array([current[n] for n in names], dtype=float)
+        pose = kin.fk_pose(start)
+        pitch, roll = float(pose.pitch_deg), float(pose.roll_deg)
+        qs, prev = [], start
+        cart = []
+        for i, (x, y, z, pt, rl) in enumerate(pf.values):
+            pitch = pitch if math.isnan(pt) else pt
+            roll = roll if math.isnan(rl) else rl
+            cart.append(((x, y, z), pitch, roll))
+            if not linear:
+                try:
+                    _, prev = kin.solve([x, y, z], pitch, roll, elbow=elbow, current_deg=prev)
+                except UsageError as exc:
+                    raise TrajectoryError(f"{pf.path}: point {i + 1}: {exc}") from None
+                qs.append(prev)
+    vmax, amax = limits_for(cfg, names)
+    if pf.space == "cartesian" and linear:
+        return _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow)
+    # Joint-space path: lead-in to the first point, then the file's points.
+    lead = min_duration(qs[0] - start, vmax, amax, profile)
+    pts = [start] + qs if lead > 1e-6 else list(qs)
+    if len(pts) < 2:
+        return SampledPlan(tuple(names), np.array([0.0]), np.array([start]), "already there")
+    times = None
+    if pf.times is not None:
+        rel = pf.times - pf.times[0]
+        times = np.concatenate([[0.0], lead + rel]) if lead > 1e-6 else rel
+    traj = joint_path(np.array(pts), vmax, amax, profile, times=times, names=names)
+    return sample_plan(traj, dt, names, f"{pf.space} path, {len(qs)} points, {profile}")
+
+
+def _check_extra(cfg, names, values, path, i):
+    for name, v in zip(names, values):
+        j = cfg.joint(name)
+        lo, hi = sorted((j.to_units(j.soft_limits[0]), j.to_units(j.soft_limits[1])))
+        if not lo - 1e-9 <= v <= hi + 1e-9:
+            raise TrajectoryError(f"{path}: point {i + 1}: {name} {v:g} {j.unit} outside [{lo:g}, {hi:g}]")
+
+
+def _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow):
+    pieces, q = [], start
+    first_p, first_pitch, first_roll = cart[0]
+    # Lead-in to the first point in joint space (the arm may be anywhere).
+    try:
+        _, q_first = kin.solve(first_p, first_pitch, first_roll, elbow=elbow, current_deg=start)
+    except UsageError as exc:
+        raise TrajectoryError(f"{pf.path}: point 1: {exc}") from None
+    if np.abs(q_first - start).max() > 1e-6:
+        pieces.append(sample_plan(joint_path([start, q_first], vmax, amax, profile), dt))
+    q = q_first
+    for i in range(1, len(cart)):
+        p, pitch, roll = cart[i]
+        T = None if pf.times is None else float(pf.times[i] - pf.times[i - 1])
+        try:
+            line = cartesian_line(kin, q, p, pitch, roll, vmax, amax, duration=T, profile=profile)
+        except TrajectoryError as exc:
+            raise type(exc)(f"{pf.path}: line to point {i + 1}: {exc}") from None
+        pieces.append(sample_plan(line, dt))
+        q = pieces[-1].q[-1]
+    if not pieces:
+        return SampledPlan(ARM_JOINTS, np.array([0.0]), np.array([start]), "already there")
+    return concatenate(pieces, f"straight lines through {len(cart)} points, {profile}")

@@ -23,7 +23,29 @@ def edit_first(text: str, pattern: str, replacement: str, count: int = 1) -> str
     return new
 
 
-def run_design(*args, cwd=REPO):
-    """Run the edarm-design CLI in a subprocess (exit code + output as a user sees them)."""
-    return subprocess.run([sys.executable, "-m", "edarm_codegen.cli", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=120)
+class Result:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def run_design(*args):
+    """Run `edarm-design ARGS` in this process (same main() the console script calls)."""
+    import contextlib
+    import io
+
+    from edarm_codegen.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse usage errors
+            code = exc.code
+    return Result(code, out.getvalue(), err.getvalue())
+
+
+def run_design_subprocess(*args, cwd=REPO):
+    """The installed console script, as a user runs it."""
+    exe = pathlib.Path(sys.executable).with_name("edarm-design")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "edarm_codegen.cli"]
+    return subprocess.run(cmd + [str(a) for a in args], cwd=cwd, capture_output=True, text=True, timeout=120)

@@ -108,14 +108,18 @@ def test_saturated_step_is_slower_but_settles(cfg, method):
     """Paper ch. 5: saturation lengthens rise and settling; with whole-count feedback and the
     dead band the joint still stops within the dead band, without limit cycling."""
     d = design_joint(joint_with(cfg, method=method), cfg.board.sample_period_s)
-    sim = simulate_step(d, 3000.0, 2.0, quantize=True)
+    friction = lambda t, q, v: -1000.0 * math.tanh(v / 5.0)  # a real joint stops when undriven  # noqa: E731
+    sim = simulate_step(d, 3000.0, 2.0, quantize=True, disturbance=friction)
     m = step_metrics(sim.t, sim.y, 0.0, 3000.0)
     assert np.max(np.abs(sim.u)) == pytest.approx(d.drive_limit)
     assert m["settling_s"] > d.predicted_settling_s
     assert m["overshoot_pct"] < 2.0
-    tail = sim.y[sim.t > 1.5]
-    assert np.all(np.abs(tail - 3000.0) < d.deadband_counts)
-    assert np.all(sim.u[sim.t > 1.5] == 0.0)
+    tail = sim.t > 1.0
+    assert np.all(np.abs(sim.y[tail] - 3000.0) < d.deadband_counts)
+    assert np.all(sim.u[tail] == 0.0)  # the dead band: no steady-state dither
+    # Without the dead band the same loop keeps dithering on whole-count feedback.
+    dither = simulate_step(d, 3000.0, 2.0, quantize=True, disturbance=friction, deadband_counts=0.0)
+    assert np.count_nonzero(dither.u[tail]) > 0.5 * np.count_nonzero(tail)
 
 
 def test_eso_rejects_constant_load_where_pd_cannot(cfg):

@@ -46,7 +46,7 @@ def cmd_design(args) -> int:
     rows = _selected(cfg, designs, args.joint)
     if args.json:
         out = {"Ts": cfg.board.sample_period_s, "config_hash": cfg.config_hash,
-               "joints": [d.to_json() for _, d in rows]}
+               "joints": [{**d.to_json(), **d.analysis()} for _, d in rows]}
         print(json.dumps(out, indent=2))
         return EXIT_OK
     T = cfg.board.sample_period_s
@@ -64,6 +64,15 @@ def cmd_design(args) -> int:
               f" {d.pd_kp:>8.4g} {d.pd_td:>7.4g}")
     print("Ts 2% = 5.83/wc (critically damped prediction); observer pole expected at "
           "(1-w0T/2)/(1+w0T/2) for tustin, exp(-w0T) for zoh_current.")
+    print()
+    print(f"{'joint':<12} {'discrete Ts 2%':>14} {'overshoot':>9} {'phase margin':>12} {'at':>10}"
+          f"   stable for b0_true/b0 in")
+    for j, d in rows:
+        a = d.analysis()
+        lo, hi = a["b0_ratio_stable"]
+        print(f"{j.name:<12} {a['discrete_settling_s']:>13.3f}s {a['discrete_overshoot_pct']:>8.2f}%"
+              f" {a['phase_margin_deg']:>8.1f} deg {a['crossover_rad_s']:>6.1f}rad/s   [{lo:.3f}, {hi:.3f}]")
+    print("(linear discrete loop on the double integrator: exact b0, no saturation, no dead band)")
     return EXIT_OK
 
 
@@ -132,6 +141,59 @@ def cmd_paper(args) -> int:
     return EXIT_OK
 
 
+def cmd_identify(args) -> int:
+    from .identify import LogError, identify_b0, read_log
+
+    try:
+        t, q, u = read_log(args.log)
+    except LogError as exc:
+        raise _Usage(str(exc)) from None
+    res = identify_b0(t, q, u)
+    if args.json:
+        print(json.dumps(res.to_json(), indent=2))
+        return EXIT_OK
+    print(f"{args.log}: {res.samples} samples, |u| up to {res.drive_span:.3g}")
+    print(f"  b0   = {res.b0:.6g} counts/s^2 per unit drive   (put this in [joint.adrc] b0)")
+    print(f"  load = {res.load_cps2:.6g} counts/s^2 (constant part of f: gravity, friction bias)")
+    print(f"  fit residual {res.rms_residual_counts:.3g} counts rms")
+    if res.drive_span < 0.05 or res.b0 <= 0:
+        print(f"{PROG}: warning: the drive hardly moved the joint; b0 is not identifiable from this log",
+              file=sys.stderr)
+    return EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    import dataclasses
+
+    import numpy as np
+
+    from .design import design_joint, spectral_radius, step_metrics
+    from .simulate import simulate_step
+
+    cfg = _load(args.config)
+    if args.joint not in cfg.joint_names:
+        raise _Usage(f"{cfg.path}: --joint: no joint named {args.joint!r} (joints: {', '.join(cfg.joint_names)})")
+    j = cfg.joint(args.joint)
+    if args.method:
+        j = dataclasses.replace(j, adrc=dataclasses.replace(j.adrc, method=args.method))
+    d = design_joint(j, cfg.board.sample_period_s)
+    step = args.step if args.step is not None else 0.2 * (j.soft_limits[1] - j.soft_limits[0])
+    print(f"{j.name}: {d.method}, design b0 = {d.b0:g}; step of {step:g} counts with saturation, dead band and"
+          " whole-count feedback; 4 s")
+    print(f"{'b0_true/b0':>10} {'stable':>7} {'settling 2%':>12} {'overshoot':>10} {'final error':>12}")
+    for ratio in args.ratios:
+        from .design import nominal_closed_loop
+        stable = spectral_radius(nominal_closed_loop(d, d.b0 * ratio).A) < 1.0
+        sim = simulate_step(d, step, 4.0, b0_plant=d.b0 * ratio, quantize=True)
+        if not np.all(np.isfinite(sim.y)) or np.max(np.abs(sim.y)) > 100 * abs(step):
+            print(f"{ratio:>10g} {str(stable):>7} {'diverges':>12}")
+            continue
+        m = step_metrics(sim.t, sim.y, 0.0, step)
+        print(f"{ratio:>10g} {str(stable):>7} {m['settling_s']:>11.3f}s {m['overshoot_pct']:>9.1f}%"
+              f" {sim.y[-1] - step:>11.1f}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description="ESO/ADRC and PD gain design and C-header generation "
                                 "for the ED-7220C controller (docs/design.md).")
@@ -160,6 +222,20 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("-o", "--output", required=True, help="output folder")
     pl.add_argument("--joint", help="only this joint")
     pl.set_defaults(func=cmd_plot)
+
+    i = sub.add_parser("identify", help="estimate b0 (and a constant load) from a logged time,position,drive CSV")
+    i.add_argument("log", help="CSV with columns time (s), position (counts), drive (-1..1)")
+    i.add_argument("--json", action="store_true")
+    i.set_defaults(func=cmd_identify)
+
+    sw = sub.add_parser("sweep", help="robustness: step response when the real b0 differs from the design's")
+    sw.add_argument("config", help="robot TOML")
+    sw.add_argument("--joint", required=True)
+    sw.add_argument("--method", choices=("tustin", "zoh_current"), help="override the joint's method")
+    sw.add_argument("--step", type=float, help="step size in counts (default: 20 %% of the soft range)")
+    sw.add_argument("--ratios", type=_positive("--ratios"), nargs="+",
+                    default=[0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0], help="b0_true/b0 values")
+    sw.set_defaults(func=cmd_sweep)
 
     pe = sub.add_parser("paper-eq427", help="show that the paper's printed eq. 4.27 coefficients are no Tustin ESO")
     pe.add_argument("--json", action="store_true")

@@ -78,6 +78,14 @@ class JointDesign:
             "pd": {"kp": self.pd_kp, "td": self.pd_td},
         }
 
+    def analysis(self) -> dict:
+        """Discrete linear loop: settling/overshoot, phase margin, stable b0 range."""
+        m = margins(self)
+        s = linear_step_metrics(self)
+        return {"discrete_settling_s": s["settling_s"], "discrete_overshoot_pct": s["overshoot_pct"],
+                "phase_margin_deg": m["phase_margin_deg"], "crossover_rad_s": m["crossover_rad_s"],
+                "b0_ratio_stable": list(m["b0_ratio_stable"])}
+
 
 def design_joint(joint: JointConfig, T: float) -> JointDesign:
     a = joint.adrc

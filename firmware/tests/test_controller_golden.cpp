@@ -1,0 +1,226 @@
+// Golden controller run: replays tests/golden/controller_run.csv (written by the Python
+// reference, tools/codegen/edarm_codegen/golden.py) through the firmware's JointController
+// with the exact coefficients of controller_run_gains.txt, open loop (y given), and checks
+// every tick against the float32 tolerance of spec B. Also unit checks of the law's edges.
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "controller.h"
+#include "generated/edarm_gains.h"
+#include "tiny_test.h"
+
+using namespace edarm;
+
+namespace {
+
+const char *goldenDir() {
+    const char *d = getenv("EDARM_GOLDEN_DIR");
+    return d ? d : "tests/golden";
+}
+
+struct GoldenJoint {
+    bool used;
+    gains::AdrcGains adrc;
+    gains::PdGains pd;
+};
+
+bool loadGains(GoldenJoint joints[kMaxJoints]) {
+    char path[512];
+    snprintf(path, sizeof path, "%s/controller_run_gains.txt", goldenDir());
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        printf("cannot open %s\n", path);
+        return false;
+    }
+    char line[2048];
+    int loaded = 0;
+    while (fgets(line, sizeof line, f)) {
+        if (line[0] == '#' || line[0] == '\n') continue;
+        double v[28];
+        int n = 0;
+        char *p = line;
+        while (n < 28) {
+            char *end;
+            v[n] = strtod(p, &end);
+            if (end == p) break;
+            ++n;
+            p = end;
+        }
+        if (n != 28) {
+            printf("bad gains line (%d fields): %s\n", n, line);
+            fclose(f);
+            return false;
+        }
+        const int j = static_cast<int>(v[0]);
+        if (j < 0 || j >= kMaxJoints) continue;
+        GoldenJoint &g = joints[j];
+        g.used = true;
+        g.adrc.method = static_cast<uint8_t>(v[1]);
+        g.adrc.kp = static_cast<float>(v[2]);
+        g.adrc.kd = static_cast<float>(v[3]);
+        g.adrc.b0 = static_cast<float>(v[4]);
+        g.adrc.inv_b0 = static_cast<float>(v[5]);
+        g.adrc.deadband_counts = static_cast<float>(v[6]);
+        g.adrc.drive_limit = static_cast<float>(v[7]);
+        g.pd.kp = static_cast<float>(v[8]);
+        g.pd.kd_discrete = static_cast<float>(v[9]);
+        g.pd.td = 0.0f;
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) g.adrc.eso.phi[r][c] = static_cast<float>(v[10 + 3 * r + c]);
+        for (int i = 0; i < 3; ++i) {
+            g.adrc.eso.gamma_u[i] = static_cast<float>(v[19 + i]);
+            g.adrc.eso.gamma_y[i] = static_cast<float>(v[22 + i]);
+            g.adrc.eso.lc[i] = static_cast<float>(v[25 + i]);
+        }
+        ++loaded;
+    }
+    fclose(f);
+    return loaded > 0;
+}
+
+} // namespace
+
+TEST(golden_run_matches_python_reference) {
+    GoldenJoint joints[kMaxJoints];
+    memset(joints, 0, sizeof joints);
+    CHECK(loadGains(joints));
+    JointController ctl[kMaxJoints];
+    for (int j = 0; j < kMaxJoints; ++j)
+        if (joints[j].used) ctl[j].configure(joints[j].adrc, joints[j].pd);
+
+    char path[512];
+    snprintf(path, sizeof path, "%s/controller_run.csv", goldenDir());
+    FILE *f = fopen(path, "r");
+    CHECK(f != 0);
+    if (!f) return;
+    char line[512];
+    CHECK(fgets(line, sizeof line, f) != 0);
+    CHECK(strncmp(line, "k,joint,event,r,y,u_applied,z1,z2,z3", 36) == 0);
+    long rows = 0, bad = 0, adrc_rows = 0, saturated = 0, deadband = 0;
+    long per_joint[kMaxJoints] = {0};
+    int methods_seen = 0;
+    int events[5] = {0};   // adrc pd off reset none
+    double worst_u = 0.0;
+    while (fgets(line, sizeof line, f)) {
+        long k;
+        int j;
+        char event[16];
+        double r, y, u_ref, z1, z2, z3;
+        if (sscanf(line, "%ld,%d,%15[^,],%lf,%lf,%lf,%lf,%lf,%lf", &k, &j, event, &r, &y, &u_ref, &z1, &z2, &z3) != 9 ||
+            j < 0 || j >= kMaxJoints || !joints[j].used) {
+            ++bad;
+            continue;
+        }
+        JointController &c = ctl[j];
+        const float rf = static_cast<float>(r), yf = static_cast<float>(y);
+        if (!strcmp(event, "adrc")) {
+            c.select(ControllerKind::Adrc, rf, yf);
+            ++events[0];
+        } else if (!strcmp(event, "pd")) {
+            c.select(ControllerKind::Pd, rf, yf);
+            ++events[1];
+        } else if (!strcmp(event, "off")) {
+            c.select(ControllerKind::Off, rf, yf);
+            ++events[2];
+        } else if (!strcmp(event, "reset")) {
+            c.resetObserver(yf);
+            ++events[3];
+        } else if (!strcmp(event, "none")) {
+            ++events[4];
+        } else {
+            ++bad;
+            continue;
+        }
+        const float u = c.compute(rf, yf);
+        const double du = fabs(u - u_ref);
+        if (du > worst_u) worst_u = du;
+        if (!(du <= 1e-4 + 1e-4 * fabs(u_ref))) {
+            if (bad < 10) printf("k=%ld joint %d: u %.9g vs reference %.9g\n", k, j, u, u_ref);
+            ++bad;
+        }
+        if (c.kind() == ControllerKind::Adrc) {
+            ++adrc_rows;
+            methods_seen |= 1 << joints[j].adrc.method;
+            const double ref[3] = {z1, z2, z3};
+            const double scale[3] = {joints[j].adrc.kp, joints[j].adrc.kd, 1.0};
+            for (int i = 0; i < 3; ++i) {
+                const double tol = 1e-4 * fabs(ref[i]) + joints[j].adrc.b0 * 1e-4 / scale[i];
+                if (!(fabs(c.estimate()[i] - ref[i]) <= tol)) {
+                    if (bad < 10) printf("k=%ld joint %d: z%d %.9g vs reference %.9g\n", k, j, i + 1, c.estimate()[i], ref[i]);
+                    ++bad;
+                }
+            }
+            if (c.saturated()) ++saturated;
+            if (c.inDeadband()) ++deadband;
+        }
+        c.commit(u, yf);
+        ++rows;
+        ++per_joint[j];
+    }
+    fclose(f);
+    printf("golden: %ld rows, %ld ADRC, %ld saturated, %ld in dead band, worst |du| %.3g, events adrc=%d pd=%d off=%d reset=%d\n",
+           rows, adrc_rows, saturated, deadband, worst_u, events[0], events[1], events[2], events[3]);
+    CHECK_EQ(bad, 0);
+    // The run must exercise what spec B lists (else this test proves little).
+    CHECK(saturated > 0);
+    CHECK(deadband > 0);
+    CHECK(events[0] >= 2 && events[1] >= 1 && events[2] >= 1 && events[3] >= 1);
+    CHECK(methods_seen == 3);   // Tustin and ZOH-current
+    for (int j = 0; j < kMaxJoints; ++j)
+        if (joints[j].used) CHECK(per_joint[j] >= 5000);
+}
+
+// The offset form of the observer update relies on phi*e1 + gamma_y = e1 (constant
+// positions tracked exactly); check it for every joint of the generated header.
+TEST(generated_coefficients_satisfy_offset_form) {
+    for (int j = 0; j < gains::kJointCount; ++j) {
+        const gains::EsoCoefficients &e = gains::kJoints[j].adrc.eso;
+        for (int i = 0; i < 3; ++i) {
+            const double lhs = static_cast<double>(e.phi[i][0]) + e.gamma_y[i];
+            const double want = i == 0 ? 1.0 : 0.0;
+            CHECK_NEAR(lhs, want, 1e-6 * (1.0 + fabs(e.gamma_y[i])));
+        }
+    }
+}
+
+namespace {
+gains::AdrcGains testGains() { return gains::kJoints[0].adrc; }
+} // namespace
+
+TEST(bumpless_enable_starts_from_measurement_and_last_drive) {
+    static const gains::AdrcGains g = testGains();
+    static const gains::PdGains pd = gains::kJoints[0].pd;
+    JointController c;
+    c.configure(g, pd);
+    c.select(ControllerKind::Pd, 1000.0f, 900.0f);
+    const float u_pd = c.compute(1000.0f, 900.0f);
+    CHECK_NEAR(u_pd, pd.kp * 100.0f, 1e-6);   // no derivative kick on entry
+    c.commit(u_pd, 900.0f);
+    c.select(ControllerKind::Adrc, 1000.0f, 995.0f);
+    const float u = c.compute(1000.0f, 995.0f);
+    CHECK_NEAR(c.estimate()[0], 995.0, 1e-3);
+    CHECK_NEAR(c.estimate()[1], 0.0, 1e-6);
+    CHECK_NEAR(c.estimate()[2], -g.b0 * u_pd, 1e-3);
+    // u = (kp*(r - y) - 0 + b0*u_pd)/b0, unsaturated here
+    CHECK_NEAR(u, g.kp * 5.0f * g.inv_b0 + u_pd, 1e-5);
+}
+
+TEST(dead_band_uses_measured_error_and_saturation_clamps) {
+    static const gains::AdrcGains g = testGains();
+    static const gains::PdGains pd = gains::kJoints[0].pd;
+    JointController c;
+    c.configure(g, pd);
+    c.select(ControllerKind::Adrc, 100.0f, 100.0f);
+    CHECK_EQ(c.compute(101.0f, 100.0f), 0.0);
+    CHECK(c.inDeadband());
+    c.commit(0.0f, 100.0f);
+    const float u = c.compute(100000.0f, 100.0f);
+    CHECK_EQ(u, g.drive_limit);
+    CHECK(c.saturated());
+    c.commit(u, 100.0f);
+    c.select(ControllerKind::Off, 0.0f, 100.0f);
+    CHECK_EQ(c.compute(5000.0f, 100.0f), 0.0);
+}
+
+TEST_MAIN("controller_golden")

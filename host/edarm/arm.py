@@ -1,0 +1,637 @@
+"""The Arm API (shared spec D): what scripts, the CLI and the demo code against.
+
+    from edarm.arm import connect
+    with connect("sim://demo") as arm:
+        arm.home()
+        arm.move({"base": 1000}, wait=True)
+        result = arm.step_test("elbow", 500, controller="pd")
+
+Every target is checked against the soft limits of the local config before anything is sent
+(UsageError, exit 2): a refused move leaves the arm where it was. Joint names, limits and the
+counts <-> degrees map come from config/ed7220c.toml (edarm_codegen.config).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import pathlib
+import sys
+import tempfile
+from typing import Callable, Iterable, Mapping
+
+import numpy as np
+
+from . import protocol as proto
+from .errors import BoardRefused, LinkError, UsageError
+from .link import Link
+from .metrics import step_metrics
+from .ports import resolve_port
+
+STATUS_POLL_S = 0.02          # status polling period while waiting for a move / homing
+SETTLE_TOLERANCE_COUNTS = 1   # a move is "there" within this many counts
+SETTLE_QUIET_S = 0.3          # ... or when the position stopped changing for this long
+STEP_PRE_S = 0.05             # telemetry recorded before a step, to find its start
+
+
+def _default_warn(msg: str) -> None:
+    print(f"edarm: warning: {msg}", file=sys.stderr)
+
+
+@dataclasses.dataclass
+class StepResult:
+    joint: str
+    controller: str
+    delta: int
+    t: np.ndarray        # seconds since the step
+    y: np.ndarray        # position (counts)
+    r: np.ndarray        # reference (counts)
+    u: np.ndarray        # applied drive (-1..1)
+    metrics: dict
+
+    def as_dict(self) -> dict:
+        """The `edarm step --json` object."""
+        m = self.metrics
+        return {
+            "joint": self.joint,
+            "controller": self.controller,
+            "delta_counts": self.delta,
+            "rise_time_s": m["rise_time_s"],
+            "settling_time_s": m["settling_time_s"],
+            "overshoot_pct": m["overshoot_pct"],
+            "steady_state_error_counts": m["steady_state_error_counts"],
+            "steady_state_error_pct": m["steady_state_error_pct"],
+        }
+
+
+def _load_config(config):
+    from edarm_codegen.config import DEFAULT_CONFIG, ConfigError, load_config
+
+    if config is None or isinstance(config, (str, os.PathLike)):
+        try:
+            return load_config(config or DEFAULT_CONFIG)
+        except ConfigError as exc:
+            raise UsageError(str(exc)) from exc
+    return config
+
+
+def connect(url: str | None = None, *, config=None, force: bool = False, timeout: float = 5.0,
+            warn: Callable[[str], None] | None = None, **link_options) -> "Arm":
+    """Open the port (url None => $EDARM_PORT, else the auto-detected Due) and say hello.
+
+    A board whose config hash differs from the local config can be read but not moved
+    unless `force` (its limits and gains are not the ones this host checks against).
+    """
+    cfg = _load_config(config)
+    url = resolve_port(url)
+    warn = warn or _default_warn
+    link = Link(url, warn=warn, **link_options)
+    link.open()
+    try:
+        hello = link.handshake(timeout=timeout)
+        return Arm(link, cfg, hello, force=force, warn=warn)
+    except BaseException:
+        link.close()
+        raise
+
+
+class Arm:
+    def __init__(self, link: Link, config, hello: proto.Hello, *, force: bool = False,
+                 warn: Callable[[str], None] = _default_warn):
+        self.link = link
+        self.config = config
+        self.force = force
+        self.warn = warn
+        self._telemetry_hz = 0
+        self._check_hello(hello)
+        _remember_boot(link.url, hello, warn)
+
+    # ------------------------------------------------------------------ session
+
+    def close(self) -> None:
+        if self.link.port is not None and self._telemetry_hz:
+            try:
+                self.link.request("telem", 0, timeout=1.0)
+            except (LinkError, BoardRefused):
+                pass
+        self.link.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    @property
+    def clock(self) -> Callable[[], float]:
+        return self.link.clock
+
+    def _check_hello(self, hello: proto.Hello) -> None:
+        self.hello = hello
+        problems = []
+        if hello.config_hash != self.config.config_hash:
+            problems.append(f"config hash {hello.config_hash} differs from the local config's "
+                            f"{self.config.config_hash} ({self.config.path})")
+        if tuple(hello.joints) != tuple(self.config.joint_names):
+            problems.append(f"joints {','.join(hello.joints)} differ from the local config's "
+                            f"{','.join(self.config.joint_names)}")
+        if hello.protocol != proto.PROTOCOL_VERSION:
+            problems.append(f"protocol version {hello.protocol}, this host speaks {proto.PROTOCOL_VERSION}")
+        self.mismatch = "; ".join(problems)
+        if self.mismatch:
+            self.warn(f"board on {self.link.url}: {self.mismatch}"
+                      + (" (--force: moving anyway)" if self.force else "; it will not be moved (use --force)"))
+
+    def _may_move(self) -> None:
+        if self.link.hello is not None and self.link.hello.boot_id != self.hello.boot_id:
+            self._check_hello(self.link.hello)   # the board restarted since connect
+        if self.mismatch and not self.force:
+            raise UsageError(f"refusing to move the board: {self.mismatch}; flash matching firmware "
+                             "or pass --force")
+
+    # ------------------------------------------------------------------ reading
+
+    def info(self) -> dict:
+        h = self.link.hello or self.hello
+        return {
+            "port": self.link.url,
+            "firmware": h.firmware,
+            "protocol": h.protocol,
+            "boot_id": f"{h.boot_id:08x}",
+            "reset_cause": h.reset_cause,
+            "config_hash": h.config_hash,
+            "config_matches": h.config_hash == self.config.config_hash,
+            "local_config_hash": self.config.config_hash,
+            "sample_period_s": h.sample_period_s,
+            "telemetry_max_hz": h.telemetry_max_hz,
+            "queue_capacity": h.queue_capacity,
+            "joints": list(h.joints),
+        }
+
+    def status_raw(self) -> proto.Status:
+        return self.link.request("status").status()
+
+    def status(self) -> dict:
+        return status_dict(self.status_raw(), self.config, self.hello.sample_period_s)
+
+    def positions(self) -> dict[str, int]:
+        return {j.name: j.position for j in self.status_raw().joints}
+
+    # ------------------------------------------------------------------ argument checks
+
+    def _joint(self, name: str):
+        try:
+            return self.config.joint(name)
+        except (KeyError, ValueError):
+            raise UsageError(f"unknown joint '{name}' (joints: {', '.join(self.config.joint_names)})") from None
+
+    def _counts(self, name: str, value, unit: str) -> int:
+        j = self._joint(name)
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise UsageError(f"{name}: '{value}' is not a number") from None
+        if not math.isfinite(v):
+            raise UsageError(f"{name}: {value} is not a finite number")
+        if unit == "counts":
+            if v != round(v):
+                raise UsageError(f"{name}: {value} counts is not a whole number")
+            return int(round(v))
+        if unit in ("deg", "mm", "units"):
+            if unit != "units" and j.unit != unit:
+                raise UsageError(f"{name} is measured in {j.unit}, not {unit}")
+            return int(round(float(j.to_counts(v))))
+        raise UsageError(f"unit must be counts, deg or mm (got {unit!r})")
+
+    def _check_limits(self, name: str, counts: int, what: str = "target") -> None:
+        j = self._joint(name)
+        lo, hi = j.soft_limits
+        if not lo <= counts <= hi:
+            lo_u, hi_u = float(j.to_units(lo)), float(j.to_units(hi))
+            raise UsageError(f"{name} {what} {counts} counts ({float(j.to_units(counts)):.1f} {j.unit}) is "
+                             f"outside the soft limits {lo}..{hi} counts ({lo_u:g}..{hi_u:g} {j.unit}); "
+                             "nothing was sent")
+
+    def _targets(self, targets: Mapping[str, float], unit: str) -> dict[str, int]:
+        if not targets:
+            raise UsageError("no joint given")
+        out = {}
+        for name, value in targets.items():
+            c = self._counts(name, value, unit)
+            self._check_limits(name, c)
+            out[name] = c
+        return out
+
+    # ------------------------------------------------------------------ motion
+
+    def move(self, targets: Mapping[str, float], unit: str = "counts", wait: bool = True,
+             timeout: float | None = None, progress=None) -> dict[str, int] | None:
+        """Profiled absolute move. With wait: returns the final positions (counts)."""
+        counts = self._targets(targets, unit)
+        self._may_move()
+        self.link.request("move", *[f"{n}={c}" for n, c in counts.items()])
+        if not wait:
+            return None
+        if timeout is None:
+            timeout = self._move_time(counts) + 5.0
+        return self.wait_until_there(counts, timeout=timeout, progress=progress)
+
+    def _move_time(self, counts: Mapping[str, int]) -> float:
+        """Time a rest-to-rest trapezoid needs (d/v + v/a), from the current positions."""
+        pos = self.positions()
+        worst = 0.0
+        for name, target in counts.items():
+            m = self._joint(name).motion
+            d = abs(target - pos.get(name, target))
+            v, a = m.max_speed_cps, m.max_accel_cps2
+            t = 2 * math.sqrt(d / a) if d < v * v / a else d / v + v / a
+            worst = max(worst, t)
+        return worst
+
+    def wait_until_there(self, counts: Mapping[str, int], timeout: float, progress=None,
+                         tolerance: int = SETTLE_TOLERANCE_COUNTS) -> dict[str, int]:
+        """Poll status until every joint in `counts` has stopped (profile done) within
+        `tolerance` of its target, or has stopped moving for SETTLE_QUIET_S (then its final
+        error is for the caller to judge). Faults raise BoardRefused, the timeout LinkError."""
+        clock = self.clock
+        start = clock()
+        first = None
+        last_pos: dict[str, int] = {}
+        quiet_since = None
+        while True:
+            st = self.status_raw()
+            _raise_faults(st, counts)
+            js = {j.name: j for j in st.joints}
+            pos = {n: js[n].position for n in counts}
+            if first is None:
+                first = pos
+            if progress is not None:
+                total = sum(abs(counts[n] - first[n]) for n in counts) or 1
+                left = sum(abs(counts[n] - pos[n]) for n in counts)
+                progress(max(0.0, total - left), total)
+            moving = any(js[n].moving for n in counts)
+            there = all(abs(pos[n] - counts[n]) <= tolerance for n in counts)
+            now = clock()
+            if not moving and there:
+                return {j.name: j.position for j in st.joints}
+            if not moving and pos == last_pos:
+                quiet_since = quiet_since if quiet_since is not None else now
+                if now - quiet_since >= SETTLE_QUIET_S:
+                    return {j.name: j.position for j in st.joints}
+            else:
+                quiet_since = None
+            last_pos = pos
+            if now - start > timeout:
+                far = ", ".join(f"{n} at {pos[n]} (target {counts[n]})" for n in counts)
+                raise LinkError(f"move did not finish within {timeout:g} s: {far}")
+            self.link.wait(STATUS_POLL_S)
+
+    def step(self, deltas: Mapping[str, float], unit: str = "counts") -> dict[str, int]:
+        """Raw reference jump relative to the current reference (for step tests). Returns the
+        absolute targets sent."""
+        st = self.status_raw()
+        js = {j.name: j for j in st.joints}
+        targets = {}
+        for name, delta in deltas.items():
+            d = self._counts(name, delta, unit) if unit == "counts" else \
+                int(round(float(delta) * self._joint(name).counts_per_unit))
+            base = js[name].reference if name in js else 0
+            targets[name] = int(base + d)
+            self._check_limits(name, targets[name], what="step target")
+        self._may_move()
+        self.link.request("step", *[f"{n}={c}" for n, c in targets.items()])
+        return targets
+
+    def home(self, joints: Iterable[str] | None = None, progress=None, timeout: float | None = None) -> dict:
+        """Home the given joints (all by default) on their limit switches; waits until done."""
+        names = list(joints) if joints else list(self.config.joint_names)
+        for n in names:
+            self._joint(n)
+        if len(set(names)) != len(names):
+            raise UsageError("a joint is named twice")
+        self._may_move()
+        self.link.request("home", *([] if joints is None or not list(joints) else names))
+        if timeout is None:
+            timeout = 4 * max(self._joint(n).homing.timeout_s for n in names) + 5.0
+        clock = self.clock
+        start = clock()
+        while True:
+            st = self.status_raw()
+            js = {j.name: j for j in st.joints}
+            failed = [n for n in names if js[n].homing == "failed" or js[n].faults]
+            if failed:
+                raise BoardRefused("homing failed: " + ", ".join(
+                    f"{n} ({'/'.join(js[n].fault_names) or js[n].homing})" for n in failed), code="E_FAULT")
+            if st.board_faults & 1:
+                raise BoardRefused("homing aborted: e-stop latched", code="E_ESTOP")
+            done = sum(1 for n in names if js[n].homing == "homed")
+            if progress is not None:
+                progress(done, len(names))
+            if done == len(names):
+                return {n: js[n].position for n in names}
+            if clock() - start > timeout:
+                raise LinkError("homing did not finish within %g s: %s" % (timeout, ", ".join(
+                    f"{n} {js[n].homing}" for n in names if js[n].homing != "homed")))
+            self.link.wait(STATUS_POLL_S * 5)
+
+    def set_controller(self, joint: str, kind: str) -> None:
+        self._joint(joint)
+        if kind not in ("adrc", "pd", "off"):
+            raise UsageError(f"controller must be adrc, pd or off (got {kind!r})")
+        self._may_move()
+        self.link.request("ctl", joint, kind)
+
+    def set_pd_gains(self, joint: str, kp: float, td: float) -> None:
+        self._joint(joint)
+        for label, v in (("kp", kp), ("td", td)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise UsageError(f"PD {label} must be a finite number >= 0 (got {v!r})")
+        self._may_move()
+        self.link.request("pd", joint, float(kp), float(td))
+
+    def stop(self) -> None:
+        self.link.request("stop")
+
+    def estop(self) -> None:
+        self.link.request("estop")
+
+    def clear(self) -> None:
+        self.link.request("clear")
+
+    # ------------------------------------------------------------------ streaming
+
+    def stream(self, points, progress=None, wait: bool = True, timeout: float | None = None) -> dict:
+        """Queue timed setpoints: points = iterable of (duration_s, {name: counts}); each is
+        reached duration_s after the previous one. Every point is checked before the first is
+        sent. Flow control: never more frames in flight than the board reported free slots,
+        so the firmware queue cannot overflow. Returns a summary with the retransmit count."""
+        frames = []
+        for i, point in enumerate(points):
+            try:
+                duration, targets = point
+            except (TypeError, ValueError):
+                raise UsageError(f"setpoint {i}: expected (duration_s, {{joint: counts}})") from None
+            ms = int(round(float(duration) * 1000.0))
+            if not 1 <= ms <= 65535:
+                raise UsageError(f"setpoint {i}: duration {duration!r} s outside 0.001..65.535 s")
+            try:
+                counts = self._targets(targets, "counts")
+            except UsageError as exc:
+                raise UsageError(f"setpoint {i}: {exc}") from None
+            frames.append((ms, [f"{n}={c}" for n, c in counts.items()]))
+        if not frames:
+            raise UsageError("no setpoints to stream")
+        self._may_move()
+
+        # Credit = free slots the board last reported minus setpoints sent since. Every `q`
+        # reply carries free=N. With no credit and nothing in flight, the next setpoint goes
+        # out alone as a probe: accepted, it reports the new free count; refused (E_QUEUE_FULL,
+        # nothing applied) it is sent again later. A probe is always the only frame in flight,
+        # so a refusal cannot reorder setpoints; status replies (~420 bytes) are avoided
+        # because they rarely survive a noisy link.
+        n = len(frames)
+        credit_info = [0, 0]     # (q frames sent when the free count was reported, free)
+        q_sent = [0]
+        next_index = [0]
+        probe_out = [False]
+        last_probe = [self.clock() - 1.0]
+        acked = [0]
+        probes = [0]
+        refused_probes = [0]
+        errors: list = []
+        poll_every = max(0.001, min(ms for ms, _ in frames) / 1000.0)
+        before = self.link.stats.as_dict()
+        started = self.clock()
+
+        def source(in_flight):
+            if errors:
+                return Link.DONE
+            if next_index[0] >= n:
+                return None if probe_out[0] else Link.DONE
+            credit = credit_info[1] - (q_sent[0] - credit_info[0])
+            probe = False
+            if credit <= 0:
+                if in_flight or self.clock() - last_probe[0] < poll_every:
+                    return None
+                probe = True
+                probe_out[0] = True
+                probes[0] += 1
+                last_probe[0] = self.clock()
+            i = next_index[0]
+            next_index[0] += 1
+            q_sent[0] += 1
+            ms, args = frames[i]
+            return ("q", [ms] + args, (i, q_sent[0], probe))
+
+        def on_reply(tag, reply):
+            i, k, probe = tag
+            if probe:
+                probe_out[0] = False
+            if isinstance(reply, proto.Err):
+                if reply.code == "E_QUEUE_FULL" and probe:
+                    refused_probes[0] += 1
+                    next_index[0] = i            # nothing applied: send this setpoint again
+                    credit_info[:] = [k, 0]
+                    return
+                errors.append((i, reply))
+                return
+            acked[0] += 1
+            if isinstance(reply, proto.Ok) and "free" in reply.fields and k >= credit_info[0]:
+                credit_info[:] = [k, int(reply.fields["free"])]
+            if progress is not None:
+                progress(acked[0], n)
+
+        self.link.exchange(source, on_reply=on_reply, timeout=timeout)
+        if errors:
+            i, err = errors[0]
+            raise BoardRefused(f"setpoint {i} refused: {err}", code=err.code)
+        after = self.link.stats.as_dict()
+        summary = {
+            "setpoints": len(frames),
+            "frames": acked[0] + refused_probes[0],   # q frames the board applied (each once)
+            "probes": probes[0],
+            "refused_probes": refused_probes[0],
+            "retransmits": after["retransmits"] - before["retransmits"],
+            "go_backs": after["go_backs"] - before["go_backs"],
+            "timeouts": after["timeouts"] - before["timeouts"],
+            "corrupt_lines": after["corrupt_lines"] - before["corrupt_lines"],
+            "send_time_s": self.clock() - started,
+        }
+        if wait:
+            self.wait_queue_empty(timeout=sum(ms for ms, _ in frames) / 1000.0 + 10.0)
+        return summary
+
+    def wait_queue_empty(self, timeout: float) -> proto.Status:
+        start = self.clock()
+        while True:
+            st = self.status_raw()
+            _raise_faults(st, {j.name: 0 for j in st.joints})
+            if st.queue_free == st.queue_depth and not any(j.moving for j in st.joints):
+                return st
+            if self.clock() - start > timeout:
+                raise LinkError(f"setpoint queue did not drain within {timeout:g} s")
+            self.link.wait(STATUS_POLL_S)
+
+    # ------------------------------------------------------------------ telemetry
+
+    def _telemetry(self, hz: int) -> None:
+        self.link.request("telem", int(hz))
+        self._telemetry_hz = int(hz)
+
+    def default_rate(self) -> int:
+        return int(min(self.hello.telemetry_max_hz, self.config.board.telemetry_max_hz))
+
+    def record(self, duration_s: float, rate_hz: float | None = None) -> dict:
+        """Telemetry for `duration_s` seconds: {"t", "tick", joint: {"pos", "ref", "drive",
+        "current", "flags"}} as numpy arrays; t in seconds of board time from the first sample."""
+        if not (isinstance(duration_s, (int, float)) and 0 < duration_s <= 3600):
+            raise UsageError(f"duration must be between 0 and 3600 s (got {duration_s!r})")
+        rate = int(rate_hz or self.default_rate())
+        if not 1 <= rate <= self.hello.telemetry_max_hz:
+            raise UsageError(f"rate must be 1..{self.hello.telemetry_max_hz} Hz (got {rate_hz!r})")
+        self.link.telemetry.clear()
+        self._telemetry(rate)
+        try:
+            self.link.wait(duration_s)
+        finally:
+            self._telemetry(0)
+        return telemetry_arrays(list(self.link.telemetry), self.hello.sample_period_s)
+
+    def step_test(self, joint: str, delta: float, controller: str = "adrc", duration: float = 2.0,
+                  rate_hz: float | None = None) -> StepResult:
+        """Raw step of `delta` counts on one joint under `controller`, recorded by telemetry;
+        metrics via python-control step_info (see edarm.metrics)."""
+        self._joint(joint)
+        delta_counts = self._counts(joint, delta, "counts")
+        if delta_counts == 0:
+            raise UsageError("step size must not be 0")
+        if not (isinstance(duration, (int, float)) and 0.1 <= duration <= 600):
+            raise UsageError(f"duration must be 0.1..600 s (got {duration!r})")
+        st = self.status_raw()
+        js = st.joint(joint)
+        if not js.homed:
+            raise BoardRefused(f"{joint} is not homed: run `edarm home {joint}` first", code="E_NOT_HOMED")
+        self._check_limits(joint, js.reference + delta_counts, what="step target")
+        self.set_controller(joint, controller)
+        rate = int(rate_hz or self.default_rate())
+        self.link.telemetry.clear()
+        self._telemetry(rate)
+        try:
+            self.link.wait(STEP_PRE_S)
+            targets = self.step({joint: delta_counts})
+            self.link.wait(duration)
+        finally:
+            self._telemetry(0)
+        data = telemetry_arrays(list(self.link.telemetry), self.hello.sample_period_s)
+        t, y, r, u = data["t"], data[joint]["pos"], data[joint]["ref"], data[joint]["drive"]
+        target = targets[joint]
+        jumped = np.nonzero(np.abs(r - target) < 0.5 * abs(delta_counts))[0]
+        if t.size < 5 or jumped.size == 0:
+            raise LinkError(f"too little telemetry to analyse the step ({t.size} samples)")
+        k0 = max(0, int(jumped[0]) - 1)    # last sample before the jump = the start value
+        t, y, r, u = t[k0:] - t[k0], y[k0:], r[k0:], u[k0:]
+        metrics = step_metrics(t, y, r, delta=float(delta_counts))
+        return StepResult(joint, controller, delta_counts, t, y, r, u, metrics)
+
+
+# ---------------------------------------------------------------------- helpers
+
+
+def _raise_faults(st: proto.Status, joints: Mapping[str, int]) -> None:
+    if st.board_faults & 1:
+        raise BoardRefused("e-stop latched (run `edarm clear`)", code="E_ESTOP")
+    bad = [j for j in st.joints if j.name in joints and j.faults]
+    if bad:
+        raise BoardRefused("fault latched: " + ", ".join(f"{j.name} {'/'.join(j.fault_names)}" for j in bad)
+                           + " (run `edarm clear`)", code="E_FAULT")
+
+
+def status_dict(st: proto.Status, config, period_s: float) -> dict:
+    joints = {}
+    for j in st.joints:
+        try:
+            jc = config.joint(j.name)
+            unit, pos_units = jc.unit, float(jc.to_units(j.position))
+        except (KeyError, ValueError):
+            unit, pos_units = None, None
+        joints[j.name] = {
+            "position": j.position,
+            "position_units": pos_units,
+            "unit": unit,
+            "target": j.target,
+            "reference": j.reference,
+            "drive": j.drive,
+            "current_a": j.current_a,
+            "controller": j.controller,
+            "homing": j.homing,
+            "homed": j.homed,
+            "moving": j.moving,
+            "faults": j.fault_names,
+            "flags": proto.bit_names(j.flags, proto.JOINT_FLAGS),
+        }
+    return {
+        "tick": st.tick,
+        "time_s": st.tick * period_s,
+        "board_faults": st.board_fault_names,
+        "overruns": st.overruns,
+        "queue_free": st.queue_free,
+        "queue_depth": st.queue_depth,
+        "queue_applied": st.queue_applied,
+        "frames_applied": st.frames_applied,
+        "link": dict(st.link),
+        "joints": joints,
+    }
+
+
+def telemetry_arrays(lines: list, period_s: float) -> dict:
+    if not lines:
+        return {"t": np.zeros(0), "tick": np.zeros(0, dtype=np.int64)}
+    tick = np.array([m.tick for m in lines], dtype=np.int64)
+    out: dict = {"tick": tick, "t": (tick - tick[0]) * period_s}
+    for idx, j in enumerate(lines[0].joints):
+        out[j.name] = {
+            "pos": np.array([m.joints[idx].position for m in lines], dtype=float),
+            "ref": np.array([m.joints[idx].reference for m in lines], dtype=float),
+            "drive": np.array([m.joints[idx].drive for m in lines], dtype=float),
+            "current": np.array([m.joints[idx].current_a for m in lines], dtype=float),
+            "flags": np.array([m.joints[idx].flags for m in lines], dtype=np.int64),
+        }
+    return out
+
+
+def _state_file() -> pathlib.Path:
+    base = os.environ.get("EDARM_STATE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "edarm")
+    return pathlib.Path(base) / "boot_ids.json"
+
+
+def _remember_boot(url: str, hello: proto.Hello, warn) -> None:
+    """Warn when the board restarted since the last edarm command on this port (position lost).
+
+    Best effort: a missing or unwritable cache only loses the warning."""
+    path = _state_file()
+    try:
+        seen = json.loads(path.read_text()) if path.exists() else {}
+        if not isinstance(seen, dict):
+            seen = {}
+    except (OSError, ValueError):
+        seen = {}
+    boot = f"{hello.boot_id:08x}"
+    old = seen.get(url)
+    if old is not None and old != boot:
+        warn(f"the board on {url} restarted since the last command (boot id {old} -> {boot}, "
+             f"reset cause {hello.reset_cause}): position is lost, home again")
+    if old == boot:
+        return
+    seen[url] = boot
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".boot_ids-")
+        with os.fdopen(fd, "w") as fh:
+            json.dump(seen, fh)
+        os.replace(tmp, path)
+    except OSError:
+        pass

@@ -1,0 +1,86 @@
+"""Golden controller run (spec B): fresh, covers what it must, and replayable in float32."""
+
+import collections
+
+import pytest
+
+from codegen_helpers import DEFAULT_CONFIG, GOLDEN_CSV, GOLDEN_GAINS
+from edarm_codegen import golden
+from edarm_codegen.config import load_config
+
+
+@pytest.fixture(scope="module")
+def generated():
+    cfg = load_config(DEFAULT_CONFIG)
+    gains, rows = golden.generate(cfg)
+    return cfg, gains, rows
+
+
+@pytest.fixture(scope="module")
+def committed():
+    return golden.load_run(GOLDEN_CSV), golden.load_gains(GOLDEN_GAINS)
+
+
+def test_committed_golden_files_are_fresh(generated):
+    cfg, gains, rows = generated
+    hint = "stale: run  .venv/bin/python -m edarm_codegen.golden -o tests/golden/controller_run.csv"
+    assert GOLDEN_CSV.read_text() == golden.render_csv(rows), hint
+    assert GOLDEN_GAINS.read_text() == golden.render_gains(gains, cfg), hint
+
+
+def test_run_covers_spec_b(committed):
+    rows, gains = committed
+    assert {g.method for g in gains.values()} == {0, 1}          # a Tustin and a ZOH-current joint
+    by_joint = collections.defaultdict(list)
+    for row in rows:
+        by_joint[row[1]].append(row)
+    assert set(by_joint) == set(gains)
+    for j, jr in by_joint.items():
+        assert len(jr) >= 5000
+        assert [r[0] for r in jr] == list(range(len(jr)))
+        events = [r[2] for r in jr if r[2] != "none"]
+        assert events[:5] == ["adrc", "pd", "adrc", "pd", "off"] and events[5:] == ["adrc", "reset"]
+        lim = gains[j].drive_limit
+        assert sum(abs(r[5]) == lim for r in jr) > 50, "saturation"
+        adrc_ticks = _ticks_in_mode(jr, "adrc")
+        in_band = [r for r in jr if r[0] in adrc_ticks and abs(r[3] - r[4]) < gains[j].deadband_counts]
+        assert len(in_band) > 50 and all(r[5] == 0.0 for r in in_band), "dead band"
+        assert any(r[3] != int(r[3]) for r in in_band), "fractional reference inside the dead band"
+        assert all(r[4] == int(r[4]) for r in jr), "y is a whole count"
+
+
+def _ticks_in_mode(rows, mode):
+    current, ticks = "off", set()
+    for r in rows:
+        if r[2] in ("adrc", "pd", "off"):
+            current = r[2]
+        if current == mode:
+            ticks.add(r[0])
+    return ticks
+
+
+def test_float64_replay_matches_exactly(committed):
+    rows, gains = committed
+    res = golden.replay(rows, gains, float32=False)
+    assert res["u_ratio"] < 1e-3 and res["z_ratio"] < 1e-3
+
+
+def test_float32_offset_form_meets_tolerance_with_margin(committed):
+    """What the firmware must do: the offset observer update in float32 stays within a fifth of
+    the spec-B tolerance over the whole run."""
+    rows, gains = committed
+    res = golden.replay(rows, gains, float32=True, offset_form=True)
+    assert res["u_ratio"] < 0.2 and res["z_ratio"] < 0.3, res
+
+
+def test_float32_literal_update_exceeds_tolerance(committed):
+    """Documents why: phi*x + gamma_y*y computed literally in float32 fails the same replay."""
+    rows, gains = committed
+    res = golden.replay(rows, gains, float32=True, offset_form=False)
+    assert res["u_ratio"] > 5.0, res
+
+
+def test_gains_file_round_trips(committed, generated):
+    _, gains = committed
+    _, gen_gains, _ = generated
+    assert gains == gen_gains

@@ -1,0 +1,75 @@
+"""Reference controller semantics (spec B), one rule per test."""
+
+import pytest
+
+from edarm_codegen.config import load_config
+from edarm_codegen.design import design_joint
+from edarm_codegen.reference import ADRC, OFF, PD, ControllerCoefficients, ReferenceController
+from codegen_helpers import DEFAULT_CONFIG
+
+
+@pytest.fixture(scope="module")
+def coeffs():
+    cfg = load_config(DEFAULT_CONFIG)
+    return ControllerCoefficients.from_design(design_joint(cfg.joints[0], cfg.board.sample_period_s))
+
+
+@pytest.mark.parametrize("offset_form", [False, True])
+def test_bumpless_enable_from_last_applied_drive(coeffs, offset_form):
+    c = ReferenceController(coeffs, offset_form=offset_form)
+    c.enable_pd(100.0, 0.0)
+    u_pd = c.tick(100.0, 0.0)           # saturates: 0.008*100 + 0.12*0 = 0.8
+    assert u_pd == pytest.approx(0.8)
+    c.enable_adrc(0.0)
+    assert c.observer_state() == pytest.approx([0.0, 0.0, -coeffs.b0 * 0.8])
+    u = c.compute(100.0, 0.0)
+    # u = (kp*(r - y) + b0*u_last)/b0: the previous drive carries over, plus the law's share.
+    assert u == pytest.approx(min(1.0, coeffs.kp * 100.0 / coeffs.b0 + 0.8))
+
+
+def test_pd_switch_has_no_derivative_kick(coeffs):
+    c = ReferenceController(coeffs)
+    c.enable_pd(50.0, 10.0)
+    assert c.tick(50.0, 10.0) == pytest.approx(coeffs.pd_kp * 40.0)
+    assert c.tick(50.0, 12.0) == pytest.approx(coeffs.pd_kp * 38.0 + coeffs.pd_kd_discrete * -2.0)
+
+
+def test_off_coasts_and_freezes_observer(coeffs):
+    c = ReferenceController(coeffs)
+    c.enable_adrc(5.0)
+    c.tick(500.0, 5.0)
+    x = c.observer_state()
+    c.set_off()
+    assert c.tick(900.0, 7.0) == 0.0 and c.observer_state() == x and c.u_last == 0.0
+    c.enable_adrc(7.0)
+    assert c.observer_state() == [7.0, 0.0, 0.0]   # re-enable after off: u_last = 0
+
+
+def test_dead_band_uses_measured_position(coeffs):
+    c = ReferenceController(coeffs)
+    c.enable_adrc(0.0)
+    c.x = [10.0, 0.0, 0.0]                      # estimate far off; measurement inside the band
+    assert c.compute(1.0, 0.0) == 0.0           # |r - y| = 1 < 1.5
+    assert c.compute(2.0, 0.0) != 0.0           # |r - y| = 2
+
+
+def test_saturation_is_what_the_observer_sees(coeffs):
+    a, b = ReferenceController(coeffs), ReferenceController(coeffs)
+    for c in (a, b):
+        c.enable_adrc(0.0)
+    u = a.compute(5000.0, 0.0)
+    assert u == coeffs.drive_limit
+    a.commit(u, 0.0)
+    b.compute(5000.0, 0.0)
+    b.commit(0.25, 0.0)                        # the supervisor limited the drive
+    assert a.observer_state() != b.observer_state() and b.u_last == 0.25
+
+
+def test_modes_and_events(coeffs):
+    c = ReferenceController(coeffs)
+    assert c.mode == OFF
+    for ev, mode in (("adrc", ADRC), ("reset", ADRC), ("pd", PD), ("none", PD), ("off", OFF)):
+        c.event(ev, 0.0, 0.0)
+        assert c.mode == mode
+    with pytest.raises(ValueError):
+        c.event("bogus", 0.0, 0.0)

@@ -1,0 +1,115 @@
+"""Test fixture: the firmware's own protocol + board code (SIL library) behind a pyserial-like
+port, with a virtual clock and seeded byte faults. No plant: encoders stay where the test puts
+them. Used for link tests that must not wait for the full emulator (hil_sim); end-to-end tests
+use the emulator's sim:// URL.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import random
+
+MAX_JOINTS = 6
+BYTES_PER_TICK = 64          # like the emulator's native-USB model: one 64-byte packet per 1 ms
+
+
+class Sensors(ctypes.Structure):
+    _fields_ = [("encoder_count", ctypes.c_int32 * MAX_JOINTS),
+                ("encoder_illegal", ctypes.c_uint16 * MAX_JOINTS),
+                ("current_a", ctypes.c_float * MAX_JOINTS),
+                ("limit_switch", ctypes.c_uint8 * MAX_JOINTS),
+                ("estop_input", ctypes.c_uint8),
+                ("host_connected", ctypes.c_uint8)]
+
+
+class Actuators(ctypes.Structure):
+    _fields_ = [("duty", ctypes.c_float * MAX_JOINTS), ("mode", ctypes.c_uint8 * MAX_JOINTS)]
+
+
+def load_sil():
+    from hil_sim.native_build import load_sil_library
+
+    lib = load_sil_library()
+    lib.edarm_sil_create.restype = ctypes.c_void_p
+    lib.edarm_sil_create.argtypes = [ctypes.c_uint32, ctypes.c_uint8]
+    lib.edarm_sil_destroy.argtypes = [ctypes.c_void_p]
+    lib.edarm_sil_tick.argtypes = [ctypes.c_void_p, ctypes.POINTER(Sensors), ctypes.POINTER(Actuators)]
+    lib.edarm_sil_receive.restype = ctypes.c_size_t
+    lib.edarm_sil_receive.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_size_t]
+    lib.edarm_sil_transmit.restype = ctypes.c_size_t
+    lib.edarm_sil_transmit.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_size_t]
+    lib.edarm_sil_sample_period.restype = ctypes.c_float
+    return lib
+
+
+class SilPort:
+    """Just enough of serial.Serial for edarm.link: write, read, in_waiting, timeout, clock."""
+
+    def __init__(self, lib, boot_id=0x1234ABCD, seed=1, corrupt=0.0, drop=0.0):
+        self.lib = lib
+        self.sil = lib.edarm_sil_create(boot_id, 0)
+        assert self.sil, "no free SIL slot"
+        self.period = float(lib.edarm_sil_sample_period())
+        self.ticks = 0
+        self.timeout = 0.002
+        self.rng = random.Random(seed)
+        self.corrupt = corrupt
+        self.drop = drop
+        self.to_board = bytearray()
+        self.to_host = bytearray()
+        self.sensors = Sensors()
+        self.sensors.host_connected = 1
+        self.actuators = Actuators()
+        self.buf = ctypes.create_string_buffer(4096)
+        self.is_open = True
+
+    def clock(self) -> float:
+        return self.ticks * self.period
+
+    def _fault(self, data: bytes) -> bytes:
+        if not (self.corrupt or self.drop):
+            return data
+        out = bytearray()
+        for b in data:
+            x = self.rng.random()
+            if x < self.drop:
+                continue
+            if x < self.drop + self.corrupt:
+                b ^= 1 << self.rng.randrange(8)
+            out.append(b)
+        return bytes(out)
+
+    def tick(self) -> None:
+        if self.to_board:
+            chunk = bytes(self.to_board[:BYTES_PER_TICK])
+            n = self.lib.edarm_sil_receive(self.sil, chunk, len(chunk))
+            del self.to_board[:n]
+        self.lib.edarm_sil_tick(self.sil, ctypes.byref(self.sensors), ctypes.byref(self.actuators))
+        n = self.lib.edarm_sil_transmit(self.sil, self.buf, BYTES_PER_TICK)
+        if n:
+            self.to_host += self._fault(self.buf.raw[:n])
+        self.ticks += 1
+
+    # pyserial surface -------------------------------------------------------------------
+    def write(self, data: bytes) -> int:
+        self.to_board += self._fault(bytes(data))
+        return len(data)
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self.to_host)
+
+    def read(self, size: int = 1) -> bytes:
+        waited = 0
+        limit = max(1, int(round(self.timeout / self.period)))
+        while len(self.to_host) < size and waited < limit:
+            self.tick()
+            waited += 1
+        out = bytes(self.to_host[:size])
+        del self.to_host[:size]
+        return out
+
+    def close(self) -> None:
+        if self.is_open:
+            self.lib.edarm_sil_destroy(self.sil)
+            self.is_open = False

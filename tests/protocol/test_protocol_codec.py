@@ -1,0 +1,292 @@
+"""The Python codec (edarm.protocol) against the golden vectors and the spec.
+
+The C++ side runs the same vectors in firmware/tests/test_protocol.cpp; here every host
+line of the vectors must be what encode_frame() produces, and every board line must parse
+into the right typed object.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+import random
+import re
+import subprocess
+import sys
+
+import pytest
+
+from edarm import protocol as P
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+GOLDEN = REPO / "tests" / "golden" / "protocol_vectors.txt"
+SPEC = REPO / "docs" / "protocol.md"
+BOARD_CONTROL_H = REPO / "firmware" / "core" / "board_control.h"
+
+
+@pytest.fixture(scope="module")
+def golden() -> P.GoldenFile:
+    return P.load_golden_file(GOLDEN)
+
+
+def bitwise_crc(data: bytes) -> int:
+    """Straight from the definition (poly 0x1021, init 0xFFFF, MSB first)."""
+    crc = 0xFFFF
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else crc << 1
+            crc &= 0xFFFF
+    return crc
+
+
+def board_lines(golden):
+    for v in golden.vectors:
+        yield from v.boot_lines
+        for st in v.steps:
+            yield from st.expect_lines
+
+
+# ---- CRC and frames ---------------------------------------------------------------------
+
+def test_crc_check_value_and_definition():
+    assert P.crc16(b"123456789") == 0x29B1
+    rng = random.Random(3)
+    for n in range(0, 200, 7):
+        data = bytes(rng.randrange(256) for _ in range(n))
+        assert P.crc16(data) == bitwise_crc(data)
+
+
+def test_encode_frame_reproduces_every_intact_golden_frame(golden):
+    checked = 0
+    for v in golden.vectors:
+        for st in v.steps:
+            if st.kind != "send" or not st.data.endswith(b"\n"):
+                continue
+            line = st.data.rstrip(b"\r\n")
+            body, crc = P.split_crc(line)
+            if crc is None or crc != P.crc16(body) or len(line) > P.MAX_HOST_LINE or line[-4:] != line[-4:].upper():
+                continue   # damaged, too long or lower-case hex (accepted, never written)
+            tok = body.decode("ascii").split(" ")
+            if not tok[0].isdigit() or not P.SEQ_MIN <= int(tok[0]) <= P.SEQ_MAX or len(tok) < 2:
+                continue
+            if body.decode("ascii") != " ".join(tok) or "" in tok:
+                continue   # extra spaces: not what the encoder writes
+            assert P.encode_frame(int(tok[0]), tok[1], *tok[2:]) == line + b"\n", v.name
+            checked += 1
+    assert checked > 100
+
+
+def test_encode_frame_keyword_joints_and_numbers():
+    assert P.encode_frame(2, "move", base=1000, shoulder=-5) == P.encode_frame(2, "move", "base=1000", "shoulder=-5")
+    line = P.encode_frame(3, "pd", "base", 0.008, 0.015)
+    assert line.startswith(b"3 pd base 0.008 0.015*")
+    assert P.next_seq(65535) == 1 and P.next_seq(1) == 2
+
+
+@pytest.mark.parametrize("args", [
+    (0, "stop"), (65536, "stop"), (1, "mo ve"), (1, "move", "base=1*"), (1, "move", ""),
+    (1, "move", float("nan")), (1, "move", True), (1, "move", "x" * 200),
+])
+def test_encode_frame_refuses_what_the_board_would_refuse(args):
+    with pytest.raises(P.ProtocolError):
+        P.encode_frame(*args)
+
+
+def test_encode_unframed_only_read_only_commands():
+    assert P.encode_unframed("status") == b"status\n"
+    with pytest.raises(P.ProtocolError):
+        P.encode_unframed("move")
+
+
+def test_longest_frame_accepted_is_159_bytes(golden):
+    v = next(v for v in golden.vectors if v.name == "over_long_line")
+    sends = [st for st in v.steps if st.kind == "send"]
+    assert [len(st.data) - 1 for st in sends[-2:]] == [160, 159]
+    assert P.parse_line(sends[-2].expect_lines[0]).code == "E_TOO_LONG"
+    assert isinstance(P.parse_line(sends[-1].expect_lines[0]), P.Ok)
+
+
+# ---- board lines -> typed objects --------------------------------------------------------
+
+def test_every_golden_board_line_parses(golden):
+    kinds = {"ok": P.Ok, "err": P.Err, "hello": P.Hello, "t": P.Telemetry, "fault": P.Fault, "event": P.Event}
+    n = 0
+    for line in board_lines(golden):
+        parsed = P.parse_line(line)
+        word = line.split(b" ")[0].decode()
+        assert isinstance(parsed, kinds[word]), (line, parsed)
+        n += 1
+    assert n > 150
+
+
+def test_error_lines_use_known_codes(golden):
+    seen = set()
+    for line in board_lines(golden):
+        p = P.parse_line(line)
+        if isinstance(p, P.Err):
+            assert p.code in P.ERROR_CODES, line
+            assert p.meaning == P.ERROR_CODES[p.code]
+            seen.add(p.code)
+    # the vectors exercise the protocol's own codes and the board's refusals
+    assert {"E_CRC", "E_SEQ", "E_TOO_LONG", "E_SYNTAX", "E_UNKNOWN", "E_JOINT", "E_RANGE",
+            "E_NOT_HOMED", "E_FAULT", "E_ESTOP", "E_QUEUE_FULL", "E_VALUE"} <= seen
+
+
+def test_hello_fields_match_fixture(golden):
+    fx = golden.fixture
+    hello = P.parse_line(golden.vectors[0].boot_lines[0])
+    assert isinstance(hello, P.Hello) and hello.seq is None
+    assert hello.firmware == fx.fields["fw"]
+    assert hello.protocol == P.PROTOCOL_VERSION
+    assert hello.boot_id == int(fx.fields["boot"], 16)
+    assert hello.reset_cause == fx.fields["reset"] and hello.reset_cause in P.RESET_CAUSES
+    assert hello.config_hash == fx.fields["config"]
+    assert hello.sample_period_s == pytest.approx(int(fx.fields["period_us"]) * 1e-6)
+    assert hello.telemetry_max_hz == int(fx.fields["tmax"])
+    assert hello.queue_capacity == int(fx.fields["queue"])
+    assert hello.joints == tuple(j.name for j in fx.joints)
+
+
+def test_status_and_telemetry_decode(golden):
+    v = next(v for v in golden.vectors if v.name == "status_after_move")
+    ok = P.parse_line(v.steps[-1].expect_lines[0])
+    st = ok.status()
+    assert st.frames_applied == 1 and st.queue_free == 4 and st.board_faults == 0
+    base = st.joint("base")
+    assert (base.position, base.target, base.reference) == (0, 1000, 1000)
+    assert base.controller == "adrc" and base.homing == "homed" and base.homed and not base.moving
+    assert [j.name for j in st.joints] == [j.name for j in golden.fixture.joints]
+    t = next(v for v in golden.vectors if v.name == "telemetry_rate")
+    tel = P.parse_line(t.steps[2].expect_lines[0])
+    assert isinstance(tel, P.Telemetry) and tel.tick == 1
+    assert set(tel.link) == set(P.LINK_KEYS)
+    dup = next(v for v in golden.vectors if v.name == "duplicate_status_is_answered_fresh")
+    assert P.parse_line(dup.steps[-1].expect_lines[0]).status().link["dup"] == 1
+
+
+def test_fault_and_event_lines(golden):
+    lines = [P.parse_line(l) for l in board_lines(golden)]
+    faults = {(f.scope, f.name) for f in lines if isinstance(f, P.Fault)}
+    assert ("base", "STALL") in faults and ("board", "ESTOP") in faults
+    assert all(name in P.JOINT_FAULTS.values() or name in P.BOARD_FAULTS.values() for _, name in faults)
+    events = {(e.name,) + e.args for e in lines if isinstance(e, P.Event)}
+    assert {("home", "elbow", "done"), ("home", "gripper", "failed"), ("idle", "base"),
+            ("watchdog", "hold"), ("watchdog", "resume")} <= events
+
+
+def test_any_single_byte_change_is_detected(golden):
+    """CRC-16 catches every burst of up to 16 bits, so no damaged line parses as data."""
+    rng = random.Random(11)
+    samples = list(dict.fromkeys(board_lines(golden)))[:60]
+    for line in samples:
+        for i in range(len(line)):
+            damaged = bytearray(line)
+            damaged[i] ^= rng.randrange(1, 256)
+            assert isinstance(P.parse_line(bytes(damaged)), (P.Corrupt, P.Unframed)), (line, i)
+
+
+def test_parse_line_never_raises_on_noise():
+    rng = random.Random(5)
+    for _ in range(3000):
+        n = rng.randrange(0, 120)
+        data = bytes(rng.randrange(256) for _ in range(n))
+        P.parse_line(data)
+        # valid CRC around garbage must still not raise
+        body = data.replace(b"\n", b"").replace(b"*", b"")
+        P.parse_line(body + b"*%04X" % P.crc16(body))
+
+
+def test_unframed_and_corrupt():
+    assert isinstance(P.parse_line(b"ok 1"), P.Unframed)
+    good = P.encode_frame(1, "stop").rstrip(b"\n")
+    assert isinstance(P.parse_line(good[:-1] + b"0" if good[-1:] != b"0" else good[:-1] + b"1"), P.Corrupt)
+
+
+# ---- one source of truth: the tables agree with the C++ header and the spec -------------
+
+def test_error_codes_match_board_control_h_and_spec():
+    header = BOARD_CONTROL_H.read_text()
+    enum = header[header.index("enum class ErrorCode"):]
+    enum = enum[:enum.index("};")]
+    in_header = re.findall(r"//\s*(E_[A-Z_]+)\s", enum)
+    assert in_header == list(P.ERROR_CODES), "ErrorCode comments in board_control.h differ from ERROR_CODES"
+    spec = SPEC.read_text()
+    table = re.findall(r"^\|\s*`(E_[A-Z_]+)`\s*\|", spec, re.M)
+    assert table == list(P.ERROR_CODES), "error table in docs/protocol.md differs from ERROR_CODES"
+    cpp = (REPO / "firmware" / "core" / "protocol.cpp").read_text()
+    names = re.search(r"kErrorNames\[\] = \{(.*?)\};", cpp, re.S).group(1)
+    assert re.findall(r'"(E_[A-Z_]+)"', names) == list(P.ERROR_CODES)
+
+
+def test_fault_and_flag_bits_match_board_control_h():
+    header = BOARD_CONTROL_H.read_text()
+
+    def bits(prefix):
+        return {1 << int(b): n for n, b in re.findall(rf"k{prefix}(\w+)\s*=\s*1u << (\d+)", header)}
+
+    def snake(name):
+        return re.sub(r"(?<!^)(?=[A-Z])", "_", name).upper()
+
+    joint = {b: snake(n) for b, n in bits("Fault").items()}
+    assert joint == P.JOINT_FAULTS
+    board = {b: snake(n) for b, n in bits("BoardFault").items()}
+    assert {b: n.replace("E_STOP", "ESTOP") for b, n in board.items()} == P.BOARD_FAULTS
+    flags = {b: snake(n) for b, n in bits("Flag").items()}
+    assert flags == P.JOINT_FLAGS
+
+
+def test_spec_is_complete():
+    spec = SPEC.read_text()
+    assert "DRAFT" not in spec
+    for cmd in P.COMMANDS:
+        assert re.search(rf"^### `{cmd}\b", spec, re.M), f"docs/protocol.md has no section for `{cmd}`"
+    for key in P.STATUS_KEYS + P.LINK_KEYS:
+        assert f"`{key}`" in spec, f"status field {key} undocumented"
+
+
+def test_spec_examples_are_valid_frames():
+    """Every frame the spec shows a person how to type carries the right CRC, except the
+    ones the spec shows being refused with E_CRC; every board line it shows parses."""
+    lines = SPEC.read_text().splitlines()
+    frames = 0
+    for i, line in enumerate(lines):
+        m = re.fullmatch(r"> (\d+ [a-z][^*]*\*[0-9A-F]{4})", line)
+        if not m:
+            continue
+        body, crc = P.split_crc(m.group(1).encode())
+        refused = i + 1 < len(lines) and lines[i + 1].startswith("< err - E_CRC")
+        assert (crc == P.crc16(body)) != refused, f"spec example {line!r}"
+        frames += 1
+    assert frames >= 15
+    replies = [l[2:] for l in lines if re.fullmatch(r"< (ok|err|hello|t|fault|event) .*\*[0-9A-F]{4}", l)]
+    assert len(replies) >= 15
+    for r in replies:
+        assert not isinstance(P.parse_line(r.encode()), (P.Corrupt, P.Unframed)), r
+
+
+# ---- golden file hygiene -----------------------------------------------------------------
+
+def test_golden_file_covers_the_required_cases(golden):
+    names = [v.name for v in golden.vectors]
+    assert len(names) == len(set(names))
+    for required in ("crc_corrupted_body", "crc_corrupted_checksum", "wrong_sequence",
+                     "duplicate_frame_replied_not_reapplied", "over_long_line", "unknown_command",
+                     "out_of_range_setpoint", "random_burst", "move_happy"):
+        assert required in names
+
+
+def test_golden_file_has_no_placeholders_left():
+    spec = importlib.util.spec_from_file_location("fill_golden_crcs", REPO / "tests" / "protocol" / "fill_golden_crcs.py")
+    fill = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fill)
+    text = GOLDEN.read_text(encoding="latin-1")
+    assert fill.fill(text) == text
+
+
+def test_cli_prints_a_frame():
+    out = subprocess.run([sys.executable, "-m", "edarm.protocol", "2", "move", "base=1000"],
+                         capture_output=True, text=True, check=True).stdout
+    assert out == P.encode_frame(2, "move", "base=1000").decode()
+    bad = subprocess.run([sys.executable, "-m", "edarm.protocol", "0", "stop"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "sequence number" in bad.stderr
