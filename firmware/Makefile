@@ -25,20 +25,21 @@ endif
 
 WARN      := -Wall -Wextra -Werror -Wdouble-promotion
 HOST_STD  := -std=c++11 -fno-exceptions -fno-rtti
-HOST_FLAGS := $(HOST_STD) $(WARN) $(CORE_DEFS) -O2 -g -MMD -MP
-TEST_FLAGS := $(HOST_STD) -Wall -Wextra -Werror $(CORE_DEFS) -O2 -g -MMD -MP
-ARM_FLAGS := -std=gnu++11 -Os -mcpu=cortex-m3 -mthumb -fno-exceptions -fno-rtti \
-             -ffunction-sections -fdata-sections $(WARN) $(CORE_DEFS) -MMD -MP
+HOST_FLAGS = $(HOST_STD) $(WARN) $(CORE_DEFS) -O2 -g -MMD -MP -MT $@ -MF $@.d
+TEST_FLAGS = $(HOST_STD) -Wall -Wextra -Werror $(CORE_DEFS) -O2 -g -MMD -MP -MT $@ -MF $@.d
+ARM_CFLAGS := -std=gnu++11 -Os -mcpu=cortex-m3 -mthumb -fno-exceptions -fno-rtti \
+             -ffunction-sections -fdata-sections $(WARN) $(CORE_DEFS)
+ARM_FLAGS = $(ARM_CFLAGS) -MMD -MP -MT $@ -MF $@.d
 
 SIL_OBJS  := $(patsubst core/%.cpp,$(BUILD)/sil/core/%.o,$(CORE_SRCS)) $(BUILD)/sil/edarm_sil.o
 HOST_OBJS := $(patsubst core/%.cpp,$(BUILD)/host/core/%.o,$(CORE_SRCS))
 ARM_OBJS  := $(patsubst core/%.cpp,$(BUILD)/arm/core/%.o,$(CORE_SRCS)) $(BUILD)/arm/arm_size_main.o
 TEST_SRCS := $(sort $(wildcard tests/test_*.cpp))
 TEST_BINS := $(patsubst tests/%.cpp,$(BUILD)/tests/%,$(TEST_SRCS))
-GLUE_SRCS := $(sort $(wildcard edarm_due/*.cpp edarm_due/src/*.cpp))
+GLUE_SRCS := $(sort $(wildcard edarm_due/*.cpp))
 STUB_DIR  := tests/arduino_stub
 
-.PHONY: all sil check arm glue glue-host glue-arm tests clean
+.PHONY: all sil check arm symcheck glue glue-host glue-arm tests clean
 all: sil check tests
 
 # ---- generated gains header: regenerated when the robot config changes
@@ -53,13 +54,13 @@ $(GAINS): $(CONFIG)
 # ---- SIL shared library
 sil: $(BUILD)/libedarm_sil.so
 $(BUILD)/libedarm_sil.so: $(SIL_OBJS)
-	$(CXX) -shared -o $@.tmp $^ && mv $@.tmp $@
+	$(CXX) -shared -o $@.$$$$.tmp $^ && mv $@.$$$$.tmp $@
 $(BUILD)/sil/core/%.o: core/%.cpp $(GAINS) Makefile
 	@mkdir -p $(dir $@)
-	$(CXX) $(HOST_FLAGS) -fPIC -fvisibility=hidden -c $< -o $@
+	$(CXX) $(HOST_FLAGS) -fPIC -fvisibility=hidden -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 $(BUILD)/sil/edarm_sil.o: sil/edarm_sil.cpp $(GAINS) Makefile
 	@mkdir -p $(dir $@)
-	$(CXX) $(HOST_FLAGS) -fPIC -DEDARM_SIL_BUILD -c $< -o $@
+	$(CXX) $(HOST_FLAGS) -fPIC -DEDARM_SIL_BUILD -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 
 # ---- host warning check (the same flags the SIL uses, plus -pedantic)
 check: $(HOST_OBJS) $(BUILD)/sil/edarm_sil.o
@@ -67,42 +68,49 @@ check: $(HOST_OBJS) $(BUILD)/sil/edarm_sil.o
 	@echo "check: core compiles warning-free with host $(CXX) -std=c++11 $(WARN)"
 $(BUILD)/host/core/%.o: core/%.cpp $(GAINS) Makefile
 	@mkdir -p $(dir $@)
-	$(CXX) $(HOST_FLAGS) -pedantic -c $< -o $@
+	$(CXX) $(HOST_FLAGS) -pedantic -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 
 # ---- Cortex-M3 cross build: size and forbidden symbols
 arm: $(BUILD)/arm/edarm_core.elf
 	@$(ARM_SIZE) $<
 	@$(ARM_SIZE) -A $< | awk '/^\.(text|rodata|ARM|init_array|data)/ {f+=$$2} /^\.(data|bss)/ {r+=$$2} \
 	  END {printf "arm: flash %d bytes (of 524288), RAM %d bytes static (of 98304)\n", f, r}'
-	@if $(ARM_NM) $< | grep -E ' (malloc|_malloc_r|free|calloc|realloc|_Zn[wa][jm].*|__aeabi_d[a-z0-9]+|__aeabi_[fi]2d|__aeabi_d2[a-z]+)$$'; then \
-	  echo "arm: FAIL: heap or double-precision helpers linked (symbols above)" >&2; exit 1; \
-	else echo "arm: no malloc / operator new / __aeabi_d* in the image"; fi
+	@$(MAKE) --no-print-directory symcheck ELF=$<
+
+# Heap and double-precision soft-float helpers must not be linked (defined or referenced).
+FORBIDDEN_SYMBOLS := malloc|_malloc_r|free|_free_r|calloc|realloc|_Zn[wa][jm].*|__aeabi_d[a-z0-9]+|__aeabi_[fiul]+2d|__aeabi_d2[a-z]+
+symcheck:
+	@test -n "$(ELF)" || { echo "usage: make symcheck ELF=file" >&2; exit 2; }
+	@if $(ARM_NM) $(ELF) | grep -E ' [TtUWw] ($(FORBIDDEN_SYMBOLS))$$'; then \
+	  echo "arm: FAIL: heap or double-precision helpers in $(ELF) (symbols above)" >&2; exit 1; \
+	else echo "arm: no malloc / operator new / __aeabi_d* in $(ELF)"; fi
+
 $(BUILD)/arm/edarm_core.elf: $(ARM_OBJS)
 	$(ARM_CXX) -mcpu=cortex-m3 -mthumb -nostartfiles --specs=nano.specs --specs=nosys.specs \
-	  -Wl,--gc-sections -Wl,-e,edarm_reset -o $@ $^ -lm
+	  -Wl,--gc-sections -Wl,-e,edarm_reset -o $@.$$$$.tmp $^ -lm && mv $@.$$$$.tmp $@
 $(BUILD)/arm/core/%.o: core/%.cpp $(GAINS) Makefile
 	@mkdir -p $(dir $@)
-	$(ARM_CXX) $(ARM_FLAGS) -c $< -o $@
+	$(ARM_CXX) $(ARM_FLAGS) -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 $(BUILD)/arm/arm_size_main.o: tests/arm_size_main.cpp $(GAINS) Makefile
 	@mkdir -p $(dir $@)
-	$(ARM_CXX) $(ARM_FLAGS) -c $< -o $@
+	$(ARM_CXX) $(ARM_FLAGS) -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 
 # ---- Due glue against the stand-in Arduino API (compile only)
 glue: glue-host glue-arm
 glue-host: $(GAINS)
 	@mkdir -p $(BUILD)/glue-host
-	$(CXX) $(HOST_STD) $(WARN) -I$(STUB_DIR) -Iedarm_due -x c++ -include Arduino.h -c edarm_due/edarm_due.ino -o $(BUILD)/glue-host/edarm_due.ino.o
+	$(CXX) $(HOST_STD) $(WARN) -I$(STUB_DIR) -Iedarm_due -Icore -x c++ -include Arduino.h -c edarm_due/edarm_due.ino -o $(BUILD)/glue-host/edarm_due.ino.o
 	@for f in $(GLUE_SRCS); do \
 	  echo "$(CXX) ... $$f"; \
-	  $(CXX) $(HOST_STD) $(WARN) -I$(STUB_DIR) -Iedarm_due -c $$f -o $(BUILD)/glue-host/$$(basename $$f).o || exit 1; \
+	  $(CXX) $(HOST_STD) $(WARN) -I$(STUB_DIR) -Iedarm_due -Icore -c $$f -o $(BUILD)/glue-host/$$(basename $$f).o || exit 1; \
 	done
 	@echo "glue-host: Due glue compiles against $(STUB_DIR)/Arduino.h with $(CXX)"
 glue-arm: $(GAINS)
 	@mkdir -p $(BUILD)/glue-arm
-	$(ARM_CXX) $(ARM_FLAGS) -I$(STUB_DIR) -Iedarm_due -x c++ -include Arduino.h -c edarm_due/edarm_due.ino -o $(BUILD)/glue-arm/edarm_due.ino.o
+	$(ARM_CXX) $(ARM_CFLAGS) -I$(STUB_DIR) -Iedarm_due -Icore -x c++ -include Arduino.h -c edarm_due/edarm_due.ino -o $(BUILD)/glue-arm/edarm_due.ino.o
 	@for f in $(GLUE_SRCS); do \
 	  echo "$(ARM_CXX) ... $$f"; \
-	  $(ARM_CXX) $(ARM_FLAGS) -I$(STUB_DIR) -Iedarm_due -c $$f -o $(BUILD)/glue-arm/$$(basename $$f).o || exit 1; \
+	  $(ARM_CXX) $(ARM_CFLAGS) -I$(STUB_DIR) -Iedarm_due -Icore -c $$f -o $(BUILD)/glue-arm/$$(basename $$f).o || exit 1; \
 	done
 	@echo "glue-arm: Due glue compiles against $(STUB_DIR)/Arduino.h with $(ARM_CXX)"
 
@@ -112,7 +120,7 @@ tests: $(TEST_BINS)
 	if [ $$fail -ne 0 ]; then echo "tests: FAILED" >&2; exit 1; fi; echo "tests: all passed"
 $(BUILD)/tests/%: tests/%.cpp $(HOST_OBJS)
 	@mkdir -p $(dir $@)
-	$(CXX) $(TEST_FLAGS) -Icore -Itests -o $@ $< $(HOST_OBJS)
+	$(CXX) $(TEST_FLAGS) -Icore -Itests -o $@.$$$$.tmp $< $(HOST_OBJS) && mv $@.$$$$.tmp $@
 
 clean:
 	rm -rf $(BUILD)

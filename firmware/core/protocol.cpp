@@ -132,7 +132,7 @@ Num parseFloat(const char *s, float &out) {
         for (; e > 0 && p < 1e30f; --e) p *= 10.0f;
         v = exp10 < 0 ? (e > 0 ? 0.0f : v / p) : v * p;
     }
-    out = neg ? -v : v;
+    out = (neg && v != 0.0f) ? -v : v;   // "-0" is plain 0
     return Num::Ok;
 }
 
@@ -781,8 +781,10 @@ void Protocol::writeStatusBody(LineWriter &w) {
     w.u32(s.overruns);
     w.str(" qf=");
     w.u32(s.queue_free);
+    // Setpoints waiting = capacity - free (BoardStatus::queue_depth is the capacity on the
+    // real Board; hello reports it as queue=).
     w.str(" qd=");
-    w.u32(s.queue_depth);
+    w.u32(s.queue_free < info_.queue_capacity ? static_cast<uint32_t>(info_.queue_capacity - s.queue_free) : 0u);
     w.str(" qa=");
     w.u32(s.queue_applied);
     w.str(" fa=");

@@ -135,7 +135,7 @@ private:
         if (!args.empty()) c += " " + args;
         c += std::string(" -> ") + (r == ErrorCode::Ok ? "OK" : errorCodeName(r));
         calls.push_back(c);
-        if (r == ErrorCode::Ok) ++frames_ok_;
+        ++frames_ok_;   // like the real Board: every command that reaches the board counts
         return r;
     }
     ErrorCode move(const char *name, uint8_t mask, const int32_t t[kMaxJoints], bool need_homed, uint16_t ms) {
@@ -447,6 +447,25 @@ static void testTelemetrySkippedWhenTxFull(const Golden &g) {
     tx.cap_ = 1u << 20;
     for (uint32_t t = 101; t <= 1100; ++t) { board.tick_ = t; proto.tick(t); }
     CHECK(proto.counters().telemetry_sent == 200, "200 Hz over 1 s = 200 lines (%u)", proto.counters().telemetry_sent);
+    // A rate that is not a whole number of ticks per line still comes out exact on average.
+    feed(proto, frame("4 telem 7"));
+    tx.takeLines();
+    uint32_t sent = proto.counters().telemetry_sent;
+    for (uint32_t t = 1101; t <= 4100; ++t) { board.tick_ = t; proto.tick(t); }
+    CHECK(proto.counters().telemetry_sent - sent == 21, "7 Hz over 3 s = 21 lines (%u)",
+          proto.counters().telemetry_sent - sent);
+}
+
+// The boot / connect hello waits for room like fault lines, instead of being lost.
+static void testHelloWaitsForRoom(const Golden &g) {
+    FakeBoard board(g.joints, g.info.queue_capacity);
+    TestSink tx(10);
+    Protocol proto(board, g.info, tx);
+    CHECK(tx.takeLines().empty(), "no room for the boot hello");
+    tx.cap_ = 4 * kMaxBoardLine;
+    proto.tick(1);
+    std::vector<std::string> l = tx.takeLines();
+    CHECK(l.size() == 1 && l[0].compare(0, 8, "hello - ") == 0, "boot hello sent once there is room");
 }
 
 // A fault line that cannot be written now is written later, not lost.
@@ -526,6 +545,7 @@ int main() {
     testBackPressure(g);
     testTelemetrySkippedWhenTxFull(g);
     testFaultLineWaitsForRoom(g);
+    testHelloWaitsForRoom(g);
     testRandomBytesNeverReachTheBoard(g);
     testHelloForgetsHistory(g);
     std::printf("test_protocol: %d golden vectors, %d checks, %d failures\n", n, g_checks, g_failures);

@@ -330,7 +330,7 @@ class Arm:
             done = sum(1 for n in names if js[n].homing == "homed")
             if progress is not None:
                 progress(done, len(names))
-            if done == len(names):
+            if done == len(names) and not any(js[n].moving for n in names):   # parked too
                 return {n: js[n].position for n in names}
             if clock() - start > timeout:
                 raise LinkError("homing did not finish within %g s: %s" % (timeout, ", ".join(

@@ -220,15 +220,16 @@ class Kinematics:
         flat = [a.reshape(-1) for a in (x, y, z, psi, roll, hint)]
         n = flat[0].size
         out = np.empty((n, 4, 5))
-        reach = np.empty(n, dtype=bool)
+        reachable = np.empty((n, 4), dtype=bool)
+        within = np.empty((n, 4), dtype=bool)
         # Blocks that fit in cache: ~2x faster than one pass over a million poses.
         for a in range(0, n, _IK_BLOCK):
             b = min(a + _IK_BLOCK, n)
-            reach[a:b] = self._ik_block(*(f[a:b] for f in flat), out[a:b])
-        out = out.reshape(shape + (4, 5))
-        reachable = np.repeat(reach.reshape(shape)[..., None], 4, axis=-1)
-        within = reachable & self.within_limits(out)
-        return IKSolutions(out, reachable, within)
+            reach = self._ik_block(*(f[a:b] for f in flat), out[a:b])
+            reachable[a:b] = reach[:, None]
+            within[a:b] = reach[:, None] & self.within_limits(out[a:b])
+        return IKSolutions(out.reshape(shape + (4, 5)), reachable.reshape(shape + (4,)),
+                           within.reshape(shape + (4,)))
 
     def _ik_block(self, x, y, z, psi, roll, hint, out):
         """IK of 1-D arrays into out (n, 4, 5) [deg]; returns the reachable flags (n,)."""

@@ -32,9 +32,13 @@ from .errors import BoardRefused, LinkError
 
 DEFAULT_BAUD = 115200          # ignored by the Due's native USB port; 1200 is the reset touch
 READ_POLL_S = 0.002            # one blocking read waits at most this long
-DEFAULT_RTO_S = 0.1            # retransmission timeout: a status round trip is a few ms
+DEFAULT_RTO_S = 0.1            # initial retransmission timeout (then adapted to the RTT)
+MIN_RTO_S = 0.005              # floor of the adaptive timeout (USB full speed: ~1-3 ms RTT)
+LONG_REPLY_EXTRA_S = 0.03      # status / hello replies are 150-480 bytes: allow their transfer
+LONG_REPLIES = ("status", "hello", "help")
+MAX_RTO_S = 1.0
 DEFAULT_WINDOW = 8             # frames in flight; must stay below the board's 16-entry history
-MAX_TRIES = 25                 # transmissions of one frame before the link is declared dead
+MAX_TRIES = 25                 # resends of the oldest frame in a row before the link is dead
 TELEMETRY_BUFFER = 1 << 17     # telemetry lines kept for record() (~11 min at 200 Hz)
 MAX_PARTIAL_LINE = 2 * proto.MAX_BOARD_LINE
 
@@ -80,7 +84,9 @@ class _Frame:
     data: bytes
     command: str
     tag: object = None          # caller's data (e.g. index of the setpoint)
-    tries: int = 0
+    tries: int = 0              # transmissions
+    head_tries: int = 0         # resends while it was the oldest unanswered frame
+    first_sent: float = 0.0
     last_sent: float = 0.0
     last_tx: int = 0            # transmission id of the latest copy
 
@@ -97,6 +103,9 @@ class Link:
         self.url = url
         self.baudrate = baudrate
         self.rto = rto
+        self._last_reply_sent_at = 0.0
+        self._srtt: float | None = None      # smoothed round-trip time (Jacobson/Karn)
+        self._rttvar = 0.0
         self.window = window
         self.max_tries = max_tries
         self.reconnect_timeout = reconnect_timeout
@@ -235,16 +244,21 @@ class Link:
         frame.tries += 1
         frame.last_tx = self._tx_id
         frame.last_sent = self.clock()
-        self._sent_log.append((frame.seq, self._tx_id))
+        if frame.tries == 1:
+            frame.first_sent = frame.last_sent
+        self._sent_log.append((frame.seq, self._tx_id, frame.last_sent))
         if len(self._sent_log) > 8 * proto.SEQ_HISTORY:
             self._sent_log.popleft()
         self._write(frame.data)
 
     def _tx_of_reply(self, seq: int) -> int:
-        """Which transmission a reply for `seq` answers (replies come back in send order)."""
+        """Which transmission a reply for `seq` answers (replies come back in send order);
+        also an RTT sample. If the reply to an earlier copy was lost this picks that earlier
+        copy: conservative (a go-back may wait for the timeout instead)."""
         while self._sent_log:
-            s, tx = self._sent_log.popleft()
+            s, tx, sent_at = self._sent_log.popleft()
             if s == seq:
+                self._last_reply_sent_at = sent_at
                 return tx
         return 0   # older than anything remembered: a stale reply
 
@@ -263,6 +277,7 @@ class Link:
         timeout: overall limit (port time) -> LinkError.
         """
         window = window or self.window
+        self._window_limit = window
         if not callable(source):
             it = iter(source)
 
@@ -270,11 +285,15 @@ class Link:
                 return next(_it, Link.DONE)
 
         pending: collections.deque[_Frame] = collections.deque()
+        # Congestion window (AIMD): halve on every loss, grow by one frame per window of clean
+        # replies. On a clean link it sits at `window`; on a noisy one go-back-N resends
+        # fewer frames per loss (each loss costs the whole window in flight).
+        self._cwnd = float(window)
         self._replies.clear()      # leftovers answer frames of an earlier exchange
         done = False
         started = self.clock()
         while True:
-            while not done and len(pending) < window:
+            while not done and len(pending) < max(1, int(self._cwnd)):
                 item = source(len(pending))
                 if item is Link.DONE:
                     done = True
@@ -300,13 +319,14 @@ class Link:
             if pending:
                 head = pending[0]
                 now = self.clock()
-                if now - head.last_sent > self.rto:
-                    if head.tries >= self.max_tries:
+                rto = self.rto + (LONG_REPLY_EXTRA_S if head.command in LONG_REPLIES else 0.0)
+                if now - head.last_sent > rto:
+                    if head.head_tries >= self.max_tries:
                         raise LinkError(f"no reply from the board to '{head.command}' after "
                                         f"{head.tries} tries ({self.url})")
                     self.stats.timeouts += 1
-                    for f in pending:
-                        self._transmit(f)
+                    pass
+                    self._resend(pending)
                 if timeout is not None and now - started > timeout:
                     raise LinkError(f"timed out after {timeout:g} s waiting for the board")
 
@@ -328,9 +348,11 @@ class Link:
                     self._ack(pending.popleft(), None, on_reply)
                 head = pending[0]
                 if head.last_tx < tx:          # not resent since the frame that drew this
+                    if head.head_tries >= self.max_tries:
+                        raise LinkError(f"the board keeps missing '{head.command}' after "
+                                        f"{head.tries} tries ({self.url})")
                     self.stats.go_backs += 1
-                    for f in pending:
-                        self._transmit(f)
+                    self._resend(pending)
             elif expected == proto.next_seq(pending[-1].seq):
                 while pending:                 # everything in flight was applied
                     self._ack(pending.popleft(), None, on_reply)
@@ -340,14 +362,30 @@ class Link:
             return
         if msg.seq not in by_seq:
             return                             # a late duplicate of an acknowledged frame
+        if tx and tx == pending[by_seq[msg.seq]].last_tx:   # answers the latest copy: a clean RTT sample
+            self._rtt_sample(self.clock() - self._last_reply_sent_at)
+        self._cwnd = min(float(self._window_limit), self._cwnd + 1.0 / self._cwnd)
         for _ in range(by_seq[msg.seq]):
             self._ack(pending.popleft(), None, on_reply)
         self._ack(pending.popleft(), msg, on_reply)
 
-    @staticmethod
-    def _ack(frame: _Frame, reply, on_reply) -> None:
+    def _resend(self, pending) -> None:
+        self._cwnd = max(1.0, self._cwnd / 2)
+        pending[0].head_tries += 1
+        for f in pending:
+            self._transmit(f)
+
+    def _ack(self, frame: _Frame, reply, on_reply) -> None:
         if on_reply is not None:
             on_reply(frame.tag, reply)
+
+    def _rtt_sample(self, rtt: float) -> None:
+        if self._srtt is None:
+            self._srtt, self._rttvar = rtt, rtt / 2
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
+            self._srtt = 0.875 * self._srtt + 0.125 * rtt
+        self.rto = min(MAX_RTO_S, max(MIN_RTO_S, self._srtt + 4 * self._rttvar))
 
     # ------------------------------------------------------------------ single requests
 

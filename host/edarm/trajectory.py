@@ -808,11 +808,12 @@ def limits_for(cfg, names):
 
 def plan_points_file(pf: PointsFile, kin: Kinematics, cfg, current: dict, dt: float,
                      profile: str | None = None, linear: bool | None = None,
-                     elbow: str | None = None) -> SampledPlan:
+                     elbow: str | None = None, limits=None) -> SampledPlan:
     """Plan a file's points from the arm's current joint values `current` {name: value}.
 
     The arm first moves from where it is to the first point (a joint-space move of the same
-    profile); file times, if given, count from that first point.
+    profile); file times, if given, count from that first point.  `limits` (vmax, amax)
+    for the file's joints override the config's.
     """
     profile = profile or pf.profile or "quintic"
     linear = bool(pf.linear if linear is None else linear)
@@ -848,7 +849,7 @@ def plan_points_file(pf: PointsFile, kin: Kinematics, cfg, current: dict, dt: fl
                 except UsageError as exc:
                     raise TrajectoryError(f"{pf.path}: point {i + 1}: {exc}") from None
                 qs.append(prev)
-    vmax, amax = limits_for(cfg, names)
+    vmax, amax = limits if limits is not None else limits_for(cfg, names)
     if pf.space == "cartesian" and linear:
         return _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow)
     # Joint-space path: lead-in to the first point, then the file's points.

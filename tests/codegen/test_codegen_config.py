@@ -160,3 +160,30 @@ def test_zoh_current_accepts_large_omega_t(tmp_path):
 def test_default_config_has_no_warnings(cfg):
     assert cfg.warnings == ()
     assert math.isclose(cfg.joints[0].adrc.omega_o * cfg.board.sample_period_s, 0.15)
+
+
+@pytest.mark.parametrize("pattern,repl,field,words", [
+    (r"^  \[joint\.adrc\]\n", "", "joint[0].adrc", "missing field"),   # its keys would land in [[joint]]
+    (r"^encoder_range = \[0, 15000\]", "encoder_range = [0, 15000, 3]", "joint[0].encoder_range", "two integers"),
+    (r"^encoder_range = \[0, 15000\]", "encoder_range = [15000, 0]", "joint[0].encoder_range", "low < high"),
+    (r'^name = "base"', 'name = "Base Joint"', "joint[0].name", "does not match"),
+    (r"^schema = 1", "schema = 2", "schema", "reads schema 1"),
+    (r"^telemetry_max_hz = 200", "telemetry_max_hz = 5000", "board.telemetry_max_hz", "sample rate"),
+    (r"^sample_period_s = 0\.001", "sample_period_s = 0.0003", "board.sample_period_s", "whole number"),
+    (r"^  peak_current_a = 3\.0", "  peak_current_a = 1.0", "joint[0].supervisor.peak_current_a", ">= overcurrent_a"),
+    (r"^  slow_cps = 100\.0", "  slow_cps = 5000.0", "joint[0].homing.slow_cps", "seek_cps"),
+])
+def test_more_bad_inputs(tmp_path, pattern, repl, field, words):
+    p = write(tmp_path, edit_first(default_text(), pattern, repl))
+    with pytest.raises(ConfigError) as info:
+        load_config(p)
+    assert str(info.value).startswith(f"{p}: {field}: ") and words in str(info.value), str(info.value)
+
+
+def test_seven_joints_refused(tmp_path):
+    text = default_text()
+    block = text[text.index("[[joint]]\nname = \"gripper\""):]
+    extra = block.replace('name = "gripper"', 'name = "spare"').replace('motor = "A"', 'motor = "G"')
+    p = write(tmp_path, text + "\n" + extra)
+    with pytest.raises(ConfigError, match=r": joint: at most 6 joints"):
+        load_config(p)

@@ -13,9 +13,9 @@ from edarm_codegen.config import load_config
 from edarm_codegen.design import design_config
 from edarm_codegen.header import f32, render_header
 
-CXX_FLAGS = ["-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+CXX_FLAGS = ["-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion"]
 ARM_FLAGS = ["-std=gnu++11", "-Os", "-mcpu=cortex-m3", "-mthumb", "-fno-exceptions", "-fno-rtti",
-             "-Wall", "-Wextra", "-Werror", "-pedantic"]
+             "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion"]
 
 
 def test_committed_header_is_fresh(tmp_path):

@@ -69,3 +69,45 @@ def test_sweep_reports_instability_beyond_range():
     assert res.returncode == 0, res.stderr
     rows = [line.split() for line in res.stdout.splitlines()[2:]]
     assert rows[0][:2] == ["1", "True"] and rows[1][:2] == ["6", "False"]
+
+
+def relay_log(path, T=0.001, n=4000, d=0.3, lag_s=0.02, b0=20000.0):
+    """Relay feedback on a joint with a first-order drive lag (motor electrical/mechanical
+    time constant): it oscillates steadily, as a real joint does."""
+    q, v, ud = 0.0, 0.0, 0.0
+    lines = ["time,position,drive"]
+    for k in range(n):
+        y = math.floor(q + 0.5)
+        u = d if y < 0 else -d
+        lines.append(f"{k * T:.6f},{y:.0f},{u:.3f}")
+        ud += (u - ud) * T / lag_s          # the drive reaches the joint through a lag
+        a = b0 * ud - 5.0 * v               # light viscous damping
+        q += v * T + 0.5 * a * T * T
+        v += a * T
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_relay_autotune_matches_describing_function(tmp_path):
+    """For G(s) = b0 / (s (s + c) (lag s + 1)) the relay oscillates where the phase is -180°;
+    check Tu against that frequency and Ku against 1/|G| there (describing-function accuracy)."""
+    import json
+
+    import numpy as np
+
+    res = run_design("relay", relay_log(tmp_path / "relay.csv"), "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    w = np.geomspace(1, 1000, 200000)
+    G = 20000.0 / (1j * w * (1j * w + 5.0) * (0.02 * 1j * w + 1))
+    i = np.argmin(np.abs(np.angle(G) + np.pi))
+    assert out["tu"] == pytest.approx(2 * np.pi / w[i], rel=0.05)
+    assert out["ku"] == pytest.approx(1 / abs(G[i]), rel=0.15)
+    assert out["kp"] == pytest.approx(0.8 * out["ku"]) and out["td"] == pytest.approx(out["tu"] / 8)
+
+
+def test_relay_refuses_log_without_switching(tmp_path):
+    p = tmp_path / "flat.csv"
+    p.write_text("time,position,drive\n" + "".join(f"{k * 0.001},0,0.2\n" for k in range(50)))
+    res = run_design("relay", p)
+    assert res.returncode == 2 and "never switches" in res.stderr

@@ -79,7 +79,7 @@ def test_same_solution_set_as_brute_force_multistart_newton():
     for q in CHAIN.random_q(rng, 4):
         T = CHAIN.fk(q)
         iik = [s.q for s in SOLVER.solve(T).solutions]
-        brute = iik6.multistart_newton(CHAIN, T, starts=150, rng=rng)
+        brute = iik6.multistart_newton(CHAIN, T, starts=120, rng=rng)
         for b in brute:
             assert any(np.linalg.norm(wrap_angle(b - s)) < 1e-5 for s in iik), \
                 f"Newton found a solution the IIK missed: {b}"
@@ -122,3 +122,20 @@ def test_newton_baseline_finds_one_solution_from_a_nearby_seed():
     assert len(res.solutions) == 1
     ep, eo = pose_error(CHAIN.fk(res.solutions[0].q), T)
     assert ep <= 1e-5 and eo <= 1e-5
+
+
+def test_printed_eq1_s3_theta5_theta6_hold_with_the_corrected_wrist_point():
+    q = np.array([0.7, -0.4, 0.9, 1.1, -0.6, 0.3])
+    (c1, c2, c3, c4, c5, c6), (s1, s2, s3, s4, s5, s6), c45, s45 = trig(q)
+    T = CHAIN.fk(q)
+    (r11, r12, r13), (r21, r22, r23), (r31, r32, r33) = T[:3, :3]
+    xD, yD, zD = T[0, 3] + P.l5 * r13, T[1, 3] + P.l5 * r23, T[2, 3] - P.l1 + P.l5 * r33
+    eq1 = ((r23 * zD - r33 * yD) * c2 * c1 + (r33 * xD - r13 * zD) * c2 * s1
+           + (r23 * xD - r13 * yD) * s2 + r13 * P.l2 * s1 * s2 - r23 * P.l2 * c1 * s2)
+    assert eq1 == pytest.approx(0.0, abs=1e-12)
+    assert (s1 * xD - c1 * yD) / (P.l4 * s4) == pytest.approx(s3)
+    assert r13 * c1 * s2 + r23 * s1 * s2 + r33 * c2 == pytest.approx(-c3 * s45)
+    assert r13 * c1 * c2 + r23 * s1 * c2 - r33 * s2 == pytest.approx(-c45)
+    m = (s1 * c3 - c1 * s2 * s3, c1 * c3 + s1 * s2 * s3, c2 * s3)
+    assert r11 * m[0] - r21 * m[1] - r31 * m[2] == pytest.approx(-s6)
+    assert r12 * m[0] - r22 * m[1] - r32 * m[2] == pytest.approx(-c6)

@@ -10,6 +10,7 @@ from ..errors import UsageError
 from .common import add_json_argument, add_port_argument, load_local_config, open_arm, print_json, progress, want_progress
 
 DEFAULT_RATE_HZ = 50.0   # setpoints per second streamed to the board's queue
+SETTLE_TIMEOUT_S = 5.0   # after the last setpoint, time allowed to settle onto it
 
 
 def register(sub) -> None:
@@ -56,7 +57,7 @@ def register(sub) -> None:
                    help="Cartesian points: straight lines between them (default: the file's `linear`, else off)")
     p.add_argument("--elbow", choices=("up", "down"), default=None, help="IK branch for Cartesian points")
     p.add_argument("--plot", metavar="PNG", default=None, help="plot planned vs measured joints")
-    _add_motion_options(p)
+    _add_motion_options(p, duration=False)
     p.add_argument("--from", dest="from_deg", nargs=5, type=float, metavar="Q", default=None,
                    help="with --dry-run: plan from these joint angles (deg) instead of asking the board")
     add_port_argument(p)
@@ -69,11 +70,14 @@ def _add_xyz(p):
         p.add_argument(axis.lower(), type=float, metavar=axis, help=f"tool {axis.lower()} in mm")
 
 
-def _add_motion_options(p):
+def _add_motion_options(p, duration=True):
     p.add_argument("--profile", choices=("cubic", "quintic", "lspb"), default=None,
                    help="time profile (default quintic)")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="duration in seconds (default: as fast as the joint limits allow)")
+    if duration:
+        p.add_argument("--duration", type=float, default=None, metavar="S",
+                       help="duration in seconds (default: as fast as the joint limits allow)")
+    else:
+        p.set_defaults(duration=None)
     p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
                    help=f"setpoints per second (default {DEFAULT_RATE_HZ:g})")
     p.add_argument("--dry-run", action="store_true", help="plan and print, do not move")
@@ -135,14 +139,35 @@ def _stream_points(cfg, plan):
     return points
 
 
-def _current(arm, cfg, kin, names):
-    pos = arm.positions()
+def _current(arm, cfg, names, measured=False):
+    """{joint: value in its unit}: where the board holds each joint (its reference: setpoints
+    continue from there), or with `measured` the encoder positions."""
+    joints = arm.status()["joints"]
     cur = {}
     for n in names:
-        if n not in pos:
-            raise UsageError(f"board reported no position for joint {n!r}")
-        cur[n] = float(cfg.joint(n).to_units(pos[n]))
+        if n not in joints:
+            raise UsageError(f"board reported no joint {n!r}")
+        counts = joints[n]["position" if measured else "reference"]
+        cur[n] = float(cfg.joint(n).to_units(counts))
     return cur
+
+
+def _settle(arm, cfg, plan):
+    """Wait until the joints sit on the plan's last setpoint (within a count) or stop moving."""
+    goal = {n: int(round(float(cfg.joint(n).to_counts(v)))) for n, v in zip(plan.names, plan.q[-1])}
+    arm.wait_until_there(goal, timeout=SETTLE_TIMEOUT_S)
+
+
+def stream_limits(cfg, names, rate_hz):
+    """Planning limits for streamed setpoints: the config's speed less one count per setpoint
+    period (rounding each setpoint to whole counts can add up to one count to a segment,
+    and the firmware refuses segments above its speed limit), and the config's acceleration."""
+    from ..trajectory import limits_for
+
+    vmax, amax = limits_for(cfg, names)
+    dt = 1.0 / rate_hz
+    cps = np.array([cfg.joint(n).motion.max_speed_cps for n in names])
+    return vmax * np.maximum(0.5, 1.0 - 1.0 / (cps * dt)), amax
 
 
 def _run(arm, cfg, plan, args, record=False):
@@ -239,13 +264,13 @@ def plan_goto(kin, cfg, q_now, target, pitch=None, roll=None, elbow=None, linear
     """Plan a goto from joints q_now (deg). Returns (SampledPlan, info dict). Raises
     ReachError / TrajectoryError (exit 2) before anything could move."""
     from ..kinematics import ARM_JOINTS, BRANCHES
-    from ..trajectory import BranchError, cartesian_line, joint_path, limits_for, sample_plan
+    from ..trajectory import BranchError, cartesian_line, joint_path, sample_plan
 
     profile = profile or "quintic"
     q_now = np.asarray(q_now, dtype=float)
     pose = kin.fk_pose(q_now)
     pitch = float(pose.pitch_deg) if pitch is None else float(pitch)
-    vmax, amax = limits_for(cfg, ARM_JOINTS)
+    vmax, amax = stream_limits(cfg, ARM_JOINTS, rate_hz)
     dt = 1.0 / rate_hz
     if linear:
         if elbow is not None:
@@ -290,15 +315,20 @@ def cmd_goto(args) -> int:
             raise UsageError(f"--from is outside the joint limits ({'; '.join(kin.limit_violations(q_now))})")
         plan, info = plan_goto(kin, cfg, q_now, target, **plan_args)
         return _report_goto(args, plan, info)
+    from ..kinematics import ARM_JOINTS
+
     with open_arm(args) as arm:
-        q_now = kin.angles_from_positions(arm.positions())
+        cur = _current(arm, cfg, ARM_JOINTS)
+        q_now = np.array([cur[n] for n in ARM_JOINTS])
         plan, info = plan_goto(kin, cfg, q_now, target, **plan_args)
         if args.dry_run:
             return _report_goto(args, plan, info)
         summary = {"setpoints": 0}
         if plan is not None:
             summary, _ = _run(arm, cfg, plan, args)
-        q_end = kin.angles_from_positions(arm.positions())
+            _settle(arm, cfg, plan)
+        end = _current(arm, cfg, ARM_JOINTS, measured=True)
+        q_end = np.array([end[n] for n in ARM_JOINTS])
     reached = kin.fk(q_end)[:3, 3]
     info.update({"setpoints": summary.get("setpoints", 0), "reached_mm": reached.tolist(),
                  "reached_joints_deg": q_end.tolist(),
@@ -334,12 +364,10 @@ def cmd_traj(args) -> int:
 
     cfg, kin = _kin(args)
     _check_motion_args(args)
-    if args.duration is not None:
-        raise UsageError("traj takes its timing from the file (point times) and the joint limits; "
-                         "--duration is for goto")
     pf = read_points_file(args.file)
     names = pf.names if pf.space == "joint" else ARM_JOINTS
-    plan_kw = dict(profile=args.profile, linear=args.linear, elbow=args.elbow)
+    plan_kw = dict(profile=args.profile, linear=args.linear, elbow=args.elbow,
+                   limits=stream_limits(cfg, names, args.rate))
     dt = 1.0 / args.rate
     if args.dry_run and args.from_deg is not None:
         current = dict(zip(ARM_JOINTS, args.from_deg))
@@ -349,12 +377,13 @@ def cmd_traj(args) -> int:
         plan = plan_points_file(pf, kin, cfg, current, dt, **plan_kw)
         return _report_traj(args, plan, None, None, cfg)
     with open_arm(args) as arm:
-        current = _current(arm, cfg, kin, names)
+        current = _current(arm, cfg, names)
         plan = plan_points_file(pf, kin, cfg, current, dt, **plan_kw)
         if args.dry_run:
             return _report_traj(args, plan, None, None, cfg)
         summary, measured = _run(arm, cfg, plan, args, record=bool(args.plot))
-        final = _current(arm, cfg, kin, names)
+        _settle(arm, cfg, plan)
+        final = _current(arm, cfg, names, measured=True)
     if args.plot:
         plot_planned_vs_measured(args.plot, plan, measured, cfg)
     return _report_traj(args, plan, summary, final, cfg)
@@ -382,9 +411,13 @@ def _report_traj(args, plan, summary, final, cfg) -> int:
 
 def plot_planned_vs_measured(path, plan, measured, cfg) -> None:
     """One axis per joint: planned angle over time, measured position on top (if recorded)."""
-    from ..plotting import _figure, atomic_path
+    import matplotlib
 
-    plt = _figure()
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plotting import atomic_path
+
     n = len(plan.names)
     fig, axes = plt.subplots(n, 1, figsize=(8, 1.8 * n + 0.6), sharex=True)
     axes = np.atleast_1d(axes)
@@ -392,12 +425,10 @@ def plot_planned_vs_measured(path, plan, measured, cfg) -> None:
     if measured is not None and len(measured.get("t", [])):
         t_meas = measured["t"]
         # Align the recording with the plan: the plan starts where the reference first moves.
-        ref0 = measured[plan.names[0]]["ref"]
         moved = np.flatnonzero(np.any([np.abs(measured[nm]["ref"] - measured[nm]["ref"][0]) > 0
                                        for nm in plan.names], axis=0))
         if moved.size:
             t_meas = t_meas - t_meas[max(moved[0] - 1, 0)]
-        del ref0
     for ax, i, name in zip(axes, range(n), plan.names):
         j = cfg.joint(name)
         ax.plot(plan.t, plan.q[:, i], label="planned", lw=1.5)

@@ -130,8 +130,13 @@ class SerialChain:
 
     def jacobian(self, q) -> np.ndarray:
         """Geometric Jacobian in the world frame at the tool origin, shape (..., 6, n)."""
+        return self.fk_jacobian(q)[1]
+
+    def fk_jacobian(self, q):
+        """(tool pose (..., 4, 4), Jacobian (..., 6, n)) from one pass over the links."""
         frames = self.fk_all(q)
-        p_tool = (frames[..., -1, :, :] @ self.tool)[..., :3, 3]
+        T_tool = frames[..., -1, :, :] @ self.tool
+        p_tool = T_tool[..., :3, 3]
         # Joint i's axis: z of frame i-1 (standard) or of frame i (modified).
         axis_frames = frames[..., :-1, :, :] if self.convention == "standard" else frames[..., 1:, :, :]
         z = axis_frames[..., :3, 2]            # (..., n, 3)
@@ -140,7 +145,8 @@ class SerialChain:
         prism = self._prismatic[:, None]
         lin = np.where(prism, z, lin_rev)
         ang = np.where(prism, 0.0, z)
-        return np.concatenate([np.swapaxes(lin, -1, -2), np.swapaxes(ang, -1, -2)], axis=-2)
+        J = np.concatenate([np.swapaxes(lin, -1, -2), np.swapaxes(ang, -1, -2)], axis=-2)
+        return T_tool, J
 
     def singular_values(self, q, rows: slice | None = None) -> np.ndarray:
         """Singular values of J (or of the selected rows), descending, shape (..., min(6, n))."""
@@ -326,15 +332,15 @@ def newton_ik(chain: SerialChain, target: np.ndarray, q0, tol: float = 1e-5,
     error both ≤ tol. Used as the numerical baseline and for multi-start searches.
     """
     q = np.array(q0, dtype=float)
+    eye = np.eye(6)
     for it in range(max_iter):
-        T = chain.fk(q)
+        T, J = chain.fk_jacobian(q)
         e = pose_error_vector(T, target)
         ep, eo = pose_error(T, target)
         if ep <= tol and eo <= tol:
             return q, True, it
-        J = chain.jacobian(q)
         if damping > 0:
-            dq = J.T @ np.linalg.solve(J @ J.T + damping ** 2 * np.eye(J.shape[0]), e)
+            dq = J.T @ np.linalg.solve(J @ J.T + damping ** 2 * eye, e)
         else:
             dq = np.linalg.lstsq(J, e, rcond=None)[0]
         norm = np.linalg.norm(dq)

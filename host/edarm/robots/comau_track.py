@@ -174,6 +174,8 @@ class ComauTrackClik:
                 qdot, _ = self.step(q[active], T_targets[active])
                 q[active] += self.gains.dt * qdot
                 q[active, 1:] = wrap_angle(q[active, 1:])
+                # The track has end stops: clamp it (revolute joints wrap instead).
+                q[active, 0] = np.clip(q[active, 0], *self.chain.qlim[0])
             iters[active] += max_iter
         return q, done, iters
 

@@ -209,7 +209,7 @@ class NewtonSolver:
 
     name = "newton-pinv"
 
-    def __init__(self, chain: SerialChain, tol: float = 1e-5, max_iter: int = 100):
+    def __init__(self, chain: SerialChain, tol: float = 1e-5, max_iter: int = 40):
         self.chain = chain
         self.tol = tol
         self.max_iter = max_iter

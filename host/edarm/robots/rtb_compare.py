@@ -24,7 +24,8 @@ def build(robot):
         else:
             cls = rtb.PrismaticDH if L["kind"] == "prismatic" else rtb.RevoluteDH
         if L["kind"] == "prismatic":
-            kw["theta"] = 0.0
+            kw["theta"] = L["offset"]
+            kw["offset"] = L["d"]          # rtb adds a prismatic link's offset to q
         else:
             kw["d"] = L["d"]
         links.append(cls(**kw))
@@ -47,8 +48,13 @@ def main():
     for robot in req["robots"]:
         dh = build(robot)
         ets = dh.ets()
-        # Prismatic offsets in DH 'd' are carried by the link's offset in rtb: check FK.
+        # The same chain in both libraries, or the comparison means nothing.
+        fk_gap = float(np.abs(ets.eval(np.array(robot["check_q"]))
+                              - np.array(robot["check_T"]).reshape(4, 4)).max())
+        if fk_gap > 1e-9:
+            raise SystemExit(f"rtb_compare: {robot['robot']} FK differs from edarm by {fk_gap:g}")
         poses = [np.array(p).reshape(4, 4) for p in robot["poses"]]
+        qlim = np.array([L["qlim"] for L in robot["links"]])
         seeds = [np.array(s) for s in robot["seeds"]]
         for method in ("ik_LM", "ik_NR"):
             solve = getattr(ets, method)
@@ -58,9 +64,10 @@ def main():
             sols = [solve(T, q0=q0, tol=1e-12, joint_limits=True) for T, q0 in zip(poses, seeds)]
             elapsed = time.perf_counter() - t0
             for T, sol in zip(poses, sols):
-                q = np.asarray(sol[0])
+                q = np.asarray(sol.q)
                 ep, eo = pose_errors(ets.eval(q), T)
-                if sol[1] and ep <= tol and eo <= tol:
+                inside = bool(np.all((q >= qlim[:, 0] - 1e-9) & (q <= qlim[:, 1] + 1e-9)))
+                if sol.success and inside and ep <= tol and eo <= tol:
                     ok += 1
                     worst_p, worst_o = max(worst_p, ep), max(worst_o, eo)
             rows.append({"robot": robot["robot"], "solver": f"rtb-{method}",

@@ -162,6 +162,27 @@ def cmd_identify(args) -> int:
     return EXIT_OK
 
 
+def cmd_relay(args) -> int:
+    from .identify import LogError, read_log, relay_autotune
+
+    try:
+        t, q, u = read_log(args.log)
+        res = relay_autotune(t, q, u)
+    except LogError as exc:
+        raise _Usage(str(exc)) from None
+    except ValueError as exc:
+        raise _Usage(f"{args.log}: drive: {exc}") from None
+    kp, td = ziegler_nichols_pd(res.ku, res.tu)
+    if args.json:
+        print(json.dumps({**res.to_json(), "kp": kp, "td": td}, indent=2))
+        return EXIT_OK
+    print(f"{args.log}: relay +-{res.relay_amplitude:.3g}, oscillation +-{res.amplitude_counts:.4g} counts over "
+          f"{res.cycles} cycles")
+    print(f"  Ku = 4d/(pi a) = {res.ku:.6g} drive/count, Tu = {res.tu:.6g} s   ([joint.pd] ku, tu)")
+    print(f"  Ziegler-Nichols PD: Kp = {kp:.6g}, Td = {td:.6g} s")
+    return EXIT_OK
+
+
 def cmd_sweep(args) -> int:
     import dataclasses
 
@@ -227,6 +248,11 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("log", help="CSV with columns time (s), position (counts), drive (-1..1)")
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=cmd_identify)
+
+    rl = sub.add_parser("relay", help="Ku, Tu (and ZN PD gains) from a logged relay-feedback experiment")
+    rl.add_argument("log", help="CSV with columns time (s), position (counts), drive (-1..1)")
+    rl.add_argument("--json", action="store_true")
+    rl.set_defaults(func=cmd_relay)
 
     sw = sub.add_parser("sweep", help="robustness: step response when the real b0 differs from the design's")
     sw.add_argument("config", help="robot TOML")

@@ -24,7 +24,7 @@ import sys
 from .config import DEFAULT_CONFIG, load_config
 from .design import design_joint
 from .header import write_atomic
-from .reference import (ADRC, STATE_REL_TOL, U_ABS_TOL, U_REL_TOL, ControllerCoefficients, ReferenceController, _f32,
+from .reference import (ADRC, STATE_REL_TOL, U_ABS_TOL, U_REL_TOL, ControllerCoefficients, ReferenceController,
                         state_tolerance)
 from .simulate import DoubleIntegratorPlant
 

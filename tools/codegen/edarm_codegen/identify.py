@@ -85,3 +85,43 @@ def identify_b0(t: np.ndarray, q: np.ndarray, u: np.ndarray) -> Identification:
     return Identification(b0=float(coef[3]), load_cps2=float(coef[2]), v0=float(coef[1]),
                           rms_residual_counts=float(np.sqrt(np.mean(resid**2))), samples=len(t),
                           drive_span=float(np.max(np.abs(u))))
+
+
+@dataclass(frozen=True)
+class RelayResult:
+    ku: float            # ultimate gain, drive per count
+    tu: float            # ultimate period, s
+    amplitude_counts: float
+    relay_amplitude: float
+    cycles: int
+
+    def to_json(self) -> dict:
+        return dict(self.__dict__)
+
+
+def relay_autotune(t: np.ndarray, q: np.ndarray, u: np.ndarray, settle_cycles: int = 2) -> RelayResult:
+    """Ultimate gain and period from a relay-feedback experiment (Åström–Hägglund): the
+    relay drives u = ±d about a set point; once the joint oscillates steadily with position
+    amplitude a and period Tu, the describing function gives Ku = 4d/(πa).
+
+    The first `settle_cycles` periods are discarded as transient."""
+    t = np.asarray(t, float)
+    q = np.asarray(q, float)
+    u = np.asarray(u, float)
+    d = 0.5 * (float(np.max(u)) - float(np.min(u)))
+    if d <= 0:
+        raise ValueError("the drive never switches: not a relay experiment")
+    # Relay switching instants (drive sign changes, rising edges) give the period robustly.
+    s = np.sign(u - 0.5 * (np.max(u) + np.min(u)))
+    rising = np.nonzero((s[1:] > 0) & (s[:-1] <= 0))[0] + 1
+    if len(rising) < settle_cycles + 3:
+        raise ValueError(f"need at least {settle_cycles + 3} relay cycles, found {len(rising)}")
+    edges = rising[settle_cycles:]
+    periods = np.diff(t[edges])
+    window = slice(edges[0], edges[-1])
+    qw = q[window]
+    a = 0.5 * (float(np.max(qw)) - float(np.min(qw)))
+    if a <= 0:
+        raise ValueError("the position does not oscillate")
+    return RelayResult(ku=4.0 * d / (math.pi * a), tu=float(np.mean(periods)), amplitude_counts=a,
+                       relay_amplitude=d, cycles=len(periods))

@@ -1,0 +1,173 @@
+// Board motion on the rig: homing (count set at the switch edge, park), profiled moves
+// within limits to the target, the timed setpoint queue, stop, controller switching.
+#include "board_rig.h"
+#include "tiny_test.h"
+
+using namespace edarm;
+using rig::Rig;
+using rig::maskOf;
+
+namespace {
+void only(int32_t t[kMaxJoints], int j, int32_t v) {
+    for (int i = 0; i < kMaxJoints; ++i) t[i] = 0;
+    t[j] = v;
+}
+} // namespace
+
+TEST(homing_sets_the_count_at_the_switch_edge_and_parks) {
+    Rig r;
+    r.plant[1].pos = 800.0;   // shoulder starts somewhere above its switch
+    CHECK(r.board.home(maskOf(1)) == ErrorCode::Ok);
+    HomingState seen[8];
+    int nseen = 0;
+    HomingState last = HomingState::NotHomed;
+    for (int i = 0; i < 40000; ++i) {
+        r.step();
+        const HomingState h = r.joint(1).homing;
+        if (h != last && nseen < 8) seen[nseen++] = h;
+        last = h;
+        if (h == HomingState::Homed || h == HomingState::Failed) break;
+    }
+    CHECK(last == HomingState::Homed);
+    CHECK(nseen == 5);
+    if (nseen == 5) {
+        CHECK(seen[0] == HomingState::Seeking);
+        CHECK(seen[1] == HomingState::BackingOff);
+        CHECK(seen[2] == HomingState::Approaching);
+        CHECK(seen[3] == HomingState::Parking);
+        CHECK(seen[4] == HomingState::Homed);
+    }
+    const gains::HomingParams &h = gains::kJoints[1].homing;
+    // board count = plant count - switch edge + switch_counts (the edge is at -100 in the rig)
+    r.step(1500);   // settle at the park position
+    const double offset = r.joint(1).position - floor(r.plant[1].pos);
+    CHECK_NEAR(offset, h.switch_counts - r.plant[1].switch_below, 2.0);
+    CHECK_NEAR(r.joint(1).position, h.park_counts, 2.0);
+    CHECK(r.joint(1).flags & kFlagHomed);
+    CHECK_EQ(r.joint(1).faults, 0);
+}
+
+TEST(homing_starting_on_the_switch_backs_off_first) {
+    Rig r;
+    r.plant[2].pos = -150.0;   // already pressing the switch (closed at power-up)
+    r.step();
+    CHECK(r.joint(2).flags & kFlagAtLimit);
+    CHECK_EQ(r.joint(2).faults, 0);
+    CHECK(r.board.home(maskOf(2)) == ErrorCode::Ok);
+    r.step();
+    CHECK(r.joint(2).homing == HomingState::BackingOff);
+    const int n = r.stepUntil([&] { return r.joint(2).homing == HomingState::Homed; }, 40000);
+    CHECK(n > 0);
+}
+
+TEST(profiled_move_reaches_the_target_within_limits) {
+    Rig r;
+    CHECK(r.homeAll(maskOf(0)));
+    r.step(1000);
+    const int32_t start = r.joint(0).position;
+    int32_t t[kMaxJoints];
+    only(t, 0, start + 3000);
+    CHECK(r.board.moveTo(maskOf(0), t) == ErrorCode::Ok);
+    const gains::MotionLimits &m = gains::kJoints[0].motion;
+    float prev = r.joint(0).reference;
+    float max_speed = 0.0f;
+    const int ticks = r.stepUntil([&] {
+        const float ref = r.joint(0).reference;
+        const float v = (ref - prev) / gains::kSamplePeriodS;
+        prev = ref;
+        if (fabsf(v) > max_speed) max_speed = fabsf(v);
+        return (r.joint(0).flags & kFlagMoving) == 0;
+    }, 10000);
+    const float expected = 3000.0f / m.max_speed_cps + m.max_speed_cps / m.max_accel_cps2;
+    CHECK_NEAR(ticks * gains::kSamplePeriodS, expected, 0.003);
+    CHECK(max_speed <= m.max_speed_cps * 1.001f);
+    CHECK_EQ(r.joint(0).target, start + 3000);
+    r.step(1500);   // settle (ADRC ramp lag kd/kp*v closes after the profile ends)
+    CHECK_NEAR(r.joint(0).position, start + 3000, 2.0);
+    CHECK_EQ(r.joint(0).faults, 0);
+}
+
+TEST(queue_plays_linear_segments_on_time) {
+    Rig r;
+    CHECK(r.homeAll(maskOf(3)));
+    r.step(1000);
+    const int32_t p0 = r.joint(3).position;
+    const float ref0 = r.joint(3).reference;
+    int32_t t[kMaxJoints];
+    const uint32_t applied0 = r.status().queue_applied;
+    for (int k = 1; k <= 10; ++k) {
+        only(t, 3, p0 + 20 * k);
+        CHECK(r.board.queuePush(maskOf(3), t, 50) == ErrorCode::Ok);
+    }
+    CHECK_EQ(r.status().queue_free, r.status().queue_depth - 10);
+    // First segment: from ref0 to p0+20 in 50 ticks, linearly.
+    r.step(25);
+    CHECK_NEAR(r.joint(3).reference, ref0 + (p0 + 20 - ref0) * 0.5f, 1e-3);
+    r.step(25);
+    CHECK_NEAR(r.joint(3).reference, p0 + 20, 1e-4);
+    CHECK(r.joint(3).flags & kFlagMoving);
+    r.step(450);   // the remaining nine segments
+    CHECK_NEAR(r.joint(3).reference, p0 + 200, 1e-4);
+    CHECK_EQ(r.status().queue_applied - applied0, 10);
+    r.step(1);
+    CHECK_EQ(r.joint(3).flags & kFlagMoving, 0);   // ran dry: holds the last target
+    CHECK_EQ(r.joint(3).target, p0 + 200);
+    r.step(1000);
+    CHECK_NEAR(r.joint(3).position, p0 + 200, 2.0);
+    CHECK_EQ(r.joint(3).faults, 0);
+}
+
+TEST(queue_refuses_full_too_fast_and_zero_duration) {
+    Rig r;
+    CHECK(r.homeAll(maskOf(3)));
+    const int32_t p0 = static_cast<int32_t>(r.joint(3).reference);   // segments start at the reference
+    int32_t t[kMaxJoints];
+    only(t, 3, p0 + 2000);
+    CHECK(r.board.queuePush(maskOf(3), t, 100) == ErrorCode::BadValue);   // 20000 cps > limit
+    only(t, 3, p0 + 1);
+    CHECK(r.board.queuePush(maskOf(3), t, 0) == ErrorCode::BadValue);
+    only(t, 3, gains::kJoints[3].soft_max + 5);
+    CHECK(r.board.queuePush(maskOf(3), t, 60000) == ErrorCode::OutOfRange);
+    for (int k = 0; k < gains::kSetpointQueueDepth; ++k) {
+        only(t, 3, p0 + k);
+        CHECK(r.board.queuePush(maskOf(3), t, 100) == ErrorCode::Ok);
+    }
+    only(t, 3, p0);
+    CHECK(r.board.queuePush(maskOf(3), t, 100) == ErrorCode::QueueFull);
+    CHECK(r.board.moveTo(maskOf(3), t) == ErrorCode::Busy);   // streaming joint
+    CHECK(r.board.queueClear() == ErrorCode::Ok);
+    CHECK_EQ(r.status().queue_free, r.status().queue_depth);
+}
+
+TEST(stop_decelerates_and_holds) {
+    Rig r;
+    CHECK(r.homeAll(maskOf(0)));
+    int32_t t[kMaxJoints];
+    only(t, 0, 14000);
+    CHECK(r.board.moveTo(maskOf(0), t) == ErrorCode::Ok);
+    r.step(1000);
+    CHECK(r.board.stop() == ErrorCode::Ok);
+    const int n = r.stepUntil([&] { return (r.joint(0).flags & kFlagMoving) == 0; }, 1000);
+    CHECK(n > 0 && n <= 61);
+    CHECK(r.joint(0).target < 14000);
+}
+
+TEST(controller_switches_are_bumpless) {
+    Rig r;
+    CHECK(r.homeAll(maskOf(0)));
+    r.plant[0].load = -2000.0;   // a constant disturbance the drive must hold against
+    r.step(2000);
+    const float u_adrc = r.board.appliedDrive(0);
+    CHECK(fabsf(u_adrc) > 0.02f);   // holding the load needs drive
+    CHECK(r.board.setController(0, ControllerKind::Pd) == ErrorCode::Ok);
+    r.step();
+    CHECK(r.joint(0).controller == ControllerKind::Pd);
+    CHECK(fabsf(r.board.appliedDrive(0)) < 0.2f);   // no derivative kick
+    r.step(2000);
+    CHECK(r.board.setController(0, ControllerKind::Adrc) == ErrorCode::Ok);
+    const float u_pd = r.board.appliedDrive(0);
+    r.step();
+    CHECK_NEAR(r.board.appliedDrive(0), u_pd, 0.05);   // z3 starts at -b0*u_last
+}
+
+TEST_MAIN("board_motion")

@@ -1,0 +1,77 @@
+"""`edarm kin bench` and `edarm kin demo ROBOT`: the other seed manipulators (docs/robots.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import UsageError
+from .common import add_json_argument, print_json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("kin", help="kinematics of the other seed robots: bench, demo",
+                       description="Solvers for the SCHUNK LWA (7-DoF algebraic IK), a 6-DOF arm "
+                                   "(iterative IK), a COMAU SMART-3 S on a track (two-stage CLIK) "
+                                   "and a 4-RUU parallel robot. See docs/robots.md.")
+    kin = p.add_subparsers(dest="kin_command", metavar="ACTION")
+
+    b = kin.add_parser("bench", help="TRAC-IK style benchmark of every solver",
+                       description="Random joint samples -> FK -> poses; every solver solves them "
+                                   "(tolerance 1e-5). roboticstoolbox-python solves the same poses "
+                                   "when EDARM_RTB_PYTHON (default /tmp/rtb/bin/python) has it.")
+    b.add_argument("--poses", type=int, default=10000, metavar="N",
+                   help="poses per robot (default 10000)")
+    b.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    b.add_argument("--robot", action="append", choices=("schunk_lwa", "iik6", "comau_track", "ruu4"),
+                   help="only this robot (repeatable; default all)")
+    b.add_argument("--no-rtb", action="store_true", help="skip the roboticstoolbox comparison")
+    add_json_argument(b)
+    b.set_defaults(func=cmd_bench)
+
+    d = kin.add_parser("demo", help="reproduce a seed paper's experiment, with plots",
+                       description="Write PNG plots and a JSON summary of the paper's experiment "
+                                   "for ROBOT into DIR.")
+    d.add_argument("robot", metavar="ROBOT", choices=("schunk_lwa", "iik6", "comau_track", "ruu4"),
+                   help="schunk_lwa | iik6 | comau_track | ruu4")
+    d.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    add_json_argument(d)
+    d.set_defaults(func=cmd_demo)
+
+    p.set_defaults(func=lambda args: _no_action(p))
+
+
+def _no_action(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return 2
+
+
+def cmd_bench(args) -> int:
+    from ..robots import bench
+
+    if args.poses < 1:
+        raise UsageError(f"--poses must be at least 1, got {args.poses}")
+    robots = tuple(args.robot) if args.robot else ("schunk_lwa", "iik6", "comau_track", "ruu4")
+    quiet = getattr(args, "json", False)
+    say = None if quiet else (lambda msg: print(f"kin bench: {msg}", file=sys.stderr, flush=True))
+    result = bench.run(args.poses, args.seed, robots, compare_rtb=not args.no_rtb, progress=say)
+    if quiet:
+        print_json(result)
+    else:
+        print(bench.format_table(result))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from ..robots import demos
+
+    try:
+        result = demos.run(args.robot, args.out)
+    except OSError as exc:
+        raise UsageError(f"cannot write to {args.out}: {exc}") from exc
+    if getattr(args, "json", False):
+        print_json(result)
+    else:
+        for name in result["files"]:
+            print(f"{args.out}/{name}")
+    return 0

@@ -1,0 +1,73 @@
+"""The firmware builds the issue asks for: host -Werror check, Cortex-M3 size and symbol
+check, the Due glue against the stand-in Arduino API, and consistency of what the builds
+assume (firmware version, the Arduino unity file, rebuild on header change)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import tomllib
+
+ARM_PACKAGES = "gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib"
+
+
+def test_firmware_core_compiles_warning_free_on_host(fw):
+    proc = fw.make_ok("check")
+    assert "warning:" not in proc.stderr
+
+
+def test_firmware_arm_build_size_and_forbidden_symbols(fw):
+    fw.require_tool("arm-none-eabi-g++", ARM_PACKAGES)
+    proc = fw.make_ok("arm")
+    m = re.search(r"arm: flash (\d+) bytes .* RAM (\d+) bytes", proc.stdout)
+    assert m, proc.stdout
+    flash, ram = int(m.group(1)), int(m.group(2))
+    assert 0 < flash < 512 * 1024 and 0 < ram < 96 * 1024
+    assert "arm: no malloc / operator new / __aeabi_d*" in proc.stdout
+
+
+def test_firmware_symbol_check_catches_double_arithmetic(fw, tmp_path):
+    """The forbidden-symbol check is not vacuous: a double multiply is refused."""
+    fw.require_tool("arm-none-eabi-g++", ARM_PACKAGES)
+    src = tmp_path / "uses_double.cpp"
+    src.write_text('volatile double a = 1.5, b = 2.5;\nextern "C" void f() { a = a * b; }\n')
+    obj = tmp_path / "uses_double.o"
+    subprocess.run(["arm-none-eabi-g++", "-std=gnu++11", "-Os", "-mcpu=cortex-m3", "-mthumb",
+                    "-c", str(src), "-o", str(obj)], check=True)
+    proc = fw.make("symcheck", f"ELF={obj}")
+    assert proc.returncode != 0
+    assert "__aeabi_dmul" in proc.stdout
+
+
+def test_firmware_glue_compiles_against_arduino_stub_host(fw):
+    fw.make_ok("glue-host")
+
+
+def test_firmware_glue_compiles_against_arduino_stub_arm(fw):
+    fw.require_tool("arm-none-eabi-g++", ARM_PACKAGES)
+    fw.make_ok("glue-arm")
+
+
+def test_firmware_version_matches_project_version(fw):
+    header = (fw.firmware / "core" / "firmware_version.h").read_text()
+    version = re.search(r'#define EDARM_FIRMWARE_VERSION "([^"]+)"', header).group(1)
+    project = tomllib.loads((fw.repo / "pyproject.toml").read_text())["project"]["version"]
+    assert version == project
+
+
+def test_firmware_unity_file_builds_every_core_source(fw):
+    """Arduino and PlatformIO compile the core through edarm_due/src/edarm_core.cpp."""
+    unity = (fw.firmware / "edarm_due" / "src" / "edarm_core.cpp").read_text()
+    included = set(re.findall(r'#include "\.\./\.\./core/([a-z0-9_]+\.cpp)"', unity))
+    sources = {p.name for p in (fw.firmware / "core").glob("*.cpp")}
+    assert sources and included == sources
+
+
+def test_firmware_sil_rebuilds_when_core_or_gains_change(fw):
+    fw.make_ok("sil")
+    assert fw.make("-q", "sil").returncode == 0          # up to date now
+    # -W pretends a file was just modified (nothing on disk is touched).
+    for changed in ("core/lspb.h", "core/generated/edarm_gains.h", "core/board.cpp"):
+        dry = fw.make("-n", "-W", changed, "sil")
+        assert dry.returncode == 0, dry.stderr
+        assert "libedarm_sil.so" in dry.stdout, f"{changed} does not trigger a SIL rebuild"

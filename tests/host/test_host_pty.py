@@ -1,0 +1,35 @@
+"""Once as a user would: `edarm-sim --pty` in one process, the `edarm` CLI in others."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def pty_board():
+    from edarm.bench_latency import start_pty_emulator
+
+    try:
+        proc, path = start_pty_emulator()
+    except (OSError, RuntimeError) as exc:
+        pytest.skip(f"edarm-sim --pty unavailable ({exc}); build the emulator (hil_sim) first")
+    yield path
+    proc.terminate()
+    proc.wait(timeout=5)
+
+
+def edarm(*argv):
+    return subprocess.run([sys.executable, "-m", "edarm.cli", *argv], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_through_a_pty(pty_board):
+    r = edarm("--port", pty_board, "info", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["config_matches"]
+    assert edarm("--port", pty_board, "home").returncode == 0
+    r = edarm("--port", pty_board, "move", "base=1000", "--wait", "--json")
+    assert r.returncode == 0, r.stderr
+    assert abs(json.loads(r.stdout)["positions"]["base"] - 1000) <= 1
+    assert edarm("--port", pty_board, "move", "base=99999").returncode == 2

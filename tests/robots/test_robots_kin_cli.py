@@ -1,0 +1,45 @@
+"""`edarm kin bench` and `edarm kin demo` through the real CLI entry point."""
+
+import json
+
+import pytest
+
+from edarm import cli
+
+
+def test_kin_bench_json_has_every_robot_and_the_documented_keys(capsys):
+    rc = cli.main(["kin", "bench", "--poses", "15", "--no-rtb", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    keys = {"robot", "solver", "poses", "success_rate", "max_position_error_m",
+            "max_orientation_error_rad", "mean_solve_us"}
+    robots = {r["robot"] for r in out["robots"]}
+    assert robots == {"schunk_lwa", "iik6", "comau_track", "ruu4"}
+    for row in out["robots"]:
+        assert keys <= set(row)
+        assert row["poses"] == 15
+    closed = [r for r in out["robots"] if r["solver"] in ("algebraic-theta2", "iik-bisection")
+              or r["robot"] == "ruu4"]
+    for row in closed:
+        assert row["success_rate"] == 1.0 and row["max_position_error_m"] <= 1e-9
+
+
+def test_kin_bench_rejects_bad_pose_count(capsys):
+    assert cli.main(["kin", "bench", "--poses", "0"]) == 2
+    assert "--poses" in capsys.readouterr().err
+
+
+def test_kin_demo_writes_plots_and_summary(tmp_path, capsys):
+    rc = cli.main(["kin", "demo", "ruu4", "--out", str(tmp_path)])
+    assert rc == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"ruu4_workspace_sections.png", "ruu4_workspace_xz.png", "ruu4_summary.json"} <= names
+    assert not any(n.startswith(".") for n in names), "temporary files left behind"
+    summary = json.loads((tmp_path / "ruu4_summary.json").read_text())
+    assert summary["cell_counts"]["z=0.1"]["singular"] > 0
+
+
+def test_kin_demo_unknown_robot_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["kin", "demo", "puma", "--out", "/tmp/x"])
+    assert exc.value.code == 2
