@@ -48,6 +48,19 @@ const char *const kHelp = "commands=hello,status,help,move,step,ctl,pd,home,stop
 
 const uint8_t kMaxTextField = 64;   // longest firmware version / config hash printed in hello
 
+float clampAbs(float v, float limit) { return v > limit ? limit : (v < -limit ? -limit : v); }
+
+// Worst case of every line the board writes, so that none is ever cut:
+//   status reply "ok 65535 " + 13 board fields (names + 10-digit values)        = 209
+//   per joint " name:" + 3 x int32 + drive "-9.999" + current "-99.99" + controller,
+//   "approaching", 2 x 4 hex digits and 8 commas                                  = 19 + kMaxJointName + ... = 94
+//   "*CRC\n"                                                                        = 6
+static const uint16_t kWorstJoint = 1 + kMaxJointName + 1 + 3 * 11 + 6 + 6 + 4 + 11 + 4 + 4 + 8;
+static const uint16_t kWorstStatus = 209 + kMaxJoints * kWorstJoint + 6;
+static_assert(kWorstStatus <= kMaxBoardLine, "kMaxBoardLine must hold the longest status line");
+static_assert(12 + 4 + 64 + 8 + 14 + 15 + 8 + 64 + 21 + 11 + 12 + 9 + 7 + kMaxJoints * (kMaxJointName + 1) + 6
+                  <= kMaxBoardLine, "kMaxBoardLine must hold the longest hello");
+
 bool streq(const char *a, const char *b) {
     while (*a && *a == *b) { ++a; ++b; }
     return *a == *b;
@@ -766,7 +779,7 @@ void Protocol::writeHello(uint16_t seq, LineWriter &w) {
     w.str(" names=");
     for (uint8_t j = 0; j < n; ++j) {
         if (j) w.ch(',');
-        w.str(board_.jointName(j), 24);
+        w.str(board_.jointName(j), kMaxJointName);
     }
 }
 
@@ -805,7 +818,7 @@ void Protocol::writeStatusBody(LineWriter &w) {
     for (uint8_t j = 0; j < n && j < kMaxJoints; ++j) {
         const JointStatus &js = s.joint[j];
         w.ch(' ');
-        w.str(board_.jointName(j), 24);
+        w.str(board_.jointName(j), kMaxJointName);
         w.ch(':');
         w.i32(js.position);
         w.ch(',');
@@ -813,9 +826,9 @@ void Protocol::writeStatusBody(LineWriter &w) {
         w.ch(',');
         w.fixed(js.reference, 0);
         w.ch(',');
-        w.fixed(js.drive, 3);
+        w.fixed(clampAbs(js.drive, 9.999f), 3);          // -1..1 by construction
         w.ch(',');
-        w.fixed(js.current_a, 2);
+        w.fixed(clampAbs(js.current_a, 99.99f), 2);      // an L298 trips far below 100 A
         w.ch(',');
         w.str(controllerName(js.controller));
         w.ch(',');
@@ -902,7 +915,7 @@ void Protocol::emitAsync() {
             if (!(js.faults & m) || (reported_joint_faults_[j] & m)) continue;
             w.reset();
             w.str("fault ");
-            w.str(board_.jointName(j), 24);
+            w.str(board_.jointName(j), kMaxJointName);
             w.ch(' ');
             if (bit < sizeof(kJointFaultNames) / sizeof(kJointFaultNames[0])) w.str(kJointFaultNames[bit]);
             else { w.str("BIT"); w.u32(bit); }
@@ -914,7 +927,7 @@ void Protocol::emitAsync() {
             if (js.homing == HomingState::Homed || js.homing == HomingState::Failed) {
                 w.reset();
                 w.str("event home ");
-                w.str(board_.jointName(j), 24);
+                w.str(board_.jointName(j), kMaxJointName);
                 w.str(js.homing == HomingState::Homed ? " done" : " failed");
                 if (!sendLine(w, false, kMaxBoardLine)) return;
             }
@@ -927,7 +940,7 @@ void Protocol::emitAsync() {
         } else if (reported_moving_ & bitj) {
             w.reset();
             w.str("event idle ");
-            w.str(board_.jointName(j), 24);
+            w.str(board_.jointName(j), kMaxJointName);
             if (!sendLine(w, false, kMaxBoardLine)) return;
             reported_moving_ = static_cast<uint8_t>(reported_moving_ & ~bitj);
         }

@@ -24,7 +24,7 @@
 //   * a reply that still does not fit (only possible through receive(), which cannot push back)
 //     is counted (reply_drops); the frame is in the retransmission history, so the host's
 //     retransmission gets the same reply again without applying the frame twice.
-//   Size the TX ring at >= 2 * kMaxBoardLine (1024 recommended, more if telemetry runs fast).
+//   Size the TX ring at >= 2 * kMaxBoardLine (2048 recommended).
 #ifndef EDARM_PROTOCOL_H
 #define EDARM_PROTOCOL_H
 
@@ -39,14 +39,17 @@ static const uint8_t kProtocolVersion = 1;
 // A host line holds at most kMaxHostLine bytes before its terminator (\n, \r or \r\n):
 // 160 bytes with the \n. Longer lines are discarded whole and answered E_TOO_LONG.
 static const uint16_t kMaxHostLine = 159;
-// Longest line the board writes, terminator and CRC included (a 6-joint status is ~420).
-static const uint16_t kMaxBoardLine = 480;
+// Longest line the board writes, terminator and CRC included: the worst-case status line
+// (every counter at 10 digits) is 779 bytes, a typical one ~360 (bound checked in protocol.cpp).
+static const uint16_t kMaxBoardLine = 800;
+// Joint names (BoardControl::jointName) are at most this long; longer ones are cut in output.
+static const uint8_t kMaxJointName = 16;
 // Retransmission history: the last kSeqHistory accepted frames and their replies.
 static const uint8_t kSeqHistory = 16;
 // Longest reply remembered for a retransmission (replies to commands that change state
 // are short: "err 65535 E_RANGE joint=wrist_pitch min=-2147483648 max=2147483647*ABCD\n").
 static const uint8_t kMaxStoredReply = 80;
-// Tokens in one host frame: seq, command and up to kMaxJoints arguments plus one spare.
+// Tokens in one host frame: seq, command, q's duration, one per joint, plus one spare.
 static const uint8_t kMaxTokens = kMaxJoints + 4;
 
 // Where board lines go. write() is all or nothing: a line is never written in part.

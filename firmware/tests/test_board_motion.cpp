@@ -99,7 +99,8 @@ TEST(queue_plays_linear_segments_on_time) {
         only(t, 3, p0 + 20 * k);
         CHECK(r.board.queuePush(maskOf(3), t, 50) == ErrorCode::Ok);
     }
-    CHECK_EQ(r.status().queue_free, r.status().queue_depth - 10);
+    CHECK_EQ(r.status().queue_free, gains::kSetpointQueueDepth - 10);
+    CHECK_EQ(r.status().queue_depth, 10);
     // First segment: from ref0 to p0+20 in 50 ticks, linearly.
     r.step(25);
     CHECK_NEAR(r.joint(3).reference, ref0 + (p0 + 20 - ref0) * 0.5f, 1e-3);
@@ -136,7 +137,8 @@ TEST(queue_refuses_full_too_fast_and_zero_duration) {
     CHECK(r.board.queuePush(maskOf(3), t, 100) == ErrorCode::QueueFull);
     CHECK(r.board.moveTo(maskOf(3), t) == ErrorCode::Busy);   // streaming joint
     CHECK(r.board.queueClear() == ErrorCode::Ok);
-    CHECK_EQ(r.status().queue_free, r.status().queue_depth);
+    CHECK_EQ(r.status().queue_free, gains::kSetpointQueueDepth);
+    CHECK_EQ(r.status().queue_depth, 0);
 }
 
 TEST(stop_decelerates_and_holds) {

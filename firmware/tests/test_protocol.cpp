@@ -520,6 +520,41 @@ static void testRandomBytesNeverReachTheBoard(const Golden &g) {
     CHECK(proto.counters().frames_accepted == 0, "no frame accepted");
 }
 
+// The longest possible status line fits kMaxBoardLine whole (nothing is cut).
+static void testWorstCaseStatusFits(const Golden &g) {
+    std::vector<FakeJoint> joints;
+    for (int j = 0; j < kMaxJoints; ++j) {
+        FakeJoint fj;
+        fj.name = std::string(kMaxJointName - 1, 'a') + static_cast<char>('0' + j);
+        fj.soft_min = 0;
+        fj.soft_max = 1;
+        fj.homed = false;
+        joints.push_back(fj);
+    }
+    FakeBoard board(joints, 65535);
+    board.tick_ = 0xFFFFFFFFu;
+    for (int j = 0; j < kMaxJoints; ++j) {
+        JointStatus &s = board.st_.joint[j];
+        s.position = s.target = -2147483647 - 1;
+        s.reference = -3.0e9f;
+        s.drive = -5.0f;   // printed as is (clamp at 9.999)
+        s.current_a = -1000.0f;
+        s.homing = HomingState::Approaching;
+        s.faults = s.flags = 0xFFFF;
+    }
+    TestSink tx;
+    Protocol proto(board, g.info, tx);
+    feed(proto, frame("65535 hello"));
+    tx.takeLines();
+    feed(proto, frame("1 status"));
+    std::vector<std::string> l = tx.takeLines();
+    CHECK(l.size() == 1, "one status line");
+    if (l.size() != 1) return;
+    CHECK(l[0].size() + 1 <= kMaxBoardLine, "status line %zu bytes", l[0].size() + 1);
+    std::string last = joints.back().name + ":-2147483648,-2147483648,-2147483000,-5.000,-99.99,adrc,approaching,FFFF,FFFF*";
+    CHECK(l[0].find(last) != std::string::npos, "last joint group complete: %s", l[0].c_str());
+}
+
 // hello resynchronises; the history of the previous session is forgotten.
 static void testHelloForgetsHistory(const Golden &g) {
     FakeBoard board(g.joints, g.info.queue_capacity);
@@ -548,6 +583,7 @@ int main() {
     testHelloWaitsForRoom(g);
     testRandomBytesNeverReachTheBoard(g);
     testHelloForgetsHistory(g);
+    testWorstCaseStatusFits(g);
     std::printf("test_protocol: %d golden vectors, %d checks, %d failures\n", n, g_checks, g_failures);
     return g_failures ? 1 : 0;
 }

@@ -175,7 +175,7 @@ class Arm:
         return self.link.request("status").status()
 
     def status(self) -> dict:
-        return status_dict(self.status_raw(), self.config, self.hello.sample_period_s)
+        return status_dict(self.status_raw(), self.config, self.hello.sample_period_s, self.hello.queue_capacity)
 
     def positions(self) -> dict[str, int]:
         return {j.name: j.position for j in self.status_raw().joints}
@@ -469,7 +469,8 @@ class Arm:
         while True:
             st = self.status_raw()
             _raise_faults(st, {j.name: 0 for j in st.joints})
-            if st.queue_free == st.queue_depth and not any(j.moving for j in st.joints):
+            # queue_free counts free slots; the capacity is in hello (qd's meaning varied).
+            if st.queue_free >= self.hello.queue_capacity and not any(j.moving for j in st.joints):
                 return st
             if self.clock() - start > timeout:
                 raise LinkError(f"setpoint queue did not drain within {timeout:g} s")
@@ -549,7 +550,7 @@ def _raise_faults(st: proto.Status, joints: Mapping[str, int]) -> None:
                            + " (run `edarm clear`)", code="E_FAULT")
 
 
-def status_dict(st: proto.Status, config, period_s: float) -> dict:
+def status_dict(st: proto.Status, config, period_s: float, capacity: int | None = None) -> dict:
     joints = {}
     for j in st.joints:
         try:
@@ -579,6 +580,7 @@ def status_dict(st: proto.Status, config, period_s: float) -> dict:
         "overruns": st.overruns,
         "queue_free": st.queue_free,
         "queue_depth": st.queue_depth,
+        "queue_used": max(0, capacity - st.queue_free) if capacity else None,
         "queue_applied": st.queue_applied,
         "frames_applied": st.frames_applied,
         "link": dict(st.link),

@@ -247,26 +247,30 @@ class Kinematics:
         gamma = np.arccos(np.clip(cos_el, -1.0, 1.0))          # |θ3|
         # Shoulder offset from the shoulder→wrist line (robust form of eq. 2.26, no 1/s).
         beta = np.arctan2(g.a3 * np.sin(gamma), g.a2 + g.a3 * np.cos(gamma))
-        alpha_f = np.arctan2(z4, r4)
-        alpha_b = np.arctan2(z4, -r4)
-        out[:, 0, 0] = out[:, 1, 0] = u
-        out[:, 2, 0] = out[:, 3, 0] = np.where(u > 0.0, u - math.pi, u + math.pi)
-        out[:, 0, 1] = alpha_f + beta
-        out[:, 1, 1] = alpha_f - beta
-        out[:, 2, 1] = alpha_b + beta
-        out[:, 3, 1] = alpha_b - beta
-        out[:, 0, 2] = out[:, 2, 2] = -gamma
-        out[:, 1, 2] = out[:, 3, 2] = gamma
-        # θ4 = ψ_plane - θ2 - θ3 (eq. 2.23); the back side's plane sees pitch π - ψ.
-        out[:, 0:2, 3] = psi[:, None] - out[:, 0:2, 1] - out[:, 0:2, 2]
-        out[:, 2:4, 3] = (math.pi - psi)[:, None] - out[:, 2:4, 1] - out[:, 2:4, 2]
-        np.degrees(out, out=out)
-        out[:, 0:2, 4] = roll[:, None]
-        out[:, 2:4, 4] = roll[:, None] + 180.0
+        deg = 180.0 / math.pi
+        alpha_f = np.arctan2(z4, r4) * deg
+        alpha_b = np.arctan2(z4, -r4) * deg
+        beta *= deg
+        gamma *= deg
+        u *= deg
+        psi_d = psi * deg
         c = self.centre_deg
-        for k in (1, 3, 4):  # base and elbow are already inside (-180, 180]
-            v = out[:, :, k]
-            v -= 360.0 * np.floor((v - c[k] + 180.0) / 360.0)
+
+        def wrap(v, k):  # into the 360° window centred on joint k's range
+            return v - 360.0 * np.floor((v - (c[k] - 180.0)) * (1.0 / 360.0))
+
+        out[:, 0, 0] = out[:, 1, 0] = wrap(u, 0)
+        out[:, 2, 0] = out[:, 3, 0] = wrap(u + 180.0, 0)
+        out[:, 0, 2] = out[:, 2, 2] = wrap(-gamma, 2)
+        out[:, 1, 2] = out[:, 3, 2] = wrap(gamma, 2)
+        # θ4 = ψ_plane - θ2 - θ3 (eq. 2.23); the back side's plane sees pitch 180° - ψ.
+        for k, (alpha, sign, plane_psi) in enumerate(((alpha_f, 1.0, psi_d), (alpha_f, -1.0, psi_d),
+                                                      (alpha_b, 1.0, 180.0 - psi_d), (alpha_b, -1.0, 180.0 - psi_d))):
+            th2 = alpha + sign * beta
+            out[:, k, 1] = wrap(th2, 1)
+            out[:, k, 3] = wrap(plane_psi - th2 + sign * gamma, 3)
+        out[:, 0, 4] = out[:, 1, 4] = wrap(roll, 4)
+        out[:, 2, 4] = out[:, 3, 4] = wrap(roll + 180.0, 4)
         return reach
 
     def within_limits(self, q_deg) -> np.ndarray:

@@ -30,7 +30,7 @@ from typing import Iterable, Union
 
 PROTOCOL_VERSION = 1
 MAX_HOST_LINE = 159          # bytes before the terminator
-MAX_BOARD_LINE = 480         # terminator and CRC included
+MAX_BOARD_LINE = 800         # terminator and CRC included (worst-case status line)
 SEQ_HISTORY = 16
 SEQ_MIN, SEQ_MAX = 1, 65535
 

@@ -55,12 +55,18 @@ def test_firmware_version_matches_project_version(fw):
     assert version == project
 
 
-def test_firmware_unity_file_builds_every_core_source(fw):
-    """Arduino and PlatformIO compile the core through edarm_due/src/edarm_core.cpp."""
-    unity = (fw.firmware / "edarm_due" / "src" / "edarm_core.cpp").read_text()
-    included = set(re.findall(r'#include "\.\./\.\./core/([a-z0-9_]+\.cpp)"', unity))
-    sources = {p.name for p in (fw.firmware / "core").glob("*.cpp")}
-    assert sources and included == sources
+def test_firmware_core_is_an_arduino_library_of_the_same_version(fw):
+    """arduino-cli (--library firmware/core) and PlatformIO (lib_deps = symlink://core) build
+    the core in place as a flat-layout library; its version is the firmware version."""
+    props = dict(line.split("=", 1) for line in
+                 (fw.firmware / "core" / "library.properties").read_text().splitlines() if "=" in line)
+    header = (fw.firmware / "core" / "firmware_version.h").read_text()
+    assert props["version"] == re.search(r'EDARM_FIRMWARE_VERSION "([^"]+)"', header).group(1)
+    assert props["architectures"] == "sam"
+    assert not (fw.firmware / "core" / "src").exists()   # flat layout: root sources compiled
+    assert (fw.firmware / "core" / props["includes"]).exists()
+    ini = (fw.firmware / "platformio.ini").read_text()
+    assert "symlink://core" in ini and "board = dueUSB" in ini and "board = due\n" in ini
 
 
 def test_firmware_sil_rebuilds_when_core_or_gains_change(fw):

@@ -124,7 +124,7 @@ def cmd_status(args) -> int:
         print_json(st)
         return 0
     print(f"time {st['time_s']:.3f} s  board faults: {', '.join(st['board_faults']) or 'none'}  "
-          f"queue {st['queue_depth'] - st['queue_free']}/{st['queue_depth']}  overruns {st['overruns']}")
+          f"queue {st['queue_used']}/{st['queue_used'] + st['queue_free']}  overruns {st['overruns']}")
     print(f"{'joint':12s} {'position':>9s} {'value':>9s} {'target':>8s} {'drive':>7s} {'ctl':5s} "
           f"{'homing':11s} faults")
     for name, j in st["joints"].items():

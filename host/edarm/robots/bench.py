@@ -56,7 +56,8 @@ def _serial_rows(robot, chain, solve, Q, seeds, label):
         # Report the worst error over every solution returned, not just the best one.
         ep.append(max((s.position_error for s in res.solutions), default=np.inf))
         eo.append(max((s.orientation_error for s in res.solutions), default=np.inf))
-    return _row(robot, label, len(Q), ok, ep, eo, elapsed, mean_solutions=float(np.mean(nsol)))
+    return _row(robot, label, len(Q), ok, ep, eo, elapsed, mean_solutions=float(np.mean(nsol)),
+                max_solutions=int(max(nsol)))
 
 
 def bench_lwa(n, rng):
@@ -140,7 +141,7 @@ def bench_ruu4(n, rng):
         ep.append(e_p)
         eo.append(e_o)
     rows.append(_row("ruu4", "fk-sextic (all assembly modes)", n, ok, ep, eo, elapsed,
-                     mean_solutions=float(np.mean(nm))))
+                     mean_solutions=float(np.mean(nm)), max_solutions=int(max(nm))))
     return rows
 
 

@@ -24,7 +24,7 @@ class _Usage(Exception):
 
 
 def _load(path):
-    cfg = load_config(path)
+    cfg = load_config(path, check_design=True)
     for w in cfg.warnings:
         print(f"{PROG}: warning: {w}", file=sys.stderr)
     return cfg

@@ -465,7 +465,7 @@ def config_hash_of(normalized: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode("ascii")).hexdigest()[:8]
 
 
-def parse_config(data: Mapping[str, Any], path="<config>") -> Config:
+def parse_config(data: Mapping[str, Any], path="<config>", check_design: bool = False) -> Config:
     """Validate an already-parsed TOML mapping (tests build variants this way)."""
     warnings: list[str] = []
 
@@ -506,12 +506,17 @@ def parse_config(data: Mapping[str, Any], path="<config>") -> Config:
                   "geometry": norm_geometry, "joint": norm_joints}
     cfg = Config(path=pathlib.Path(path), schema=schema, robot=robot, board=board, geometry=geometry,
                  joints=tuple(joints), config_hash=config_hash_of(normalized), warnings=tuple(warnings))
-    _check_discrete_designs(cfg)
+    if check_design:
+        check_discrete_designs(cfg)
     return cfg
 
 
-def _check_discrete_designs(cfg: Config) -> None:
-    """Refuse designs whose discrete observer or nominal closed loop is unstable or rings."""
+def check_discrete_designs(cfg: Config) -> None:
+    """Refuse designs whose discrete observer (computed from the real matrices) has a pole
+    outside (0, 1), or whose nominal discrete closed loop is unstable. Needs scipy/control,
+    whose import takes seconds, so load_config only runs it when asked (edarm-design always
+    does: nothing is emitted from such a design). The exact analytic checks (Tustin
+    ω0·T < 2, ωc·T < 1) run on every load."""
     from . import design  # late import: design imports this module
 
     for i, j in enumerate(cfg.joints):
@@ -521,8 +526,10 @@ def _check_discrete_designs(cfg: Config) -> None:
             raise ConfigError(cfg.path, f"joint[{i}].{field}", reason)
 
 
-def load_config(path=DEFAULT_CONFIG) -> Config:
-    """Read and validate a robot TOML. Raises ConfigError (one-line message) on any problem."""
+def load_config(path=DEFAULT_CONFIG, check_design: bool = False) -> Config:
+    """Read and validate a robot TOML. Raises ConfigError (one-line message) on any problem.
+    check_design=True also verifies the discretized design numerically (see
+    check_discrete_designs); it costs the scipy/python-control import."""
     p = pathlib.Path(path)
     try:
         raw = p.read_bytes()
@@ -534,7 +541,7 @@ def load_config(path=DEFAULT_CONFIG) -> Config:
         raise ConfigError(p, "<file>", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except _toml.TOMLDecodeError as exc:
         raise ConfigError(p, "<toml>", str(exc).splitlines()[0]) from None
-    return parse_config(data, p)
+    return parse_config(data, p, check_design=check_design)
 
 
 def replace(obj, **changes):

@@ -209,7 +209,7 @@ def main(argv=None) -> int:
     p.add_argument("-o", "--output", required=True, help="CSV path (the gains file is written beside it)")
     p.add_argument("--config", default=str(DEFAULT_CONFIG))
     args = p.parse_args(argv)
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, check_design=True)
     gains, rows = generate(cfg)
     out = pathlib.Path(args.output)
     write_atomic(gains_path_for(out), render_gains(gains, cfg))

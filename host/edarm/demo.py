@@ -1,0 +1,418 @@
+"""The main job: the paper's PD-versus-ADRC step experiment (004 ch. 5) on the (emulated) arm.
+
+    design -> home -> Ziegler-Nichols on the arm -> single-joint and simultaneous steps under
+    PD and ADRC -> metrics (step_info, steady-state error, peak drive, time-optimal bound T*)
+    -> table, metrics.json, one PNG per joint, one CSV per response.
+
+Step sizes: the base step is the paper's 1000 counts (20.7 deg, ch. 5.3). The shoulder,
+elbow and wrist step by the same joint angle, converted with each joint's counts per degree
+from the config, so the four responses are comparable and every step stays well inside the
+joint's range from its park position (config homing.park_counts, mid-range).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import pathlib
+import tempfile
+import time
+from typing import Callable, Mapping
+
+import numpy as np
+
+from .errors import BoardRefused, UsageError
+from .metrics import step_metrics
+
+DEMO_JOINTS = ("base", "shoulder", "elbow", "wrist_pitch")
+PAPER_BASE_STEP_COUNTS = 1000          # paper ch. 5.3: "a reference of 1000 counts" (base)
+PAPER_PD_ERROR_PCT = 5.0               # paper ch. 5.4.1: PD error "around 5 % or greater"
+DEFAULT_PORT = "sim://demo?seed=1"
+ADRC_MAX_SSE_COUNTS = 1.0             # issue 6: |steady-state error| <= 1 count
+ADRC_MAX_OVERSHOOT_PCT = 5.0
+STEP_DURATION_S = 2.5                  # long enough for PD to come to rest after saturation
+
+# Ziegler-Nichols ultimate-gain search (P only, Td = 0) on the arm.
+ZN_PROBE_COUNTS = 80                   # small step that excites the loop without saturating for long
+ZN_TRIAL_S = 1.5
+ZN_START_KP = 0.002                    # drive per count
+ZN_MAX_KP = 20.0
+ZN_BISECTIONS = 5
+ZN_MIN_AMPLITUDE = 1.5                 # counts: an oscillation must be larger than quantization
+ZN_SUSTAIN_RATIO = 0.7                 # late/early amplitude ratio that counts as "sustained"
+
+
+@dataclasses.dataclass
+class Run:
+    joint: str
+    controller: str        # "adrc" | "pd"
+    mode: str              # "single" | "simultaneous"
+    delta: int
+    t: np.ndarray
+    y: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
+    metrics: dict
+
+
+# ------------------------------------------------------------------ analysis (pure functions)
+
+
+def step_sizes(config) -> dict[str, int]:
+    """Base: the paper's 1000 counts; the others: the same joint angle in their own counts."""
+    base = config.joint("base")
+    angle = PAPER_BASE_STEP_COUNTS / base.counts_per_unit
+    return {name: int(round(angle * config.joint(name).counts_per_unit)) for name in DEMO_JOINTS}
+
+
+def time_optimal_s(distance: float, a_max: float, v_max: float | None = None) -> float:
+    """Rest-to-rest time of a bang-bang move under |acceleration| <= a_max (and |speed| <=
+    v_max): 2 sqrt(d/a), or d/v + v/a once the speed cap is reached."""
+    d = abs(float(distance))
+    if d == 0:
+        return 0.0
+    if a_max <= 0:
+        raise ValueError("a_max must be positive")
+    if v_max is None or d <= v_max * v_max / a_max:
+        return 2.0 * math.sqrt(d / a_max)
+    return d / v_max + v_max / a_max
+
+
+def oscillation(t: np.ndarray, e: np.ndarray) -> tuple[float, float, float] | None:
+    """Sustained-oscillation test on an error signal: (amplitude, period, late/early ratio)
+    from the zero crossings of e - mean(e) over the second half of the record, or None when
+    there are fewer than four crossings."""
+    half = t.size // 2
+    tt, ee = t[half:], e[half:] - np.mean(e[half:])
+    s = np.sign(ee)
+    s[s == 0] = 1
+    crossings = np.nonzero(np.diff(s) != 0)[0]
+    if crossings.size < 4:
+        return None
+    amps = [float(np.max(np.abs(ee[a:b + 1]))) for a, b in zip(crossings[:-1], crossings[1:])]
+    period = 2.0 * float(np.mean(np.diff(tt[crossings])))
+    k = max(1, len(amps) // 3)
+    early, late = float(np.mean(amps[:k])), float(np.mean(amps[-k:]))
+    return float(np.mean(amps)), period, (late / early if early > 0 else 0.0)
+
+
+def sustained(result) -> tuple[float, float] | None:
+    """(amplitude, period) when `result` (an oscillation() tuple) is a sustained oscillation."""
+    if result is None:
+        return None
+    amp, period, ratio = result
+    if amp >= ZN_MIN_AMPLITUDE and ratio >= ZN_SUSTAIN_RATIO and period > 0:
+        return amp, period
+    return None
+
+
+def ziegler_nichols_pd(ku: float, tu: float) -> tuple[float, float]:
+    from edarm_codegen.config import ziegler_nichols_pd as zn
+
+    return zn(ku, tu)
+
+
+# ------------------------------------------------------------------ plant bound (emulator)
+
+
+def plant_limits(config, joint: str, start: Mapping[str, int], direction: int, drive_limit: float,
+                 params=None, seconds: float = 1.0) -> tuple[float, float]:
+    """(a_max counts/s^2, v_max counts/s) of the emulated joint under a constant drive of
+    `drive_limit` in `direction`, from the pose `start`, the other joints braked: measured on
+    a separate instance of the emulator's plant (open loop), so T* uses the same physics."""
+    from hil_sim.params import load_params
+    from hil_sim.plant import BRIDGE_BRAKE, BRIDGE_DRIVE, Plant
+
+    plant = Plant(config, load_params(params))
+    for name, counts in start.items():
+        plant.set_position(name, counts)
+    for name in config.joint_names:
+        plant.set_manual(name, 0.0, BRIDGE_BRAKE)
+    plant.set_manual(joint, direction * drive_limit, BRIDGE_DRIVE)
+    n = int(round(seconds / plant.dt))
+    speeds = np.empty(n)
+    for k in range(n):
+        plant.run(1)
+        speeds[k] = abs(plant.speed_cps(joint))
+    v_max = float(np.max(speeds))
+    # Initial acceleration: speed reached after the first 10 ms (back-EMF negligible there).
+    k10 = max(1, int(round(0.010 / plant.dt)))
+    a_max = float(speeds[k10 - 1] / (k10 * plant.dt))
+    return a_max, v_max
+
+
+# ------------------------------------------------------------------ experiments on the arm
+
+
+def _park(arm, timeout: float = 30.0) -> dict[str, int]:
+    park = {j.name: int(j.homing.park_counts) for j in arm.config.joints if j.name in DEMO_JOINTS}
+    for name in DEMO_JOINTS:
+        arm.set_controller(name, "adrc")
+    arm.move(park, wait=True, timeout=timeout)
+    arm.link.wait(0.3)
+    return park
+
+
+def _recover(arm) -> None:
+    """After a trial that faulted (an oscillating loop may trip a supervisor), clear and re-arm."""
+    try:
+        arm.clear()
+    except BoardRefused:
+        pass
+
+
+def ultimate_gain(arm, joint: str, log: Callable[[str], None]) -> tuple[float, float, int]:
+    """Ziegler-Nichols on the arm: P-only (Td = 0) with increasing Kp until the loop oscillates
+    steadily, then bisection between the last quiet and the first oscillating gain.
+    Returns (Ku drive/count, Tu s, trials)."""
+    trials = 0
+    sign = 1
+
+    def trial(kp: float):
+        nonlocal trials, sign
+        trials += 1
+        arm.set_controller(joint, "pd")
+        arm.set_pd_gains(joint, kp, 0.0)
+        try:
+            res = arm.step_test(joint, sign * ZN_PROBE_COUNTS, controller="pd", duration=ZN_TRIAL_S)
+        except BoardRefused:
+            _recover(arm)
+            return (float("inf"), ZN_TRIAL_S, 1.0)   # it faulted: treat as unstable
+        finally:
+            sign = -sign
+        return sustained(oscillation(res.t, res.y - res.r))
+
+    lo, hi, hi_period = None, None, None
+    kp = ZN_START_KP
+    while kp <= ZN_MAX_KP:
+        osc = trial(kp)
+        if osc is not None:
+            hi, hi_period = kp, osc[1]
+            break
+        lo = kp
+        kp *= 2.0
+    if hi is None:
+        raise BoardRefused(f"{joint}: no sustained oscillation up to Kp = {ZN_MAX_KP} (Ziegler-Nichols failed)")
+    if lo is not None:
+        for _ in range(ZN_BISECTIONS):
+            mid = math.sqrt(lo * hi)
+            osc = trial(mid)
+            if osc is None:
+                lo = mid
+            else:
+                hi, hi_period = mid, osc[1]
+    if not math.isfinite(hi_period) or hi_period >= ZN_TRIAL_S:
+        raise BoardRefused(f"{joint}: the oscillation period could not be measured")
+    _recover(arm)
+    return hi, hi_period, trials
+
+
+def step_test_many(arm, deltas: Mapping[str, int], duration: float) -> dict:
+    """Raw steps on several joints at once (the same frame), recorded by telemetry; per joint
+    the same analysis as Arm.step_test."""
+    from .arm import STEP_PRE_S, StepResult, telemetry_arrays
+
+    rate = arm.default_rate()
+    arm.link.telemetry.clear()
+    arm._telemetry(rate)
+    try:
+        arm.link.wait(STEP_PRE_S)
+        targets = arm.step(dict(deltas))
+        arm.link.wait(duration)
+    finally:
+        arm._telemetry(0)
+    data = telemetry_arrays(list(arm.link.telemetry), arm.hello.sample_period_s)
+    results = {}
+    for name, delta in deltas.items():
+        t, y, r, u = data["t"], data[name]["pos"], data[name]["ref"], data[name]["drive"]
+        jumped = np.nonzero(np.abs(r - targets[name]) < 0.5 * abs(delta))[0]
+        if t.size < 5 or jumped.size == 0:
+            raise BoardRefused(f"{name}: too little telemetry to analyse the step ({t.size} samples)")
+        k0 = max(0, int(jumped[0]) - 1)
+        t, y, r, u = t[k0:] - t[k0], y[k0:], r[k0:], u[k0:]
+        results[name] = StepResult(name, "", int(delta), t, y, r, u, step_metrics(t, y, r, delta=float(delta)))
+    return results
+
+
+def _multi_step(arm, deltas: Mapping[str, int], controller: str, duration: float) -> list[Run]:
+    for name in deltas:
+        arm.set_controller(name, controller)
+    results = step_test_many(arm, deltas, duration=duration)
+    return [Run(name, controller, "simultaneous" if len(deltas) > 1 else "single", int(deltas[name]),
+                res.t, res.y, res.r, res.u, res.metrics) for name, res in results.items()]
+
+
+def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
+             log: Callable[[str], None] = print, config=None) -> dict:
+    from edarm_codegen.design import design_config
+
+    from .arm import connect
+
+    wall0 = time.perf_counter()
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with connect(url or DEFAULT_PORT, config=config) as arm:
+        cfg = arm.config
+        designs = {d.name: d for d in design_config(cfg)}
+        deltas = step_sizes(cfg)
+        log("edarm demo: PD versus ADRC on %s (%s), config %s" % (arm.link.url, cfg.robot, cfg.config_hash))
+        log("")
+        log("1. designed ADRC gains (config/ed7220c.toml -> edarm-design):")
+        log(f"   {'joint':<12}{'w0':>6}{'wc':>6}{'beta':>30}{'kp':>7}{'kd':>5}{'b0':>9}  method")
+        for name in DEMO_JOINTS:
+            d = designs[name]
+            beta = "[" + ", ".join(f"{b:.4g}" for b in d.beta) + "]"
+            log(f"   {name:<12}{d.omega_o:>6g}{d.omega_c:>6g}{beta:>30}{d.kp:>7g}{d.kd:>5g}{d.b0:>9g}  {d.method}")
+
+        log("")
+        log("2. homing all joints ...")
+        arm.home()
+        park = _park(arm)
+
+        log("3. Ziegler-Nichols on the arm (P only, Kp raised until the loop oscillates steadily):")
+        pd_gains = {}
+        for name in DEMO_JOINTS:
+            ku, tu, n = ultimate_gain(arm, name, log)
+            kp, td = ziegler_nichols_pd(ku, tu)
+            arm.set_pd_gains(name, kp, td)
+            pd_gains[name] = {"ku": ku, "tu_s": tu, "kp": kp, "td_s": td, "trials": n}
+            log(f"   {name:<12} Ku = {ku:.4g} drive/count, Tu = {tu * 1000:.1f} ms ({n} trials)"
+                f"  ->  PD Kp = {kp:.4g}, Td = {td * 1000:.2f} ms")
+            _park(arm)
+
+        log("4. steps (%s): single joint, then all four at once, each under PD and ADRC" %
+            ", ".join(f"{n} {deltas[n]:+d}" for n in DEMO_JOINTS))
+        runs: list[Run] = []
+        for controller in ("pd", "adrc"):
+            for name in DEMO_JOINTS:
+                _park(arm)
+                runs += _multi_step(arm, {name: deltas[name]}, controller, STEP_DURATION_S)
+            _park(arm)
+            runs += _multi_step(arm, deltas, controller, STEP_DURATION_S)
+        _park(arm)
+        for name in DEMO_JOINTS:
+            arm.set_controller(name, "adrc")
+
+    bounds = {}
+    for name in DEMO_JOINTS:
+        j = cfg.joint(name)
+        direction = 1 if deltas[name] > 0 else -1
+        a_max, v_max = plant_limits(cfg, name, park, direction * j.drive_polarity, j.adrc.drive_limit)
+        bounds[name] = (a_max, v_max)
+    records = []
+    for run in runs:
+        a_max, v_max = bounds[run.joint]
+        t_star = time_optimal_s(run.delta, a_max, v_max)
+        m = run.metrics
+        run.metrics = dict(m, peak_drive=float(np.max(np.abs(run.u))) if run.u.size else 0.0,
+                           time_optimal_s=t_star,
+                           settling_over_optimal=(m["settling_time_s"] / t_star
+                                                  if m["settling_time_s"] is not None and t_star > 0 else None))
+        records.append({"joint": run.joint, "controller": run.controller, "mode": run.mode,
+                        "delta_counts": run.delta, **{k: run.metrics[k] for k in (
+                            "rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_counts",
+                            "steady_state_error_pct", "peak_drive", "time_optimal_s", "settling_over_optimal")}})
+    wall = time.perf_counter() - wall0
+    result = {"url": url or DEFAULT_PORT, "config_hash": cfg.config_hash, "pd_gains": pd_gains,
+              "plant_bounds": {n: {"a_max_cps2": a, "v_max_cps": v} for n, (a, v) in bounds.items()},
+              "runs": records, "conclusions": conclusions(records), "wall_s": wall}
+    write_outputs(out, runs, result)
+    return result
+
+
+# ------------------------------------------------------------------ reporting
+
+
+def conclusions(records: list[dict]) -> dict[str, str]:
+    by = {(r["joint"], r["controller"], r["mode"]): r for r in records}
+    lines = {}
+    for name in DEMO_JOINTS:
+        a1, a2 = by.get((name, "adrc", "single")), by.get((name, "adrc", "simultaneous"))
+        p1, p2 = by.get((name, "pd", "single")), by.get((name, "pd", "simultaneous"))
+        if not all((a1, a2, p1, p2)):
+            continue
+        worst_adrc = max(abs(a1["steady_state_error_counts"]), abs(a2["steady_state_error_counts"]))
+        together = "worse" if p2["steady_state_error_pct"] > p1["steady_state_error_pct"] else "not worse"
+        paper_pd = "matches" if p1["steady_state_error_pct"] >= 0.5 * PAPER_PD_ERROR_PCT else "is below"
+        lines[name] = (f"ADRC error {worst_adrc:.1f} counts (paper: 'almost zero'); PD error "
+                       f"{p1['steady_state_error_pct']:.1f} % alone, {p2['steady_state_error_pct']:.1f} % "
+                       f"with all joints moving ({together} together; the paper's ~{PAPER_PD_ERROR_PCT:g} % "
+                       f"{paper_pd} this)")
+    return lines
+
+
+def _fmt(v, spec):
+    return "-" if v is None else format(v, spec)
+
+
+def table(records: list[dict]) -> str:
+    head = (f"{'joint':<12}{'ctl':<5}{'mode':<13}{'step':>6}{'rise s':>8}{'settle s':>9}{'OS %':>7}"
+            f"{'ss err':>8}{'ss %':>7}{'peak u':>7}{'T* s':>7}{'Ts/T*':>7}")
+    rows = [head, "-" * len(head)]
+    for r in records:
+        rows.append(f"{r['joint']:<12}{r['controller']:<5}{r['mode']:<13}{r['delta_counts']:>6d}"
+                    f"{_fmt(r['rise_time_s'], '.3f'):>8}{_fmt(r['settling_time_s'], '.3f'):>9}"
+                    f"{_fmt(r['overshoot_pct'], '.1f'):>7}{r['steady_state_error_counts']:>8.1f}"
+                    f"{r['steady_state_error_pct']:>7.2f}{r['peak_drive']:>7.2f}"
+                    f"{r['time_optimal_s']:>7.3f}{_fmt(r['settling_over_optimal'], '.2f'):>7}")
+    return "\n".join(rows)
+
+
+def _atomic_write(path: pathlib.Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
+    with os.fdopen(fd, "w", newline="") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def write_outputs(out: pathlib.Path, runs: list[Run], result: dict) -> None:
+    import io
+
+    for run in runs:
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(["t_s", "reference_counts", "position_counts", "drive"])
+        for row in zip(run.t, run.r, run.y, run.u):
+            w.writerow([f"{row[0]:.4f}", f"{row[1]:.1f}", f"{row[2]:.1f}", f"{row[3]:.4f}"])
+        _atomic_write(out / f"{run.joint}_{run.controller}_{run.mode}.csv", buf.getvalue())
+    for name in DEMO_JOINTS:
+        mine = [r for r in runs if r.joint == name]
+        if mine:
+            demo_figure(name, mine, out / f"{name}.png")
+    _atomic_write(out / "metrics.json", json.dumps(result, indent=2, sort_keys=False) + "\n")
+
+
+def demo_figure(joint: str, runs: list[Run], path: pathlib.Path) -> None:
+    """Responses (top) and drive signals (bottom), single joint (left) and all joints moving
+    (right), PD and ADRC overlaid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    colours = {"pd": "tab:orange", "adrc": "tab:blue"}
+    for col, mode in enumerate(("single", "simultaneous")):
+        for run in (r for r in runs if r.mode == mode):
+            c = colours[run.controller]
+            label = f"{run.controller.upper()} (ss err {run.metrics['steady_state_error_counts']:.1f} counts)"
+            axes[0, col].plot(run.t, run.y - run.y[0], color=c, label=label)
+            axes[1, col].plot(run.t, run.u, color=c, label=run.controller.upper())
+        if any(r.mode == mode for r in runs):
+            ref = next(r for r in runs if r.mode == mode)
+            axes[0, col].plot(ref.t, ref.r - ref.y[0], "k--", lw=0.8, label="reference")
+        axes[0, col].set_title(f"{joint}: {'alone' if mode == 'single' else 'all four joints stepping'}")
+        axes[0, col].set_ylabel("position change (counts)")
+        axes[1, col].set_ylabel("drive (-1..1)")
+        axes[1, col].set_xlabel("time since step (s)")
+        for ax in axes[:, col]:
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    os.replace(tmp, path)
