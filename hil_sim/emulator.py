@@ -163,7 +163,7 @@ class Emulator:
         return self.plant.tick
 
     def ticks_for(self, seconds: float) -> int:
-        return max(0, int(math.ceil(seconds / self.dt - 1e-9)))
+        return max(0, int(math.ceil(seconds / self.dt - 1e-6)))
 
     # ------------------------------------------------------------------ board life cycle
     def _note(self, text: str) -> None:
@@ -352,7 +352,9 @@ class Emulator:
         return done
 
     def advance(self, seconds: float) -> None:
-        self.run(self.ticks_for(seconds))
+        """Let `seconds` of virtual time pass (at least one period if seconds > 0)."""
+        n = self.ticks_for(seconds)
+        self.run(n if n or seconds <= 0 else 1)
 
     def read_until(self, terminator: bytes = b"\n", size: int | None = None, timeout_s: float | None = 1.0) -> bytes:
         """Run virtual time until the host buffer holds `terminator` (or `size` bytes), at most

@@ -17,14 +17,9 @@ inline bool fastRead(uint8_t pin) {
     return (d.pPort->PIO_PDSR & d.ulPin) != 0;
 }
 
-inline void fastWrite(uint8_t pin, bool high) {
-    const PinDescription &d = g_APinDescription[pin];
-    if (high) {
-        d.pPort->PIO_SODR = d.ulPin;
-    } else {
-        d.pPort->PIO_CODR = d.ulPin;
-    }
-}
+// Direction pins change rarely (only when a bridge changes mode or direction), so the
+// plain digitalWrite() is fast enough and keeps the write order observable in tests.
+inline void setPin(uint8_t pin, bool high) { digitalWrite(pin, high ? HIGH : LOW); }
 
 // One ISR per joint (attachInterrupt takes a plain function): both edges of A and B.
 template <uint8_t J>
@@ -67,8 +62,8 @@ void DueHal::begin() {
         PWMC_EnableChannel(PWM, p.pwm_channel);
         pinMode(p.in1, OUTPUT);
         pinMode(p.in2, OUTPUT);
-        fastWrite(p.in1, false);
-        fastWrite(p.in2, false);
+        setPin(p.in1, false);
+        setPin(p.in2, false);
         in1_[j] = false;
         in2_[j] = false;
     }
@@ -139,8 +134,8 @@ void DueHal::writeBridge(uint8_t j, const BridgeCommand &cmd) {
         // Direction pins change only while EN is low (coast), so every intermediate
         // state is a coast, never a half-switched bridge.
         PWMC_SetDutyCycle(PWM, p.pwm_channel, 0);
-        fastWrite(p.in1, levels.in1);
-        fastWrite(p.in2, levels.in2);
+        setPin(p.in1, levels.in1);
+        setPin(p.in2, levels.in2);
         in1_[j] = levels.in1;
         in2_[j] = levels.in2;
     }

@@ -195,6 +195,22 @@ class Kinematics:
         T[..., 3, 3] = 1.0
         return T
 
+    def a_matrices(self, q_deg) -> np.ndarray:
+        """The corrected A_1…A_5 of paper eq. 2.11–2.15 (from `CORRECTED_DH_TABLE`), shape
+        (..., 5, 4, 4); their product is `fk(q)`.  Kept for checking and teaching: `fk` uses
+        the closed form."""
+        q = np.radians(np.asarray(q_deg, dtype=float))
+        out = np.zeros(q.shape[:-1] + (5, 4, 4))
+        for i, (alpha, a, d, off) in enumerate(self.geometry.dh_rows()):
+            th = q[..., i] + off
+            ct, st, ca, sa = np.cos(th), np.sin(th), math.cos(alpha), math.sin(alpha)
+            A = out[..., i, :, :]
+            A[..., 0, 0], A[..., 0, 1], A[..., 0, 3] = ct, -st, a
+            A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st * ca, ct * ca, -sa, -sa * d
+            A[..., 2, 0], A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = st * sa, ct * sa, ca, ca * d
+            A[..., 3, 3] = 1.0
+        return out
+
     def fk_pose(self, q_deg) -> Pose:
         """FK plus the pitch and roll that `ik` takes for the same pose."""
         q = np.asarray(q_deg, dtype=float)

@@ -38,7 +38,8 @@ LONG_REPLY_EXTRA_S = 0.03      # status / hello replies are 150-480 bytes: allow
 LONG_REPLIES = ("status", "hello", "help")
 MAX_RTO_S = 1.0
 DEFAULT_WINDOW = 8             # frames in flight; must stay below the board's 16-entry history
-MAX_TRIES = 25                 # resends of the oldest frame in a row before the link is dead
+MAX_TRIES = 25                 # resends of the oldest frame in a row before the link is dead ...
+DEAD_AFTER_S = 3.0             # ... and only if the board has not answered anything for this long
 TELEMETRY_BUFFER = 1 << 17     # telemetry lines kept for record() (~11 min at 200 Hz)
 MAX_PARTIAL_LINE = 2 * proto.MAX_BOARD_LINE
 
@@ -96,6 +97,7 @@ class Link:
 
     def __init__(self, url: str, *, baudrate: int = DEFAULT_BAUD, rto: float = DEFAULT_RTO_S,
                  window: int = DEFAULT_WINDOW, max_tries: int = MAX_TRIES,
+                 dead_after: float = DEAD_AFTER_S,
                  reconnect_timeout: float = 10.0, warn: Callable[[str], None] | None = None,
                  open_port: Callable = open_serial):
         if not 1 <= window < proto.SEQ_HISTORY:
@@ -108,6 +110,9 @@ class Link:
         self._rttvar = 0.0
         self.window = window
         self.max_tries = max_tries
+        self.dead_after = dead_after
+        self._last_answer = 0.0          # port time of the latest framed reply
+        self._silent_timeouts = 0        # timeouts in a row without any reply: backoff exponent
         self.reconnect_timeout = reconnect_timeout
         self.warn = warn or (lambda msg: warnings.warn(msg, stacklevel=3))
         self._open_port = open_port
@@ -320,12 +325,16 @@ class Link:
                 head = pending[0]
                 now = self.clock()
                 rto = self.rto + (LONG_REPLY_EXTRA_S if head.command in LONG_REPLIES else 0.0)
+                # Exponential backoff while the board is silent (cable out, port closed, board
+                # rebooting): keeps retrying for dead_after seconds without flooding the link.
+                rto = min(MAX_RTO_S, rto * (2 ** min(self._silent_timeouts, 8)))
                 if now - head.last_sent > rto:
-                    if head.head_tries >= self.max_tries:
+                    silent_for = now - max(self._last_answer, head.first_sent)
+                    if head.head_tries >= self.max_tries and silent_for >= self.dead_after:
                         raise LinkError(f"no reply from the board to '{head.command}' after "
-                                        f"{head.tries} tries ({self.url})")
+                                        f"{head.tries} tries in {silent_for:.1f} s ({self.url})")
                     self.stats.timeouts += 1
-                    pass
+                    self._silent_timeouts += 1
                     self._resend(pending)
                 if timeout is not None and now - started > timeout:
                     raise LinkError(f"timed out after {timeout:g} s waiting for the board")
@@ -335,6 +344,8 @@ class Link:
     def _handle_reply(self, msg, pending, on_reply) -> None:
         if msg.seq is None:
             return
+        self._last_answer = self.clock()
+        self._silent_timeouts = 0
         tx = self._tx_of_reply(msg.seq)
         by_seq = {f.seq: i for i, f in enumerate(pending)}
         if isinstance(msg, proto.Err) and msg.code == "E_SEQ":

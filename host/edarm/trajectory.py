@@ -367,6 +367,11 @@ class CartesianPlan:
     branches: tuple          # (m,) branch names
     duration: float
     profile: str = "quintic"
+    timing_t: np.ndarray | None = None   # adaptive timing: time at each sample of s (else profile)
+
+    @property
+    def timing(self) -> str:
+        return "uniform" if self.timing_t is None else "adaptive"
 
     @property
     def branch(self) -> str:
@@ -378,10 +383,18 @@ class CartesianPlan:
         return p, self.start_pitch + s * self.delta_pitch, self.start_roll + s * self.delta_roll
 
     def path_parameter(self, t):
-        """s(t), ṡ(t), s̈(t) of the rest-to-rest time scaling."""
-        seg = _scalar_profile(self.profile, self.duration)
-        s, sd, sdd = seg.evaluate(np.asarray(t, dtype=float))
-        return s[..., 0], sd[..., 0], sdd[..., 0]
+        """s(t), ṡ(t), s̈(t): the rest-to-rest profile stretched over the duration, or the
+        adaptive timing table scaled to the duration."""
+        t = np.asarray(t, dtype=float)
+        if self.timing_t is None:
+            seg = _scalar_profile(self.profile, self.duration)
+            s, sd, sdd = seg.evaluate(t)
+            return s[..., 0], sd[..., 0], sdd[..., 0]
+        tt = self.timing_t * (self.duration / self.timing_t[-1])
+        s = np.interp(t, tt, self.s)
+        sd_grid = np.gradient(self.s, tt)
+        sdd_grid = np.gradient(sd_grid, tt)
+        return s, np.interp(t, tt, sd_grid), np.interp(t, tt, sdd_grid)
 
     def joints_at(self, s) -> np.ndarray:
         """Exact IK on the line at path parameters s (m,), the solution the plan follows."""
@@ -425,7 +438,7 @@ def _follow(sol, start_q):
 
 def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, goal_roll_deg=None,
                    vmax_deg=None, amax_deg=None, duration=None, profile="quintic",
-                   step_mm=1.0, step_deg=1.0, max_samples=20000) -> CartesianPlan:
+                   timing="uniform", step_mm=1.0, step_deg=1.0, max_samples=20000) -> CartesianPlan:
     """Plan a straight tool line from the arm's current joints to a goal pose.
 
     Pitch and roll change linearly along the line.  (A 5-axis arm cannot hold an arbitrary
@@ -440,7 +453,15 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
     (`duration` too short for the joint speed/acceleration limits, typically near a
     singularity; carries the slowest safe duration and a retimed plan).  With
     `duration=None` the shortest duration inside the limits is used.
+
+    timing "uniform": the rest-to-rest `profile` stretched over the whole line (the paper's
+    remedy: one slower speed for the whole path).  "adaptive": the tool goes as fast as every
+    joint's limits allow at each point and slows down only where the line passes near a
+    singularity (forward/backward integration of the path speed; half of each joint's
+    acceleration budget is reserved for the curvature term q''·ṡ²).
     """
+    if timing not in ("uniform", "adaptive"):
+        raise TrajectoryError(f"timing must be 'uniform' or 'adaptive', got {timing!r}")
     start_q = np.asarray(start_q_deg, dtype=float).reshape(5)
     vmax = np.asarray(vmax_deg if vmax_deg is not None else [np.inf] * 5, dtype=float)
     amax = np.asarray(amax_deg if amax_deg is not None else [np.inf] * 5, dtype=float)
@@ -513,7 +534,12 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
     ddq_t = np.stack([np.interp(sig, s, ddq[:, j]) for j in range(5)], axis=-1)
     vel_T = np.abs(dq_t * sig_d[:, None])                               # |q̇| · T
     acc_T2 = np.abs(ddq_t * sig_d[:, None] ** 2 + dq_t * sig_dd[:, None])  # |q̈| · T²
-    t_min = max(float(np.max(vel_T / vmax)), float(np.sqrt(np.max(acc_T2 / amax))), 1e-3)
+    t_uniform = max(float(np.max(vel_T / vmax)), float(np.sqrt(np.max(acc_T2 / amax))), 1e-3)
+    timing_t = _adaptive_timing(s, dq, ddq, vmax, amax)
+    t_adaptive = max(float(timing_t[-1]), 1e-3)
+    if timing == "adaptive":
+        plan.timing_t = timing_t
+    t_min = t_uniform if timing == "uniform" else t_adaptive
     if duration is None:
         plan.duration = t_min
         return plan
@@ -531,11 +557,48 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
         need = f"{acc_T2[i, j] / T**2:.0f} deg/s² (limit {amax[j]:.0f})"
     what = _singularity_note(kin, pi_, pitch_i)
     retimed = CartesianPlan(**{**plan.__dict__, "duration": t_min})
-    raise JointRateError(
-        f"straight line to {goal_text} in {T:g} s: {ARM_JOINTS[j]} would need {need} "
-        f"{100 * si:.0f}% of the way{what}; the slowest safe time scaling takes {t_min:.2f} s "
-        f"(use --duration {math.ceil(t_min * 100) / 100:.2f})",
-        min_duration_s=t_min, retimed=retimed)
+    if timing == "uniform":
+        offer = (f"the slowest safe time scaling takes {t_uniform:.2f} s (use --duration "
+                 f"{math.ceil(t_uniform * 100) / 100:.2f}); slowing down only where needed takes "
+                 f"{t_adaptive:.2f} s (--timing adaptive)")
+        head = f"{ARM_JOINTS[j]} would need {need} {100 * si:.0f}% of the way{what}"
+    else:
+        offer = f"the fastest safe timing takes {t_adaptive:.2f} s (use --duration {math.ceil(t_adaptive * 100) / 100:.2f})"
+        head = f"too short for the joint limits{_singularity_note(kin, *_worst_pose(plan, dq, vmax))}"
+    raise JointRateError(f"straight line to {goal_text} in {T:g} s: {head}; {offer}",
+                         min_duration_s=t_min, retimed=retimed)
+
+
+def _adaptive_timing(s, dq, ddq, vmax, amax):
+    """Time at each path sample for the fastest path speed inside the joint limits.
+
+    Path speed x = ṡ² is capped by every joint's speed (q'² x ≤ vmax²) and by half its
+    acceleration budget for the curvature term (|q''| x ≤ amax/2); the other half bounds the
+    path acceleration (|q'| |s̈| ≤ amax/2).  A forward pass limits speeding up, a backward
+    pass slowing down; the line starts and ends at rest.
+    """
+    tiny = 1e-12
+    x_lim = np.min(np.minimum(vmax**2 / np.maximum(dq**2, tiny), 0.5 * amax / np.maximum(np.abs(ddq), tiny)), axis=1)
+    u_max = np.min(0.5 * amax / np.maximum(np.abs(dq), tiny), axis=1)
+    ds = np.diff(s)
+    x = np.minimum(x_lim, 1e30)
+    x[0] = x[-1] = 0.0
+    xl, ul = x.tolist(), u_max.tolist()
+    dsl = ds.tolist()
+    for i in range(len(xl) - 1):          # accelerate no faster than allowed
+        xl[i + 1] = min(xl[i + 1], xl[i] + 2.0 * ul[i] * dsl[i])
+    for i in range(len(xl) - 2, -1, -1):  # and brake in time
+        xl[i] = min(xl[i], xl[i + 1] + 2.0 * ul[i + 1] * dsl[i])
+    sd = np.sqrt(np.maximum(np.array(xl), 0.0))
+    with np.errstate(divide="ignore"):
+        dt = 2.0 * ds / np.maximum(sd[:-1] + sd[1:], tiny)
+    return np.concatenate([[0.0], np.cumsum(dt)])
+
+
+def _worst_pose(plan, dq, vmax):
+    i = int(np.argmax(np.max(np.abs(dq) / vmax, axis=1)))
+    p, pitch, _ = plan.poses(plan.s[i])
+    return p, pitch
 
 
 def _slice(sol, i):

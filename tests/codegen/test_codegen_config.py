@@ -187,3 +187,17 @@ def test_seven_joints_refused(tmp_path):
     p = write(tmp_path, text + "\n" + extra)
     with pytest.raises(ConfigError, match=r": joint: at most 6 joints"):
         load_config(p)
+
+
+def test_unstable_discrete_loop_refused_by_edarm_design(tmp_path):
+    """ω0·T = 1.9 (< 2, so the fast analytic checks pass) with ωc = 600: the discretized
+    loop is unstable. edarm-design checks the real matrices, exits 2, writes nothing."""
+    text = edit_first(default_text(), r"^  omega_o = 150\.0", "  omega_o = 1900.0")
+    text = edit_first(text, r"^  omega_c = 15\.0", "  omega_c = 600.0")
+    p = write(tmp_path, text)
+    load_config(p)  # the fast load (host, emulator) accepts it...
+    with pytest.raises(ConfigError, match=r"joint\[0\]\.adrc\.omega_c: nominal discrete closed loop is unstable"):
+        load_config(p, check_design=True)
+    res = run_design("emit", p, "-o", tmp_path / "h.h")
+    assert res.returncode == 2 and "closed loop is unstable" in res.stderr
+    assert not (tmp_path / "h.h").exists()

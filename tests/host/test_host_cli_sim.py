@@ -215,3 +215,17 @@ def test_flash_bad_input_exits_2(capsys, tmp_path):
     img.write_text(":00000001FF")
     rc, _, err = run(capsys, "--port", "sim://x", "flash", str(img), "--bossac", "/bin/true")
     assert rc == EXIT_USAGE and ".bin" in err
+
+
+def test_warns_when_the_board_restarted_between_commands(capsys):
+    from hil_sim import protocol_sim
+
+    url = "sim://host-reboot"
+    assert run(capsys, "--port", url, "info")[0] == 0
+    protocol_sim.board("host-reboot").reset()              # reset button: position lost
+    rc, out, err = run(capsys, "--port", url, "info", "--json")
+    assert rc == 0 and "restarted" in err and "home again" in err
+    assert json.loads(out)["reset_cause"] == "user"
+    rc, _, err = run(capsys, "--port", url, "info")
+    assert rc == 0 and "restarted" not in err               # warned once
+    protocol_sim.discard("host-reboot")

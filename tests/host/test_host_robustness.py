@@ -37,3 +37,24 @@ def test_ten_thousand_setpoints_through_a_noisy_link():
     assert st.link["crc"] > 0                                    # the board saw corruption too
     print(f"\n10,000 setpoints: {summary['retransmits']} retransmits, {summary['go_backs']} go-backs, "
           f"{summary['timeouts']} timeouts, {summary['send_time_s']:.1f} s virtual")
+
+
+def test_link_survives_the_port_going_quiet_and_coming_back():
+    """sim fault port_close: the host's port is dead for 1 s (like a pulled USB cable)."""
+    from hil_sim import protocol_sim
+
+    from edarm.arm import connect
+
+    with connect("sim://host-outage?seed=4") as arm:
+        st0 = arm.status_raw()
+        arm.link.port.emulator.inject("port_close,for=1.0")
+        t0 = arm.clock()
+        for i in range(10):
+            arm.set_controller("base", "pd" if i % 2 else "adrc")
+        waited = arm.clock() - t0
+        st = arm.status_raw()
+        stats = arm.link.stats
+    protocol_sim.discard("host-outage")
+    assert 1.0 <= waited < 3.0                                 # retried with backoff, then recovered
+    assert stats.timeouts > 0 and stats.board_resets == 0
+    assert st.frames_applied - st0.frames_applied == 10        # nothing lost, nothing doubled

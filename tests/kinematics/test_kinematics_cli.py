@@ -216,3 +216,55 @@ def test_traj_on_the_emulator_with_plot(tmp_path, capsys):
     d = json.loads(out)
     np.testing.assert_allclose(d["final_measured"], d["final_planned"], atol=0.2)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# ------------------------------------------------------------------ goto planning
+
+def test_plan_goto_duration_is_a_floor_and_limits_hold(kin):
+    from edarm.commands.kinematics import plan_goto, stream_limits
+
+    cfg = load_config()
+    q0 = np.array([0.0, 30.0, -60.0, -60.0, 0.0])
+    fast, info = plan_goto(kin, cfg, q0, [300, 100, 300], pitch=-90, duration=0.1)
+    slow, _ = plan_goto(kin, cfg, q0, [300, 100, 300], pitch=-90, duration=8.0)
+    assert fast.duration > 0.1 and slow.duration == pytest.approx(8.0)
+    vmax, _ = stream_limits(cfg, ARM_JOINTS, 50.0)
+    for plan in (fast, slow):
+        rates = np.abs(np.diff(plan.q, axis=0)) / np.diff(plan.t)[:, None]
+        assert np.all(rates <= vmax * (1 + 1e-6))
+        np.testing.assert_allclose(kin.fk(plan.q[-1])[:3, 3], [300, 100, 300], atol=1e-9)
+    assert info["roll_deg"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_streamed_counts_respect_the_firmware_speed_check(kin):
+    """Every segment after rounding to counts stays within max_speed_cps * dt + 0.5 (board.cpp)."""
+    from edarm.commands.kinematics import _stream_points, plan_goto
+
+    cfg = load_config()
+    q0 = np.array([-100.0, 10.0, 20.0, -60.0, -150.0])
+    plan, info = plan_goto(kin, cfg, q0, [250, 250, 300], pitch=-60, roll=150)
+    points = _stream_points(cfg, plan)
+    prev = kin.counts_dict(q0)
+    for dt, counts in points:
+        for n, c in counts.items():
+            assert abs(c - prev[n]) <= cfg.joint(n).motion.max_speed_cps * round(dt * 1000) / 1000 + 0.5
+        prev = counts
+    assert points[-1][1] == info["counts"]
+
+
+def test_goto_linear_with_the_other_elbow_is_refused(kin):
+    from edarm.commands.kinematics import plan_goto
+    from edarm.trajectory import BranchError
+
+    cfg = load_config()
+    _, q_up = kin.solve([300, 0, 600], 0, elbow="up")
+    with pytest.raises(BranchError, match="--elbow down with --linear: the arm is front-up"):
+        plan_goto(kin, cfg, q_up, [300, 50, 600], elbow="down", linear=True)
+    plan, info = plan_goto(kin, cfg, q_up, [300, 0, 600], pitch=0, elbow="down")   # joint space may switch
+    assert info["branch"] == "front-down" and plan.q[-1][2] > 0
+
+
+def test_ik_text_output(capsys):
+    rc, out, _ = run(capsys, "ik", "300", "0", "600")
+    assert rc == 0 and out.splitlines()[0].split()[:2] == ["branch", "base"]
+    assert "front-up" in out and "counts" in out

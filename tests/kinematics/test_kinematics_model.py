@@ -2,6 +2,7 @@
 the 10,000-pose round trip, reachability messages, counts conversion."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -70,6 +71,16 @@ def test_fk_agrees_with_a_generic_dh_product_of_the_corrected_table(kin):
         generic = chain.fk(np.radians(q))
         np.testing.assert_allclose(generic[:20], [dh_product(rows, np.radians(qi)) for qi in q[:20]], atol=1e-9)
     np.testing.assert_allclose(closed, generic, atol=1e-9)
+
+
+def test_corrected_a_matrices_multiply_to_fk(kin):
+    q = np.array([[10.0, 20.0, -30.0, 25.0, 40.0], [-100.0, 120.0, 60.0, -90.0, 170.0]])
+    A = kin.a_matrices(q)
+    for k in range(2):
+        T = np.linalg.multi_dot(list(A[k]))
+        np.testing.assert_allclose(T, kin.fk(q[k]), atol=1e-9)
+        for Ai in A[k]:   # each is a proper rigid transform, unlike the printed ones
+            np.testing.assert_allclose(Ai[:3, :3].T @ Ai[:3, :3], np.eye(3), atol=1e-12)
 
 
 def test_uncorrected_table_2_1_puts_the_shoulder_positive_downwards(kin):
@@ -145,7 +156,8 @@ def test_limit_violation_names_the_joint(kin):
     with pytest.raises(ReachError) as exc:
         kin.solve([-300, 0, 200], -90)
     msg = str(exc.value)
-    assert "no solution inside the joint limits" in msg and "base 180.00 deg outside [-155, 155]" in msg
+    assert "no solution inside the joint limits" in msg
+    assert re.search(r"front-up: base -?180\.00 deg outside \[-155, 155\]", msg)
     assert "\n" not in msg
 
 
