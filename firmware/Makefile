@@ -39,7 +39,7 @@ TEST_BINS := $(patsubst tests/%.cpp,$(BUILD)/tests/%,$(TEST_SRCS))
 GLUE_SRCS := $(sort $(wildcard edarm_due/*.cpp))
 STUB_DIR  := tests/arduino_stub
 
-.PHONY: all sil check arm symcheck glue glue-host glue-arm tests clean
+.PHONY: all sil check arm arm-bench symcheck glue glue-host glue-arm tests clean
 all: sil check tests
 
 # ---- generated gains header: regenerated when the robot config changes
@@ -76,6 +76,16 @@ arm: $(BUILD)/arm/edarm_core.elf
 	@$(ARM_SIZE) -A $< | awk '/^\.(text|rodata|ARM|init_array|data)/ {f+=$$2} /^\.(data|bss)/ {r+=$$2} \
 	  END {printf "arm: flash %d bytes (of 524288), RAM %d bytes static (of 98304)\n", f, r}'
 	@$(MAKE) --no-print-directory symcheck ELF=$<
+
+# Image for the per-tick cost benchmark (tests/firmware/bench_firmware_tick_m3.py).
+arm-bench: $(BUILD)/arm/edarm_bench.elf
+	@$(MAKE) --no-print-directory symcheck ELF=$<
+$(BUILD)/arm/edarm_bench.elf: $(patsubst core/%.cpp,$(BUILD)/arm/core/%.o,$(CORE_SRCS)) $(BUILD)/arm/arm_bench_main.o
+	$(ARM_CXX) -mcpu=cortex-m3 -mthumb -nostartfiles --specs=nano.specs --specs=nosys.specs \
+	  -Wl,--gc-sections -Wl,-e,bench_entry -o $@.$$$$.tmp $^ -lm && mv $@.$$$$.tmp $@
+$(BUILD)/arm/arm_bench_main.o: tests/arm_bench_main.cpp $(GAINS) Makefile
+	@mkdir -p $(dir $@)
+	$(ARM_CXX) $(ARM_FLAGS) -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 
 # Heap and double-precision soft-float helpers must not be linked (defined or referenced).
 FORBIDDEN_SYMBOLS := malloc|_malloc_r|free|_free_r|calloc|realloc|_Zn[wa][jm].*|__aeabi_d[a-z0-9]+|__aeabi_[fiul]+2d|__aeabi_d2[a-z]+
@@ -115,6 +125,13 @@ glue-arm: $(GAINS)
 	@echo "glue-arm: Due glue compiles against $(STUB_DIR)/Arduino.h with $(ARM_CXX)"
 
 # ---- C++ unit tests
+# The glue test runs the Due sketch on the host against the fake Arduino API.
+GLUE_TEST_SRCS := tests/test_glue_host.cpp $(GLUE_SRCS) $(STUB_DIR)/arduino_fake.cpp
+$(BUILD)/tests/test_glue_host: $(GLUE_TEST_SRCS) $(HOST_OBJS) $(wildcard edarm_due/*.h $(STUB_DIR)/*.h)
+	@mkdir -p $(dir $@)
+	$(CXX) $(HOST_STD) -Wall -Wextra -Werror $(CORE_DEFS) -O1 -g -I$(STUB_DIR) -Iedarm_due -Icore -Itests \
+	  -o $@.$$$$.tmp $(GLUE_TEST_SRCS) $(HOST_OBJS) && mv $@.$$$$.tmp $@
+
 tests: $(TEST_BINS)
 	@fail=0; for t in $(TEST_BINS); do echo "== $$t"; (cd .. && firmware/$$t) || fail=1; done; \
 	if [ $$fail -ne 0 ]; then echo "tests: FAILED" >&2; exit 1; fi; echo "tests: all passed"

@@ -1,8 +1,204 @@
-"""`edarm-sim` placeholder until the emulator lands (issue: emulator)."""
+"""`edarm-sim`: the ED-7220C board emulator (firmware core SIL + physical plant).
 
-import sys
+    edarm-sim --pty                      # prints the pty path alone on the first stdout line
+    edarm-sim --tcp 127.0.0.1:5555       # prints socket://HOST:PORT on the first line
+    edarm-sim bench --duration 30 --json
+    edarm-sim info                       # plant calibration per joint (b, gravity, speeds)
+    edarm-sim faults                     # the fault grammar
+
+Exit codes: 0 ok, 2 bad usage or input (nothing left running).
+"""
+
+from __future__ import annotations
+
+import os
+
+# Before numpy is imported (via the config loader): idle OpenBLAS threads spin on the
+# second core and slow the lockstep loop; the emulator does no linear algebra in numpy.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+
+EXIT_OK, EXIT_USAGE = 0, 2
+SUBCOMMANDS = ("serve", "bench", "info", "faults")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        self.exit(EXIT_USAGE, f"{self.prog}: {message}\n")
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=0, help="seed for every random choice (default 0)")
+    p.add_argument("--params", metavar="FILE", help="plant parameters (default hil_sim/params/ed7220c.toml)")
+    p.add_argument("--config", metavar="FILE", help="robot config (default config/ed7220c.toml)")
+    p.add_argument("--fault", metavar="SPEC", action="append", default=[],
+                   help="inject a fault, e.g. encoder_stuck:elbow@2.0 (repeatable; see `edarm-sim faults`)")
+    p.add_argument("--log", metavar="FILE.csv", help="full-rate plant and firmware signals (CSV)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="edarm-sim", description="ED-7220C board emulator: the firmware core (SIL) "
+                     "against a physical plant, on a virtual clock.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    serve = sub.add_parser("serve", help="serve the emulated board on a pty or TCP port (the default command)")
+    where = serve.add_mutually_exclusive_group(required=True)
+    where.add_argument("--pty", action="store_true", help="create a pseudo-terminal; its path is printed alone on the first line")
+    where.add_argument("--tcp", metavar="HOST:PORT", help="listen on TCP (loopback only unless --allow-remote); "
+                       "prints socket://HOST:PORT on the first line")
+    serve.add_argument("--allow-remote", action="store_true", help="permit a non-loopback --tcp address")
+    pace = serve.add_mutually_exclusive_group()
+    pace.add_argument("--realtime", action="store_true", help="run at wall-clock speed (the default)")
+    pace.add_argument("--speed", metavar="X", help="virtual seconds per wall second (e.g. 10), or 'max'")
+    serve.add_argument("--duration", type=float, metavar="S", help="stop after S virtual seconds")
+    serve.add_argument("--quiet", action="store_true", help="no event lines on stderr")
+    _common(serve)
+    serve.set_defaults(func=cmd_serve)
+
+    bench = sub.add_parser("bench", help="real-time factor of the whole arm under ADRC on a demanding trajectory")
+    bench.add_argument("--duration", type=float, default=30.0, metavar="S", help="simulated seconds (default 30)")
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    _common(bench)
+    bench.set_defaults(func=cmd_bench)
+
+    info = sub.add_parser("info", help="plant calibration per joint at the start pose")
+    info.add_argument("--json", action="store_true")
+    _common(info)
+    info.set_defaults(func=cmd_info)
+
+    faults = sub.add_parser("faults", help="print the --fault grammar")
+    faults.set_defaults(func=cmd_faults)
+    return parser
+
+
+def _speed(args):
+    if args.speed is None:
+        return 1.0
+    if args.speed == "max":
+        return None
+    try:
+        value = float(args.speed)
+    except ValueError:
+        raise _usage(f"--speed {args.speed!r}: expected a number or 'max'")
+    if not value > 0 or value != value or value == float("inf"):
+        raise _usage(f"--speed {args.speed!r}: must be > 0")
+    return value
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _usage(msg):
+    return _UsageError(msg)
+
+
+def _emulator(args, on_event=None):
+    from .emulator import Emulator
+    return Emulator(args.config, args.params, seed=args.seed, faults=args.fault, log_path=args.log, on_event=on_event)
+
+
+def cmd_serve(args) -> int:
+    from .endpoints import PtyEndpoint, TcpEndpoint, parse_host_port, serve
+    speed = _speed(args)
+    if args.duration is not None and not args.duration > 0:
+        raise _usage("--duration must be > 0")
+    if args.tcp:
+        host, port = parse_host_port(args.tcp, args.allow_remote)
+    on_event = None if args.quiet else (lambda text: print(f"edarm-sim: {text}", file=sys.stderr, flush=True))
+    emu = _emulator(args, on_event)
+    endpoint = None
+    try:
+        for w in emu.warnings:
+            print(f"edarm-sim: warning: {w}", file=sys.stderr)
+        endpoint = PtyEndpoint() if args.pty else TcpEndpoint(host, port)
+        print(endpoint.url, flush=True)
+        return serve(emu, endpoint, speed=speed, duration_s=args.duration)
+    finally:
+        if endpoint is not None:
+            endpoint.close()
+        emu.close()
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+    result = run_bench(args.duration, seed=args.seed, params=args.params, config=args.config,
+                       log_path=args.log, faults=args.fault)
+    if args.json:
+        print(json.dumps(result, sort_keys=False))
+    else:
+        print(f"simulated {result['simulated_s']:.3f} s in {result['wall_s']:.3f} s wall: "
+              f"real-time factor {result['realtime_factor']:.1f} "
+              f"(firmware core + plant alone: {result['board_only_realtime_factor']:.1f}) "
+              f"for {result['joints']} joints at {1 / result['sample_period_s']:.0f} Hz")
+        print(f"max tracking error {result['max_tracking_error_counts']} counts, faults: "
+              f"{', '.join(result['faults']) or 'none'}, overruns {result['overruns']}")
+    return EXIT_OK
+
+
+def cmd_info(args) -> int:
+    from .emulator import Emulator  # noqa: F401  (validates the SIL too)
+    from .plant import Plant
+    emu = _emulator(args)
+    try:
+        rows = []
+        plant: Plant = emu.plant
+        for jc in emu.config.joints:
+            jp = plant.joint_params(jc.name)
+            mp = emu.params.joint(jc.name)
+            stall_a = (emu.config.board.supply_voltage_v - emu.params.bridge_drop_v) / mp.resistance_ohm
+            no_load = ((mp.kt_nm_per_a * stall_a - mp.coulomb_nm) / (mp.kt_nm_per_a ** 2 / mp.resistance_ohm + mp.viscous_nm_s_per_rad)
+                       * mp.encoder_counts_per_rev / (2 * 3.141592653589793))
+            torque_at_joint = mp.kt_nm_per_a * stall_a * jp.gear_ratio
+            g = plant.gravity_torque(jc.name)
+            rows.append({
+                "joint": jc.name, "gear_ratio": round(jp.gear_ratio, 1),
+                "input_gain_cps2": round(plant.input_gain(jc.name)), "config_b0": jc.adrc.b0,
+                "no_load_cps": round(no_load), "gravity_nm": round(g, 2),
+                "hold_drive": round(abs(g) / torque_at_joint, 3) if torque_at_joint else 0.0,
+                "stall_current_a": round(stall_a, 2),
+                "start_counts": plant.counts(jc.name), "hard_stops": plant.stops(jc.name),
+            })
+    finally:
+        emu.close()
+    if args.json:
+        print(json.dumps(rows))
+        return EXIT_OK
+    print(f"{'joint':12} {'N':>7} {'b c/s^2':>8} {'b0':>8} {'v0 c/s':>7} {'g N*m':>6} {'hold u':>6}  stops")
+    for r in rows:
+        print(f"{r['joint']:12} {r['gear_ratio']:7.1f} {r['input_gain_cps2']:8d} {r['config_b0']:8.0f} "
+              f"{r['no_load_cps']:7d} {r['gravity_nm']:6.2f} {r['hold_drive']:6.3f}  {r['hard_stops'][0]:.0f}..{r['hard_stops'][1]:.0f}")
+    print("b: input gain at the start pose; v0: no-load speed at full drive; hold u: drive whose torque equals gravity")
+    return EXIT_OK
+
+
+def cmd_faults(args) -> int:
+    from . import faults
+    print(faults.__doc__.strip())
+    return EXIT_OK
 
 
 def main(argv=None) -> int:
-    print("edarm-sim: the emulator is not built yet (placeholder until the emulator issue lands)", file=sys.stderr)
-    return 2
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help"):
+        argv.insert(0, "serve")
+    if not argv:
+        argv = ["serve"]
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from .emulator import SimError
+    try:
+        return int(args.func(args) or 0)
+    except (SimError, _UsageError) as exc:
+        print(f"edarm-sim: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

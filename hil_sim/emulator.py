@@ -15,8 +15,10 @@ from __future__ import annotations
 import ctypes
 import heapq
 import math
+import os
 import pathlib
 import random
+import time
 from ctypes import POINTER, c_float, c_int, c_size_t, c_uint8, c_uint32, c_void_p
 
 from . import plant as plant_mod
@@ -137,6 +139,7 @@ class Emulator:
         self._serial_rng = random.Random(f"edarm-sim serial {self.seed}")
         self._boot_rng = random.Random(f"edarm-sim boot {self.seed}")
 
+        self.native_wall_s = 0.0   # wall time spent inside the native runner (firmware + plant)
         self._events: list[_Event] = []
         self._order = 0
         self.active_faults: list[Fault] = []
@@ -326,7 +329,9 @@ class Emulator:
             n_rx = 0
         link.rx_len = n_rx
         link.rx_pos = 0
+        t0 = time.perf_counter()
         ran = self.plant.run(ticks, self.board, link)
+        self.native_wall_s += time.perf_counter() - t0
         consumed = int(link.rx_pos)
         link.rx_buf = None
         link.rx_len = link.rx_pos = 0
@@ -484,13 +489,17 @@ class Emulator:
         cols = ["t_s"]
         for name in self.names:
             cols += [f"{name}.{c}" for c in LOG_JOINT_COLUMNS]
+        path = pathlib.Path(path)
+        partial = path.with_name(path.name + ".partial")  # renamed into place on close
         try:
-            self.plant.log_open(str(path), ",".join(cols) + "\n")
+            self.plant.log_open(str(partial), ",".join(cols) + "\n")
         except OSError:
             raise SimError(f"--log {path}: cannot create the file") from None
         self._log_path = path
 
     def close_log(self) -> None:
+        """Finish the CSV log: flushed, closed, renamed from FILE.partial to FILE."""
         if self._log_path is not None:
+            path, self._log_path = self._log_path, None
             self.plant.log_close()
-            self._log_path = None
+            os.replace(path.with_name(path.name + ".partial"), path)

@@ -243,10 +243,31 @@ void Board::holdHere(Joint &j) {
 }
 
 // Controlled stop: decelerate from the current reference velocity at max_accel, then hold.
+// A homed joint never stops beyond its soft limits: if the braking distance at max_accel
+// would cross one (a streamed segment ending at the limit, stopped early), it brakes harder,
+// just enough to come to rest on the limit.
 void Board::decelerate(Joint &j) {
     if (j.motion == Motion::Hold) return;
     if (j.motion == Motion::Homing) j.homing.abort();
-    j.profile.planStop(j.reference, j.velocity, j.cfg->motion.max_accel_cps2);
+    const float amax = j.cfg->motion.max_accel_cps2;
+    j.profile.planStop(j.reference, j.velocity, amax);
+    if (j.homed) {
+        const float lo = static_cast<float>(j.cfg->soft_min);
+        const float hi = static_cast<float>(j.cfg->soft_max);
+        const float stop = j.profile.finalPosition();
+        if (stop > hi || stop < lo) {
+            const float limit = stop > hi ? hi : lo;
+            float room = limit - j.reference;
+            if (room < 0.0f) room = -room;
+            if (room < 0.5f) {
+                holdHere(j);
+                j.hold_target = j.reference = limit;
+                return;
+            }
+            const float needed = j.velocity * j.velocity / (2.0f * room);
+            j.profile.planStop(j.reference, j.velocity, needed > amax ? needed : amax);
+        }
+    }
     j.profile_ticks = 0;
     j.motion = Motion::Profile;
 }

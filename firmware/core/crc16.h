@@ -20,8 +20,11 @@ inline uint16_t crc16Update(uint16_t crc, uint8_t byte) {
 }
 
 inline uint16_t crc16(const uint8_t *data, size_t len, uint16_t crc = kCrc16Init) {
-    for (size_t i = 0; i < len; ++i) crc = crc16Update(crc, data[i]);
-    return crc;
+    // 32-bit accumulator: bits above 15 are garbage that never reaches bits 0-15, so the
+    // per-byte truncation can wait until the end (one instruction per byte on the M3).
+    uint32_t c = crc;
+    for (size_t i = 0; i < len; ++i) c = (c << 8) ^ kCrc16Table[((c >> 8) ^ data[i]) & 0xFFu];
+    return static_cast<uint16_t>(c);
 }
 
 } // namespace edarm

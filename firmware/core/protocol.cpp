@@ -48,8 +48,6 @@ const char *const kHelp = "commands=hello,status,help,move,step,ctl,pd,home,stop
 
 const uint8_t kMaxTextField = 64;   // longest firmware version / config hash printed in hello
 
-float clampAbs(float v, float limit) { return v > limit ? limit : (v < -limit ? -limit : v); }
-
 // Worst case of every line the board writes, so that none is ever cut:
 //   status reply "ok 65535 " + 13 board fields (names + 10-digit values)        = 209
 //   per joint " name:" + 3 x int32 + drive "-9.999" + current "-99.99" + controller,
@@ -189,22 +187,50 @@ const char *resetCauseName(ResetCause cause) {
 }
 
 // Builds one board line in a fixed buffer; finish() appends "*CRC\n". Text that would not
-// fit is cut (and flagged), never written past the buffer.
+// fit is cut (and flagged), never written past the buffer. Written for the Cortex-M3: every
+// field is copied with one bounds check and a local index (a char store may alias the
+// members, so a loop over ch() would reload them per character), and floats are checked
+// through their bits, not with soft-float compares.
 class Protocol::LineWriter {
 public:
-    LineWriter() : len_(0), cut_(false), finished_(false) {}
-    void ch(char c) {
-        if (len_ < kBody) buf_[len_++] = c;
-        else cut_ = true;
+    LineWriter() : len_(0), crc_(kCrc16Init), cut_(false), finished_(false) {}
+    // Copies a field and runs the CRC over it in the same loop (no second pass over the
+    // line at finish(), and no memcpy call for a 1-6 byte field).
+    void put(const char *s, uint16_t n) {
+        uint16_t len = len_;
+        if (n > kBody - len) { n = static_cast<uint16_t>(kBody - len); cut_ = true; }
+        char *out = buf_ + len;
+        uint32_t crc = crc_;
+        for (uint16_t i = 0; i < n; ++i) {
+            uint8_t c = static_cast<uint8_t>(s[i]);
+            out[i] = static_cast<char>(c);
+            crc = (crc << 8) ^ kCrc16Table[((crc >> 8) ^ c) & 0xFFu];
+        }
+        crc_ = crc;
+        len_ = static_cast<uint16_t>(len + n);
     }
+    void ch(char c) { put(&c, 1); }
     void str(const char *s, uint16_t max = 0xFFFFu) {
-        for (uint16_t i = 0; s && *s && i < max; ++i) ch(*s++);
+        if (!s) return;
+        uint16_t len = len_;
+        uint16_t room = static_cast<uint16_t>(kBody - len);
+        char *out = buf_ + len;
+        uint32_t crc = crc_;
+        uint16_t i = 0;
+        for (; i < max && s[i]; ++i) {
+            if (i == room) { cut_ = true; break; }
+            uint8_t c = static_cast<uint8_t>(s[i]);
+            out[i] = static_cast<char>(c);
+            crc = (crc << 8) ^ kCrc16Table[((crc >> 8) ^ c) & 0xFFu];
+        }
+        crc_ = crc;
+        len_ = static_cast<uint16_t>(len + i);
     }
     void u32(uint32_t v) {
         char tmp[10];
-        int n = 0;
-        do { tmp[n++] = static_cast<char>('0' + v % 10u); v /= 10u; } while (v);
-        while (n) ch(tmp[--n]);
+        int n = 10;
+        do { tmp[--n] = static_cast<char>('0' + v % 10u); v /= 10u; } while (v);
+        put(tmp + n, static_cast<uint16_t>(10 - n));
     }
     void i32(int32_t v) {
         if (v < 0) { ch('-'); u32(0u - static_cast<uint32_t>(v)); }
@@ -213,51 +239,85 @@ public:
     void hex(uint32_t v, int min_digits) {
         static const char kHex[] = "0123456789ABCDEF";
         char tmp[8];
-        int n = 0;
-        do { tmp[n++] = kHex[v & 0xFu]; v >>= 4; } while (v || n < min_digits);
-        while (n) ch(tmp[--n]);
+        int n = 8;
+        do { tmp[--n] = kHex[v & 0xFu]; v >>= 4; } while (v || 8 - n < min_digits);
+        put(tmp + n, static_cast<uint16_t>(8 - n));
     }
     void seq(uint16_t s) {
         if (s) u32(s);
         else ch('-');
     }
-    // Fixed-point with `decimals` places (0..3), rounded half away from zero.
-    void fixed(float v, int decimals) {
-        if (v != v) { str("nan"); return; }
+    // Fixed-point with `decimals` places (0..3), rounded half away from zero; the magnitude
+    // (in units of 10^-decimals) is clamped to max_scaled.
+    void fixed(float v, int decimals, uint32_t max_scaled = 2147483000u) {
         static const int32_t kScale[] = {1, 10, 100, 1000};
+        // bits of 2147483000 / 10^d, the largest |v| that still fits an int32 once scaled
+        static const uint32_t kLimitBits[] = {0x4EFFFFFBu, 0x4D4CCCC9u, 0x4BA3D707u, 0x4A03126Cu};
+        uint32_t bits;
+        memcpyFloat(bits, v);
+        uint32_t abs_bits = bits & 0x7FFFFFFFu;
+        if (abs_bits > 0x7F800000u) { put("nan", 3); return; }
+        bool neg = (bits >> 31) != 0 && abs_bits != 0;
+        // 2 x 10^d: |v| * 2 x 10^d rounded down, +1, halved = |v| x 10^d rounded half up,
+        // with one soft-float multiply and no add.
+        static const float kTwiceScale[] = {2.0f, 20.0f, 200.0f, 2000.0f};
         int32_t scale = kScale[decimals];
-        float scaled = v * static_cast<float>(scale);
-        int32_t r;
-        if (scaled >= 2147483000.0f) r = 2147483000;
-        else if (scaled <= -2147483000.0f) r = -2147483000;
-        else r = static_cast<int32_t>(scaled >= 0.0f ? scaled + 0.5f : scaled - 0.5f);
-        uint32_t mag = r < 0 ? 0u - static_cast<uint32_t>(r) : static_cast<uint32_t>(r);
-        if (r < 0) ch('-');
-        u32(mag / static_cast<uint32_t>(scale));
-        if (decimals) {
-            ch('.');
-            uint32_t frac = mag % static_cast<uint32_t>(scale);
-            for (int32_t d = scale / 10; d > 0; d /= 10) { ch(static_cast<char>('0' + (frac / static_cast<uint32_t>(d)) % 10u)); }
+        uint32_t mag;
+        if (abs_bits > kLimitBits[decimals]) {
+            mag = 2147483000u;
+        } else {
+            float a;
+            memcpyFloatBack(a, abs_bits);
+            mag = (static_cast<uint32_t>(a * kTwiceScale[decimals]) + 1u) >> 1;
         }
+        if (mag > max_scaled) mag = max_scaled;
+        if (mag == 0) neg = false;
+        char tmp[16];
+        int n = 16;
+        if (decimals) {
+            uint32_t frac = mag % static_cast<uint32_t>(scale);
+            for (int d = 0; d < decimals; ++d) { tmp[--n] = static_cast<char>('0' + frac % 10u); frac /= 10u; }
+            tmp[--n] = '.';
+        }
+        uint32_t whole = mag / static_cast<uint32_t>(scale);
+        do { tmp[--n] = static_cast<char>('0' + whole % 10u); whole /= 10u; } while (whole);
+        if (neg) tmp[--n] = '-';
+        put(tmp + n, static_cast<uint16_t>(16 - n));
     }
     void finish() {
         if (finished_) return;
         finished_ = true;
         static const char kHex[] = "0123456789ABCDEF";
-        uint16_t crc = crc16(reinterpret_cast<const uint8_t *>(buf_), len_);
-        buf_[len_++] = '*';
-        for (int shift = 12; shift >= 0; shift -= 4) buf_[len_++] = kHex[(crc >> shift) & 0xFu];
-        buf_[len_++] = '\n';
+        uint16_t crc = static_cast<uint16_t>(crc_);   // == crc16(buf_, len_)
+        char *out = buf_ + len_;
+        out[0] = '*';
+        out[1] = kHex[(crc >> 12) & 0xFu];
+        out[2] = kHex[(crc >> 8) & 0xFu];
+        out[3] = kHex[(crc >> 4) & 0xFu];
+        out[4] = kHex[crc & 0xFu];
+        out[5] = '\n';
+        len_ = static_cast<uint16_t>(len_ + 6);
     }
-    void reset() { len_ = 0; cut_ = false; finished_ = false; }
+    void reset() { len_ = 0; crc_ = kCrc16Init; cut_ = false; finished_ = false; }
     const uint8_t *data() const { return reinterpret_cast<const uint8_t *>(buf_); }
     uint16_t size() const { return len_; }
     bool cut() const { return cut_; }
 
 private:
+    static void memcpyFloat(uint32_t &bits, float v) {
+        const unsigned char *src = reinterpret_cast<const unsigned char *>(&v);
+        unsigned char *dst = reinterpret_cast<unsigned char *>(&bits);
+        for (unsigned i = 0; i < sizeof bits; ++i) dst[i] = src[i];
+    }
+    static void memcpyFloatBack(float &v, uint32_t bits) {
+        const unsigned char *src = reinterpret_cast<const unsigned char *>(&bits);
+        unsigned char *dst = reinterpret_cast<unsigned char *>(&v);
+        for (unsigned i = 0; i < sizeof bits; ++i) dst[i] = src[i];
+    }
     static const uint16_t kBody = kMaxBoardLine - 6;   // room for "*CRC\n"
     char buf_[kMaxBoardLine];
     uint16_t len_;
+    uint32_t crc_;   // CRC-16 of buf_[0, len_) in a 32-bit accumulator (see crc16.h)
     bool cut_;
     bool finished_;
 };
@@ -303,7 +363,7 @@ void Protocol::hostConnected(bool connected) {
     }
 }
 
-void Protocol::receive(uint8_t byte) {
+bool Protocol::receive(uint8_t byte) {
     if (byte == '\n' || byte == '\r') {
         if (line_overflow_) {
             ++counters_.lines;
@@ -317,16 +377,18 @@ void Protocol::receive(uint8_t byte) {
             line_[line_len_] = '\0';
             handleLine(line_, line_len_);
         }
+        bool ended = line_overflow_ || line_len_ > 0;
         line_len_ = 0;
         line_overflow_ = false;
-        return;
+        return ended;
     }
-    if (line_overflow_) return;
+    if (line_overflow_) return false;
     if (line_len_ >= kMaxHostLine) {
         line_overflow_ = true;   // discard the rest of this line, answer at its end
-        return;
+        return false;
     }
     line_[line_len_++] = static_cast<char>(byte);
+    return false;
 }
 
 void Protocol::handleLine(char *line, uint16_t len) {
@@ -826,9 +888,9 @@ void Protocol::writeStatusBody(LineWriter &w) {
         w.ch(',');
         w.fixed(js.reference, 0);
         w.ch(',');
-        w.fixed(clampAbs(js.drive, 9.999f), 3);          // -1..1 by construction
+        w.fixed(js.drive, 3, 9999u);         // -1..1 by construction; clamped at 9.999
         w.ch(',');
-        w.fixed(clampAbs(js.current_a, 99.99f), 2);      // an L298 trips far below 100 A
+        w.fixed(js.current_a, 2, 9999u);     // clamped at 99.99 A (an L298 trips far below)
         w.ch(',');
         w.str(controllerName(js.controller));
         w.ch(',');
@@ -889,7 +951,8 @@ void Protocol::emitAsync() {
         }
     }
 
-    for (uint8_t bit = 0; bit < 16; ++bit) {
+    // Bit loops only when something changed: this runs every tick.
+    for (uint8_t bit = 0; s.faults != reported_board_faults_ && bit < 16; ++bit) {
         uint16_t m = static_cast<uint16_t>(1u << bit);
         bool now = (s.faults & m) != 0, was = (reported_board_faults_ & m) != 0;
         if (now == was) continue;
@@ -910,7 +973,7 @@ void Protocol::emitAsync() {
     for (uint8_t j = 0; j < n; ++j) {
         const JointStatus &js = s.joint[j];
         reported_joint_faults_[j] = static_cast<uint16_t>(reported_joint_faults_[j] & js.faults);
-        for (uint8_t bit = 0; bit < 16; ++bit) {
+        for (uint8_t bit = 0; (js.faults & ~reported_joint_faults_[j]) && bit < 16; ++bit) {
             uint16_t m = static_cast<uint16_t>(1u << bit);
             if (!(js.faults & m) || (reported_joint_faults_[j] & m)) continue;
             w.reset();

@@ -112,17 +112,21 @@ public:
     Protocol(BoardControl &board, const BoardInfo &info, ByteSink &tx);
 
     // Feed one received byte; a completed line is handled at once (may write a reply).
-    void receive(uint8_t byte);
+    // Returns true when the byte ended a line.
+    bool receive(uint8_t byte);
     // True while TX has room for the longest reply (service() reads RX only then).
     bool readyForInput() const { return tx_.space() >= kMaxBoardLine; }
-    // Consume up to max_bytes from rx (any ring with pop(uint8_t&)) while the TX side can
-    // take a full reply; returns the number consumed. What is left stays for the next tick.
+    // Consume up to max_bytes from rx (any ring with pop(uint8_t&)) and at most max_lines
+    // complete lines, while the TX side can take a full reply; returns the number of bytes
+    // consumed. What is left stays for the next tick. A status line costs ~13 k Cortex-M3
+    // instructions (tests/protocol/bench_protocol_m3.py): max_lines bounds the tick's cost.
     template <class Ring>
-    uint16_t service(Ring &rx, uint16_t max_bytes) {
+    uint16_t service(Ring &rx, uint16_t max_bytes, uint8_t max_lines = 0xFF) {
         uint16_t n = 0;
+        uint8_t lines = 0;
         uint8_t b;
-        while (n < max_bytes && readyForInput() && rx.pop(b)) {
-            receive(b);
+        while (n < max_bytes && lines < max_lines && readyForInput() && rx.pop(b)) {
+            if (receive(b)) ++lines;
             ++n;
         }
         return n;

@@ -172,4 +172,27 @@ TEST(controller_switches_are_bumpless) {
     CHECK_NEAR(r.board.appliedDrive(0), u_pd, 0.05);   // z3 starts at -b0*u_last
 }
 
+TEST(stopping_a_stream_near_the_soft_limit_does_not_cross_it) {
+    Rig r;
+    CHECK(r.homeAll(maskOf(5)));   // gripper: soft limits 0..1500
+    r.step(1500);
+    const gains::JointConfig &c = gains::kJoints[5];
+    int32_t t[kMaxJoints];
+    // Stream towards soft_max at the speed limit, then stop 10 counts before the end.
+    const int32_t start = static_cast<int32_t>(r.joint(5).reference);
+    const int32_t end = c.soft_max;
+    const uint16_t ms = static_cast<uint16_t>((end - start) * 1000 / c.motion.max_speed_cps + 1);
+    only(t, 5, end);
+    CHECK(r.board.queuePush(maskOf(5), t, ms) == ErrorCode::Ok);
+    r.stepUntil([&] { return r.joint(5).reference > end - 10; }, 10000);
+    CHECK(r.board.queueClear() == ErrorCode::Ok);
+    float max_ref = 0.0f;
+    for (int i = 0; i < 500; ++i) {
+        r.step();
+        if (r.joint(5).reference > max_ref) max_ref = r.joint(5).reference;
+    }
+    CHECK(max_ref <= static_cast<float>(c.soft_max));
+    CHECK_NEAR(r.joint(5).reference, c.soft_max, 10.0);
+}
+
 TEST_MAIN("board_motion")

@@ -421,6 +421,16 @@ static void testBackPressure(const Golden &g) {
     CHECK(got.size() == 4, "4 replies through a small TX ring (%zu)", got.size());
     CHECK(got.size() == 4 && got[3].compare(0, 5, "ok 4*") == 0, "last reply is ok 4");
     CHECK(proto.counters().reply_drops == 0, "no reply dropped (%u)", proto.counters().reply_drops);
+    // A line budget stops service() after that many complete lines (empty lines free).
+    TestSink tx3;
+    Protocol p3(board, g.info, tx3);
+    TestRing rx3;
+    rx3.bytes = "\n\n" + frame("1 hello") + frame("2 stop") + frame("3 stop");
+    uint16_t took = p3.service(rx3, 1000, 1);
+    CHECK(took == 2 + frame("1 hello").size(), "one line per call (%u bytes)", took);
+    p3.service(rx3, 1000, 1);
+    p3.service(rx3, 1000, 1);
+    CHECK(rx3.pos == rx3.bytes.size() && p3.expectedSeq() == 4, "three calls, three lines");
     // With TX nearly full service() consumes nothing.
     TestSink tiny(kMaxBoardLine - 1);
     Protocol p2(board, g.info, tiny);

@@ -26,7 +26,7 @@ import numpy as np
 
 from . import protocol as proto
 from .errors import BoardRefused, LinkError, UsageError
-from .link import Link
+from .link import TRANSIT_DAMAGE_CODES, Link
 from .metrics import step_metrics
 from .ports import resolve_port
 
@@ -121,7 +121,13 @@ class Arm:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is KeyboardInterrupt and self.link.port is not None:
+            try:   # Ctrl-C during a move, homing or a stream: do not leave the arm running
+                self.link.request("stop", timeout=1.0)
+                self.warn("interrupted: sent stop")
+            except Exception:
+                pass
         self.close()
         return False
 
@@ -447,6 +453,9 @@ class Arm:
         self.link.exchange(source, on_reply=on_reply, timeout=timeout)
         if errors:
             i, err = errors[0]
+            if err.code in TRANSIT_DAMAGE_CODES:
+                raise LinkError(f"setpoint {i} reached the board damaged ({err.code}; the CRC missed it): "
+                                f"stream stopped, {acked[0]} setpoints were queued, later ones not sent")
             raise BoardRefused(f"setpoint {i} refused: {err}", code=err.code)
         after = self.link.stats.as_dict()
         summary = {

@@ -42,15 +42,24 @@ def _summary(samples) -> dict:
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
-def start_pty_emulator():
-    exe = shutil.which("edarm-sim") or None
+def start_pty_emulator(speed: str | None = None):
+    """Start `edarm-sim serve --pty` (real time unless `speed`); returns (process, pty path).
+
+    The emulator's stderr goes to a temp file (a pipe nobody reads could fill and stall it)."""
+    import tempfile
+
+    exe = shutil.which("edarm-sim")
     cmd = [exe] if exe else [sys.executable, "-m", "hil_sim.cli"]
-    proc = subprocess.Popen(cmd + ["--pty", "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd += ["serve", "--pty", "--quiet"] + (["--speed", str(speed)] if speed else ["--realtime"])
+    err = tempfile.TemporaryFile(mode="w+")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, stdin=subprocess.DEVNULL, text=True)
     line = proc.stdout.readline().strip()
     if not line.startswith("/dev/"):
         proc.kill()
-        err = proc.stderr.read().strip().splitlines()
-        raise RuntimeError(f"edarm-sim --pty did not print a pty path ({err[-1] if err else 'no output'})")
+        proc.wait()
+        err.seek(0)
+        lines = err.read().strip().splitlines()
+        raise RuntimeError(f"edarm-sim --pty did not print a pty path ({lines[-1] if lines else 'no output'})")
     return proc, line
 
 

@@ -20,9 +20,11 @@ The paper's model (ch. 2) does not agree with itself; what we use instead:
   would turn positive *downwards*, against the +130°/-35° range of Table A.3, and with
   θ4 = 0 the gripper would stand at right angles to the forearm.  Corrected table
   (`CORRECTED_DH_TABLE`): α1 = +90°, and joint 4 carries a -90° offset.
-* The printed A-matrices (eq. 2.11–2.15) are not transforms of any DH row: A1, A3 and A4
-  have a stray -cθ in row 2, column 3, so their rotation blocks are not orthonormal, and A2
-  / A5 mix up rows.  We do not use them (tests/kinematics check they are not rotations).
+* The paper builds its A-matrices with the standard-DH formula (eq. 2.9–2.10) from this
+  modified-DH table, and the printed ones (eq. 2.11–2.15) are not rigid transforms at all:
+  A1, A3, A4 carry a stray -cθ in row 2, column 3, A2 a stray cθ and -cθ in row 2, A5 a
+  -cθ where a 0 belongs; none has an orthonormal rotation block (tests/kinematics check
+  this).  `Kinematics.a_matrices` gives the corrected A_1…A_5; their product is `fk`.
 * Eq. 2.20 has pz = -s234·d5 + …, i.e. the gripper tilting down while the links tilt up for
   the same angle; no chain with parallel pitch axes does that.  Eq. 2.24 (r4 = r - d5 cψ,
   z4 = z - d5 sψ) is right, so pz = d1 + a2 s2 + a3 s23 + d5 s234 here.
@@ -48,7 +50,6 @@ base points away and the arm reaches over its own top.  up: θ3 ≤ 0 (elbow abo
 shoulder-wrist line when reaching forward); down: θ3 ≥ 0."""
 
 ELBOWS = ("up", "down", "up", "down")
-SIDES = ("front", "front", "back", "back")
 
 # Corrected Table 2.1 (modified DH, Craig): A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i + offset) Tz(d_i).
 # Rows: (α_{i-1} deg, a_{i-1} name, d_i name, θ offset deg); names refer to Geometry fields.

@@ -35,6 +35,7 @@ READ_POLL_S = 0.002            # one blocking read waits at most this long
 DEFAULT_RTO_S = 0.1            # initial retransmission timeout (then adapted to the RTT)
 MIN_RTO_S = 0.005              # floor of the adaptive timeout (USB full speed: ~1-3 ms RTT)
 LONG_REPLY_EXTRA_S = 0.03      # status / hello replies are 150-480 bytes: allow their transfer
+USE_CRC_HINT = True
 LONG_REPLIES = ("status", "hello", "help")
 MAX_RTO_S = 1.0
 DEFAULT_WINDOW = 8             # frames in flight; must stay below the board's 16-entry history
@@ -68,6 +69,7 @@ class LinkStats:
     retransmits: int = 0        # extra transmissions of frames already sent
     go_backs: int = 0           # E_SEQ-triggered resends
     timeouts: int = 0           # rto-triggered resends
+    crc_resends: int = 0        # resends on the board's E_CRC report
     corrupt_lines: int = 0      # board lines with a bad CRC (dropped)
     other_lines: int = 0        # lines without a CRC or of unknown type
     telemetry_lines: int = 0
@@ -192,14 +194,17 @@ class Link:
         return count
 
     def _dispatch(self, msg) -> None:
+        if not isinstance(msg, proto.Corrupt):
+            self._last_answer = self.clock()     # the board is alive: no backoff, not dead
+            self._silent_timeouts = 0
         if isinstance(msg, proto.Telemetry):
             self.stats.telemetry_lines += 1
             self.telemetry.append(msg)
         elif isinstance(msg, (proto.Ok, proto.Err)):
             if msg.seq is None:
-                # Unframed reply (to an unframed status), or E_CRC / E_SYNTAX for a frame whose
-                # seq the board could not trust: the rto / E_SEQ path deals with the frame.
-                if isinstance(msg, proto.Ok):
+                # Unframed reply (to an unframed status), or E_CRC for a frame the board could
+                # not trust: a hint that one of ours was corrupted (see _handle_reply).
+                if isinstance(msg, proto.Ok) or msg.code == "E_CRC":
                     self._replies.append(msg)
             else:
                 self._replies.append(msg)
@@ -343,9 +348,18 @@ class Link:
 
     def _handle_reply(self, msg, pending, on_reply) -> None:
         if msg.seq is None:
+            if isinstance(msg, proto.Err) and msg.code == "E_CRC" and self._sent_log and USE_CRC_HINT:
+                # Replies come back in send order, so this one most likely answers the oldest
+                # transmission not yet answered. If that is the latest copy of a frame in
+                # flight, resend from it now instead of waiting for the timeout. A wrong guess
+                # (an earlier reply was lost) costs one extra copy, never a double application.
+                _seq, tx, _t = self._sent_log.popleft()
+                for i, f in enumerate(pending):
+                    if f.last_tx == tx:
+                        self.stats.crc_resends += 1
+                        self._resend(pending, start=i)
+                        break
             return
-        self._last_answer = self.clock()
-        self._silent_timeouts = 0
         tx = self._tx_of_reply(msg.seq)
         by_seq = {f.seq: i for i, f in enumerate(pending)}
         if isinstance(msg, proto.Err) and msg.code == "E_SEQ":
@@ -380,11 +394,11 @@ class Link:
             self._ack(pending.popleft(), None, on_reply)
         self._ack(pending.popleft(), msg, on_reply)
 
-    def _resend(self, pending) -> None:
+    def _resend(self, pending, start: int = 0) -> None:
         self._cwnd = max(1.0, self._cwnd / 2)
-        pending[0].head_tries += 1
-        for f in pending:
-            self._transmit(f)
+        pending[start].head_tries += 1
+        for i in range(start, len(pending)):
+            self._transmit(pending[i])
 
     def _ack(self, frame: _Frame, reply, on_reply) -> None:
         if on_reply is not None:
@@ -470,7 +484,15 @@ class Link:
                             "flight are lost; reconnect and home again")
 
 
-def board_error(command: str, reply: proto.Err) -> BoardRefused:
+# The host only sends frames it built itself, so the board calling one malformed means it was
+# damaged on the way in a way CRC-16 missed (about 1 in 65536 damaged frames): a link failure.
+TRANSIT_DAMAGE_CODES = ("E_SYNTAX", "E_UNKNOWN")
+
+
+def board_error(command: str, reply: proto.Err):
     detail = " ".join(f"{k}={v}" for k, v in reply.detail.items())
+    if reply.code in TRANSIT_DAMAGE_CODES:
+        return LinkError(f"'{command}' reached the board damaged ({reply.code}{' ' + detail if detail else ''}): "
+                         "corruption the CRC did not catch; nothing was applied for it")
     return BoardRefused(f"board refused '{command}': {reply.code} ({reply.meaning})"
                         + (f" {detail}" if detail else ""), code=reply.code)

@@ -843,8 +843,18 @@ class SampledPlan:
         return float(self.t[-1]) if len(self.t) else 0.0
 
 
-def sample_plan(plan, dt: float, names=ARM_JOINTS, description="") -> SampledPlan:
+def sample_plan(plan, dt: float, names=ARM_JOINTS, description="", vmax=None) -> SampledPlan:
+    """Sample a plan every dt.  With `vmax`, a Cartesian plan whose samples would move a joint
+    faster than vmax on average between two samples (the rate check works on a finite grid
+    and can miss the tip of a peak near a singularity) is slowed down until none does."""
     t, q = plan.sample_uniform(dt)[:2]
+    if vmax is not None and isinstance(plan, CartesianPlan) and len(t) > 1:
+        for _ in range(5):
+            ratio = float(np.max(np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None] / vmax))
+            if ratio <= 1.0:
+                break
+            plan.duration *= ratio * 1.001
+            t, q = plan.sample_uniform(dt)[:2]
     return SampledPlan(tuple(names), t, q, description)
 
 
@@ -871,7 +881,7 @@ def limits_for(cfg, names):
 
 def plan_points_file(pf: PointsFile, kin: Kinematics, cfg, current: dict, dt: float,
                      profile: str | None = None, linear: bool | None = None,
-                     elbow: str | None = None, limits=None) -> SampledPlan:
+                     elbow: str | None = None, limits=None, timing: str = "uniform") -> SampledPlan:
     """Plan a file's points from the arm's current joint values `current` {name: value}.
 
     The arm first moves from where it is to the first point (a joint-space move of the same
@@ -914,7 +924,7 @@ def plan_points_file(pf: PointsFile, kin: Kinematics, cfg, current: dict, dt: fl
                 qs.append(prev)
     vmax, amax = limits if limits is not None else limits_for(cfg, names)
     if pf.space == "cartesian" and linear:
-        return _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow)
+        return _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow, timing)
     # Joint-space path: lead-in to the first point, then the file's points.
     lead = min_duration(qs[0] - start, vmax, amax, profile)
     pts = [start] + qs if lead > 1e-6 else list(qs)
@@ -936,7 +946,7 @@ def _check_extra(cfg, names, values, path, i):
             raise TrajectoryError(f"{path}: point {i + 1}: {name} {v:g} {j.unit} outside [{lo:g}, {hi:g}]")
 
 
-def _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow):
+def _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow, timing="uniform"):
     pieces, q = [], start
     first_p, first_pitch, first_roll = cart[0]
     # Lead-in to the first point in joint space (the arm may be anywhere).
@@ -951,10 +961,11 @@ def _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow):
         p, pitch, roll = cart[i]
         T = None if pf.times is None else float(pf.times[i] - pf.times[i - 1])
         try:
-            line = cartesian_line(kin, q, p, pitch, roll, vmax, amax, duration=T, profile=profile)
+            line = cartesian_line(kin, q, p, pitch, roll, vmax, amax, duration=T, profile=profile,
+                                  timing=timing)
         except TrajectoryError as exc:
             raise type(exc)(f"{pf.path}: line to point {i + 1}: {exc}") from None
-        pieces.append(sample_plan(line, dt))
+        pieces.append(sample_plan(line, dt, vmax=vmax))
         q = pieces[-1].q[-1]
     if not pieces:
         return SampledPlan(ARM_JOINTS, np.array([0.0]), np.array([start]), "already there")

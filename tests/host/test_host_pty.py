@@ -12,7 +12,7 @@ def pty_board():
     from edarm.bench_latency import start_pty_emulator
 
     try:
-        proc, path = start_pty_emulator()
+        proc, path = start_pty_emulator(speed=10)   # 10x: homing takes ~1.6 s of wall time
     except (OSError, RuntimeError) as exc:
         pytest.skip(f"edarm-sim --pty unavailable ({exc}); build the emulator (hil_sim) first")
     yield path
@@ -33,3 +33,5 @@ def test_cli_through_a_pty(pty_board):
     assert r.returncode == 0, r.stderr
     assert abs(json.loads(r.stdout)["positions"]["base"] - 1000) <= 1
     assert edarm("--port", pty_board, "move", "base=99999").returncode == 2
+    r = edarm("--port", pty_board, "status", "--json")
+    assert r.returncode == 0 and abs(json.loads(r.stdout)["joints"]["base"]["position"] - 1000) <= 1

@@ -89,3 +89,38 @@ def test_csv_is_written_whole_or_not_at_all(tmp_path):
         write_csv(str(path), {"t": [0.0], "pos": [1, 2]})
     assert path.read_text() == "t,pos\n0,1\n0.5,2\n"       # untouched
     assert [p.name for p in tmp_path.iterdir()] == ["x.csv"]  # no temp file left
+
+
+def test_flash_waits_for_the_device_node_to_come_back(monkeypatch):
+    from edarm import flash
+
+    present = iter([True, False, False, True])        # vanishes after the touch, then returns
+    state = {"t": 0.0, "last": True}
+
+    def exists(path):
+        state["last"] = next(present, True)
+        return state["last"]
+
+    def sleep(s):
+        state["t"] += s
+
+    monkeypatch.setattr(flash.os.path, "exists", exists)
+    flash.wait_for_port("/dev/ttyACM0", timeout=5.0, sleep=sleep, clock=lambda: state["t"])
+    assert state["last"] is True
+
+
+def test_flash_gives_up_when_the_port_never_returns(monkeypatch):
+    from edarm import flash
+
+    state = {"t": 0.0}
+    monkeypatch.setattr(flash.os.path, "exists", lambda p: False)
+    with pytest.raises(LinkError, match="did not come back"):
+        flash.wait_for_port("/dev/ttyACM0", timeout=2.0, sleep=lambda s: state.__setitem__("t", state["t"] + s),
+                            clock=lambda: state["t"])
+
+
+def test_bossac_command_uses_debian_syntax():
+    from edarm.flash import bossac_command
+
+    assert bossac_command("bossac", "/dev/ttyACM0", "fw.bin") == [
+        "bossac", "--port=/dev/ttyACM0", "-U", "-e", "-w", "-v", "-b", "fw.bin", "-R"]

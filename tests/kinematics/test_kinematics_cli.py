@@ -178,14 +178,15 @@ def _sim_or_skip(name):
     return arm
 
 
-def test_goto_on_the_emulator_reaches_the_target_within_encoder_resolution(capsys, kin):
-    name = "kin-goto-e2e"
+@pytest.mark.parametrize("mode", [[], ["--linear"], ["--linear", "--timing", "adaptive"]])
+def test_goto_on_the_emulator_reaches_the_target_within_encoder_resolution(capsys, kin, mode):
+    name = f"kin-goto-e2e{len(mode)}"
     cfg = load_config()
     with _sim_or_skip(name) as arm:
         arm.home()
     target = np.array([300.0, 80.0, 350.0])
     rc, out, err = run(capsys, "--port", f"sim://{name}?seed=7", "goto", *map(str, target),
-                       "--pitch", "-90", "--json")
+                       "--pitch", "-90", *mode, "--json")
     assert rc == 0, err
     goal_counts = json.loads(out)["counts"]
     from edarm.arm import connect
@@ -268,3 +269,33 @@ def test_ik_text_output(capsys):
     rc, out, _ = run(capsys, "ik", "300", "0", "600")
     assert rc == 0 and out.splitlines()[0].split()[:2] == ["branch", "base"]
     assert "front-up" in out and "counts" in out
+
+
+def test_goto_refuses_an_unhomed_arm(capsys):
+    name = "kin-unhomed"
+    _sim_or_skip(name).close()
+    rc, _, err = run(capsys, "--port", f"sim://{name}?seed=7", "goto", "300", "0", "400", "--pitch", "-90")
+    assert rc == 1 and "is not homed" in err and "edarm home" in err
+
+
+@pytest.mark.parametrize("rate", [50.0, 30.0, 7.0])
+def test_stream_durations_are_whole_ms_without_drift(kin, rate):
+    from edarm.commands.kinematics import _stream_points, plan_goto
+
+    cfg = load_config()
+    plan, _ = plan_goto(kin, cfg, np.array([0.0, 30.0, -60.0, -60.0, 0.0]), [300, 100, 300],
+                        pitch=-90, rate_hz=rate)
+    points = _stream_points(cfg, plan)
+    ms = [round(d * 1000) for d, _ in points]
+    assert all(m >= 1 and abs(d * 1000 - m) < 1e-9 for m, (d, _) in zip(ms, points))
+    assert sum(ms) == round(plan.duration * 1000)
+
+
+def test_stream_refuses_a_too_fast_plan():
+    from edarm.commands.kinematics import _stream_points
+    from edarm.trajectory import SampledPlan
+
+    cfg = load_config()
+    plan = SampledPlan(ARM_JOINTS, np.array([0.0, 0.02]), np.array([[0.0] * 5, [10.0, 0, 0, 0, 0]]))
+    with pytest.raises(TrajectoryError, match="moves base 484 counts in 20 ms, faster than its 1200 counts/s"):
+        _stream_points(cfg, plan)

@@ -92,11 +92,12 @@ def test_uncorrected_table_2_1_puts_the_shoulder_positive_downwards(kin):
 
 
 def test_printed_a_matrices_are_not_homogeneous_transforms():
-    """Eq. 2.11 and 2.13 as printed (θ = 30°): rotation block not orthonormal."""
+    """Rotation blocks of eq. 2.11–2.15 as printed (θ = 30°): none is orthonormal."""
     c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
-    A1 = np.array([[c, -s, 0], [s, c, -c], [0, 0, 1]])
-    A3 = np.array([[c, -s, 0], [s, c, -c], [0, 0, 1]])
-    for R in (A1, A3):
+    A1 = np.array([[c, -s, 0], [s, c, -c], [0, 0, 1]])       # eq. 2.11 (A3, A4 alike)
+    A2 = np.array([[c, 0, -s], [s, c, -c], [0, -1, 0]])      # eq. 2.12
+    A5 = np.array([[c, 0, -s], [s, 0, -c], [0, -1, 0]])      # eq. 2.15
+    for R in (A1, A2, A5):
         assert np.abs(R.T @ R - np.eye(3)).max() > 0.1
 
 

@@ -1,8 +1,6 @@
 """Trajectories: boundary conditions, LSPB feasibility, time scaling to limits, via points,
 and the three Cartesian-path problems of paper §3.2 on constructed cases."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -185,3 +183,24 @@ def test_cartesian_roll_turns_the_way_the_joint_can(kin, limits):
     _, q = plan.sample_uniform(plan.duration / 50)
     assert q[-1, 4] == pytest.approx(-170.0) and np.all(np.abs(q[:, 4]) <= 180.0)
     assert np.all(np.diff(q[:, 4]) <= 1e-9)   # 170 -> -170 the long way, never across the stop
+
+
+def test_adaptive_timing_slows_down_only_near_the_singularity(kin, limits):
+    from edarm.trajectory import sample_plan
+
+    vmax, amax = limits
+    _, q0 = kin.solve([10, -150, 800], 90, elbow="down")
+    uniform = cartesian_line(kin, q0, [10, 150, 800], 90, None, vmax, amax)
+    adaptive = cartesian_line(kin, q0, [10, 150, 800], 90, None, vmax, amax, timing="adaptive")
+    assert adaptive.duration < uniform.duration / 10
+    dt = 0.02
+    plan = sample_plan(adaptive, dt, vmax=vmax)
+    vel = np.diff(plan.q, axis=0) / dt
+    acc = np.diff(vel, axis=0) / dt
+    assert np.all(np.abs(vel).max(axis=0) <= vmax * (1 + 1e-9))
+    assert np.all(np.abs(acc).max(axis=0) <= amax)
+    # still the straight line
+    pos = kin.fk(plan.q)[:, :3, 3]
+    assert np.abs(pos[:, [0, 2]] - [10, 800]).max() < 1e-6
+    with pytest.raises(JointRateError, match=r"fastest safe timing takes \d+\.\d\d s"):
+        cartesian_line(kin, q0, [10, 150, 800], 90, None, vmax, amax, duration=2.0, timing="adaptive")

@@ -131,3 +131,14 @@ def test_workspace_map_marks_singular_and_near_singular_points():
 def test_bad_design_parameter_is_rejected():
     with pytest.raises(ValueError, match="parameter r"):
         ruu4.RUUParams(r=0.0)
+
+
+def test_common_solver_api_returns_all_working_modes_with_flags():
+    X = np.array([0.01, -0.02, 0.11, 0.3])
+    res = ROBOT.solve(X)
+    assert len(res.solutions) == 16
+    assert all(s.position_error < 1e-12 for s in res.solutions)
+    limited = ruu4.RUU4(qlim=((-1.0, 1.0),) * 4).solve(X)
+    assert any(not s.within_limits for s in limited.solutions)
+    far = ROBOT.solve(np.array([1.0, 0.0, 0.1, 0.0]))
+    assert not far.success and far.info["unreachable_legs"]

@@ -69,31 +69,90 @@ void reset() {
 }
 } // namespace fake
 
-namespace {
-PinDescription makePin(int p) {
-    PinDescription d;
-    memset(&d, 0, sizeof d);
-    d.pPort = &fake::pin_port[p];
-    d.ulPin = 1u;
-    d.ulPinType = PIO_INPUT;
-    d.ulAnalogChannel = NO_ADC;
-    d.ulADCChannelNumber = (p >= 54 && p <= 61) ? static_cast<EAnalogChannel>(7 - (p - 54)) : NO_ADC;
-    d.ulPWMChannel = NOT_ON_PWM;
-    d.ulTCChannel = NOT_ON_TIMER;
-    return d;
-}
-struct PinTable {
-    PinDescription pins[fake::kPins];
-    PinTable() {
-        for (int p = 0; p < fake::kPins; ++p) pins[p] = makePin(p);
-    }
+// One fake port per pin (mask bit 0); A0..A7 = pins 54..61 carry ADC channels 7..0 as on the Due.
+#define FAKE_ADC(n) ((n) >= 54 && (n) <= 61 ? static_cast<EAnalogChannel>(61 - (n)) : NO_ADC)
+#define FAKE_PIN(n) {&fake::pin_port[n], 1u, 0u, PIO_INPUT, 0u, 0u, NO_ADC, FAKE_ADC(n), NOT_ON_PWM, NOT_ON_TIMER}
+extern const PinDescription g_APinDescription[fake::kPins] = {
+    FAKE_PIN(0),
+    FAKE_PIN(1),
+    FAKE_PIN(2),
+    FAKE_PIN(3),
+    FAKE_PIN(4),
+    FAKE_PIN(5),
+    FAKE_PIN(6),
+    FAKE_PIN(7),
+    FAKE_PIN(8),
+    FAKE_PIN(9),
+    FAKE_PIN(10),
+    FAKE_PIN(11),
+    FAKE_PIN(12),
+    FAKE_PIN(13),
+    FAKE_PIN(14),
+    FAKE_PIN(15),
+    FAKE_PIN(16),
+    FAKE_PIN(17),
+    FAKE_PIN(18),
+    FAKE_PIN(19),
+    FAKE_PIN(20),
+    FAKE_PIN(21),
+    FAKE_PIN(22),
+    FAKE_PIN(23),
+    FAKE_PIN(24),
+    FAKE_PIN(25),
+    FAKE_PIN(26),
+    FAKE_PIN(27),
+    FAKE_PIN(28),
+    FAKE_PIN(29),
+    FAKE_PIN(30),
+    FAKE_PIN(31),
+    FAKE_PIN(32),
+    FAKE_PIN(33),
+    FAKE_PIN(34),
+    FAKE_PIN(35),
+    FAKE_PIN(36),
+    FAKE_PIN(37),
+    FAKE_PIN(38),
+    FAKE_PIN(39),
+    FAKE_PIN(40),
+    FAKE_PIN(41),
+    FAKE_PIN(42),
+    FAKE_PIN(43),
+    FAKE_PIN(44),
+    FAKE_PIN(45),
+    FAKE_PIN(46),
+    FAKE_PIN(47),
+    FAKE_PIN(48),
+    FAKE_PIN(49),
+    FAKE_PIN(50),
+    FAKE_PIN(51),
+    FAKE_PIN(52),
+    FAKE_PIN(53),
+    FAKE_PIN(54),
+    FAKE_PIN(55),
+    FAKE_PIN(56),
+    FAKE_PIN(57),
+    FAKE_PIN(58),
+    FAKE_PIN(59),
+    FAKE_PIN(60),
+    FAKE_PIN(61),
+    FAKE_PIN(62),
+    FAKE_PIN(63),
+    FAKE_PIN(64),
+    FAKE_PIN(65),
+    FAKE_PIN(66),
+    FAKE_PIN(67),
+    FAKE_PIN(68),
+    FAKE_PIN(69),
+    FAKE_PIN(70),
+    FAKE_PIN(71),
+    FAKE_PIN(72),
+    FAKE_PIN(73),
+    FAKE_PIN(74),
+    FAKE_PIN(75),
+    FAKE_PIN(76),
+    FAKE_PIN(77),
+    FAKE_PIN(78)
 };
-PinTable g_table;
-} // namespace
-
-const PinDescription *const g_pin_table_storage = g_table.pins;
-// The real core defines g_APinDescription as an array; the stand-in declares it extern.
-extern const PinDescription g_APinDescription[] __attribute__((alias("_ZN12_GLOBAL__N_17g_tableE")));
 
 extern "C" {
 uint32_t pmc_enable_periph_clk(uint32_t) { return 0; }

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import BoardRefused, UsageError
 from .common import add_json_argument, add_port_argument, load_local_config, open_arm, print_json, progress, want_progress
 
 DEFAULT_RATE_HZ = 50.0   # setpoints per second streamed to the board's queue
@@ -78,6 +78,9 @@ def _add_motion_options(p, duration=True):
                        help="duration in seconds (default: as fast as the joint limits allow)")
     else:
         p.set_defaults(duration=None)
+    p.add_argument("--timing", choices=("uniform", "adaptive"), default="uniform",
+                   help="straight lines: one speed scaling for the whole line (default), or "
+                        "slow down only near singularities")
     p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
                    help=f"setpoints per second (default {DEFAULT_RATE_HZ:g})")
     p.add_argument("--dry-run", action="store_true", help="plan and print, do not move")
@@ -125,28 +128,49 @@ def _fmt_q(q):
 
 
 def _stream_points(cfg, plan):
-    """SampledPlan -> [(duration_s, {joint: counts})] for Arm.stream (skips the start sample)."""
+    """SampledPlan -> [(duration_s, {joint: counts})] for Arm.stream (skips the start sample).
+
+    Durations are whole milliseconds (what the board takes) rounded on the cumulative time,
+    so the stream does not drift.  Every segment is checked against the firmware's own
+    speed rule (max_speed_cps over the segment, plus half a count) before anything is sent.
+    """
+    from ..trajectory import TrajectoryError
+
     joints = [cfg.joint(n) for n in plan.names]
     counts = np.stack([np.rint(j.to_counts(plan.q[:, i])) for i, j in enumerate(joints)], axis=1).astype(int)
-    t = plan.t
-    points, last_t = [], t[0]
-    for k in range(1, len(t)):
-        dt = t[k] - last_t
-        if dt < 0.0015 and k < len(t) - 1:
-            continue   # the board counts in whole milliseconds
-        points.append((max(dt, 0.001), {n: int(c) for n, c in zip(plan.names, counts[k])}))
-        last_t = t[k]
+    ms = np.rint(plan.t * 1000.0).astype(int)
+    keep = [0]
+    for k in range(1, len(ms)):
+        if ms[k] > ms[keep[-1]]:
+            keep.append(k)
+        elif k == len(ms) - 1 and len(keep) > 1:
+            keep[-1] = k   # same millisecond as the previous sample: the final one wins
+    cps = np.array([j.motion.max_speed_cps for j in joints])
+    points = []
+    for a, b in zip(keep[:-1], keep[1:]):
+        dur = int(ms[b] - ms[a])
+        step = np.abs(counts[b] - counts[a])
+        bad = step > cps * dur / 1000.0 + 0.5
+        if bad.any():
+            j = int(np.flatnonzero(bad)[0])
+            raise TrajectoryError(f"planned setpoint {len(points)} moves {plan.names[j]} {step[j]} counts in {dur} ms, "
+                                  f"faster than its {cps[j]:g} counts/s (nothing was sent)")
+        points.append((dur / 1000.0, {n: int(c) for n, c in zip(plan.names, counts[b])}))
     return points
 
 
 def _current(arm, cfg, names, measured=False):
     """{joint: value in its unit}: where the board holds each joint (its reference: setpoints
-    continue from there), or with `measured` the encoder positions."""
+    continue from there), or with `measured` the encoder positions.  Unhomed joints have no
+    meaningful angle: refused before anything is planned."""
     joints = arm.status()["joints"]
     cur = {}
     for n in names:
         if n not in joints:
             raise UsageError(f"board reported no joint {n!r}")
+        if not joints[n].get("homed", True):
+            raise BoardRefused(f"joint {n} is not homed: its angle is unknown (run `edarm home` first)",
+                               code="E_NOT_HOMED")
         counts = joints[n]["position" if measured else "reference"]
         cur[n] = float(cfg.joint(n).to_units(counts))
     return cur
@@ -159,15 +183,17 @@ def _settle(arm, cfg, plan):
 
 
 def stream_limits(cfg, names, rate_hz):
-    """Planning limits for streamed setpoints: the config's speed less one count per setpoint
-    period (rounding each setpoint to whole counts can add up to one count to a segment,
-    and the firmware refuses segments above its speed limit), and the config's acceleration."""
+    """Planning limits for streamed setpoints: the config's speed less what rounding can add
+    (one count per segment from whole-count setpoints, half a millisecond from whole-ms
+    durations; the firmware refuses segments above its speed limit), and the config's
+    acceleration."""
     from ..trajectory import limits_for
 
     vmax, amax = limits_for(cfg, names)
     dt = 1.0 / rate_hz
     cps = np.array([cfg.joint(n).motion.max_speed_cps for n in names])
-    return vmax * np.maximum(0.5, 1.0 - 1.0 / (cps * dt)), amax
+    # one count of rounding per segment, and half a millisecond of rounding on its duration
+    return vmax * np.maximum(0.5, 1.0 - 1.0 / (cps * dt) - 0.0005 / dt), amax
 
 
 def _run(arm, cfg, plan, args, record=False):
@@ -185,6 +211,9 @@ def _run(arm, cfg, plan, args, record=False):
     try:
         with bar:
             summary = arm.stream(points, progress=bar)
+    except KeyboardInterrupt:
+        arm.stop()   # queued setpoints would keep the arm moving for a while: hold it now
+        raise
     finally:
         if can_record:
             arm._telemetry(0)
@@ -260,7 +289,7 @@ def cmd_ik(args) -> int:
 
 
 def plan_goto(kin, cfg, q_now, target, pitch=None, roll=None, elbow=None, linear=False,
-              duration=None, profile=None, rate_hz=DEFAULT_RATE_HZ):
+              duration=None, profile=None, rate_hz=DEFAULT_RATE_HZ, timing="uniform"):
     """Plan a goto from joints q_now (deg). Returns (SampledPlan, info dict). Raises
     ReachError / TrajectoryError (exit 2) before anything could move."""
     from ..kinematics import ARM_JOINTS, BRANCHES
@@ -279,8 +308,9 @@ def plan_goto(kin, cfg, q_now, target, pitch=None, roll=None, elbow=None, linear
             if not BRANCHES[k].endswith(elbow):
                 raise BranchError(f"--elbow {elbow} with --linear: the arm is {BRANCHES[k]} and a straight "
                                   f"line keeps its IK solution; move without --linear to change branch")
-        line = cartesian_line(kin, q_now, target, pitch, roll, vmax, amax, duration=duration, profile=profile)
-        plan = sample_plan(line, dt, ARM_JOINTS, "straight line")
+        line = cartesian_line(kin, q_now, target, pitch, roll, vmax, amax, duration=duration,
+                              profile=profile, timing=timing)
+        plan = sample_plan(line, dt, ARM_JOINTS, f"straight line, {timing} timing", vmax=vmax)
         branch, q_goal = line.branches[-1], plan.q[-1]
     else:
         branch, q_goal = kin.solve(target, pitch, 0.0 if roll is None else roll, elbow=elbow, current_deg=q_now)
@@ -308,7 +338,7 @@ def cmd_goto(args) -> int:
     _finite("--pitch", args.pitch)
     _finite("--roll", args.roll)
     plan_args = dict(pitch=args.pitch, roll=args.roll, elbow=args.elbow, linear=args.linear,
-                     duration=args.duration, profile=args.profile, rate_hz=args.rate)
+                     duration=args.duration, profile=args.profile, rate_hz=args.rate, timing=args.timing)
     if args.dry_run and args.from_deg is not None:
         q_now = np.asarray(args.from_deg, dtype=float)
         if not kin.within_limits(q_now):
@@ -367,7 +397,7 @@ def cmd_traj(args) -> int:
     pf = read_points_file(args.file)
     names = pf.names if pf.space == "joint" else ARM_JOINTS
     plan_kw = dict(profile=args.profile, linear=args.linear, elbow=args.elbow,
-                   limits=stream_limits(cfg, names, args.rate))
+                   limits=stream_limits(cfg, names, args.rate), timing=args.timing)
     dt = 1.0 / args.rate
     if args.dry_run and args.from_deg is not None:
         current = dict(zip(ARM_JOINTS, args.from_deg))

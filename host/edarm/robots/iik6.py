@@ -20,7 +20,8 @@ import math
 
 import numpy as np
 
-from .chain import (DHLink, IKResult, SerialChain, evaluate_solutions, newton_ik, wrap_angle)
+from .chain import (DHLink, IKResult, IKSolution, SerialChain, evaluate_solutions, newton_ik,
+                    pose_error, wrap_angle, wrap_into_limits)
 
 DEG = math.pi / 180.0
 
@@ -58,7 +59,10 @@ def _rx_m90():
 
 
 class IIK6Solver:
-    """All inverse-kinematics solutions of the 001 arm (up to 8), each with limit flags."""
+    """All inverse-kinematics solutions of the 001 arm, each with limit flags.
+
+    `solve(T)` for one pose, `solve_batch(Ts)` for many at once (the same code: every step
+    is vectorised over poses and root brackets)."""
 
     name = "iik-bisection"
 
@@ -71,13 +75,14 @@ class IIK6Solver:
 
     # ------------------------------------------------------------------ eq. 1 and eq. 2
     def _error_function(self, theta1, D, E, branch):
-        """‖E‖ for θ1 on θ2 branch 0 or 1 (arrays, broadcast); also returns θ2."""
+        """‖E‖ for θ1 on θ2 branch 0 or 1; D, E (..., 3) broadcast against θ1. Returns
+        (‖E‖, θ2)."""
         p = self.params
         c1, s1 = np.cos(theta1), np.sin(theta1)
         # B = (l2c1, l2s1, l1);  w = (D − B) × (E − D) written out to stay cheap.
-        bx, by, bz = p.l2 * c1, p.l2 * s1, p.l1
-        ux, uy, uz = D[0] - bx, D[1] - by, D[2] - bz
-        vx, vy, vz = E[0] - D[0], E[1] - D[1], E[2] - D[2]
+        Dx, Dy, Dz = D[..., 0], D[..., 1], D[..., 2]
+        ux, uy, uz = Dx - p.l2 * c1, Dy - p.l2 * s1, Dz - p.l1
+        vx, vy, vz = E[..., 0] - Dx, E[..., 1] - Dy, E[..., 2] - Dz
         wx, wy, wz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
         # z3 = (c1c2, s1c2, −s2): eq. 1 is c2(c1wx + s1wy) − s2wz = 0.
         num = c1 * wx + s1 * wy
@@ -88,59 +93,60 @@ class IIK6Solver:
         return ex * ex + ey * ey + ez * ez - p.l4 ** 2, theta2
 
     def _roots(self, D, E):
-        """All (θ1, θ2) roots of eq. 1 + eq. 2 on both θ2 branches.
+        """All (θ1, θ2) roots of eq. 1 + eq. 2 on both θ2 branches for poses D, E (N, 3).
 
         Brackets come from sign changes of ‖E‖ on a uniform θ1 grid; a pair of roots closer
         than one grid cell shows no sign change, so every local minimum of |‖E‖| without
         one is split at the extremum found by golden-section search. Brackets are then
-        narrowed by bisection and finished with secant steps (all brackets at once)."""
+        narrowed by bisection and finished with secant steps (all brackets at once).
+        Returns (pose index, θ1, θ2) arrays."""
         n = self.scan_points
         grid1 = np.linspace(-math.pi, math.pi, n + 1)
         scale = self.params.l4 ** 2
-        # Both θ2 branches side by side: rows of (2, n+1).
-        grid = np.stack([grid1, grid1])
         branch_grid = np.array([[0.0], [1.0]])
-        f, _ = self._error_function(grid, D, E, branch_grid)
-        sign = np.sign(f)
-        br, idx = np.nonzero(sign[:, :-1] * sign[:, 1:] <= 0)
-        lo, hi, bb = [grid1[idx]], [grid1[idx + 1]], [br.astype(float)]
+        f, _ = self._error_function(grid1, D[:, None, None, :], E[:, None, None, :], branch_grid)
+        sign = np.sign(f)                                    # (N, 2, n+1)
+        pi, br, idx = np.nonzero(sign[..., :-1] * sign[..., 1:] <= 0)
+        lo, hi, bb, pp = [grid1[idx]], [grid1[idx + 1]], [br.astype(float)], [pi]
         af = np.abs(f)
         k = np.arange(1, n)
-        mask = ((sign[:, k - 1] == sign[:, k]) & (sign[:, k] == sign[:, k + 1])
-                & (af[:, k] <= af[:, k - 1]) & (af[:, k] <= af[:, k + 1]))
-        eb, ek = np.nonzero(mask)
+        mask = ((sign[..., k - 1] == sign[..., k]) & (sign[..., k] == sign[..., k + 1])
+                & (af[..., k] <= af[..., k - 1]) & (af[..., k] <= af[..., k + 1]))
+        epi, eb, ek = np.nonzero(mask)
         if ek.size:
             ext = k[ek]
             ebf = eb.astype(float)
-            t_ext = self._golden_extremum(grid1[ext - 1], grid1[ext + 1], D, E, ebf,
-                                          sign[eb, ext])
-            f_ext, _ = self._error_function(t_ext, D, E, ebf)
-            split = np.sign(f_ext) != sign[eb, ext]
-            ext, t_ext, ebf = ext[split], t_ext[split], ebf[split]
+            sg = sign[epi, eb, ext]
+            t_ext = self._golden_extremum(grid1[ext - 1], grid1[ext + 1], D[epi], E[epi], ebf, sg)
+            f_ext, _ = self._error_function(t_ext, D[epi], E[epi], ebf)
+            split = np.sign(f_ext) != sg
+            ext, t_ext, ebf, epi = ext[split], t_ext[split], ebf[split], epi[split]
             lo += [grid1[ext - 1], t_ext]
             hi += [t_ext, grid1[ext + 1]]
             bb += [ebf, ebf]
-        lo, hi, bb = np.concatenate(lo), np.concatenate(hi), np.concatenate(bb)
+            pp += [epi, epi]
+        lo, hi, bb, pp = (np.concatenate(x) for x in (lo, hi, bb, pp))
         if not lo.size:
-            return []
-        flo, _ = self._error_function(lo, D, E, bb)
+            return pp, lo, hi
+        Dp, Ep = D[pp], E[pp]
+        flo, _ = self._error_function(lo, Dp, Ep, bb)
         for _ in range(self.bisect_iters):
             mid = 0.5 * (lo + hi)
-            fm, _ = self._error_function(mid, D, E, bb)
+            fm, _ = self._error_function(mid, Dp, Ep, bb)
             left = np.sign(fm) == np.sign(flo)
             lo, flo, hi = np.where(left, mid, lo), np.where(left, fm, flo), np.where(left, hi, mid)
-        fhi, _ = self._error_function(hi, D, E, bb)
+        fhi, _ = self._error_function(hi, Dp, Ep, bb)
         for _ in range(3):                           # secant polish inside the bracket
             with np.errstate(divide="ignore", invalid="ignore"):
                 cand = hi - fhi * (hi - lo) / (fhi - flo)
             cand = np.where(np.isfinite(cand), cand, hi)   # converged: f equal
             lo, flo = hi, fhi
             hi = cand
-            fhi, _ = self._error_function(hi, D, E, bb)
-        fr, t2 = self._error_function(hi, D, E, bb)
+            fhi, _ = self._error_function(hi, Dp, Ep, bb)
+        fr, t2 = self._error_function(hi, Dp, Ep, bb)
         # A sign change across a branch discontinuity is not a root: |‖E‖| stays large.
         good = np.abs(fr) < 1e-9 * scale
-        return list(zip(hi[good].tolist(), t2[good].tolist()))
+        return pp[good], hi[good], t2[good]
 
     def _golden_extremum(self, a, b, D, E, branch, sign):
         """Vectorised golden-section search for the minimum of sign·‖E‖ on [a, b]."""
@@ -156,52 +162,78 @@ class IIK6Solver:
         return 0.5 * (a + b)
 
     # ------------------------------------------------------------------ θ3..θ6
-    def _complete(self, theta1, theta2, T, q_prev):
-        """The two arm configurations for one (θ1, θ2) root."""
+    def _complete(self, theta1, theta2, T, theta3_free):
+        """The two arm configurations for each (θ1, θ2) root; T (M, 4, 4) the matching
+        targets. Returns candidates (2M, 6)."""
         p = self.params
         chain = self.chain
-        q12 = np.array([theta1, theta2, 0, 0, 0, 0])
-        A = chain.link_transforms(q12)
-        F = A[0] @ A[1]
-        F[:3, :3] = F[:3, :3] @ _rx_m90()          # α2 = −90°, a2 = 0: frame before Rz(θ3)
-        D = T[:3, 3] + p.l5 * T[:3, 2]
-        P = F[:3, :3].T @ (D - F[:3, 3])
-        c4 = np.clip((P[2] - p.l3) / p.l4, -1.0, 1.0)
-        rho = math.hypot(P[0], P[1])
+        M = len(theta1)
+        q = np.zeros((M, 6))
+        q[:, 0], q[:, 1] = theta1, theta2
+        A = chain.link_transforms(q)
+        F = A[:, 0] @ A[:, 1]
+        RF = F[:, :3, :3] @ _rx_m90()                  # α2 = −90°, a2 = 0: frame before Rz(θ3)
+        D = T[:, :3, 3] + p.l5 * T[:, :3, 2]
+        P = np.einsum("mji,mj->mi", RF, D - F[:, :3, 3])
+        c4 = np.clip((P[:, 2] - p.l3) / p.l4, -1.0, 1.0)
+        rho = np.hypot(P[:, 0], P[:, 1])
+        free = rho < 1e-12                             # D on the joint-3 axis: θ3 free
         out = []
         for sgn in (1.0, -1.0):
-            if rho < 1e-12:                          # D on the joint-3 axis: θ3 free
-                theta3 = q_prev[2] if q_prev is not None else 0.0
-            else:
-                theta3 = math.atan2(sgn * P[1], sgn * P[0])
-            theta4 = math.atan2(sgn * rho / p.l4, c4)
-            q = np.array([theta1, theta2, theta3, theta4, 0.0, 0.0])
+            theta3 = np.where(free, theta3_free, np.arctan2(sgn * P[:, 1], sgn * P[:, 0]))
+            theta4 = np.arctan2(sgn * rho / p.l4, c4)
+            q = np.stack([theta1, theta2, theta3, theta4, np.zeros(M), np.zeros(M)], axis=-1)
             A = chain.link_transforms(q)
-            T04 = A[0] @ A[1] @ A[2] @ A[3]
-            M = T04[:3, :3].T @ T[:3, :3]
-            psi = math.atan2(-M[0, 2], M[1, 2])      # ψ = θ5 + 90°
-            cz, sz = math.cos(psi), math.sin(psi)
-            Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1.0]])
-            N = _rx_m90().T @ Rz.T @ M
-            theta5 = psi - 90 * DEG
-            theta6 = math.atan2(N[1, 0], N[0, 0])
-            out.append(wrap_angle(np.array([theta1, theta2, theta3, theta4, theta5, theta6])))
-            if rho < 1e-12:
-                break
-        return out
+            R04 = (A[:, 0] @ A[:, 1] @ A[:, 2] @ A[:, 3])[:, :3, :3]
+            Mr = np.swapaxes(R04, -1, -2) @ T[:, :3, :3]
+            psi = np.arctan2(-Mr[:, 0, 2], Mr[:, 1, 2])      # ψ = θ5 + 90°
+            cz, sz = np.cos(psi), np.sin(psi)
+            RzT = np.zeros((M, 3, 3))
+            RzT[:, 0, 0], RzT[:, 0, 1], RzT[:, 1, 0], RzT[:, 1, 1], RzT[:, 2, 2] = cz, sz, -sz, cz, 1.0
+            N = _rx_m90().T @ RzT @ Mr
+            theta6 = np.arctan2(N[:, 1, 0], N[:, 0, 0])
+            q[:, 4] = psi - 90 * DEG
+            q[:, 5] = theta6
+            out.append(wrap_angle(q))
+        return np.concatenate(out), np.concatenate([np.ones(M, bool), ~free])
+
+    def solve_batch(self, Ts, q_prev=None, tol=1e-7) -> list[IKResult]:
+        """Every solution for each pose in Ts (N, 4, 4); q_prev (N, 6) only supplies θ3 when
+        it is free (wrist point on the joint-3 axis)."""
+        Ts = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
+        N = len(Ts)
+        E = Ts[:, :3, 3]
+        D = E + self.params.l5 * Ts[:, :3, 2]
+        pp, t1, t2 = self._roots(D, E)
+        results = [IKResult([], solver=self.name, info={"roots": 0}) for _ in range(N)]
+        if not pp.size:
+            return results
+        free3 = np.zeros(len(pp)) if q_prev is None else np.asarray(q_prev, float).reshape(-1, 6)[pp, 2]
+        cand, keep = self._complete(t1, t2, Ts[pp], free3)
+        owner = np.concatenate([pp, pp])
+        cand, owner = cand[keep], owner[keep]
+        Q = wrap_into_limits(self.chain, cand)
+        ep, eo = pose_error(self.chain.fk(Q), Ts[owner])
+        good = (ep <= tol) & (eo <= tol)
+        Q, owner, ep, eo = Q[good], owner[good], ep[good], eo[good]
+        sv = self.chain.singular_values(Q) if len(Q) else np.zeros((0, 6))
+        lim = self.chain.within_limits(Q)
+        for i in np.argsort(owner, kind="stable"):
+            res = results[owner[i]]
+            if any(np.linalg.norm(wrap_angle(Q[i] - s.q)) < 1e-6 for s in res.solutions):
+                continue
+            res.solutions.append(IKSolution(q=Q[i], within_limits=bool(lim[i]),
+                                            sigma_min=float(sv[i, -1]),
+                                            manipulability=float(np.prod(sv[i])),
+                                            position_error=float(ep[i]),
+                                            orientation_error=float(eo[i])))
+        for k, n_roots in zip(*np.unique(pp, return_counts=True)):
+            results[k].info["roots"] = int(n_roots)
+        return results
 
     def solve(self, T, q_prev=None) -> IKResult:
-        T = np.asarray(T, dtype=float)
-        p = self.params
-        E = T[:3, 3]
-        D = E + p.l5 * T[:3, 2]
-        candidates = []
-        roots = self._roots(D, E)
-        for t1, t2 in roots:
-            candidates += self._complete(t1, t2, T, q_prev)
-        sols = evaluate_solutions(self.chain, candidates, T, tol_position=1e-7,
-                                  tol_orientation=1e-7)
-        return IKResult(sols, solver=self.name, info={"roots": len(roots)})
+        qp = None if q_prev is None else np.asarray(q_prev, dtype=float)[None]
+        return self.solve_batch(np.asarray(T, dtype=float)[None], qp)[0]
 
 
 class NewtonSolver:

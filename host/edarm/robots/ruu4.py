@@ -28,6 +28,8 @@ import math
 
 import numpy as np
 
+from .chain import IKResult, IKSolution
+
 BETA = np.arange(4) * (math.pi / 2)
 E_DIR = np.stack([np.cos(BETA), np.sin(BETA)], axis=-1)        # e_i
 E_PERP = np.stack([-np.sin(BETA), np.cos(BETA)], axis=-1)      # z × e_i
@@ -55,8 +57,9 @@ class RUU4:
 
     name = "ruu4"
 
-    def __init__(self, params: RUUParams = RUUParams()):
+    def __init__(self, params: RUUParams = RUUParams(), qlim=((-math.pi, math.pi),) * 4):
         self.params = params
+        self.qlim = np.array(qlim, dtype=float)      # actuated-joint limits (none in the paper)
 
     # ------------------------------------------------------------------ geometry
     def base_points(self):
@@ -112,6 +115,34 @@ class RUU4:
         mode = np.asarray(mode)
         pick = np.where(mode > 0, theta[..., 0], theta[..., 1])
         return pick, np.all(ok, axis=-1)
+
+    def solve(self, X) -> IKResult:
+        """The common solver API: all 16 working modes for tool pose X (x, y, z, φ) that
+        assemble, each flagged for the joint limits. For this parallel robot sigma_min is
+        min(direct, inverse) singularity measure (unitless, 0 = singular) and
+        manipulability is |det(A⁻¹B)| (NaN at a direct singularity)."""
+        X = np.asarray(X, dtype=float)
+        theta, ok = self.inverse(X)
+        if not ok.all():
+            return IKResult([], solver="ruu4-closed-form",
+                            info={"unreachable_legs": [i + 1 for i in range(4) if not ok[i]]})
+        sols = []
+        for code in range(16):
+            pick = np.array([(code >> i) & 1 for i in range(4)])
+            th = theta[np.arange(4), pick]
+            if any(np.allclose(th, s.q, atol=1e-12) for s in sols):
+                continue                          # a leg on its inverse singularity: modes merge
+            direct, inverse = self.singularity_measures(X, th)
+            A, B = self.jacobians(X, th)
+            with np.errstate(all="ignore"):
+                detA = np.linalg.det(A)
+                manip = abs(np.prod(np.diagonal(B)) / detA) if abs(detA) > 1e-300 else float("nan")
+            inside = bool(np.all((th >= self.qlim[:, 0]) & (th <= self.qlim[:, 1])))
+            sols.append(IKSolution(q=th, within_limits=inside,
+                                   sigma_min=float(min(direct, inverse)), manipulability=manip,
+                                   position_error=float(np.abs(self.closure_error(X, th)).max()),
+                                   orientation_error=0.0))
+        return IKResult(sols, solver="ruu4-closed-form")
 
     def working_mode(self, X, theta):
         """Which branch (+1/−1) each leg of a configuration is on."""

@@ -29,16 +29,16 @@ public:
     void estop() {}
     ErrorCode clear() { return ErrorCode::Ok; }
     void hostActivity() {}
-    void status(BoardStatus &out) const {
-        out.tick = tick;
-        out.faults = 0;
-        out.overruns = 0;
-        out.queue_free = 40;
-        out.queue_depth = 64;
-        out.queue_applied = 123456;
-        out.frames_applied = 234567;
+    // The snapshot is built once (its float work is the board's cost, not the protocol's).
+    void prepare() {
+        st.faults = 0;
+        st.overruns = 0;
+        st.queue_free = 40;
+        st.queue_depth = 64;
+        st.queue_applied = 123456;
+        st.frames_applied = 234567;
         for (uint8_t j = 0; j < kMaxJoints; ++j) {
-            JointStatus &s = out.joint[j];
+            JointStatus &s = st.joint[j];
             s.position = 12345 - 1000 * j;
             s.target = 12500 - 1000 * j;
             s.reference = 12400.5f - 1000.0f * j;
@@ -50,9 +50,14 @@ public:
             s.homing = HomingState::Homed;
         }
     }
+    void status(BoardStatus &out) const {
+        out = st;
+        out.tick = tick;
+    }
     uint8_t jointCount() const { return kMaxJoints; }
     const char *jointName(uint8_t j) const { return kNames[j]; }
     uint32_t tick;
+    BoardStatus st;
 };
 
 class DiscardSink : public ByteSink {
@@ -88,6 +93,7 @@ void bench_setup(void) {
     for (uint8_t j = 0; j < kMaxJoints; ++j) { g_info.soft_min[j] = 0; g_info.soft_max[j] = 15000; }
     g_board = new (g_board_mem) BenchBoard();
     g_board->tick = 0;
+    g_board->prepare();
     DiscardSink *sink = new (g_sink_mem) DiscardSink();
     g_proto = new (g_proto_mem) Protocol(*g_board, g_info, *sink);
 }

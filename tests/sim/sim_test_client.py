@@ -101,5 +101,7 @@ class LinkClient:
         while self.clock() < end:
             self.port.sleep(min(self.keepalive_s or seconds, end - self.clock()))
             while self.port.emulator.in_waiting:
-                self._read_line()
+                line = self._read_line()
+                if line is not None and not isinstance(line, (P.Ok, P.Err)):
+                    self.async_lines.append(line)
             self._keepalive()
