@@ -125,23 +125,25 @@ def _run(emu: Emulator, duration_s: float) -> dict:
     queued = 0
     sent = 0
     max_error = 0
+    in_flight = set()  # setpoints sent, not yet acknowledged (the host may pipeline frames)
     while emu.clock() - t0_sim < duration_s:
-        while queued < KEEP_QUEUED:
+        while queued + len(in_flight) < KEEP_QUEUED:
             t_plan += seg
             values = {name: target(name, c, a, w, ph, t_plan) for name, c, a, w, ph in plan}
-            reply = host.request("q", SEGMENT_MS, **values)
-            if not isinstance(reply, P.Ok):
-                raise SimError(f"bench: setpoint refused: {reply.code if isinstance(reply, P.Err) else reply}")
+            in_flight.add(host.send("q", SEGMENT_MS, **values))
             sent += 1
-            queued = depth - int(reply.fields["free"])
         line = host.line(seg)
-        if isinstance(line, P.Telemetry):
+        if isinstance(line, P.Ok) and line.seq in in_flight:
+            in_flight.discard(line.seq)
+            queued = depth - int(line.fields["free"])
+        elif isinstance(line, P.Err):
+            raise SimError(f"bench: setpoint refused: {line.code}")
+        elif isinstance(line, P.Telemetry):
             queued = line.queue_depth - line.queue_free
             for js in line.joints:
                 max_error = max(max_error, abs(js.position - js.reference))
-        elif line is None:
-            status = host.request("status").status()
-            queued = status.queue_depth - status.queue_free
+        elif line is None and in_flight:
+            raise SimError("bench: the board stopped answering")
     wall_s = time.perf_counter() - wall
     native_s = emu.native_wall_s - native0
     sim_s = emu.clock() - t0_sim

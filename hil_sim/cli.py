@@ -22,7 +22,7 @@ import json  # noqa: E402
 import sys  # noqa: E402
 
 EXIT_OK, EXIT_USAGE = 0, 2
-SUBCOMMANDS = ("serve", "bench", "info", "faults")
+SUBCOMMANDS = ("serve", "bench", "steps", "info", "faults")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,6 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     _common(bench)
     bench.set_defaults(func=cmd_bench)
+
+    steps = sub.add_parser("steps", help="steady-state step error per joint: ADRC vs PD, alone and all together")
+    steps.add_argument("--delta", type=int, default=400, metavar="COUNTS", help="step size (default 400)")
+    steps.add_argument("--json", action="store_true")
+    _common(steps)
+    steps.set_defaults(func=cmd_steps)
 
     info = sub.add_parser("info", help="plant calibration per joint at the start pose")
     info.add_argument("--json", action="store_true")
@@ -135,6 +141,23 @@ def cmd_bench(args) -> int:
               f"for {result['joints']} joints at {1 / result['sample_period_s']:.0f} Hz")
         print(f"max tracking error {result['max_tracking_error_counts']} counts, faults: "
               f"{', '.join(result['faults']) or 'none'}, overruns {result['overruns']}")
+    return EXIT_OK
+
+
+def cmd_steps(args) -> int:
+    from .steptest import run_steps
+    if args.delta == 0:
+        raise _usage("--delta must not be 0")
+    result = run_steps(args.delta, seed=args.seed, params=args.params, config=args.config)
+    if args.json:
+        print(json.dumps(result))
+        return EXIT_OK
+    print(f"steady-state error (counts) {result['settle_s']:g} s after a {result['delta_counts']}-count step")
+    cols = ("adrc_up", "adrc_down", "pd_up", "pd_down")
+    print(f"{'joint':12} " + " ".join(f"{c:>9}" for c in cols) + "   | all joints together: " + " ".join(f"{c:>9}" for c in cols))
+    for j, alone in result["alone"].items():
+        tog = result["together"][j]
+        print(f"{j:12} " + " ".join(f"{alone[c]:9d}" for c in cols) + "   |                      " + " ".join(f"{tog[c]:9d}" for c in cols))
     return EXIT_OK
 
 

@@ -3,6 +3,7 @@
 // the byte streams; like the Due glue, TX is dropped while the host has the port closed.
 #include "edarm_sil.h"
 
+#include <atomic>
 #include <new>
 
 #include "../core/board.h"
@@ -21,6 +22,15 @@ struct Slot {
     alignas(edarm_sil) unsigned char storage[sizeof(edarm_sil)];
 };
 Slot g_slots[kMaxInstances];
+std::atomic_flag g_slots_lock = ATOMIC_FLAG_INIT;   // create/destroy may come from several threads
+
+struct SlotsLock {
+    SlotsLock() {
+        while (g_slots_lock.test_and_set(std::memory_order_acquire)) {
+        }
+    }
+    ~SlotsLock() { g_slots_lock.clear(std::memory_order_release); }
+};
 
 } // namespace
 
@@ -30,6 +40,7 @@ int edarm_sil_abi_version(void) { return EDARM_SIL_ABI_VERSION; }
 
 edarm_sil *edarm_sil_create(uint32_t boot_id, uint8_t reset_cause) {
     if (reset_cause > EDARM_RESET_USER) return 0;
+    SlotsLock lock;
     for (int i = 0; i < kMaxInstances; ++i) {
         if (!g_slots[i].used) {
             g_slots[i].used = true;
@@ -46,6 +57,7 @@ edarm_sil *edarm_sil_create(uint32_t boot_id, uint8_t reset_cause) {
 
 void edarm_sil_destroy(edarm_sil *sil) {
     if (!sil) return;
+    SlotsLock lock;
     for (int i = 0; i < kMaxInstances; ++i) {
         if (g_slots[i].used && reinterpret_cast<edarm_sil *>(g_slots[i].storage) == sil) {
             sil->~edarm_sil();

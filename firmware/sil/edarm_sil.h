@@ -55,7 +55,8 @@ const char *edarm_sil_config_hash(void);
  *         8 flags (JointFlag bits), 9 homing state, 10 board fault bits.
  * Fills min(nfields, 11) values and returns that count; -1 for a bad handle or joint.
  * Notes: host_connected must be 1 for any output to appear (TX is dropped while the port is
- * "closed", as on the Due). edarm_sil_create returns NULL once 8 instances exist. */
+ * "closed", as on the Due). edarm_sil_create returns NULL once 8 instances exist or for a
+ * reset cause above EDARM_RESET_USER. */
 int edarm_sil_probe(const edarm_sil *sil, int joint, float *fields, int nfields);
 
 #ifdef __cplusplus

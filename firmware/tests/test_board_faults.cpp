@@ -79,7 +79,12 @@ TEST(stall_trips_within_stall_ms_plus_one_window) {
     targetsOf(t, kElbow, r.joint(kElbow).position + 200);
     CHECK(r.board.stepTo(maskOf(kElbow), t) == ErrorCode::Ok);   // raw jump: no following check
     const gains::SupervisorLimits &lim = gains::kJoints[kElbow].supervisor;
-    const int n = ticksToFault(r, kElbow, kFaultStall, BridgeMode::Brake, 2000);
+    r.step(50);
+    // Drive saturation is reported (flag, not a fault) and the clamped drive is what is applied.
+    CHECK(r.joint(kElbow).flags & kFlagSaturated);
+    CHECK_EQ(fabsf(r.board.appliedDrive(kElbow)), gains::kJoints[kElbow].adrc.drive_limit);
+    CHECK_EQ(r.joint(kElbow).faults, 0);
+    const int n = 50 + ticksToFault(r, kElbow, kFaultStall, BridgeMode::Brake, 2000);
     CHECK(n >= lim.stall_ms);
     CHECK(n <= lim.stall_ms + 100 + 1);
     CHECK_EQ(r.joint(kElbow).drive, 0.0);

@@ -134,3 +134,79 @@ def test_firmware_sil_overcurrent_coasts_within_bound(board, fw):
     assert int(board.probe(4)[6]) & (1 << 3)   # kFaultOvercurrent
     assert ticks == sup["overcurrent_ms"]      # 1 kHz ticks: the documented bound
     assert board.act.mode[4] == COAST
+
+
+class PlantBoard(Board):
+    """Board + a tiny double-integrator plant per joint (test oracle only, not the emulator):
+    drive -> acceleration b0*u, viscous friction, braking, limit switch below -100 counts."""
+
+    def __init__(self, lib, fw, b0=50000.0):
+        super().__init__(lib, fw)
+        self.pos = [0.0] * 6
+        self.vel = [0.0] * 6
+        self.b0 = b0
+
+    def tick(self, n=1):
+        for _ in range(n):
+            for j in range(6):
+                self.sensors.encoder_count[j] = int(self.pos[j] // 1)
+                self.sensors.limit_switch[j] = 1 if self.pos[j] <= -100.0 else 0
+            super().tick()
+            for j in range(6):
+                acc = -5.0 * self.vel[j]
+                if self.act.mode[j] == DRIVE:
+                    acc += self.b0 * self.act.duty[j]
+                self.vel[j] += acc * 0.001
+                if self.act.mode[j] == BRAKE:
+                    self.vel[j] *= 0.8
+                self.pos[j] += self.vel[j] * 0.001
+
+
+def test_firmware_sil_homes_refuses_out_of_range_and_moves(sil_lib, fw):
+    cfg = tomllib.loads((fw.repo / "config" / "ed7220c.toml").read_text())["joint"][5]   # gripper
+    b = PlantBoard(sil_lib, fw)
+    try:
+        b.pos[5] = 300.0
+        b.send(frame(1, "hello") + frame(2, "home gripper"))
+        seq = 2
+        for _ in range(100):                    # a host polls (else the host watchdog stops it)
+            b.tick(500)
+            if b"event home gripper done" in b.rx:
+                break
+            seq += 1
+            b.send(frame(seq, "status"))
+        assert b"event home gripper done" in b.rx, b.rx[-400:]
+        # The count was set at the switch edge (plant -100 -> switch_counts).
+        assert abs((b.probe(5)[0] - b.pos[5]) - (cfg["homing"]["switch_counts"] + 100)) <= 2
+        soft_max = cfg["soft_limits"][1]
+        b.send(frame(seq + 1, f"move gripper={soft_max + 1}"))
+        b.tick(2)
+        assert re.search(rb"^err %d E_RANGE joint=gripper" % (seq + 1), b.rx, re.M)
+        target = cfg["homing"]["park_counts"] + 300
+        b.send(frame(seq + 2, f"move gripper={target}"))
+        b.tick(2000)
+        assert re.search(rb"^ok %d" % (seq + 2), b.rx, re.M)
+        assert abs(b.probe(5)[0] - target) <= 2
+        assert int(b.probe(5)[6]) == 0          # no fault on the way
+    finally:
+        b.close()
+
+
+def test_firmware_sil_instances_are_bounded_and_reusable(sil_lib):
+    handles = []
+    try:
+        while len(handles) < 16:
+            h = sil_lib.edarm_sil_create(len(handles), 0)
+            if not h:
+                break
+            handles.append(h)
+        # Static storage, no heap: at most 8 per process (other tests may hold some).
+        assert 1 <= len(handles) <= 8 and len(handles) < 16
+        assert not sil_lib.edarm_sil_create(1, 4)  # reset cause out of range
+        sil_lib.edarm_sil_destroy(handles.pop())
+        again = sil_lib.edarm_sil_create(99, 0)
+        assert again
+        handles.append(again)
+    finally:
+        for h in handles:
+            sil_lib.edarm_sil_destroy(h)

@@ -88,12 +88,28 @@ def test_same_solution_set_as_brute_force_multistart_newton():
                 f"IIK solution not confirmed by Newton: {s}"
 
 
-def test_twelve_solutions_exist_for_some_poses():
-    # Documented deviation from the paper's "up to 8": this pose has 12, all verified by FK.
-    q = np.array([-0.915295, -1.53047773, -0.2773573, 1.23089653, -1.11888092, -2.81473318])
-    res = SOLVER.solve(CHAIN.fk(q))
-    assert len(res.solutions) == 12
+@pytest.mark.parametrize("q, count", [
+    ([-0.915295, -1.53047773, -0.2773573, 1.23089653, -1.11888092, -2.81473318], 12),
+    ([-2.5207, 0.3675, 2.6158, -1.8104, 1.0794, -1.7049], 16),
+])
+def test_more_than_eight_solutions_exist_for_some_poses(q, count):
+    # Documented deviation from the paper's "up to 8"; a multi-start Newton search agrees.
+    T = CHAIN.fk(np.array(q))
+    res = SOLVER.solve(T)
+    assert len(res.solutions) == count
     assert all(s.position_error < 1e-9 for s in res.solutions)
+    brute = iik6.multistart_newton(CHAIN, T, starts=250, rng=np.random.default_rng(23))
+    assert len(brute) == count
+
+
+def test_batch_solve_equals_one_by_one():
+    Q = CHAIN.random_q(np.random.default_rng(24), 25)
+    batch = SOLVER.solve_batch(CHAIN.fk(Q))
+    for q, res in zip(Q, batch):
+        single = SOLVER.solve(CHAIN.fk(q))
+        assert len(single.solutions) == len(res.solutions)
+        for a, b in zip(single.solutions, res.solutions):
+            assert a.q == pytest.approx(b.q, abs=1e-12)
 
 
 def test_limit_flags_follow_table_i():

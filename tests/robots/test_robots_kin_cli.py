@@ -43,3 +43,23 @@ def test_kin_demo_unknown_robot_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(["kin", "demo", "puma", "--out", "/tmp/x"])
     assert exc.value.code == 2
+
+
+def test_roboticstoolbox_comparison_solves_the_same_chains():
+    from edarm.robots import bench, comau_track, iik6
+    import numpy as np
+
+    if bench.rtb_interpreter() is None:
+        pytest.skip("roboticstoolbox-python not found: python3 -m venv /tmp/rtb && "
+                    "/tmp/rtb/bin/pip install roboticstoolbox-python (or set EDARM_RTB_PYTHON)")
+    rng = np.random.default_rng(50)
+    sets = []
+    for name, ch in (("iik6", iik6.make_chain()), ("comau_track", comau_track.make_chain())):
+        sets.append((name, ch, ch.random_q(rng, 5), ch.random_q(rng, 5)))
+    rows, note = bench.bench_rtb(sets)
+    assert "roboticstoolbox-python" in note and "failed" not in note
+    # The script refuses to run if its FK of a chain differs from ours, so rows mean the
+    # chains (modified DH, prismatic track) were transcribed identically.
+    assert {(r["robot"], r["solver"]) for r in rows} == {
+        (n, f"rtb-{m}") for n in ("iik6", "comau_track") for m in ("ik_LM", "ik_NR")}
+    assert all(r["poses"] == 5 for r in rows)

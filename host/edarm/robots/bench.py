@@ -72,7 +72,19 @@ def bench_iik6(n, rng):
     solver = iik6.IIK6Solver()
     ch = solver.chain
     Q, seeds = ch.random_q(rng, n), ch.random_q(rng, n)
-    rows = [_serial_rows("iik6", ch, lambda T, s: solver.solve(T, s), Q, seeds, solver.name)]
+    rows = [_serial_rows("iik6", ch, lambda T, s: solver.solve(T), Q, seeds, solver.name)]
+    # The same solver on all poses in one call.
+    poses = ch.fk(Q)
+    t0 = time.perf_counter()
+    batch = solver.solve_batch(poses)
+    elapsed = time.perf_counter() - t0
+    ok = [bool(r.feasible()) and all(s.position_error <= TOL and s.orientation_error <= TOL
+                                     for s in r.solutions) for r in batch]
+    ep = [max((s.position_error for s in r.solutions), default=np.inf) for r in batch]
+    eo = [max((s.orientation_error for s in r.solutions), default=np.inf) for r in batch]
+    nsol = [len(r.solutions) for r in batch]
+    rows.append(_row("iik6", solver.name + " (batched)", n, ok, ep, eo, elapsed,
+                     mean_solutions=float(np.mean(nsol)), max_solutions=int(max(nsol))))
     newton = iik6.NewtonSolver(ch, tol=TOL)
     rows.append(_serial_rows("iik6", ch, newton.solve, Q, seeds, newton.name))
     return rows, (ch, Q, seeds)

@@ -50,12 +50,14 @@ def demo_comau_track(out: pathlib.Path):
     if not ok:
         raise RuntimeError("comau demo: no start configuration for the paper's T_i")
     line = comau_track.straight_line(Ti, Tf, 6.0)
-    plain = clik.track(q0, line, 6.0)
-    redundant = clik.track(q0, line, 6.0,
+    # 6 s of motion as in the paper, then 2 s at rest to show how the errors settle.
+    horizon = 8.0
+    plain = clik.track(q0, line, horizon)
+    redundant = clik.track(q0, line, horizon,
                            constraint_fn=comau_track.joint_constraint(0, q0[0], 1.05, 6.0))
     q_s = np.array([1.05, -math.pi / 2, -2.5, 0, 0, 0, 0])
     T_s = ch.fk(q_s)
-    reconf = clik.track(q_s, lambda t: (T_s, np.zeros((4, 4))), 6.0,
+    reconf = clik.track(q_s, lambda t: (T_s, np.zeros((4, 4))), horizon,
                         constraint_fn=comau_track.joint_constraint(2, -2.5, -math.pi / 2, 6.0))
     files = []
     for log, name, title in ((plain, "comau_exp1_algorithm_17_18.png", "Exp. 1, algorithm (17,18)"),
@@ -71,9 +73,10 @@ def demo_comau_track(out: pathlib.Path):
         if with_c:
             ax[2].plot(log["t"], np.abs(log["e_c"]))
             ax[2].set_ylabel("|e_c| (constraint)")
-        ax[-1].set_xlabel("t [s]")
+        ax[-1].set_xlabel("t [s]  (task ends at 6 s)")
         for a in ax:
             a.grid(True, which="both", alpha=0.3)
+            a.axvline(6.0, color="grey", ls=":", lw=1)
         fig.tight_layout()
         _save_fig(fig, out / name)
         plt.close(fig)
@@ -92,6 +95,7 @@ def demo_comau_track(out: pathlib.Path):
     def summary(log):
         return {"max_algorithm_position_error_m": float(log["ea_p"].max()),
                 "max_algorithm_orientation_error": float(log["ea_o"].max()),
+                "constraint_error_at_6s": float(log["e_c"][int(round(6.0 / clik.gains.dt))]),
                 "final_constraint_error": float(log["e_c"][-1]),
                 "max_abs_constraint_error": float(np.abs(log["e_c"]).max()),
                 "max_joint_rate": float(np.abs(log["qdot"]).max()),

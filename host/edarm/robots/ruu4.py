@@ -158,7 +158,6 @@ class RUU4:
         b = self.params.b
         Bxy = B[:, :2]
         alpha = np.zeros((3, 2, 3))
-        beta = np.zeros(3)
         beta3 = np.zeros((3, 3))
         for row, j in enumerate((1, 2, 3)):
             i = 0
@@ -169,7 +168,6 @@ class RUU4:
             beta3[row, 0] = -(Bxy[i] @ Bxy[i] - Bxy[j] @ Bxy[j])
             beta3[row, 1] = 2 * b * (E_DIR[i] @ Bxy[i] - E_DIR[j] @ Bxy[j])
             beta3[row, 2] = 2 * b * (E_PERP[i] @ Bxy[i] - E_PERP[j] @ Bxy[j])
-        del beta
         return alpha, beta3
 
     def forward(self, theta, tol=1e-9):

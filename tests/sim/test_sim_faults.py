@@ -1,0 +1,266 @@
+"""Each injectable fault, and the supervisor reaction docs/firmware.md documents for it
+(fault code, detection bound, safe state), observed through the serial protocol. The
+bridge state is read from the plant (the emulator's own view of the bridge pins)."""
+
+import pytest
+
+from edarm import protocol as P
+from hil_sim.plant import BRIDGE_BRAKE, BRIDGE_COAST
+from sim_test_client import LinkClient
+
+
+def homed(sim_port, joint, query="seed=2"):
+    port = sim_port(query)
+    client = LinkClient(port)
+    client.hello()
+    client.home(joint)
+    client.settle(0.5)
+    return port, client, port.emulator
+
+
+def wait_fault(client, joint, timeout=3.0):
+    """(fault line, seconds from now until it arrived)."""
+    t0 = client.clock()
+    line = client.wait_async(lambda l: isinstance(l, P.Fault) and l.scope == joint, timeout)
+    assert line is not None, f"no fault line for {joint} within {timeout} s"
+    return line, client.clock() - t0
+
+
+def bridge_mode(emu, joint):
+    return emu.plant.state.mode[emu.names.index(joint)]
+
+
+def start_motion(client, joint, command, delta):
+    pos = client.status().joint(joint).position
+    reply = client.request(command, **{joint: pos + delta})
+    assert isinstance(reply, P.Ok), reply
+    return pos
+
+
+def test_sim_fault_encoder_stuck_during_move_is_following_error(sim_port):
+    port, client, emu = homed(sim_port, "shoulder")
+    sup = emu.config.joint("shoulder").supervisor
+    start_motion(client, "shoulder", "move", 1500)
+    emu.inject("encoder_stuck:shoulder")
+    line, dt = wait_fault(client, "shoulder")
+    assert line.name == "FOLLOWING"
+    speed = emu.config.joint("shoulder").motion.max_speed_cps
+    assert dt < sup.following_error_counts / speed + 0.3  # the reference runs away from a frozen count
+    js = client.status().joint("shoulder")
+    assert "FOLLOWING" in js.fault_names
+    assert bridge_mode(emu, "shoulder") == BRIDGE_BRAKE
+    reply = client.request("move", shoulder=js.position + 10)
+    assert isinstance(reply, P.Err) and reply.code == "E_FAULT"
+
+
+def test_sim_fault_encoder_stuck_during_step_is_stall(sim_port):
+    port, client, emu = homed(sim_port, "elbow")
+    sup = emu.config.joint("elbow").supervisor
+    emu.inject("encoder_stuck:elbow")
+    start_motion(client, "elbow", "step", 600)
+    line, dt = wait_fault(client, "elbow")
+    assert line.name == "STALL"
+    assert sup.stall_ms / 1000 <= dt <= (sup.stall_ms + 100) / 1000 + 0.05
+    assert bridge_mode(emu, "elbow") == BRIDGE_BRAKE
+
+
+def test_sim_fault_encoder_glitch_is_encoder_fault_and_unhomes(sim_port):
+    port, client, emu = homed(sim_port, "wrist_pitch")
+    emu.inject("encoder_glitch:wrist_pitch,rate=1000,counts=1")  # a burst every period
+    line, dt = wait_fault(client, "wrist_pitch")
+    assert line.name == "ENCODER"
+    assert dt <= 0.01  # "the same tick" + the link
+    js = client.status().joint("wrist_pitch")
+    assert not js.homed
+    assert bridge_mode(emu, "wrist_pitch") == BRIDGE_BRAKE
+
+
+def test_sim_fault_encoder_reversed_during_move_is_following_error(sim_port):
+    port, client, emu = homed(sim_port, "base")
+    emu.inject("encoder_reversed:base")
+    start_motion(client, "base", "move", 3000)
+    line, dt = wait_fault(client, "base")
+    assert line.name == "FOLLOWING"
+    assert dt < 1.0
+    assert bridge_mode(emu, "base") == BRIDGE_BRAKE
+
+
+def test_sim_fault_open_circuit_is_stall(sim_port):
+    port, client, emu = homed(sim_port, "wrist_roll")
+    emu.inject("open_circuit:wrist_roll")
+    start_motion(client, "wrist_roll", "step", 800)
+    line, dt = wait_fault(client, "wrist_roll")
+    assert line.name == "STALL"
+    assert dt <= 0.45
+    assert emu.plant.current("wrist_roll") == 0.0
+    assert "STALL" in client.status().joint("wrist_roll").fault_names
+
+
+def test_sim_fault_jam_is_overcurrent_and_coasts(sim_port):
+    port, client, emu = homed(sim_port, "gripper")
+    sup = emu.config.joint("gripper").supervisor
+    emu.inject("jam:gripper")
+    start_motion(client, "gripper", "step", 600)
+    line, dt = wait_fault(client, "gripper")
+    # full drive into a jammed joint draws the stall current (> overcurrent_a, < peak)
+    assert line.name == "OVERCURRENT"
+    assert dt <= sup.overcurrent_ms / 1000 + 0.05
+    assert bridge_mode(emu, "gripper") == BRIDGE_COAST
+
+
+def test_sim_fault_torque_step_rejected_by_adrc(sim_port):
+    port, client, emu = homed(sim_port, "shoulder")
+    hold = client.status().joint("shoulder").position
+    emu.inject("torque_step:shoulder,nm=6")
+    client.settle(3.0)
+    js = client.status().joint("shoulder")
+    assert js.faults == 0
+    assert abs(js.position - hold) <= 1  # the observer's z3 takes the disturbance
+
+
+def test_sim_fault_large_torque_step_is_overcurrent(sim_port):
+    port, client, emu = homed(sim_port, "base")
+    emu.inject("torque_step:base,nm=400")  # beyond what the motor can hold
+    line, dt = wait_fault(client, "base")
+    assert line.name == "OVERCURRENT"
+    assert bridge_mode(emu, "base") == BRIDGE_COAST
+
+
+def sine_error(sim_port, controller):
+    port, client, emu = homed(sim_port, "elbow", query=f"seed=3")
+    client.request("ctl", "elbow", controller)
+    client.settle(0.5)
+    hold = client.status().joint("elbow").position
+    emu.inject("torque_sine:elbow,nm=8,hz=1")
+    worst = 0
+    for _ in range(40):
+        client.settle(0.05)
+        worst = max(worst, abs(client.status().joint("elbow").position - hold))
+    assert client.status().joint("elbow").faults == 0
+    return worst
+
+
+def test_sim_fault_torque_sine_adrc_beats_pd(sim_port):
+    adrc, pd = sine_error(sim_port, "adrc"), sine_error(sim_port, "pd")
+    assert adrc < pd
+    assert adrc <= 30
+
+
+def payload_step(sim_port, kg):
+    port, client, emu = homed(sim_port, "shoulder")
+    g0 = emu.plant.gravity_torque("shoulder")
+    emu.inject(f"payload,kg={kg}")
+    client.settle(1.0)
+    assert emu.plant.gravity_torque("shoulder") > g0
+    pos = client.status().joint("shoulder").position
+    client.request("step", shoulder=pos + 300)
+    client.settle(3.0)
+    js = client.status().joint("shoulder")
+    return js, js.position - (pos + 300)
+
+
+def test_sim_fault_payload_raises_gravity_adrc_still_settles(sim_port):
+    js, err = payload_step(sim_port, 0.5)
+    assert js.faults == 0 and abs(err) <= 1
+
+
+@pytest.mark.xfail(strict=True, reason="firmware: the dead band sets u = 0, dropping the observer's gravity "
+                   "compensation; with 1 kg near horizontal gravity exceeds the gear's holding friction, the "
+                   "joint sags out of the band and the re-lift hunting latches STALL (reported to firmware)")
+def test_sim_fault_full_payload_near_horizontal_holds(sim_port):
+    js, err = payload_step(sim_port, 1.0)
+    assert js.faults == 0 and abs(err) <= 1
+
+
+def test_sim_fault_supply_sag_during_move_is_following_error(sim_port):
+    port, client, emu = homed(sim_port, "base")
+    start_motion(client, "base", "move", 4000)
+    emu.inject("supply_sag,v=6")
+    line, dt = wait_fault(client, "base")
+    assert line.name == "FOLLOWING"
+    assert bridge_mode(emu, "base") == BRIDGE_BRAKE
+
+
+def test_sim_fault_serial_corruption_is_detected_not_applied(sim_port):
+    port = sim_port("seed=4&fault=serial_corrupt,rate=0.02,dir=rx")
+    client = LinkClient(port)
+    port.readline()
+    refused = 0
+    for _ in range(60):
+        try:
+            reply = client.request("status", timeout=0.1)
+            refused += isinstance(reply, P.Err)
+        except TimeoutError:
+            refused += 1
+    port.emulator.clear_faults()
+    client.hello()  # resynchronise the sequence numbers
+    status = client.status()
+    assert refused > 0
+    assert status.link["crc"] + status.link["seqe"] > 0  # the board saw and counted it
+
+
+def test_sim_fault_serial_corruption_board_to_host_fails_crc(sim_port):
+    port = sim_port("seed=4&fault=serial_corrupt,rate=0.01,dir=tx")
+    client = LinkClient(port)
+    for _ in range(20):
+        try:
+            client.request("status", timeout=0.1)
+        except TimeoutError:
+            pass
+    assert any(isinstance(l, P.Corrupt) for l in client.lines)
+
+
+def test_sim_fault_serial_drop_loses_bytes(sim_port):
+    port = sim_port("seed=4&fault=serial_drop,rate=0.02,dir=rx")
+    client = LinkClient(port)
+    port.readline()
+    lost = 0
+    for _ in range(60):
+        try:
+            reply = client.request("status", timeout=0.1)
+            lost += isinstance(reply, P.Err)
+        except TimeoutError:
+            lost += 1
+    assert lost > 0
+
+
+def test_sim_fault_port_close_mid_move_trips_host_watchdog(sim_port):
+    port, client, emu = homed(sim_port, "base")
+    timeout_s = emu.config.board.host_timeout_ms / 1000
+    start = start_motion(client, "base", "move", 6000)
+    emu.inject(f"port_close,for={timeout_s + 1.0}")
+    port.sleep(timeout_s + 1.5)  # the host is gone: no frames, and the board cannot write
+    hello = client.wait_async(lambda l: isinstance(l, P.Hello), 1.0)
+    assert hello is not None  # the port is back: a spontaneous hello
+    ev = client.wait_async(lambda l: isinstance(l, P.Event) and l.name == "watchdog", 1.0)
+    assert ev is not None and ev.args == ("hold",)
+    js = client.status().joint("base")
+    assert not js.moving
+    assert js.position - start < 6000 - 1000  # stopped well short of the target
+    assert js.faults == 0
+
+
+def test_sim_fault_estop_button_brakes_everything(sim_port):
+    port, client, emu = homed(sim_port, "elbow")
+    start_motion(client, "elbow", "move", 1000)
+    emu.inject("estop_button,for=1.0")
+    line = client.wait_async(lambda l: isinstance(l, P.Fault) and l.scope == "board", 1.0)
+    assert line is not None and line.name == "ESTOP"
+    assert all(m == BRIDGE_BRAKE for m in emu.plant.state.mode[:len(emu.names)])
+    reply = client.request("clear")
+    assert isinstance(reply, P.Err) and reply.code == "E_ESTOP"  # still pressed
+    client.settle(1.2)
+    assert isinstance(client.request("clear"), P.Ok)
+
+
+def test_sim_fault_scheduled_from_url_at_start_time(sim_port):
+    port = sim_port("seed=5&fault=encoder_stuck:base@0.5,for=0.25")
+    emu = port.emulator
+    emu.run(400)
+    assert not emu.active_faults
+    emu.run(200)
+    assert [f.kind for f in emu.active_faults] == ["encoder_stuck"]
+    emu.run(200)
+    assert not emu.active_faults
+    assert [text for _, text in emu.event_log][-2:] == [
+        "fault on: encoder_stuck:base@0.5,for=0.25", "fault off: encoder_stuck:base@0.5,for=0.25"]
