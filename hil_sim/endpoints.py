@@ -55,7 +55,6 @@ class PtyEndpoint(Endpoint):
         self._poller = select.poll()
         self._poller.register(self.master, select.POLLIN | select.POLLHUP)
         self._open = False
-        self._speed = None
 
     def fds(self):
         # a hung-up master is always "readable": only wait on it while a host has it open
@@ -65,10 +64,6 @@ class PtyEndpoint(Endpoint):
         events = dict(self._poller.poll(0))
         hung_up = bool(events.get(self.master, 0) & select.POLLHUP)
         if not hung_up:
-            try:
-                self._speed = termios.tcgetattr(self.master)[5]
-            except termios.error:
-                pass
             if not self._open:
                 self._open = True
                 emu.host_open()
@@ -84,9 +79,25 @@ class PtyEndpoint(Endpoint):
                 if not data:
                     break
                 emu.host_write(data)
-        elif self._open:
-            self._open = False
-            emu.host_close(baudrate=1200 if self._speed == termios.B1200 else None)
+        else:
+            # The slave keeps its termios after the last close, so a touch (open at 1200,
+            # close) is seen even if it happened between two polls.
+            try:
+                attrs = termios.tcgetattr(self.master)
+            except termios.error:
+                attrs = None
+            touched = attrs is not None and attrs[5] == termios.B1200
+            if self._open:
+                self._open = False
+                emu.host_close(baudrate=1200 if touched else None)
+            elif touched:
+                emu.enter_bootloader()
+            if touched:
+                attrs[4] = attrs[5] = termios.B115200  # handled: do not trigger again
+                try:
+                    termios.tcsetattr(self.master, termios.TCSANOW, attrs)
+                except termios.error:
+                    pass
 
     def send(self, data: bytes) -> None:
         if not self._open or not data:

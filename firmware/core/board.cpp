@@ -7,6 +7,8 @@ namespace edarm {
 namespace {
 
 const float kPeriod = gains::kSamplePeriodS;
+// Current limiter recovery: back to full drive 50 ms after the current fell below the limit.
+const float kCurrentScaleRecovery = 0.02f;
 
 int32_t roundToCount(float v) { return static_cast<int32_t>(v >= 0.0f ? v + 0.5f : v - 0.5f); }
 bool isFinite(float v) { return v == v && (v - v) == 0.0f; }   // false for NaN and +-inf
@@ -58,6 +60,7 @@ Board::Joints::Joints() {
         jt.reference = 0.0f;
         jt.velocity = 0.0f;
         jt.drive = 0.0f;
+        jt.current_scale = 1.0f;
         jt.hold_target = 0.0f;
         jt.homed = false;
         jt.faults = 0;
@@ -172,7 +175,7 @@ void Board::tick(const BoardInputs &in, BoardOutputs &out) {
         } else if (j.ctl.kind() == ControllerKind::Off) {
             cmd = BridgeCommand::coast();
         } else {
-            applied = requested;
+            applied = requested * limitCurrent(j);
             cmd = BridgeCommand::drive(applied * static_cast<float>(j.cfg->drive_polarity));
         }
         j.ctl.commit(applied, y);
@@ -183,6 +186,22 @@ void Board::tick(const BoardInputs &in, BoardOutputs &out) {
 
     // 7. Telemetry, fault and event lines.
     finishLink();
+}
+
+float Board::limitCurrent(Joint &j) {
+    // The L298 has no current limit of its own: reversing a motor at speed (plugging) draws
+    // (V + E)/R, up to twice the stall current. Above current_limit_a the drive is scaled down
+    // in proportion to the overshoot (the current is quasi-static, so this lands near the limit
+    // in 2-3 ticks) and recovers by kCurrentScaleRecovery per tick. The observer is fed the
+    // scaled drive, exactly like saturation.
+    const float limit = j.cfg->supervisor.current_limit_a;
+    if (j.current_a > limit) {
+        j.current_scale *= limit / j.current_a;
+    } else {
+        j.current_scale += kCurrentScaleRecovery;
+        if (j.current_scale > 1.0f) j.current_scale = 1.0f;
+    }
+    return j.current_scale;
 }
 
 void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
@@ -385,6 +404,25 @@ ErrorCode Board::setPdGains(uint8_t joint, float kp, float td) {
     return ErrorCode::Ok;
 }
 
+ErrorCode Board::setRelay(uint8_t joint, float amplitude, float hysteresis_counts) {
+    ++frames_applied_;
+    if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
+    Joint &j = joints_[joint];
+    if (!isFinite(amplitude) || !isFinite(hysteresis_counts) || amplitude <= 0.0f ||
+        amplitude > j.ctl.driveLimit() || hysteresis_counts < 0.0f)
+        return ErrorCode::BadValue;
+    if (estop_latched_) return ErrorCode::EStop;
+    if (j.faults) return ErrorCode::Faulted;
+    if (!j.homed) return ErrorCode::NotHomed;
+    if (j.homing.active() || j.motion != Motion::Hold || (player_.streamingMask() & bit(joint)))
+        return ErrorCode::Busy;
+    if (j.ctl.kind() == ControllerKind::Off) holdHere(j);
+    j.ctl.setRelay(amplitude, hysteresis_counts);
+    j.ctl.select(ControllerKind::Relay, j.reference, static_cast<float>(j.position));
+    armWatchdog();
+    return ErrorCode::Ok;
+}
+
 ErrorCode Board::home(uint8_t mask) {
     ++frames_applied_;
     const uint8_t n = gains::kJointCount;
@@ -493,6 +531,7 @@ ErrorCode Board::clear() {
         j.faults = 0;
         if (j.homing.state() == HomingState::Failed) j.homing.abort();
         j.sup.reset(j.switch_closed);
+        j.current_scale = 1.0f;
         holdHere(j);
         const float y = static_cast<float>(j.position);
         j.ctl.select(j.ctl.kind(), y, y);   // bumpless restart from the measured position
@@ -534,6 +573,7 @@ void Board::status(BoardStatus &out) const {
         if (j.homed) flags |= kFlagHomed;
         if (j.motion != Motion::Hold) flags |= kFlagMoving;
         if (j.ctl.saturated() && j.drive != 0.0f) flags |= kFlagSaturated;
+        if (j.current_scale < 1.0f) flags |= kFlagCurrentLimited;
         if (j.ctl.inDeadband()) flags |= kFlagInDeadband;
         if (j.switch_closed) flags |= kFlagAtLimit;
         s.flags = flags;

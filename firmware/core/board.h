@@ -59,6 +59,7 @@ public:
     ErrorCode stepTo(uint8_t mask, const int32_t targets[kMaxJoints]);
     ErrorCode setController(uint8_t joint, ControllerKind kind);
     ErrorCode setPdGains(uint8_t joint, float kp, float td);
+    ErrorCode setRelay(uint8_t joint, float amplitude, float hysteresis_counts);
     ErrorCode home(uint8_t mask);
     ErrorCode queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint16_t duration_ms);
     ErrorCode queueClear();
@@ -102,6 +103,7 @@ private:
         float reference;
         float velocity;
         float drive;           // applied this tick, joint count direction
+        float current_scale;   // current limiter: drive multiplier, 0..1
         float hold_target;
         bool homed;
         uint16_t faults;
@@ -116,6 +118,7 @@ private:
     void stopAll();
     bool anyMotion() const;
     void updateMotion(uint8_t index, uint8_t queue_driven);
+    float limitCurrent(Joint &j);
     void armWatchdog() { watchdog_armed_ = true; }
     void serviceLink(const BoardInputs &in);
     void finishLink();

@@ -30,7 +30,9 @@ enum class ErrorCode : uint8_t {
     Count_
 };
 
-enum class ControllerKind : uint8_t { Off = 0, Adrc = 1, Pd = 2 };
+// Relay: u = +-amplitude switched on the sign of (r - y) with hysteresis, for the
+// Astrom-Hagglund relay experiment that gives Ziegler-Nichols' ultimate gain and period.
+enum class ControllerKind : uint8_t { Off = 0, Adrc = 1, Pd = 2, Relay = 3 };
 
 enum class HomingState : uint8_t { NotHomed = 0, Seeking, BackingOff, Approaching, Parking, Homed, Failed };
 
@@ -55,6 +57,7 @@ enum JointFlag : uint16_t {
     kFlagSaturated  = 1u << 2,  // drive at its limit this tick
     kFlagInDeadband = 1u << 3,
     kFlagAtLimit    = 1u << 4,  // limit switch closed
+    kFlagCurrentLimited = 1u << 5,  // the current limiter is scaling the drive down
 };
 
 struct JointStatus {
@@ -89,6 +92,12 @@ public:
     virtual ErrorCode stepTo(uint8_t mask, const int32_t targets[kMaxJoints]) = 0;
     virtual ErrorCode setController(uint8_t joint, ControllerKind kind) = 0;
     virtual ErrorCode setPdGains(uint8_t joint, float kp, float td) = 0;
+    // Switch the joint into relay mode about its current reference (0 < amplitude <=
+    // drive_limit, hysteresis >= 0 counts). Leave it with setController().
+    virtual ErrorCode setRelay(uint8_t joint, float amplitude, float hysteresis_counts) {
+        (void)joint; (void)amplitude; (void)hysteresis_counts;
+        return ErrorCode::UnknownCommand;
+    }
     virtual ErrorCode home(uint8_t mask) = 0;
     // Timed setpoint: reached `duration_ms` after the previous one (linear in between).
     virtual ErrorCode queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint16_t duration_ms) = 0;

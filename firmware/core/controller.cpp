@@ -4,7 +4,7 @@ namespace edarm {
 
 JointController::JointController()
     : adrc_(0), pd_kp_(0.0f), pd_kd_(0.0f), kind_(ControllerKind::Off), e_prev_(0.0f),
-      u_last_(0.0f), y_base_(0.0f), in_deadband_(false), saturated_(false) {
+      relay_amplitude_(0.0f), relay_hysteresis_(0.0f), relay_sign_(1.0f), u_last_(0.0f), y_base_(0.0f), in_deadband_(false), saturated_(false) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = 0.0f;
         z_[i] = 0.0f;
@@ -22,6 +22,11 @@ void JointController::setPdGains(float kp, float td, float sample_period_s) {
     pd_kd_ = kp * td / sample_period_s;
 }
 
+void JointController::setRelay(float amplitude, float hysteresis_counts) {
+    relay_amplitude_ = amplitude;
+    relay_hysteresis_ = hysteresis_counts;
+}
+
 void JointController::select(ControllerKind kind, float r, float y) {
     kind_ = kind;
     switch (kind) {
@@ -30,6 +35,9 @@ void JointController::select(ControllerKind kind, float r, float y) {
         break;
     case ControllerKind::Pd:
         e_prev_ = r - y;
+        break;
+    case ControllerKind::Relay:
+        relay_sign_ = (r - y) < 0.0f ? -1.0f : 1.0f;
         break;
     case ControllerKind::Off:
     default:
@@ -95,6 +103,14 @@ float JointController::compute(float r, float y) {
         const float u0 = pd_kp_ * e + pd_kd_ * (e - e_prev_);
         e_prev_ = e;
         return clampDrive(u0);
+    }
+    case ControllerKind::Relay: {
+        // Hysteresis relay: switch side only when the error leaves the +-h band, so
+        // encoder quantization cannot chatter it.
+        const float e = r - y;
+        if (e > relay_hysteresis_) relay_sign_ = 1.0f;
+        else if (e < -relay_hysteresis_) relay_sign_ = -1.0f;
+        return clampDrive(relay_sign_ * relay_amplitude_);
     }
     case ControllerKind::Off:
     default:

@@ -20,6 +20,8 @@ public:
     void configure(const gains::AdrcGains &adrc, const gains::PdGains &pd);
     // PD gains at run time (Ziegler-Nichols experiments); kd_discrete = kp*td/T.
     void setPdGains(float kp, float td, float sample_period_s);
+    // Relay experiment parameters (used while kind() == Relay).
+    void setRelay(float amplitude, float hysteresis_counts);
 
     ControllerKind kind() const { return kind_; }
     // Switch controller. r, y: this tick's reference and measurement. Into ADRC: bumpless
@@ -55,6 +57,9 @@ private:
     float x_[3];      // observer state; x_[0] relative to y_base_ (offset form, see commit())
     float z_[3];      // estimate used by the law this tick
     float e_prev_;    // PD
+    float relay_amplitude_;
+    float relay_hysteresis_;
+    float relay_sign_;  // +1 / -1: the relay's current side
     float u_last_;    // last applied drive
     float y_base_;    // measurement the position state is relative to
     bool in_deadband_;

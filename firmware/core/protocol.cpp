@@ -44,7 +44,7 @@ static_assert(sizeof(kErrorNames) / sizeof(kErrorNames[0]) == static_cast<unsign
 const char *const kJointFaultNames[] = {"STALL", "FOLLOWING", "ENCODER", "OVERCURRENT", "LIMIT_SWITCH",
                                         "HOMING_TIMEOUT"};
 const char *const kBoardFaultNames[] = {"ESTOP", "HOST_TIMEOUT"};
-const char *const kHelp = "commands=hello,status,help,move,step,ctl,pd,home,stop,estop,clear,telem,q,qclear";
+const char *const kHelp = "commands=hello,status,help,move,step,ctl,pd,relay,home,stop,estop,clear,telem,q,qclear";
 
 const uint8_t kMaxTextField = 64;   // longest firmware version / config hash printed in hello
 
@@ -159,6 +159,7 @@ const char *controllerName(ControllerKind kind) {
     case ControllerKind::Off: return "off";
     case ControllerKind::Adrc: return "adrc";
     case ControllerKind::Pd: return "pd";
+    case ControllerKind::Relay: return "relay";
     }
     return "?";
 }
@@ -716,7 +717,8 @@ bool Protocol::execute(uint16_t seq, char **tok, uint8_t ntok, LineWriter &w) {
         }
         mask = static_cast<uint8_t>(1u << j);
         r = board_.setController(static_cast<uint8_t>(j), kind);
-    } else if (streq(cmd, "pd")) {
+    } else if (streq(cmd, "pd") || streq(cmd, "relay")) {
+        // pd JOINT KP TD  |  relay JOINT AMPLITUDE HYSTERESIS: a joint and two numbers >= 0.
         if (nargs != 3) {
             errorLine(seq, ErrorCode::Syntax, w);
             w.str(" reason=args");
@@ -739,7 +741,8 @@ bool Protocol::execute(uint16_t seq, char **tok, uint8_t ntok, LineWriter &w) {
             }
         }
         mask = static_cast<uint8_t>(1u << j);
-        r = board_.setPdGains(static_cast<uint8_t>(j), gain[0], gain[1]);
+        r = cmd[0] == 'p' ? board_.setPdGains(static_cast<uint8_t>(j), gain[0], gain[1])
+                          : board_.setRelay(static_cast<uint8_t>(j), gain[0], gain[1]);
     } else if (streq(cmd, "home")) {
         uint8_t n = board_.jointCount();
         if (nargs == 0) {

@@ -13,7 +13,8 @@ uint32_t msToTicks(uint32_t ms, float period) {
 
 JointSupervisor::JointSupervisor()
     : lim_(0), stall_limit_ticks_(1), window_ticks_(1), overcurrent_limit_ticks_(1),
-      stall_ticks_(0), window_elapsed_(0), window_motion_(0), overcurrent_ticks_(0),
+      peak_limit_ticks_(1), stall_ticks_(0), window_elapsed_(0), window_motion_(0), overcurrent_ticks_(0),
+      peak_ticks_(0),
       switch_prev_(false) {}
 
 void JointSupervisor::configure(const gains::SupervisorLimits &limits, float sample_period_s) {
@@ -22,6 +23,7 @@ void JointSupervisor::configure(const gains::SupervisorLimits &limits, float sam
     // Stall = fewer than stall_min_counts of motion per 100 ms (scorbot retrofit rule).
     window_ticks_ = msToTicks(limits.stall_ms < 100 ? limits.stall_ms : 100, sample_period_s);
     overcurrent_limit_ticks_ = msToTicks(limits.overcurrent_ms, sample_period_s);
+    peak_limit_ticks_ = msToTicks(limits.peak_ms, sample_period_s);
 }
 
 void JointSupervisor::reset(bool switch_closed) {
@@ -29,6 +31,7 @@ void JointSupervisor::reset(bool switch_closed) {
     window_elapsed_ = 0;
     window_motion_ = 0;
     overcurrent_ticks_ = 0;
+    peak_ticks_ = 0;
     switch_prev_ = switch_closed;
 }
 
@@ -40,8 +43,13 @@ uint16_t JointSupervisor::check(const SupervisorInput &in) {
     // the motor can turn (noise, a loose connector).
     if (in.illegal != 0 || absi(in.raw_delta) > lim_->encoder_jump_counts) faults |= kFaultEncoder;
 
-    // Overcurrent: peak at once, sustained level after overcurrent_ms.
-    if (in.current_a > lim_->peak_current_a) faults |= kFaultOvercurrent;
+    // Overcurrent: above the peak for peak_ms (the board's current limiter pulls a reversal
+    // spike down within 2-3 ticks), or above the sustained level for overcurrent_ms.
+    if (in.current_a > lim_->peak_current_a) {
+        if (++peak_ticks_ >= peak_limit_ticks_) faults |= kFaultOvercurrent;
+    } else {
+        peak_ticks_ = 0;
+    }
     if (in.current_a > lim_->overcurrent_a) {
         if (++overcurrent_ticks_ >= overcurrent_limit_ticks_) faults |= kFaultOvercurrent;
     } else {

@@ -44,10 +44,12 @@ private:
     uint32_t stall_limit_ticks_;
     uint32_t window_ticks_;          // motion window for stall (100 ms, or stall_ms if shorter)
     uint32_t overcurrent_limit_ticks_;
+    uint32_t peak_limit_ticks_;
     uint32_t stall_ticks_;
     uint32_t window_elapsed_;
     int32_t window_motion_;
     uint32_t overcurrent_ticks_;
+    uint32_t peak_ticks_;
     bool switch_prev_;
 };
 

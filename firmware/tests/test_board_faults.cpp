@@ -142,7 +142,15 @@ TEST(overcurrent_sustained_and_peak) {
     Rig p;
     p.step(5);
     p.in.current_a[1] = lim.peak_current_a + 0.1f;
-    CHECK_EQ(ticksToFault(p, 1, kFaultOvercurrent, BridgeMode::Coast, 10), 1);   // peak: at once
+    CHECK_EQ(ticksToFault(p, 1, kFaultOvercurrent, BridgeMode::Coast, 10), lim.peak_ms);   // peak: peak_ms
+    // A reversal spike above the peak that lasts less than peak_ms is not a fault.
+    Rig s;
+    s.step(5);
+    s.in.current_a[1] = lim.peak_current_a + 0.5f;
+    s.step(lim.peak_ms - 1);
+    s.in.current_a[1] = 0.0f;
+    s.step(20);
+    CHECK_EQ(s.joint(1).faults, 0);
     // A current spike shorter than overcurrent_ms is not a fault.
     Rig q;
     q.in.current_a[kBase] = lim.overcurrent_a + 0.1f;
@@ -150,6 +158,28 @@ TEST(overcurrent_sustained_and_peak) {
     q.in.current_a[kBase] = 0.0f;
     q.step(200);
     CHECK_EQ(q.joint(kBase).faults, 0);
+}
+
+TEST(current_limiter_scales_the_drive_and_recovers) {
+    Rig r;
+    CHECK(homeJoint(r, kBase));
+    const gains::SupervisorLimits &lim = gains::kJoints[kBase].supervisor;
+    // A large raw step, so the controller requests full drive.
+    int32_t targets[kMaxJoints];
+    targetsOf(targets, kBase, r.joint(kBase).position + 2000);
+    CHECK(r.board.stepTo(maskOf(kBase), targets) == ErrorCode::Ok);
+    r.step(2);
+    const float full = r.joint(kBase).drive;
+    CHECK(full > 0.9f);
+    r.in.current_a[kBase] = 2.0f * lim.current_limit_a;   // twice the limit: halve the drive
+    r.step();
+    CHECK(r.joint(kBase).drive < 0.55f * full);
+    CHECK(r.joint(kBase).flags & kFlagCurrentLimited);
+    r.in.current_a[kBase] = 0.5f * lim.current_limit_a;
+    r.step(60);                                            // 0.02 per tick: back to full in 50 ms
+    CHECK(r.joint(kBase).drive > 0.9f);
+    CHECK(!(r.joint(kBase).flags & kFlagCurrentLimited));
+    CHECK_EQ(r.joint(kBase).faults, 0);
 }
 
 TEST(limit_switch_closing_outside_homing) {

@@ -70,6 +70,12 @@ public:
                       static_cast<double>(td));
         return logNamed("setPdGains", buf, ErrorCode::Ok);
     }
+    ErrorCode setRelay(uint8_t joint, float amplitude, float hysteresis) {
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "%s %.6f %.6f", joints_[joint].name.c_str(), static_cast<double>(amplitude),
+                      static_cast<double>(hysteresis));
+        return logNamed("setRelay", buf, ErrorCode::Ok);
+    }
     ErrorCode home(uint8_t mask) {
         char buf[32];
         std::snprintf(buf, sizeof buf, "mask=%02X", mask);

@@ -30,7 +30,9 @@ from .link import TRANSIT_DAMAGE_CODES, Link
 from .metrics import step_metrics
 from .ports import resolve_port
 
-STATUS_POLL_S = 0.02          # status polling period while waiting for a move / homing
+STATUS_POLL_S = 0.02          # status polling while waiting for a move / homing: also keeps the
+                              # board's host watchdog (host_timeout_ms, 1 s) fed, even against an
+                              # emulator running 10x faster than real time
 SETTLE_TOLERANCE_COUNTS = 1   # a move is "there" within this many counts
 SETTLE_QUIET_S = 0.3          # ... or when the position stopped changing for this long
 STEP_PRE_S = 0.05             # telemetry recorded before a step, to find its start
@@ -189,47 +191,16 @@ class Arm:
     # ------------------------------------------------------------------ argument checks
 
     def _joint(self, name: str):
-        try:
-            return self.config.joint(name)
-        except (KeyError, ValueError):
-            raise UsageError(f"unknown joint '{name}' (joints: {', '.join(self.config.joint_names)})") from None
+        return joint_config(self.config, name)
 
     def _counts(self, name: str, value, unit: str) -> int:
-        j = self._joint(name)
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise UsageError(f"{name}: '{value}' is not a number") from None
-        if not math.isfinite(v):
-            raise UsageError(f"{name}: {value} is not a finite number")
-        if unit == "counts":
-            if v != round(v):
-                raise UsageError(f"{name}: {value} counts is not a whole number")
-            return int(round(v))
-        if unit in ("deg", "mm", "units"):
-            if unit != "units" and j.unit != unit:
-                raise UsageError(f"{name} is measured in {j.unit}, not {unit}")
-            return int(round(float(j.to_counts(v))))
-        raise UsageError(f"unit must be counts, deg or mm (got {unit!r})")
+        return to_counts(self.config, name, value, unit)
 
     def _check_limits(self, name: str, counts: int, what: str = "target") -> None:
-        j = self._joint(name)
-        lo, hi = j.soft_limits
-        if not lo <= counts <= hi:
-            lo_u, hi_u = float(j.to_units(lo)), float(j.to_units(hi))
-            raise UsageError(f"{name} {what} {counts} counts ({float(j.to_units(counts)):.1f} {j.unit}) is "
-                             f"outside the soft limits {lo}..{hi} counts ({lo_u:g}..{hi_u:g} {j.unit}); "
-                             "nothing was sent")
+        check_limits(self.config, name, counts, what)
 
     def _targets(self, targets: Mapping[str, float], unit: str) -> dict[str, int]:
-        if not targets:
-            raise UsageError("no joint given")
-        out = {}
-        for name, value in targets.items():
-            c = self._counts(name, value, unit)
-            self._check_limits(name, c)
-            out[name] = c
-        return out
+        return check_targets(self.config, targets, unit)
 
     # ------------------------------------------------------------------ motion
 
@@ -264,6 +235,7 @@ class Arm:
         error is for the caller to judge). Faults raise BoardRefused, the timeout LinkError."""
         clock = self.clock
         start = clock()
+        events_at_start = self.link.event_count
         first = None
         last_pos: dict[str, int] = {}
         quiet_since = None
@@ -290,10 +262,18 @@ class Arm:
             else:
                 quiet_since = None
             last_pos = pos
+            self._check_watchdog(events_at_start)
             if now - start > timeout:
                 far = ", ".join(f"{n} at {pos[n]} (target {counts[n]})" for n in counts)
                 raise LinkError(f"move did not finish within {timeout:g} s: {far}")
             self.link.wait(STATUS_POLL_S)
+
+    def _check_watchdog(self, since: int) -> None:
+        """The board's host watchdog fired while we waited: the motion was stopped."""
+        events = self.link.events_since(since)
+        if any(isinstance(e, proto.Event) and e.name == "watchdog" and e.args[:1] == ("hold",) for e in events):
+            raise BoardRefused("the board's host watchdog stopped the motion (no frame for "
+                               f"{self.config.board.host_timeout_ms} ms): the link or this host stalled")
 
     def step(self, deltas: Mapping[str, float], unit: str = "counts") -> dict[str, int]:
         """Raw reference jump relative to the current reference (for step tests). Returns the
@@ -319,6 +299,7 @@ class Arm:
         if len(set(names)) != len(names):
             raise UsageError("a joint is named twice")
         self._may_move()
+        events_at_start = self.link.event_count
         self.link.request("home", *([] if joints is None or not list(joints) else names))
         if timeout is None:
             timeout = 4 * max(self._joint(n).homing.timeout_s for n in names) + 5.0
@@ -336,12 +317,15 @@ class Arm:
             done = sum(1 for n in names if js[n].homing == "homed")
             if progress is not None:
                 progress(done, len(names))
-            if done == len(names) and not any(js[n].moving for n in names):   # parked too
-                return {n: js[n].position for n in names}
+            if done == len(names) and not any(js[n].moving for n in names):
+                # The park move's profile has ended; let the joints settle onto it.
+                final = self.wait_until_there({n: js[n].target for n in names}, timeout=10.0)
+                return {n: final[n] for n in names}
             if clock() - start > timeout:
                 raise LinkError("homing did not finish within %g s: %s" % (timeout, ", ".join(
                     f"{n} {js[n].homing}" for n in names if js[n].homing != "homed")))
-            self.link.wait(STATUS_POLL_S * 5)
+            self._check_watchdog(events_at_start)
+            self.link.wait(STATUS_POLL_S)
 
     def set_controller(self, joint: str, kind: str) -> None:
         self._joint(joint)
@@ -357,6 +341,19 @@ class Arm:
                 raise UsageError(f"PD {label} must be a finite number >= 0 (got {v!r})")
         self._may_move()
         self.link.request("pd", joint, float(kp), float(td))
+
+    def set_relay(self, joint: str, amplitude: float, hysteresis_counts: float) -> None:
+        """Put the joint into relay mode about its reference (Astrom-Hagglund experiment):
+        drive +-amplitude, switching when |r - y| exceeds the hysteresis. Leave with
+        set_controller()."""
+        j = self._joint(joint)
+        if not (isinstance(amplitude, (int, float)) and 0 < amplitude <= j.adrc.drive_limit):
+            raise UsageError(f"relay amplitude must be in (0, {j.adrc.drive_limit:g}] (got {amplitude!r})")
+        if not (isinstance(hysteresis_counts, (int, float)) and math.isfinite(hysteresis_counts)
+                and hysteresis_counts >= 0):
+            raise UsageError(f"relay hysteresis must be a finite number of counts >= 0 (got {hysteresis_counts!r})")
+        self._may_move()
+        self.link.request("relay", joint, float(amplitude), float(hysteresis_counts))
 
     def stop(self) -> None:
         self.link.request("stop")
@@ -375,6 +372,7 @@ class Arm:
         sent. Flow control: never more frames in flight than the board reported free slots,
         so the firmware queue cannot overflow. Returns a summary with the retransmit count."""
         frames = []
+        last: dict[str, int] = {}           # previous target per joint, for the speed check
         for i, point in enumerate(points):
             try:
                 duration, targets = point
@@ -387,6 +385,17 @@ class Arm:
                 counts = self._targets(targets, "counts")
             except UsageError as exc:
                 raise UsageError(f"setpoint {i}: {exc}") from None
+            for name, c in counts.items():
+                # The board refuses (E_VALUE) a segment faster than the joint's speed limit; say
+                # so before sending anything. (The first point's start is the board's own.)
+                if name in last:
+                    limit = self._joint(name).motion.max_speed_cps
+                    speed = abs(c - last[name]) * 1000.0 / ms
+                    if speed > limit * (1 + 1e-6):
+                        raise UsageError(f"setpoint {i}: {name} would move {abs(c - last[name])} counts in "
+                                         f"{ms} ms ({speed:.0f} counts/s), above its speed limit "
+                                         f"{limit:g} counts/s; nothing was sent")
+                last[name] = c
             frames.append((ms, [f"{n}={c}" for n, c in counts.items()]))
         if not frames:
             raise UsageError("no setpoints to stream")
@@ -471,6 +480,7 @@ class Arm:
         }
         if wait:
             self.wait_queue_empty(timeout=sum(ms for ms, _ in frames) / 1000.0 + 10.0)
+            summary["positions"] = self.wait_until_there(last, timeout=10.0)   # settle on the last point
         return summary
 
     def wait_queue_empty(self, timeout: float) -> proto.Status:
@@ -545,6 +555,59 @@ class Arm:
         t, y, r, u = t[k0:] - t[k0], y[k0:], r[k0:], u[k0:]
         metrics = step_metrics(t, y, r, delta=float(delta_counts))
         return StepResult(joint, controller, delta_counts, t, y, r, u, metrics)
+
+
+# ---------------------------------------------------------------------- argument checks
+# Module functions so the CLI can refuse bad input before it opens the port.
+
+
+def joint_config(config, name: str):
+    try:
+        return config.joint(name)
+    except (KeyError, ValueError):
+        raise UsageError(f"unknown joint '{name}' (joints: {', '.join(config.joint_names)})") from None
+
+
+def to_counts(config, name: str, value, unit: str) -> int:
+    """A joint value in counts, or in the joint's unit (unit "deg"/"mm"/"units") -> counts."""
+    j = joint_config(config, name)
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"{name}: '{value}' is not a number") from None
+    if not math.isfinite(v):
+        raise UsageError(f"{name}: {value} is not a finite number")
+    if unit == "counts":
+        if v != round(v):
+            raise UsageError(f"{name}: {value} counts is not a whole number")
+        return int(round(v))
+    if unit in ("deg", "mm", "units"):
+        if unit != "units" and j.unit != unit:
+            raise UsageError(f"{name} is measured in {j.unit}, not {unit}")
+        return int(round(float(j.to_counts(v))))
+    raise UsageError(f"unit must be counts, deg or mm (got {unit!r})")
+
+
+def check_limits(config, name: str, counts: int, what: str = "target") -> None:
+    j = joint_config(config, name)
+    lo, hi = j.soft_limits
+    if not lo <= counts <= hi:
+        lo_u, hi_u = float(j.to_units(lo)), float(j.to_units(hi))
+        raise UsageError(f"{name} {what} {counts} counts ({float(j.to_units(counts)):.1f} {j.unit}) is "
+                         f"outside the soft limits {lo}..{hi} counts ({lo_u:g}..{hi_u:g} {j.unit}); "
+                         "nothing was sent")
+
+
+def check_targets(config, targets: Mapping[str, float], unit: str) -> dict[str, int]:
+    """Every target converted to counts and inside the soft limits, or UsageError."""
+    if not targets:
+        raise UsageError("no joint given")
+    out = {}
+    for name, value in targets.items():
+        c = to_counts(config, name, value, unit)
+        check_limits(config, name, c)
+        out[name] = c
+    return out
 
 
 # ---------------------------------------------------------------------- helpers

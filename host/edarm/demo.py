@@ -35,15 +35,12 @@ ADRC_MAX_SSE_COUNTS = 1.0             # issue 6: |steady-state error| <= 1 count
 ADRC_MAX_OVERSHOOT_PCT = 5.0
 STEP_DURATION_S = 2.5                  # long enough for PD to come to rest after saturation
 
-# Ziegler-Nichols ultimate-gain search (P only, Td = 0) on the arm.
-ZN_PROBE_COUNTS = 80                   # small step that excites the loop without saturating for long
-ZN_TRIAL_S = 1.5
-ZN_START_KP = 0.002                    # drive per count
-ZN_MAX_KP = 20.0
-ZN_BISECTIONS = 5
-ZN_MIN_AMPLITUDE = 1.5                 # counts: an oscillation must be larger than quantization
-ZN_SUSTAIN_RATIO = 0.7                 # late/early amplitude ratio that counts as "sustained"
-
+# Ziegler-Nichols point from a relay experiment (Astrom-Hagglund) on the arm: a P-only gain
+# search cannot find it on this plant (quantized encoder + friction damp every small
+# oscillation, and large ones trip the bridge current limit before they sustain).
+RELAY_AMPLITUDE = 0.5                  # drive: enough to break away the gravity-loaded joints
+RELAY_HYSTERESIS_COUNTS = 2.0          # above the 1-count quantization, so it cannot chatter
+RELAY_DURATION_S = 2.0
 
 @dataclasses.dataclass
 class Run:
@@ -81,34 +78,6 @@ def time_optimal_s(distance: float, a_max: float, v_max: float | None = None) ->
     return d / v_max + v_max / a_max
 
 
-def oscillation(t: np.ndarray, e: np.ndarray) -> tuple[float, float, float] | None:
-    """Sustained-oscillation test on an error signal: (amplitude, period, late/early ratio)
-    from the zero crossings of e - mean(e) over the second half of the record, or None when
-    there are fewer than four crossings."""
-    half = t.size // 2
-    tt, ee = t[half:], e[half:] - np.mean(e[half:])
-    s = np.sign(ee)
-    s[s == 0] = 1
-    crossings = np.nonzero(np.diff(s) != 0)[0]
-    if crossings.size < 4:
-        return None
-    amps = [float(np.max(np.abs(ee[a:b + 1]))) for a, b in zip(crossings[:-1], crossings[1:])]
-    period = 2.0 * float(np.mean(np.diff(tt[crossings])))
-    k = max(1, len(amps) // 3)
-    early, late = float(np.mean(amps[:k])), float(np.mean(amps[-k:]))
-    return float(np.mean(amps)), period, (late / early if early > 0 else 0.0)
-
-
-def sustained(result) -> tuple[float, float] | None:
-    """(amplitude, period) when `result` (an oscillation() tuple) is a sustained oscillation."""
-    if result is None:
-        return None
-    amp, period, ratio = result
-    if amp >= ZN_MIN_AMPLITUDE and ratio >= ZN_SUSTAIN_RATIO and period > 0:
-        return amp, period
-    return None
-
-
 def ziegler_nichols_pd(ku: float, tu: float) -> tuple[float, float]:
     from edarm_codegen.config import ziegler_nichols_pd as zn
 
@@ -118,30 +87,51 @@ def ziegler_nichols_pd(ku: float, tu: float) -> tuple[float, float]:
 # ------------------------------------------------------------------ plant bound (emulator)
 
 
-def plant_limits(config, joint: str, start: Mapping[str, int], direction: int, drive_limit: float,
-                 params=None, seconds: float = 1.0) -> tuple[float, float]:
-    """(a_max counts/s^2, v_max counts/s) of the emulated joint under a constant drive of
-    `drive_limit` in `direction`, from the pose `start`, the other joints braked: measured on
-    a separate instance of the emulator's plant (open loop), so T* uses the same physics."""
+def time_optimal_on_plant(config, joint: str, start: Mapping[str, int], delta: float, drive_limit: float,
+                          params=None, max_s: float = 10.0) -> float:
+    """T*: the shortest rest-to-rest time for `delta` counts on the emulated joint with
+    |u| <= drive_limit (bang-bang: full drive, then full reverse until it stops), found by
+    bisection on the switching time, on a separate open-loop instance of the emulator's own
+    plant (friction, gravity, back-EMF included; the other joints braked). The firmware's
+    current limiter is not applied, so T* is a lower bound for any controller."""
     from hil_sim.params import load_params
     from hil_sim.plant import BRIDGE_BRAKE, BRIDGE_DRIVE, Plant
 
-    plant = Plant(config, load_params(params))
-    for name, counts in start.items():
-        plant.set_position(name, counts)
-    for name in config.joint_names:
-        plant.set_manual(name, 0.0, BRIDGE_BRAKE)
-    plant.set_manual(joint, direction * drive_limit, BRIDGE_DRIVE)
-    n = int(round(seconds / plant.dt))
-    speeds = np.empty(n)
-    for k in range(n):
-        plant.run(1)
-        speeds[k] = abs(plant.speed_cps(joint))
-    v_max = float(np.max(speeds))
-    # Initial acceleration: speed reached after the first 10 ms (back-EMF negligible there).
-    k10 = max(1, int(round(0.010 / plant.dt)))
-    a_max = float(speeds[k10 - 1] / (k10 * plant.dt))
-    return a_max, v_max
+    params = params if params is not None else load_params()
+    sign = 1.0 if delta > 0 else -1.0
+    direction = sign * config.joint(joint).drive_polarity
+    limit_ticks = None
+
+    def travel(switch_ticks: int) -> tuple[float, int]:
+        plant = Plant(config, params)
+        for name, counts in start.items():
+            plant.set_position(name, counts)
+        for name in config.joint_names:
+            plant.set_manual(name, 0.0, BRIDGE_BRAKE)
+        x0 = plant.counts(joint)
+        plant.set_manual(joint, direction * drive_limit, BRIDGE_DRIVE)
+        plant.run(switch_ticks)
+        plant.set_manual(joint, -direction * drive_limit, BRIDGE_DRIVE)
+        ticks = switch_ticks
+        while sign * plant.speed_cps(joint) > 0 and ticks < limit_ticks:
+            plant.run(1)
+            ticks += 1
+        return sign * (plant.counts(joint) - x0), ticks
+
+    dt = config.board.sample_period_s
+    limit_ticks = int(max_s / dt)
+    lo, hi = 0, 1
+    while travel(hi)[0] < abs(delta):
+        lo, hi = hi, hi * 2
+        if hi > limit_ticks:
+            raise ValueError(f"{joint}: {delta} counts not reachable within {max_s} s at full drive")
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if travel(mid)[0] < abs(delta):
+            lo = mid
+        else:
+            hi = mid
+    return travel(hi)[1] * dt
 
 
 # ------------------------------------------------------------------ experiments on the arm
@@ -156,58 +146,25 @@ def _park(arm, timeout: float = 30.0) -> dict[str, int]:
     return park
 
 
-def _recover(arm) -> None:
-    """After a trial that faulted (an oscillating loop may trip a supervisor), clear and re-arm."""
+def ultimate_gain(arm, joint: str) -> tuple[float, float, float]:
+    """Relay experiment on the arm: the joint relays +-RELAY_AMPLITUDE about its reference;
+    the describing function of the steady oscillation gives Ku = 4d/(pi a) and Tu
+    (edarm_codegen.identify.relay_autotune). Returns (Ku drive/count, Tu s, amplitude counts)."""
+    from edarm_codegen.identify import relay_autotune
+
+    arm.set_relay(joint, RELAY_AMPLITUDE, RELAY_HYSTERESIS_COUNTS)
     try:
-        arm.clear()
-    except BoardRefused:
-        pass
-
-
-def ultimate_gain(arm, joint: str, log: Callable[[str], None]) -> tuple[float, float, int]:
-    """Ziegler-Nichols on the arm: P-only (Td = 0) with increasing Kp until the loop oscillates
-    steadily, then bisection between the last quiet and the first oscillating gain.
-    Returns (Ku drive/count, Tu s, trials)."""
-    trials = 0
-    sign = 1
-
-    def trial(kp: float):
-        nonlocal trials, sign
-        trials += 1
-        arm.set_controller(joint, "pd")
-        arm.set_pd_gains(joint, kp, 0.0)
-        try:
-            res = arm.step_test(joint, sign * ZN_PROBE_COUNTS, controller="pd", duration=ZN_TRIAL_S)
-        except BoardRefused:
-            _recover(arm)
-            return (float("inf"), ZN_TRIAL_S, 1.0)   # it faulted: treat as unstable
-        finally:
-            sign = -sign
-        return sustained(oscillation(res.t, res.y - res.r))
-
-    lo, hi, hi_period = None, None, None
-    kp = ZN_START_KP
-    while kp <= ZN_MAX_KP:
-        osc = trial(kp)
-        if osc is not None:
-            hi, hi_period = kp, osc[1]
-            break
-        lo = kp
-        kp *= 2.0
-    if hi is None:
-        raise BoardRefused(f"{joint}: no sustained oscillation up to Kp = {ZN_MAX_KP} (Ziegler-Nichols failed)")
-    if lo is not None:
-        for _ in range(ZN_BISECTIONS):
-            mid = math.sqrt(lo * hi)
-            osc = trial(mid)
-            if osc is None:
-                lo = mid
-            else:
-                hi, hi_period = mid, osc[1]
-    if not math.isfinite(hi_period) or hi_period >= ZN_TRIAL_S:
-        raise BoardRefused(f"{joint}: the oscillation period could not be measured")
-    _recover(arm)
-    return hi, hi_period, trials
+        rec = arm.record(RELAY_DURATION_S)
+    finally:
+        arm.set_controller(joint, "adrc")
+    faults = arm.status()["joints"][joint]["faults"]
+    if faults:
+        raise BoardRefused(f"{joint}: relay experiment faulted ({', '.join(faults)})")
+    try:
+        res = relay_autotune(rec["t"], rec[joint]["pos"], rec[joint]["drive"])
+    except ValueError as exc:
+        raise BoardRefused(f"{joint}: relay experiment gave no usable oscillation ({exc})") from None
+    return res.ku, res.tu, res.amplitude_counts
 
 
 def step_test_many(arm, deltas: Mapping[str, int], duration: float) -> dict:
@@ -272,14 +229,15 @@ def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
         arm.home()
         park = _park(arm)
 
-        log("3. Ziegler-Nichols on the arm (P only, Kp raised until the loop oscillates steadily):")
+        log(f"3. Ziegler-Nichols on the arm (relay +-{RELAY_AMPLITUDE:g} drive, hysteresis "
+            f"{RELAY_HYSTERESIS_COUNTS:g} counts; Kp = 0.8 Ku, Td = Tu/8):")
         pd_gains = {}
         for name in DEMO_JOINTS:
-            ku, tu, n = ultimate_gain(arm, name, log)
+            ku, tu, amp = ultimate_gain(arm, name)
             kp, td = ziegler_nichols_pd(ku, tu)
             arm.set_pd_gains(name, kp, td)
-            pd_gains[name] = {"ku": ku, "tu_s": tu, "kp": kp, "td_s": td, "trials": n}
-            log(f"   {name:<12} Ku = {ku:.4g} drive/count, Tu = {tu * 1000:.1f} ms ({n} trials)"
+            pd_gains[name] = {"ku": ku, "tu_s": tu, "relay_amplitude_counts": amp, "kp": kp, "td_s": td}
+            log(f"   {name:<12} oscillation +-{amp:.1f} counts, Ku = {ku:.4g} drive/count, Tu = {tu * 1000:.1f} ms"
                 f"  ->  PD Kp = {kp:.4g}, Td = {td * 1000:.2f} ms")
             _park(arm)
 
@@ -295,30 +253,31 @@ def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
         _park(arm)
         for name in DEMO_JOINTS:
             arm.set_controller(name, "adrc")
+        # T* on the same physics: the emulator's own plant parameters when the port is sim://.
+        emulator = getattr(arm.link.port, "emulator", None)
+        plant_params = getattr(emulator, "params", None)
 
-    bounds = {}
-    for name in DEMO_JOINTS:
-        j = cfg.joint(name)
-        direction = 1 if deltas[name] > 0 else -1
-        a_max, v_max = plant_limits(cfg, name, park, direction * j.drive_polarity, j.adrc.drive_limit)
-        bounds[name] = (a_max, v_max)
+    t_star = {}
+    for run in runs:
+        key = (run.joint, run.delta)
+        if key not in t_star:
+            t_star[key] = time_optimal_on_plant(cfg, run.joint, park, run.delta,
+                                                cfg.joint(run.joint).adrc.drive_limit, params=plant_params)
     records = []
     for run in runs:
-        a_max, v_max = bounds[run.joint]
-        t_star = time_optimal_s(run.delta, a_max, v_max)
+        ts = t_star[(run.joint, run.delta)]
         m = run.metrics
         run.metrics = dict(m, peak_drive=float(np.max(np.abs(run.u))) if run.u.size else 0.0,
-                           time_optimal_s=t_star,
-                           settling_over_optimal=(m["settling_time_s"] / t_star
-                                                  if m["settling_time_s"] is not None and t_star > 0 else None))
+                           time_optimal_s=ts,
+                           settling_over_optimal=(m["settling_time_s"] / ts
+                                                  if m["settling_time_s"] is not None and ts > 0 else None))
         records.append({"joint": run.joint, "controller": run.controller, "mode": run.mode,
                         "delta_counts": run.delta, **{k: run.metrics[k] for k in (
                             "rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_counts",
                             "steady_state_error_pct", "peak_drive", "time_optimal_s", "settling_over_optimal")}})
     wall = time.perf_counter() - wall0
     result = {"url": url or DEFAULT_PORT, "config_hash": cfg.config_hash, "pd_gains": pd_gains,
-              "plant_bounds": {n: {"a_max_cps2": a, "v_max_cps": v} for n, (a, v) in bounds.items()},
-              "runs": records, "conclusions": conclusions(records), "wall_s": wall}
+              "runs": records, "conclusions": conclusions(records, pd_gains), "wall_s": wall}
     write_outputs(out, runs, result)
     return result
 
@@ -326,7 +285,7 @@ def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
 # ------------------------------------------------------------------ reporting
 
 
-def conclusions(records: list[dict]) -> dict[str, str]:
+def conclusions(records: list[dict], pd_gains: Mapping[str, dict] | None = None) -> dict[str, str]:
     by = {(r["joint"], r["controller"], r["mode"]): r for r in records}
     lines = {}
     for name in DEMO_JOINTS:
@@ -334,13 +293,15 @@ def conclusions(records: list[dict]) -> dict[str, str]:
         p1, p2 = by.get((name, "pd", "single")), by.get((name, "pd", "simultaneous"))
         if not all((a1, a2, p1, p2)):
             continue
-        worst_adrc = max(abs(a1["steady_state_error_counts"]), abs(a2["steady_state_error_counts"]))
-        together = "worse" if p2["steady_state_error_pct"] > p1["steady_state_error_pct"] else "not worse"
-        paper_pd = "matches" if p1["steady_state_error_pct"] >= 0.5 * PAPER_PD_ERROR_PCT else "is below"
-        lines[name] = (f"ADRC error {worst_adrc:.1f} counts (paper: 'almost zero'); PD error "
-                       f"{p1['steady_state_error_pct']:.1f} % alone, {p2['steady_state_error_pct']:.1f} % "
-                       f"with all joints moving ({together} together; the paper's ~{PAPER_PD_ERROR_PCT:g} % "
-                       f"{paper_pd} this)")
+        worst = max(abs(a1["steady_state_error_counts"]), abs(a2["steady_state_error_counts"]))
+        overshoot = max(a1["overshoot_pct"] or 0.0, a2["overshoot_pct"] or 0.0)
+        reproduced = p1["steady_state_error_pct"] >= 0.5 * PAPER_PD_ERROR_PCT
+        kp = f" (Kp {pd_gains[name]['kp']:.3g}/count)" if pd_gains and name in pd_gains else ""
+        lines[name] = (
+            f"ADRC |error| <= {worst:.0f} count, overshoot <= {overshoot:.1f} % (paper: 'almost zero'). "
+            f"Ziegler-Nichols PD{kp}: {p1['steady_state_error_pct']:.2f} % alone, "
+            f"{p2['steady_state_error_pct']:.2f} % with all joints moving (paper: ~{PAPER_PD_ERROR_PCT:g} % or more, "
+            f"worse together): {'reproduced' if reproduced else 'not reproduced on the emulated arm'}.")
     return lines
 
 

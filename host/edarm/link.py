@@ -12,8 +12,14 @@ that is not known to be applied:
 * `err s E_SEQ expected=k` says frame k never arrived: resend from k ("go back"), unless k
   was already resent after the frame that drew this reply (replies come back in send order,
   so the host can tell which transmission a reply answers);
-* a corrupted line (bad CRC) is dropped; if nothing answers the oldest frame within `rto`,
-  everything in flight is resent.
+* `err - E_CRC` (no seq: the board could not trust the frame) most likely answers the oldest
+  unanswered transmission: resend from that frame at once;
+* a corrupted board line (bad CRC) is dropped; if nothing answers the oldest frame within the
+  retransmission timeout (adapted to the measured round trip, backed off while the board is
+  silent), everything in flight is resent. The link is declared dead only when the board has
+  said nothing for `dead_after` seconds.
+* The number of frames in flight follows AIMD (halved on each loss, +1 per clean window):
+  on a clean link it is `window`, on a noisy one each loss costs fewer resent frames.
 
 Time comes from the port: `getattr(port, "clock", time.monotonic)`, so against the in-process
 emulator every timeout runs in its virtual time (deterministic, faster than real time).
@@ -34,10 +40,11 @@ DEFAULT_BAUD = 115200          # ignored by the Due's native USB port; 1200 is t
 READ_POLL_S = 0.002            # one blocking read waits at most this long
 DEFAULT_RTO_S = 0.1            # initial retransmission timeout (then adapted to the RTT)
 MIN_RTO_S = 0.005              # floor of the adaptive timeout (USB full speed: ~1-3 ms RTT)
-LONG_REPLY_EXTRA_S = 0.03      # status / hello replies are 150-480 bytes: allow their transfer
-USE_CRC_HINT = True
-LONG_REPLIES = ("status", "hello", "help")
 MAX_RTO_S = 1.0
+LONG_REPLIES = ("status", "hello", "help")
+LONG_REPLY_EXTRA_S = 0.03      # their replies are 150-480 bytes: allow for the transfer
+# `err - CODE`: the board got a line it could not take a seq from (damaged in transit).
+SEQLESS_DAMAGE_CODES = ("E_CRC", "E_SYNTAX", "E_TOO_LONG")
 DEFAULT_WINDOW = 8             # frames in flight; must stay below the board's 16-entry history
 MAX_TRIES = 25                 # resends of the oldest frame in a row before the link is dead ...
 DEAD_AFTER_S = 3.0             # ... and only if the board has not answered anything for this long
@@ -124,6 +131,7 @@ class Link:
         self.hello: proto.Hello | None = None     # the board's latest hello
         self.telemetry: collections.deque = collections.deque(maxlen=TELEMETRY_BUFFER)
         self.events: collections.deque = collections.deque(maxlen=1000)   # Fault / Event lines
+        self.event_count = 0          # events ever received (self.events keeps the latest)
         self.on_async: Callable[[object], None] | None = None
         self._rx = bytearray()
         self._seq = 0                 # last seq used
@@ -204,7 +212,7 @@ class Link:
             if msg.seq is None:
                 # Unframed reply (to an unframed status), or E_CRC for a frame the board could
                 # not trust: a hint that one of ours was corrupted (see _handle_reply).
-                if isinstance(msg, proto.Ok) or msg.code == "E_CRC":
+                if isinstance(msg, proto.Ok) or msg.code in SEQLESS_DAMAGE_CODES:
                     self._replies.append(msg)
             else:
                 self._replies.append(msg)
@@ -216,6 +224,7 @@ class Link:
                 self._unframed_hello = msg
         elif isinstance(msg, (proto.Fault, proto.Event)):
             self.events.append(msg)
+            self.event_count += 1
             if self.on_async:
                 self.on_async(msg)
         elif isinstance(msg, proto.Corrupt):
@@ -230,6 +239,11 @@ class Link:
             self.warn(f"the board restarted (boot id {old.boot_id:08x} -> {hello.boot_id:08x}, "
                       f"reset cause {hello.reset_cause}): position is lost, home again")
         self.hello = hello
+
+    def events_since(self, count: int) -> list:
+        """Fault / Event lines received after `event_count` was `count`."""
+        new = self.event_count - count
+        return list(self.events)[-new:] if new > 0 else []
 
     def wait(self, duration: float) -> None:
         """Keep reading (telemetry, events) for `duration` seconds of port time."""
@@ -348,7 +362,7 @@ class Link:
 
     def _handle_reply(self, msg, pending, on_reply) -> None:
         if msg.seq is None:
-            if isinstance(msg, proto.Err) and msg.code == "E_CRC" and self._sent_log and USE_CRC_HINT:
+            if isinstance(msg, proto.Err) and msg.code in SEQLESS_DAMAGE_CODES and self._sent_log:
                 # Replies come back in send order, so this one most likely answers the oldest
                 # transmission not yet answered. If that is the latest copy of a frame in
                 # flight, resend from it now instead of waiting for the timeout. A wrong guess

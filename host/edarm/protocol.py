@@ -49,7 +49,8 @@ ERROR_CODES: dict[str, str] = {
     "E_ESTOP": "e-stop latched; clear first",
     "E_BUSY": "joint is homing or the queue is streaming",
     "E_QUEUE_FULL": "setpoint queue has no free slot",
-    "E_VALUE": "numeric argument outside its allowed range",
+    "E_VALUE": "argument outside its allowed range (or a queued segment faster than the speed limit, "
+               "or a move on a joint whose controller is off)",
 }
 
 JOINT_FAULTS: dict[int, str] = {
@@ -70,12 +71,13 @@ JOINT_FLAGS: dict[int, str] = {
     1 << 2: "SATURATED",
     1 << 3: "IN_DEADBAND",
     1 << 4: "AT_LIMIT",
+    1 << 5: "CURRENT_LIMITED",
 }
-CONTROLLERS = ("off", "adrc", "pd")
+CONTROLLERS = ("off", "adrc", "pd", "relay")
 HOMING_STATES = ("not_homed", "seeking", "backing_off", "approaching", "parking", "homed", "failed")
 RESET_CAUSES = ("power_on", "watchdog", "software", "user")
 UNFRAMED_COMMANDS = ("hello", "status", "help")
-COMMANDS = ("hello", "status", "help", "move", "step", "ctl", "pd", "home", "stop", "estop",
+COMMANDS = ("hello", "status", "help", "move", "step", "ctl", "pd", "relay", "home", "stop", "estop",
             "clear", "telem", "q", "qclear")
 
 GOLDEN_PATH = pathlib.Path(__file__).resolve().parents[2] / "tests" / "golden" / "protocol_vectors.txt"
@@ -171,7 +173,7 @@ class JointState:
     reference: int         # reference this tick (counts, rounded)
     drive: float           # applied drive -1..1
     current_a: float
-    controller: str        # off | adrc | pd
+    controller: str        # off | adrc | pd | relay
     homing: str            # one of HOMING_STATES
     faults: int            # JOINT_FAULTS bits
     flags: int             # JOINT_FLAGS bits

@@ -229,3 +229,23 @@ def test_warns_when_the_board_restarted_between_commands(capsys):
     rc, _, err = run(capsys, "--port", url, "info")
     assert rc == 0 and "restarted" not in err               # warned once
     protocol_sim.discard("host-reboot")
+
+
+def test_stream_refuses_bad_points_before_sending(homed_board):
+    from edarm.arm import connect
+    from edarm.errors import UsageError
+
+    with connect(homed_board) as arm:
+        fa0 = arm.status_raw().frames_applied
+        too_fast = [(0.01, {"base": 7000}), (0.01, {"base": 7100})]       # 10,000 counts/s
+        with pytest.raises(UsageError, match="speed limit"):
+            arm.stream(too_fast)
+        with pytest.raises(UsageError, match="setpoint 1: .*soft limits"):
+            arm.stream([(0.01, {"base": 7000}), (0.01, {"base": -5})])
+        with pytest.raises(UsageError, match="duration"):
+            arm.stream([(0.0, {"base": 7000})])
+        assert arm.status_raw().frames_applied == fa0                       # nothing was sent
+        here = arm.positions()["base"]
+        summary = arm.stream([(0.01, {"base": here + i}) for i in range(1, 201)])
+        assert summary["frames"] == 200 + summary["refused_probes"] and summary["retransmits"] == 0
+        assert abs(arm.positions()["base"] - (here + 200)) <= 1

@@ -183,6 +183,8 @@ def test_any_single_byte_change_is_detected(golden):
         for i in range(len(line)):
             damaged = bytearray(line)
             damaged[i] ^= rng.randrange(1, 256)
+            if bytes(damaged).upper() == line.upper() and i >= len(line) - 4:
+                continue   # a CRC digit in the other case: same value, accepted on purpose
             assert isinstance(P.parse_line(bytes(damaged)), (P.Corrupt, P.Unframed)), (line, i)
 
 

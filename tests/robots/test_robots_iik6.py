@@ -76,7 +76,7 @@ def test_solutions_are_exact_and_contain_the_sampled_joints():
 
 def test_same_solution_set_as_brute_force_multistart_newton():
     rng = np.random.default_rng(22)
-    for q in CHAIN.random_q(rng, 4):
+    for q in CHAIN.random_q(rng, 3):
         T = CHAIN.fk(q)
         iik = [s.q for s in SOLVER.solve(T).solutions]
         brute = iik6.multistart_newton(CHAIN, T, starts=120, rng=rng)

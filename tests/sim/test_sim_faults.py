@@ -30,6 +30,17 @@ def bridge_mode(emu, joint):
     return emu.plant.state.mode[emu.names.index(joint)]
 
 
+SAFE_STATE = {"OVERCURRENT": BRIDGE_COAST}  # every other joint fault brakes (docs/firmware.md)
+
+
+def overload_fault(emu, joint):
+    """A motor stalled at full drive: OVERCURRENT, unless the firmware's current limit keeps
+    the current under overcurrent_a, in which case the stall detector catches it."""
+    sup = emu.config.joint(joint).supervisor
+    limit = getattr(sup, "current_limit_a", None)
+    return "STALL" if limit is not None and limit < sup.overcurrent_a else "OVERCURRENT"
+
+
 def start_motion(client, joint, command, delta):
     pos = client.status().joint(joint).position
     reply = client.request(command, **{joint: pos + delta})
@@ -85,6 +96,18 @@ def test_sim_fault_encoder_reversed_during_move_is_following_error(sim_port):
     assert bridge_mode(emu, "base") == BRIDGE_BRAKE
 
 
+def test_sim_fault_encoder_reversed_during_step_ends_at_the_hard_stop(sim_port):
+    """A raw step has no following check: the joint runs the wrong way into its hard stop,
+    where the stall current latches OVERCURRENT (the firmware has no direction check)."""
+    port, client, emu = homed(sim_port, "shoulder")
+    emu.inject("encoder_reversed:shoulder")
+    start_motion(client, "shoulder", "step", 800)
+    line, dt = wait_fault(client, "shoulder", timeout=5.0)
+    assert line.name == overload_fault(emu, "shoulder")
+    assert emu.plant.counts("shoulder") == emu.plant.stops("shoulder")[1]
+    assert bridge_mode(emu, "shoulder") == SAFE_STATE.get(line.name, BRIDGE_BRAKE)
+
+
 def test_sim_fault_open_circuit_is_stall(sim_port):
     port, client, emu = homed(sim_port, "wrist_roll")
     emu.inject("open_circuit:wrist_roll")
@@ -96,16 +119,17 @@ def test_sim_fault_open_circuit_is_stall(sim_port):
     assert "STALL" in client.status().joint("wrist_roll").fault_names
 
 
-def test_sim_fault_jam_is_overcurrent_and_coasts(sim_port):
+def test_sim_fault_jam_is_an_overload_fault(sim_port):
     port, client, emu = homed(sim_port, "gripper")
     sup = emu.config.joint("gripper").supervisor
     emu.inject("jam:gripper")
     start_motion(client, "gripper", "step", 600)
     line, dt = wait_fault(client, "gripper")
     # full drive into a jammed joint draws the stall current (> overcurrent_a, < peak)
-    assert line.name == "OVERCURRENT"
-    assert dt <= sup.overcurrent_ms / 1000 + 0.05
-    assert bridge_mode(emu, "gripper") == BRIDGE_COAST
+    assert line.name == overload_fault(emu, "gripper")
+    bound = sup.overcurrent_ms if line.name == "OVERCURRENT" else sup.stall_ms + 100
+    assert dt <= bound / 1000 + 0.05
+    assert bridge_mode(emu, "gripper") == SAFE_STATE.get(line.name, BRIDGE_BRAKE)
 
 
 def test_sim_fault_torque_step_rejected_by_adrc(sim_port):
@@ -118,12 +142,12 @@ def test_sim_fault_torque_step_rejected_by_adrc(sim_port):
     assert abs(js.position - hold) <= 1  # the observer's z3 takes the disturbance
 
 
-def test_sim_fault_large_torque_step_is_overcurrent(sim_port):
+def test_sim_fault_large_torque_step_latches_a_fault(sim_port):
     port, client, emu = homed(sim_port, "base")
-    emu.inject("torque_step:base,nm=400")  # beyond what the motor can hold
+    emu.inject("torque_step:base,nm=400")  # beyond what the motor can hold: back-driven
     line, dt = wait_fault(client, "base")
-    assert line.name == "OVERCURRENT"
-    assert bridge_mode(emu, "base") == BRIDGE_COAST
+    assert line.name in ("OVERCURRENT", "STALL")
+    assert bridge_mode(emu, "base") == SAFE_STATE.get(line.name, BRIDGE_BRAKE)
 
 
 def sine_error(sim_port, controller):

@@ -8,8 +8,8 @@
 
 namespace edarm { namespace gains {
 
-#define EDARM_CONFIG_HASH "0d6f646c"
-static const uint32_t kConfigHash = 0x0d6f646cu;
+#define EDARM_CONFIG_HASH "4b7114d3"
+static const uint32_t kConfigHash = 0x4b7114d3u;
 static const uint8_t  kJointCount = 6;
 static const float    kSamplePeriodS = 0.001f;
 static const uint16_t kSampleRateHz = 1000;
@@ -38,7 +38,8 @@ struct PdGains   { float kp, td, kd_discrete; };   // kd_discrete = kp*td/T
 struct MotionLimits { float max_speed_cps, max_accel_cps2; };
 struct SupervisorLimits { int32_t following_error_counts; float stall_drive; uint16_t stall_ms;
                           int32_t stall_min_counts; int32_t encoder_jump_counts;
-                          float overcurrent_a; uint16_t overcurrent_ms; float peak_current_a; };
+                          float overcurrent_a; uint16_t overcurrent_ms; float peak_current_a;
+                          uint16_t peak_ms; float current_limit_a; };
 struct HomingParams { int8_t direction; int32_t switch_counts; float seek_cps, slow_cps;
                       int32_t backoff_counts, park_counts; uint32_t timeout_ms; };
 struct JointConfig { const char *name; char motor; int32_t encoder_min, encoder_max, soft_min, soft_max;
@@ -58,7 +59,7 @@ static const JointConfig kJoints[kJointCount] = {
             {0.0f, 0.0f, 0.0f} } },
         { 0.008f, 0.015f, 0.12f },
         { 1200.0f, 20000.0f },
-        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f },
+        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f, 3, 1.8f },
         { -1, -30, 1000.0f, 100.0f, 150, 7500, 30000u }
     },
     // [1] shoulder: motor E, deg; ADRC tustin, w0 = 150 rad/s, wc = 15 rad/s, b0 = 50000 counts/s^2,
@@ -73,7 +74,7 @@ static const JointConfig kJoints[kJointCount] = {
             {0.0f, 0.0f, 0.0f} } },
         { 0.008f, 0.015f, 0.12f },
         { 1200.0f, 20000.0f },
-        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f },
+        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f, 3, 1.8f },
         { -1, -30, 600.0f, 100.0f, 150, 1000, 20000u }
     },
     // [2] elbow: motor D, deg; ADRC tustin, w0 = 150 rad/s, wc = 15 rad/s, b0 = 50000 counts/s^2,
@@ -88,7 +89,7 @@ static const JointConfig kJoints[kJointCount] = {
             {0.0f, 0.0f, 0.0f} } },
         { 0.008f, 0.015f, 0.12f },
         { 1200.0f, 20000.0f },
-        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f },
+        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f, 3, 1.8f },
         { -1, -30, 600.0f, 100.0f, 150, 1700, 20000u }
     },
     // [3] wrist_pitch: motor C, deg; ADRC tustin, w0 = 150 rad/s, wc = 15 rad/s, b0 = 50000 counts/s^2,
@@ -103,7 +104,7 @@ static const JointConfig kJoints[kJointCount] = {
             {0.0f, 0.0f, 0.0f} } },
         { 0.008f, 0.015f, 0.12f },
         { 1200.0f, 20000.0f },
-        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f },
+        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f, 3, 1.8f },
         { -1, -30, 600.0f, 100.0f, 150, 2250, 20000u }
     },
     // [4] wrist_roll: motor B, deg; ADRC tustin, w0 = 150 rad/s, wc = 15 rad/s, b0 = 50000 counts/s^2,
@@ -118,7 +119,7 @@ static const JointConfig kJoints[kJointCount] = {
             {0.0f, 0.0f, 0.0f} } },
         { 0.008f, 0.015f, 0.12f },
         { 1200.0f, 20000.0f },
-        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f },
+        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f, 3, 1.8f },
         { -1, -30, 600.0f, 100.0f, 150, 3115, 20000u }
     },
     // [5] gripper: motor A, mm; ADRC tustin, w0 = 150 rad/s, wc = 15 rad/s, b0 = 50000 counts/s^2,
@@ -133,7 +134,7 @@ static const JointConfig kJoints[kJointCount] = {
             {0.0f, 0.0f, 0.0f} } },
         { 0.008f, 0.015f, 0.12f },
         { 800.0f, 10000.0f },
-        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f },
+        { 300, 0.5f, 300, 2, 50, 2.0f, 100, 3.0f, 3, 1.8f },
         { -1, -30, 400.0f, 80.0f, 100, 750, 20000u }
     }
 };

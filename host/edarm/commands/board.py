@@ -164,13 +164,16 @@ def parse_assignments(items) -> dict[str, float]:
 
 
 def cmd_move(args) -> int:
+    from ..arm import check_targets
+
     targets = parse_assignments(args.targets)
     unit = "units" if args.deg else "counts"
+    counts = check_targets(load_local_config(args), targets, unit)   # refuse before opening the port
     with open_arm(args) as arm:
         with progress(1, "moving", want_progress(args) and args.wait, unit=" counts") as bar:
             final = arm.move(targets, unit=unit, wait=args.wait, timeout=args.timeout, progress=bar)
         positions = final if final is not None else None
-    result = {"targets": {n: arm._counts(n, v, unit) for n, v in targets.items()}, "waited": bool(args.wait)}
+    result = {"targets": counts, "waited": bool(args.wait)}
     if positions is not None:
         result["positions"] = {n: positions[n] for n in targets}
         result["errors_counts"] = {n: result["targets"][n] - positions[n] for n in targets}

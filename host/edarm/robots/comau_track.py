@@ -140,7 +140,7 @@ class ComauTrackClik:
             qdot_p = qdot_p + g.kc * (N @ (Jc * ec[..., None])[..., None])[..., 0]
         qdot_o = g.ko * self.stage2_rate(frames, s_d, a_d)
         return np.concatenate([qdot_p, qdot_o], axis=-1), {"sigma_min": smin, "lambda": lam,
-                                                          "stage1_error": e}
+                                                          "stage1_error": e, "frames": frames}
 
     # ------------------------------------------------------------------ solvers
     def solve_batch(self, T_targets, q_seeds, tol=1e-5, max_iter=500, restarts=0, rng=None):
@@ -200,18 +200,20 @@ class ComauTrackClik:
         for k in range(n):
             t = k * g.dt
             T_d, Tdot_d = pose_fn(t)
-            T = self.chain.fk(q)
-            log["t"][k] = t
-            log["q"][k] = q
-            log["ea_p"][k] = np.linalg.norm(T_d[:3, 3] - T[:3, 3])
-            # Paper's algorithm orientation error ½(n × n_d + s × s_d + a × a_d).
-            log["ea_o"][k] = np.linalg.norm(0.5 * sum(np.cross(T[:3, j], T_d[:3, j]) for j in range(3)))
             constraint = None
             if constraint_fn is not None:
                 Jc, ec = constraint_fn(t, q)
                 constraint = (Jc, np.asarray(ec))
                 log["e_c"][k] = ec
             qdot, info = self.step(q, T_d, Tdot_d, constraint, damped)
+            T = info["frames"][-1] @ self.chain.tool
+            log["t"][k] = t
+            log["q"][k] = q
+            log["ea_p"][k] = np.linalg.norm(T_d[:3, 3] - T[:3, 3])
+            # Paper's algorithm orientation error ½(n × n_d + s × s_d + a × a_d).
+            log["ea_o"][k] = np.linalg.norm(0.5 * (np.cross(T[:3, 0], T_d[:3, 0])
+                                                   + np.cross(T[:3, 1], T_d[:3, 1])
+                                                   + np.cross(T[:3, 2], T_d[:3, 2])))
             log["qdot"][k] = qdot
             log["sigma_min"][k] = info["sigma_min"]
             log["lambda"][k] = info["lambda"]

@@ -160,33 +160,39 @@ def demo_iik6(out: pathlib.Path, n_compare: int = 200, seed: int = 3):
     plt = _pyplot()
     solver = iik6.IIK6Solver()
     ch = solver.chain
-    qa = np.array([0.3, -0.6, 0.4, 1.0, 0.5, 0.2])
-    qb = np.array([1.2, 0.1, -0.3, 0.6, -0.4, 1.0])
-    Ta, Tb = ch.fk(qa), ch.fk(qb)
     from .comau_track import straight_line
-    line = straight_line(Ta, Tb, 1.0)
+    qa = np.array([0.3, -0.6, 0.4, 1.0, 0.5, 0.2])
+    # Path A stays on one branch. Path B passes close to a singularity (σmin ≈ 0.003): the
+    # joints race, the followed branch merges with another and ends, and later the nearest
+    # one leaves the limits. Steps over 10° are marked.
+    ends = {"A": np.array([1.0, -0.2, 0.2, 0.5, 0.9, 1.0]),
+            "B": np.array([1.2, 0.1, -0.3, 0.6, -0.4, 1.0])}
     s = np.linspace(0, 1, 60)
-    poses = [line(t)[0] for t in s]
-    counts = [len(solver.solve(T).solutions) for T in poses]
-    path = iik6.path_solutions(solver, poses, qa)
-    fig, ax = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for j in range(6):
-        ax[0].plot(s, np.degrees(path[:, j]), label=f"θ{j + 1}")
-    ax[0].set_ylabel("joint [deg]")
-    ax[0].legend(ncol=6, fontsize=8)
-    ax[0].set_title("IIK along a straight line: nearest in-limit solution to the previous one\n"
-                    "(dotted: the followed branch ends, the nearest remaining one is far)", fontsize=10)
-    # Where the followed branch merges with another one (a singularity) or leaves the
-    # limits, the nearest remaining solution is far away: mark those jumps.
-    steps = np.degrees(np.abs(wrap_angle(np.diff(path, axis=0))).max(axis=1))
-    jumps = np.nonzero(steps > 10.0)[0]
-    for k in jumps:
-        for a in ax:
-            a.axvline(0.5 * (s[k] + s[k + 1]), color="grey", ls=":", lw=1)
-    ax[1].step(s, counts, where="mid")
-    ax[1].set_ylabel("solutions found")
-    ax[1].set_xlabel("path parameter")
-    for a in ax:
+    fig, ax = plt.subplots(2, 2, figsize=(12, 6), sharex=True)
+    path_info = {}
+    for col, (label, qb) in enumerate(ends.items()):
+        line = straight_line(ch.fk(qa), ch.fk(qb), 1.0)
+        poses = [line(t)[0] for t in s]
+        counts = [len(solver.solve(T).solutions) for T in poses]
+        path = iik6.path_solutions(solver, poses, qa)
+        steps = np.degrees(np.abs(wrap_angle(np.diff(path, axis=0))).max(axis=1))
+        jumps = np.nonzero(steps > 10.0)[0]
+        for j in range(6):
+            ax[0, col].plot(s, np.degrees(path[:, j]), label=f"θ{j + 1}")
+        for k in jumps:
+            for a in ax[:, col]:
+                a.axvline(0.5 * (s[k] + s[k + 1]), color="grey", ls=":", lw=1)
+        ax[0, col].set_title(f"path {label}: nearest in-limit solution to the previous one"
+                             + (" (dotted: step > 10°)" if len(jumps) else ""), fontsize=10)
+        ax[1, col].step(s, counts, where="mid")
+        ax[1, col].set_xlabel("path parameter")
+        path_info[label] = {"end_q": qb.tolist(), "solution_counts": counts,
+                            "max_step_deg": float(steps.max()),
+                            "jumps_deg": steps[jumps].tolist()}
+    ax[0, 0].set_ylabel("joint [deg]")
+    ax[1, 0].set_ylabel("solutions found")
+    ax[0, 0].legend(ncol=6, fontsize=8)
+    for a in ax.ravel():
         a.grid(alpha=0.3)
     fig.tight_layout()
     _save_fig(fig, out / "iik6_path.png")
@@ -216,7 +222,7 @@ def demo_iik6(out: pathlib.Path, n_compare: int = 200, seed: int = 3):
     _save_fig(fig, out / "iik6_vs_newton.png")
     plt.close(fig)
     return {"files": ["iik6_path.png", "iik6_vs_newton.png"], "params": vars(solver.params),
-            "path_solution_counts": counts, "path_jumps_deg": steps[jumps].tolist(),
+            "paths": path_info,
             "compare": {"poses": n_compare, "iik_mean_ms": 1e3 * float(np.mean(t_iik)),
                         "newton_mean_ms": 1e3 * float(np.mean(t_newton)),
                         "iik_mean_solutions": float(np.mean(n_iik)),

@@ -114,6 +114,8 @@ class SupervisorConfig:
     overcurrent_a: float
     overcurrent_ms: int
     peak_current_a: float
+    peak_ms: int
+    current_limit_a: float
 
 
 @dataclass(frozen=True)
@@ -389,9 +391,13 @@ def _supervisor(r: _Reader) -> SupervisorConfig:
         overcurrent_a=r.number("overcurrent_a", positive=True),
         overcurrent_ms=r.integer("overcurrent_ms", lo=1, hi=U16),
         peak_current_a=r.number("peak_current_a", positive=True),
+        peak_ms=r.integer("peak_ms", lo=1, hi=U16),
+        current_limit_a=r.number("current_limit_a", positive=True),
     )
     if s.peak_current_a < s.overcurrent_a:
         r.fail("peak_current_a", f"must be >= overcurrent_a ({s.overcurrent_a:g}), got {s.peak_current_a:g}")
+    if s.current_limit_a > s.overcurrent_a:
+        r.fail("current_limit_a", f"must be <= overcurrent_a ({s.overcurrent_a:g}), got {s.current_limit_a:g}")
     return s
 
 

@@ -68,7 +68,8 @@ def _joint_block(cfg: Config, index: int, d: JointDesign) -> str:
         f"        {{ {f32(d.pd_kp)}, {f32(d.pd_td)}, {f32(d.pd_kd_discrete)} }},",
         f"        {{ {f32(m.max_speed_cps)}, {f32(m.max_accel_cps2)} }},",
         f"        {{ {s.following_error_counts}, {f32(s.stall_drive)}, {s.stall_ms}, {s.stall_min_counts},"
-        f" {s.encoder_jump_counts}, {f32(s.overcurrent_a)}, {s.overcurrent_ms}, {f32(s.peak_current_a)} }},",
+        f" {s.encoder_jump_counts}, {f32(s.overcurrent_a)}, {s.overcurrent_ms}, {f32(s.peak_current_a)},"
+        f" {s.peak_ms}, {f32(s.current_limit_a)} }},",
         f"        {{ {h.direction}, {h.switch_counts}, {f32(h.seek_cps)}, {f32(h.slow_cps)}, {h.backoff_counts},"
         f" {h.park_counts}, {h.timeout_ms}u }}",
         "    }",
@@ -121,7 +122,8 @@ struct PdGains   {{ float kp, td, kd_discrete; }};   // kd_discrete = kp*td/T
 struct MotionLimits {{ float max_speed_cps, max_accel_cps2; }};
 struct SupervisorLimits {{ int32_t following_error_counts; float stall_drive; uint16_t stall_ms;
                           int32_t stall_min_counts; int32_t encoder_jump_counts;
-                          float overcurrent_a; uint16_t overcurrent_ms; float peak_current_a; }};
+                          float overcurrent_a; uint16_t overcurrent_ms; float peak_current_a;
+                          uint16_t peak_ms; float current_limit_a; }};
 struct HomingParams {{ int8_t direction; int32_t switch_counts; float seek_cps, slow_cps;
                       int32_t backoff_counts, park_counts; uint32_t timeout_ms; }};
 struct JointConfig {{ const char *name; char motor; int32_t encoder_min, encoder_max, soft_min, soft_max;
