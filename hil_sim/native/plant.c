@@ -641,12 +641,10 @@ static int64_t run_loop(plant *pl, const plant_board *board, plant_link *link, i
             memset(&act, 0, sizeof(act));
             board->tick(board->sil, &sens, &act);
             apply_actuators(pl, &act);
-        } else if (board && board->sil == NULL && board->tick == NULL && board->receive == NULL) {
-            /* plant alone: the manual actuator command */
-            apply_actuators(pl, &pl->manual);
         } else {
-            memset(&act, 0, sizeof(act));  /* board not running (boot loader): bridges coast */
-            apply_actuators(pl, &act);
+            /* no board (plant alone, or the boot loader): the manual command, which the
+             * emulator leaves at coast */
+            apply_actuators(pl, &pl->manual);
         }
         plant_period(pl);
         if (have_board && board->probe && pl->log) {

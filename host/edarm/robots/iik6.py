@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .chain import (DHLink, IKResult, IKSolution, SerialChain, evaluate_solutions, newton_ik,
-                    pose_error, wrap_angle, wrap_into_limits)
+                    pose_error, pose_error_vector, wrap_angle, wrap_into_limits)
 
 DEG = math.pi / 180.0
 
@@ -119,15 +119,23 @@ class IIK6Solver:
             sg = sign[epi, eb, ext]
             t_ext = self._golden_extremum(grid1[ext - 1], grid1[ext + 1], D[epi], E[epi], ebf, sg)
             f_ext, _ = self._error_function(t_ext, D[epi], E[epi], ebf)
-            split = np.sign(f_ext) != sg
+            # A tangent (double) root touches zero without crossing: keep it as it is
+            # (this is where two solutions merge, e.g. θ4 = 0).
+            touch = np.abs(f_ext) < 1e-10 * scale
+            tangent = (epi[touch], t_ext[touch], ebf[touch])
+            split = (np.sign(f_ext) != sg) & ~touch
             ext, t_ext, ebf, epi = ext[split], t_ext[split], ebf[split], epi[split]
             lo += [grid1[ext - 1], t_ext]
             hi += [t_ext, grid1[ext + 1]]
             bb += [ebf, ebf]
             pp += [epi, epi]
+        else:
+            tangent = (np.zeros(0, int), np.zeros(0), np.zeros(0))
         lo, hi, bb, pp = (np.concatenate(x) for x in (lo, hi, bb, pp))
+        t_pp, t_t1, t_bb = tangent
+        _, t_t2 = self._error_function(t_t1, D[t_pp], E[t_pp], t_bb)
         if not lo.size:
-            return pp, lo, hi
+            return t_pp, t_t1, t_t2
         Dp, Ep = D[pp], E[pp]
         flo, _ = self._error_function(lo, Dp, Ep, bb)
         for _ in range(self.bisect_iters):
@@ -146,7 +154,8 @@ class IIK6Solver:
         fr, t2 = self._error_function(hi, Dp, Ep, bb)
         # A sign change across a branch discontinuity is not a root: |‖E‖| stays large.
         good = np.abs(fr) < 1e-9 * scale
-        return pp[good], hi[good], t2[good]
+        return (np.concatenate([pp[good], t_pp]), np.concatenate([hi[good], t_t1]),
+                np.concatenate([t2[good], t_t2]))
 
     def _golden_extremum(self, a, b, D, E, branch, sign):
         """Vectorised golden-section search for the minimum of sign·‖E‖ on [a, b]."""
@@ -197,6 +206,21 @@ class IIK6Solver:
             out.append(wrap_angle(q))
         return np.concatenate(out), np.concatenate([np.ones(M, bool), ~free])
 
+    def _polish(self, Q, targets, steps=3):
+        """A few Gauss-Newton steps on candidates that are close but not exact (roots near
+        a tangency are only found to ~1e-8 rad); exact ones are left untouched."""
+        Q = np.array(Q, dtype=float)
+        for _ in range(steps):
+            T, J = self.chain.fk_jacobian(Q)
+            ep, eo = pose_error(T, targets)
+            fix = (np.maximum(ep, eo) > 1e-13) & (np.maximum(ep, eo) < 1e-3)
+            if not fix.any():
+                break
+            e = pose_error_vector(T[fix], targets[fix])
+            Q[fix] += \
+                np.einsum("mij,mj->mi", np.linalg.pinv(J[fix], rcond=1e-10), e)
+        return Q
+
     def solve_batch(self, Ts, q_prev=None, tol=1e-7) -> list[IKResult]:
         """Every solution for each pose in Ts (N, 4, 4); q_prev (N, 6) only supplies θ3 when
         it is free (wrist point on the joint-3 axis)."""
@@ -212,7 +236,8 @@ class IIK6Solver:
         cand, keep = self._complete(t1, t2, Ts[pp], free3)
         owner = np.concatenate([pp, pp])
         cand, owner = cand[keep], owner[keep]
-        Q = wrap_into_limits(self.chain, cand)
+        Q = self._polish(cand, Ts[owner])
+        Q = wrap_into_limits(self.chain, Q)
         ep, eo = pose_error(self.chain.fk(Q), Ts[owner])
         good = (ep <= tol) & (eo <= tol)
         Q, owner, ep, eo = Q[good], owner[good], ep[good], eo[good]
