@@ -152,7 +152,15 @@ class Emulator:
         self._log_path = None
         if log_path:
             self.open_log(log_path)
-        self._boot(RESET_POWER_ON)
+        try:
+            self._boot(RESET_POWER_ON)
+        except SimError:
+            self.plant.log_close()  # leave no half-written log behind
+            if self._log_path is not None:
+                partial = pathlib.Path(self._log_path)
+                partial.with_name(partial.name + ".partial").unlink(missing_ok=True)
+                self._log_path = None
+            raise
         for f in fault_list:
             self.schedule_fault(f)
 

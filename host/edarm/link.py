@@ -140,6 +140,7 @@ class Link:
         self._sent_log: collections.deque = collections.deque()   # (seq, tx_id) in send order
         self._replies: collections.deque = collections.deque()    # framed replies not yet consumed
         self._unframed_hello: proto.Hello | None = None
+        self._restarted = False       # a hello with a new boot id arrived: resynchronise
 
     # ------------------------------------------------------------------ open / close
 
@@ -238,6 +239,9 @@ class Link:
             self.stats.board_resets += 1
             self.warn(f"the board restarted (boot id {old.boot_id:08x} -> {hello.boot_id:08x}, "
                       f"reset cause {hello.reset_cause}): position is lost, home again")
+            # Its sequence numbers started over: frames in flight are lost (the exchange in
+            # progress fails) and the next exchange opens a new session with hello.
+            self._restarted = True
         self.hello = hello
 
     def events_since(self, count: int) -> list:
@@ -290,7 +294,7 @@ class Link:
 
     def exchange(self, source: Callable[[int], tuple | None] | Iterable, *,
                  on_reply: Callable[[object, object], None] | None = None,
-                 window: int | None = None, timeout: float | None = None) -> None:
+                 window: int | None = None, timeout: float | None = None, resync: bool = True) -> None:
         """Send frames with go-back-N until `source` is exhausted and every frame is answered.
 
         source: an iterable of (command, args, tag) tuples, or a callable
@@ -308,6 +312,8 @@ class Link:
             def source(_n, _it=it):
                 return next(_it, Link.DONE)
 
+        if self._restarted and resync:
+            self.handshake()
         pending: collections.deque[_Frame] = collections.deque()
         # Congestion window (AIMD): halve on every loss, grow by one frame per window of clean
         # replies. On a clean link it sits at `window`; on a noisy one go-back-N resends
@@ -337,6 +343,9 @@ class Link:
                 continue
 
             self.pump()
+            if self._restarted and pending and resync:
+                raise LinkError(f"the board restarted while '{pending[0].command}' was in flight "
+                                "(boot id changed): not known to be applied; home again")
             while self._replies and pending:
                 self._handle_reply(self._replies.popleft(), pending, on_reply)
 
@@ -433,7 +442,7 @@ class Link:
         `check`. A reply lost but acknowledged cannot happen here (one frame in flight)."""
         result = []
         self.exchange([(command, args, None)], on_reply=lambda _t, r: result.append(r),
-                      window=1, timeout=timeout)
+                      window=1, timeout=timeout, resync=command != "hello")
         reply = result[0]
         if check and isinstance(reply, proto.Err):
             raise board_error(command, reply)
@@ -441,6 +450,7 @@ class Link:
 
     def handshake(self, timeout: float = 5.0) -> proto.Hello:
         """Framed hello: resynchronises the board's sequence numbers (a new session)."""
+        self._restarted = False
         started = self.clock()
         while True:
             try:
@@ -452,6 +462,7 @@ class Link:
                 continue
             if not isinstance(reply, proto.Hello):
                 raise LinkError(f"unexpected reply to hello: {reply!r}")
+            self._restarted = False
             return reply
 
     def unframed_hello(self, timeout: float = 2.0) -> proto.Hello:

@@ -63,6 +63,13 @@ class SilPort:
         self.buf = ctypes.create_string_buffer(4096)
         self.is_open = True
 
+    def reset(self, boot_id: int) -> None:
+        """The board restarts (reset button): new boot id, sequence numbers start over."""
+        self.lib.edarm_sil_destroy(self.sil)
+        self.sil = self.lib.edarm_sil_create(boot_id, 3)
+        assert self.sil, "no free SIL slot"
+        self.to_board.clear()
+
     def clock(self) -> float:
         return self.ticks * self.period
 

@@ -124,7 +124,8 @@ def test_port_that_vanishes_and_returns_is_reopened(silport):
 def test_reconnect_to_a_restarted_board_is_refused(silport):
     first, second = silport(boot_id=1), silport(boot_id=2)
     ports = [first]
-    link = Link("silport", open_port=lambda url, baudrate: ports[-1])
+    warned = []
+    link = Link("silport", open_port=lambda url, baudrate: ports[-1], warn=warned.append)
     link.open()
     link.handshake()
     ports.append(second)
@@ -135,6 +136,7 @@ def test_reconnect_to_a_restarted_board_is_refused(silport):
     first.read = gone
     with pytest.raises(LinkError, match="restarted"):
         link.request("status")
+    assert warned and "restarted" in warned[0]
 
 
 def test_spontaneous_hello_with_new_boot_id_warns(silport):
@@ -159,3 +161,18 @@ def test_telemetry_is_demultiplexed_into_the_buffer(silport):
     assert 15 <= n <= 25                  # 100 Hz for 0.2 s of virtual time
     ticks = [t.tick for t in link.telemetry]
     assert ticks == sorted(ticks)
+
+
+def test_board_restart_fails_the_frame_in_flight_then_resynchronises(silport):
+    port = silport(boot_id=0x10)
+    warnings = []
+    link = open_link(port, warn=warnings.append)
+    link.request("status")
+    port.reset(boot_id=0x20)
+    with pytest.raises(LinkError, match="restarted"):
+        link.request("ctl", "base", "pd")
+    assert warnings and "00000010 -> 00000020" in warnings[0]
+    st = link.request("status").status()        # a new session: works again
+    assert link.hello.boot_id == 0x20 and st.frames_applied == 0
+    link.request("ctl", "base", "pd")
+    assert link.request("status").status().frames_applied == 1

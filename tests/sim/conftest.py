@@ -1,6 +1,7 @@
 """Fixtures for the emulator tests (tests/sim)."""
 
 import pathlib
+import shutil
 import sys
 
 import pytest
@@ -8,6 +9,20 @@ import pytest
 # the shared protocol test client (tests/sim/sim_test_client.py); --import-mode=importlib
 # does not put test folders on sys.path
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+
+_HERE = pathlib.Path(__file__).resolve().parent
+_MISSING = [tool for tool in ("cc", "make", "g++") if shutil.which(tool) is None]
+
+
+def pytest_collection_modifyitems(config, items):
+    """The emulator compiles its plant (cc) and the firmware SIL (make, g++)."""
+    if not _MISSING:
+        return
+    skip = pytest.mark.skip(reason=f"emulator tests need {', '.join(_MISSING)}: "
+                                   "install gcc, g++ and make (Debian: apt-get install build-essential)")
+    for item in items:
+        if _HERE in pathlib.Path(str(item.fspath)).resolve().parents:
+            item.add_marker(skip)
 
 from edarm_codegen.config import load_config
 from hil_sim.params import load_params

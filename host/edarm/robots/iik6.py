@@ -121,9 +121,9 @@ class IIK6Solver:
             f_ext, _ = self._error_function(t_ext, D[epi], E[epi], ebf)
             # A tangent (double) root touches zero without crossing: keep it as it is
             # (this is where two solutions merge, e.g. θ4 = 0).
-            touch = np.abs(f_ext) < 1e-10 * scale
+            split = np.sign(f_ext) != sg
+            touch = (np.abs(f_ext) < 1e-10 * scale) & ~split
             tangent = (epi[touch], t_ext[touch], ebf[touch])
-            split = (np.sign(f_ext) != sg) & ~touch
             ext, t_ext, ebf, epi = ext[split], t_ext[split], ebf[split], epi[split]
             lo += [grid1[ext - 1], t_ext]
             hi += [t_ext, grid1[ext + 1]]
@@ -138,24 +138,40 @@ class IIK6Solver:
             return t_pp, t_t1, t_t2
         Dp, Ep = D[pp], E[pp]
         flo, _ = self._error_function(lo, Dp, Ep, bb)
-        for _ in range(self.bisect_iters):
-            mid = 0.5 * (lo + hi)
-            fm, _ = self._error_function(mid, Dp, Ep, bb)
-            left = np.sign(fm) == np.sign(flo)
-            lo, flo, hi = np.where(left, mid, lo), np.where(left, fm, flo), np.where(left, hi, mid)
-        fhi, _ = self._error_function(hi, Dp, Ep, bb)
-        for _ in range(3):                           # secant polish inside the bracket
-            with np.errstate(divide="ignore", invalid="ignore"):
-                cand = hi - fhi * (hi - lo) / (fhi - flo)
-            cand = np.where(np.isfinite(cand), cand, hi)   # converged: f equal
-            lo, flo = hi, fhi
-            hi = cand
-            fhi, _ = self._error_function(hi, Dp, Ep, bb)
-        fr, t2 = self._error_function(hi, Dp, Ep, bb)
+        lo, hi, flo = self._bisect(lo, hi, flo, Dp, Ep, bb, self.bisect_iters)
+        t1 = self._secant(lo, hi, flo, Dp, Ep, bb)
+        fr, t2 = self._error_function(t1, Dp, Ep, bb)
+        # Where θ2(θ1) turns steeply (eq. 1 nearly degenerate) three secant steps are not
+        # enough: finish those brackets by bisection to machine precision instead.
+        slow = ~(np.abs(fr) < 1e-9 * scale)
+        if slow.any():
+            lo_s, hi_s, _ = self._bisect(lo[slow], hi[slow], flo[slow], Dp[slow], Ep[slow],
+                                         bb[slow], 36)
+            t1[slow] = 0.5 * (lo_s + hi_s)
+            fr[slow], t2[slow] = self._error_function(t1[slow], Dp[slow], Ep[slow], bb[slow])
         # A sign change across a branch discontinuity is not a root: |‖E‖| stays large.
         good = np.abs(fr) < 1e-9 * scale
-        return (np.concatenate([pp[good], t_pp]), np.concatenate([hi[good], t_t1]),
+        return (np.concatenate([pp[good], t_pp]), np.concatenate([t1[good], t_t1]),
                 np.concatenate([t2[good], t_t2]))
+
+    def _bisect(self, lo, hi, flo, D, E, branch, iters):
+        for _ in range(iters):
+            mid = 0.5 * (lo + hi)
+            fm, _ = self._error_function(mid, D, E, branch)
+            left = np.sign(fm) == np.sign(flo)
+            lo, flo, hi = np.where(left, mid, lo), np.where(left, fm, flo), np.where(left, hi, mid)
+        return lo, hi, flo
+
+    def _secant(self, lo, hi, flo, D, E, branch, steps=3):
+        fhi, _ = self._error_function(hi, D, E, branch)
+        x0, f0, x1, f1 = lo, flo, hi, fhi
+        for _ in range(steps):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
+            x2 = np.where(np.isfinite(x2), x2, x1)        # converged: f equal
+            x0, f0, x1 = x1, f1, x2
+            f1, _ = self._error_function(x1, D, E, branch)
+        return x1
 
     def _golden_extremum(self, a, b, D, E, branch, sign):
         """Vectorised golden-section search for the minimum of sign·‖E‖ on [a, b]."""
@@ -206,6 +222,43 @@ class IIK6Solver:
             out.append(wrap_angle(q))
         return np.concatenate(out), np.concatenate([np.ones(M, bool), ~free])
 
+    def _degenerate_roots(self, D, a, near=1e-4):
+        """(pose index, θ1, θ2) where eq. 1 degenerates: B(θ1) on the approach line through
+        D, so B, D, E are collinear and every θ2 is coplanar (the θ3 = 0 family). θ2 then
+        comes from eq. 2 alone. Poses whose line passes within `near` of the crank circle
+        are included too; the Gauss-Newton polish finishes them."""
+        p = self.params
+        out = ([], [], [])
+        for i in range(len(D)):
+            th1 = []
+            if abs(a[i, 2]) > 1e-9:
+                t = (p.l1 - D[i, 2]) / a[i, 2]
+                X = D[i] + t * a[i]
+                if abs(math.hypot(X[0], X[1]) - p.l2) < near:
+                    th1.append(math.atan2(X[1], X[0]))
+            elif abs(D[i, 2] - p.l1) < near:          # line in the crank plane: 0-2 crossings
+                u = a[i, :2] / np.linalg.norm(a[i, :2])
+                b = D[i, :2] @ u
+                disc = b * b - (D[i, :2] @ D[i, :2] - p.l2 ** 2)
+                if disc >= -near:
+                    for sgn in (1.0, -1.0):
+                        X = D[i, :2] + (-b + sgn * math.sqrt(max(disc, 0.0))) * u
+                        th1.append(math.atan2(X[1], X[0]))
+            for t1 in th1:
+                c1, s1 = math.cos(t1), math.sin(t1)
+                v = D[i] - np.array([p.l2 * c1, p.l2 * s1, p.l1])
+                k = (v @ v + p.l3 ** 2 - p.l4 ** 2) / (2 * p.l3)
+                alpha, beta = c1 * v[0] + s1 * v[1], -v[2]   # v·z3 = α c2 + β s2
+                R = math.hypot(alpha, beta)
+                if R < 1e-12 or abs(k) > R * (1 + 1e-6):
+                    continue
+                psi, delta = math.atan2(beta, alpha), math.acos(max(-1.0, min(1.0, k / R)))
+                for t2 in (psi + delta, psi - delta):
+                    out[0].append(i)
+                    out[1].append(t1)
+                    out[2].append(t2)
+        return np.array(out[0], dtype=int), np.array(out[1]), np.array(out[2])
+
     def _polish(self, Q, targets, steps=3):
         """A few Gauss-Newton steps on candidates that are close but not exact (roots near
         a tangency are only found to ~1e-8 rad); exact ones are left untouched."""
@@ -217,8 +270,7 @@ class IIK6Solver:
             if not fix.any():
                 break
             e = pose_error_vector(T[fix], targets[fix])
-            Q[fix] += \
-                np.einsum("mij,mj->mi", np.linalg.pinv(J[fix], rcond=1e-10), e)
+            Q[fix] += np.einsum("mij,mj->mi", np.linalg.pinv(J[fix], rcond=1e-10), e)
         return Q
 
     def solve_batch(self, Ts, q_prev=None, tol=1e-7) -> list[IKResult]:
@@ -229,6 +281,8 @@ class IIK6Solver:
         E = Ts[:, :3, 3]
         D = E + self.params.l5 * Ts[:, :3, 2]
         pp, t1, t2 = self._roots(D, E)
+        dp, d1, d2 = self._degenerate_roots(D, Ts[:, :3, 2])
+        pp, t1, t2 = np.concatenate([pp, dp]), np.concatenate([t1, d1]), np.concatenate([t2, d2])
         results = [IKResult([], solver=self.name, info={"roots": 0}) for _ in range(N)]
         if not pp.size:
             return results
