@@ -199,7 +199,8 @@ def cmd_info(args) -> int:
 
 def cmd_faults(args) -> int:
     from . import faults
-    print(faults.__doc__.strip())
+    doc = faults.__doc__
+    print(doc[doc.index("Grammar"):].strip())
     return EXIT_OK
 
 

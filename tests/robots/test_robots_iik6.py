@@ -155,3 +155,17 @@ def test_printed_eq1_s3_theta5_theta6_hold_with_the_corrected_wrist_point():
     m = (s1 * c3 - c1 * s2 * s3, c1 * c3 + s1 * s2 * s3, c2 * s3)
     assert r11 * m[0] - r21 * m[1] - r31 * m[2] == pytest.approx(-s6)
     assert r12 * m[0] - r22 * m[1] - r32 * m[2] == pytest.approx(-c6)
+
+
+@pytest.mark.parametrize("joint", [2, 3, 4])
+@pytest.mark.parametrize("value", [0.0, 1e-9, 1e-6])
+def test_singular_families_still_return_the_sampled_joints(joint, value):
+    # θ3 = 0 puts the plane B-C-D-E through the base axis (eq. 1 holds for every θ2: the
+    # degenerate branch), θ4 = 0 makes B, C, D collinear (a tangent root of ‖E‖), θ5 = 0
+    # aligns the wrist. Exactly on and very near each family the solver must still work.
+    rng = np.random.default_rng(60 + joint)
+    for q in CHAIN.random_q(rng, 6):
+        q[joint] = value
+        res = SOLVER.solve(CHAIN.fk(q))
+        assert any(np.linalg.norm(wrap_angle(s.q - q)) < 1e-5 for s in res.solutions)
+        assert max(s.position_error for s in res.solutions) < 1e-9

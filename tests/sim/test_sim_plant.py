@@ -12,6 +12,11 @@ def make(cfg, params, seed=0):
     return Plant(cfg, params, seed=seed)
 
 
+def start_of(p, joint):
+    """The power-up position (config counts): the parameter file's start_fraction of the range."""
+    return p.joint_params(joint).start_counts
+
+
 def with_params(params, **changes):
     """A copy of the plant parameters with [motor]/[arm] values replaced (via the raw TOML)."""
     raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in params.raw.items()}
@@ -67,7 +72,7 @@ def test_sim_plant_gravity_needs_visible_drive_on_shoulder(robot_config, plant_p
             p = make(robot_config, plant_params)
             p.set_manual("shoulder", sign * step / 100)
             p.run(50)
-            if abs(p.counts("shoulder") - 1850.0) > 1.0:
+            if abs(p.counts("shoulder") - start_of(p, "shoulder")) > 1.0:
                 return step / 100
         return 1.0
     up, down = breakaway(+1), breakaway(-1)
@@ -100,7 +105,7 @@ def test_sim_plant_encoder_counts_motor_shaft_from_zero(robot_config, plant_para
     assert p.encoder("base") == 0
     p.set_manual("base", 0.5)
     p.run(300)
-    moved = p.counts("base") - 7500.0
+    moved = p.counts("base") - start_of(p, "base")
     assert moved > 100
     # the counter was read at the start of the last period: one period of motion behind
     assert abs(p.encoder("base") - moved) <= 1.0 + p.speed_cps("base") * p.dt
@@ -128,7 +133,7 @@ def test_sim_plant_joints_are_coupled(robot_config, plant_params):
     p.set_manual("shoulder", 0.0, BRIDGE_COAST)
     p.set_manual("elbow", 1.0)
     p.run(200)
-    assert abs(p.counts("shoulder") - 1850.0) > 2.0
+    assert abs(p.counts("shoulder") - start_of(p, "shoulder")) > 2.0
     # and the base inertia depends on the arm pose
     q = make(robot_config, plant_params)
     b_mid = q.input_gain("base")
@@ -166,11 +171,11 @@ def test_sim_plant_open_circuit_and_jam(robot_config, plant_params):
     p.inputs.joint[4].open_circuit = 1
     p.set_manual("wrist_roll", 1.0)
     p.run(200)
-    assert p.counts("wrist_roll") == 3115.0 and p.current("wrist_roll") == 0.0
+    assert p.counts("wrist_roll") == start_of(p, "wrist_roll") and p.current("wrist_roll") == 0.0
     p.inputs.joint[5].jammed = 1
     p.set_manual("gripper", 1.0)
     p.run(200)
-    assert p.counts("gripper") == 750.0 and p.current("gripper") > 2.0
+    assert p.counts("gripper") == start_of(p, "gripper") and p.current("gripper") > 2.0
 
 
 def test_sim_plant_payload_and_supply_sag(robot_config, plant_params):
@@ -190,4 +195,4 @@ def test_sim_plant_external_torque_backdrives(robot_config, plant_params):
     p = make(robot_config, plant_params)
     p.inputs.joint[0].ext_torque = 20.0  # N·m on the base, beyond the gear's breakaway
     p.run(500)
-    assert p.counts("base") > 7510.0
+    assert p.counts("base") > start_of(p, "base") + 10.0

@@ -222,37 +222,35 @@ class IIK6Solver:
             out.append(wrap_angle(q))
         return np.concatenate(out), np.concatenate([np.ones(M, bool), ~free])
 
-    def _degenerate_roots(self, D, a, near=1e-4):
-        """(pose index, θ1, θ2) where eq. 1 degenerates: B(θ1) on the approach line through
-        D, so B, D, E are collinear and every θ2 is coplanar (the θ3 = 0 family). θ2 then
-        comes from eq. 2 alone. Poses whose line passes within `near` of the crank circle
-        are included too; the Gauss-Newton polish finishes them."""
+    def _degenerate_roots(self, D, E, near=1e-6):
+        """(pose index, θ1, θ2) where eq. 1 degenerates. With w = (D − B) × (E − D) and
+        z3 = c2·(c1, s1, 0) + s2·(0, 0, −1), eq. 1 holds for *every* θ2 when w has no
+        component along (c1, s1, 0) nor z, i.e. the plane B-D-E contains the base axis
+        direction (the θ3 = 0 family). Then θ2 comes from eq. 2 alone. wz(θ1) = 0 is
+        closed form (≤ 2 roots); near-degenerate poses (|num| < near) are included too and
+        finished by the Gauss-Newton polish."""
         p = self.params
         out = ([], [], [])
         for i in range(len(D)):
-            th1 = []
-            if abs(a[i, 2]) > 1e-9:
-                t = (p.l1 - D[i, 2]) / a[i, 2]
-                X = D[i] + t * a[i]
-                if abs(math.hypot(X[0], X[1]) - p.l2) < near:
-                    th1.append(math.atan2(X[1], X[0]))
-            elif abs(D[i, 2] - p.l1) < near:          # line in the crank plane: 0-2 crossings
-                u = a[i, :2] / np.linalg.norm(a[i, :2])
-                b = D[i, :2] @ u
-                disc = b * b - (D[i, :2] @ D[i, :2] - p.l2 ** 2)
-                if disc >= -near:
-                    for sgn in (1.0, -1.0):
-                        X = D[i, :2] + (-b + sgn * math.sqrt(max(disc, 0.0))) * u
-                        th1.append(math.atan2(X[1], X[0]))
-            for t1 in th1:
+            v = E[i] - D[i]
+            # wz = (Dx vy − Dy vx) − l2 (c1 vy − s1 vx) = 0  ->  R cos(θ1 + φ) = rhs
+            rhs = (D[i, 0] * v[1] - D[i, 1] * v[0]) / p.l2
+            R = math.hypot(v[0], v[1])
+            if R < 1e-12 or abs(rhs) > R:
+                continue
+            phi = math.atan2(v[0], v[1])              # c1 vy − s1 vx = R cos(θ1 + φ)
+            for t1 in (-phi + math.acos(rhs / R), -phi - math.acos(rhs / R)):
                 c1, s1 = math.cos(t1), math.sin(t1)
-                v = D[i] - np.array([p.l2 * c1, p.l2 * s1, p.l1])
-                k = (v @ v + p.l3 ** 2 - p.l4 ** 2) / (2 * p.l3)
-                alpha, beta = c1 * v[0] + s1 * v[1], -v[2]   # v·z3 = α c2 + β s2
-                R = math.hypot(alpha, beta)
-                if R < 1e-12 or abs(k) > R * (1 + 1e-6):
+                u = D[i] - np.array([p.l2 * c1, p.l2 * s1, p.l1])
+                w = np.cross(u, v)
+                if abs(c1 * w[0] + s1 * w[1]) > near * max(1.0, np.linalg.norm(w)):
                     continue
-                psi, delta = math.atan2(beta, alpha), math.acos(max(-1.0, min(1.0, k / R)))
+                k = (u @ u + p.l3 ** 2 - p.l4 ** 2) / (2 * p.l3)
+                alpha, beta = c1 * u[0] + s1 * u[1], -u[2]   # u·z3 = α c2 + β s2
+                Rz = math.hypot(alpha, beta)
+                if Rz < 1e-12 or abs(k) > Rz * (1 + 1e-9):
+                    continue
+                psi, delta = math.atan2(beta, alpha), math.acos(max(-1.0, min(1.0, k / Rz)))
                 for t2 in (psi + delta, psi - delta):
                     out[0].append(i)
                     out[1].append(t1)
@@ -281,7 +279,7 @@ class IIK6Solver:
         E = Ts[:, :3, 3]
         D = E + self.params.l5 * Ts[:, :3, 2]
         pp, t1, t2 = self._roots(D, E)
-        dp, d1, d2 = self._degenerate_roots(D, Ts[:, :3, 2])
+        dp, d1, d2 = self._degenerate_roots(D, E)
         pp, t1, t2 = np.concatenate([pp, dp]), np.concatenate([t1, d1]), np.concatenate([t2, d2])
         results = [IKResult([], solver=self.name, info={"roots": 0}) for _ in range(N)]
         if not pp.size:
