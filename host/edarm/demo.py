@@ -203,7 +203,11 @@ def _multi_step(arm, deltas: Mapping[str, int], controller: str, duration: float
 
 
 def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
-             log: Callable[[str], None] = print, config=None) -> dict:
+             log: Callable[[str], None] = print, config=None, pd_source: str = "zn") -> dict:
+    """pd_source "zn": PD gains from the relay / Ziegler-Nichols experiment on the arm;
+    "config": the PD gains of the config (kp, td, or ku/tu through Table 4.1)."""
+    if pd_source not in ("zn", "config"):
+        raise UsageError(f"pd gains must come from 'zn' or 'config' (got {pd_source!r})")
     from edarm_codegen.design import design_config
 
     from .arm import connect
@@ -229,17 +233,26 @@ def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
         arm.home()
         park = _park(arm)
 
-        log(f"3. Ziegler-Nichols on the arm (relay +-{RELAY_AMPLITUDE:g} drive, hysteresis "
-            f"{RELAY_HYSTERESIS_COUNTS:g} counts; Kp = 0.8 Ku, Td = Tu/8):")
         pd_gains = {}
-        for name in DEMO_JOINTS:
-            ku, tu, amp = ultimate_gain(arm, name)
-            kp, td = ziegler_nichols_pd(ku, tu)
-            arm.set_pd_gains(name, kp, td)
-            pd_gains[name] = {"ku": ku, "tu_s": tu, "relay_amplitude_counts": amp, "kp": kp, "td_s": td}
-            log(f"   {name:<12} oscillation +-{amp:.1f} counts, Ku = {ku:.4g} drive/count, Tu = {tu * 1000:.1f} ms"
-                f"  ->  PD Kp = {kp:.4g}, Td = {td * 1000:.2f} ms")
-            _park(arm)
+        if pd_source == "config":
+            log("3. PD gains from the config (no experiment):")
+            for name in DEMO_JOINTS:
+                j = cfg.joint(name)
+                arm.set_pd_gains(name, j.pd.kp, j.pd.td)
+                pd_gains[name] = {"ku": j.pd.ku, "tu_s": j.pd.tu, "kp": j.pd.kp, "td_s": j.pd.td, "source": "config"}
+                log(f"   {name:<12} PD Kp = {j.pd.kp:.4g}, Td = {j.pd.td * 1000:.2f} ms")
+        else:
+            log(f"3. Ziegler-Nichols on the arm (relay +-{RELAY_AMPLITUDE:g} drive, hysteresis "
+                f"{RELAY_HYSTERESIS_COUNTS:g} counts; Kp = 0.8 Ku, Td = Tu/8):")
+            for name in DEMO_JOINTS:
+                ku, tu, amp = ultimate_gain(arm, name)
+                kp, td = ziegler_nichols_pd(ku, tu)
+                arm.set_pd_gains(name, kp, td)
+                pd_gains[name] = {"ku": ku, "tu_s": tu, "relay_amplitude_counts": amp, "kp": kp, "td_s": td,
+                                  "source": "relay"}
+                log(f"   {name:<12} oscillation +-{amp:.1f} counts, Ku = {ku:.4g} drive/count, Tu = {tu * 1000:.1f} ms"
+                    f"  ->  PD Kp = {kp:.4g}, Td = {td * 1000:.2f} ms")
+                _park(arm)
 
         log("4. steps (%s): single joint, then all four at once, each under PD and ADRC" %
             ", ".join(f"{n} {deltas[n]:+d}" for n in DEMO_JOINTS))
@@ -296,10 +309,12 @@ def conclusions(records: list[dict], pd_gains: Mapping[str, dict] | None = None)
         worst = max(abs(a1["steady_state_error_counts"]), abs(a2["steady_state_error_counts"]))
         overshoot = max(a1["overshoot_pct"] or 0.0, a2["overshoot_pct"] or 0.0)
         reproduced = p1["steady_state_error_pct"] >= 0.5 * PAPER_PD_ERROR_PCT
-        kp = f" (Kp {pd_gains[name]['kp']:.3g}/count)" if pd_gains and name in pd_gains else ""
+        g = (pd_gains or {}).get(name)
+        kp = f" (Kp {g['kp']:.3g}/count)" if g else ""
+        label = "config PD" if g and g.get("source") == "config" else "Ziegler-Nichols PD"
         lines[name] = (
             f"ADRC |error| <= {worst:.0f} count, overshoot <= {overshoot:.1f} % (paper: 'almost zero'). "
-            f"Ziegler-Nichols PD{kp}: {p1['steady_state_error_pct']:.2f} % alone, "
+            f"{label}{kp}: {p1['steady_state_error_pct']:.2f} % alone, "
             f"{p2['steady_state_error_pct']:.2f} % with all joints moving (paper: ~{PAPER_PD_ERROR_PCT:g} % or more, "
             f"worse together): {'reproduced' if reproduced else 'not reproduced on the emulated arm'}.")
     return lines

@@ -88,7 +88,7 @@ def transcript(sim_port, seed, log_path=None):
     query = f"seed={seed}&fault=encoder_glitch:wrist_roll@1.0,rate=5,counts=1,for=0.5"
     if log_path:
         query += f"&log={log_path}"
-    port = sim_port(query, name=f"det-{seed}-{log_path is not None}-{id(log_path)}")
+    port = sim_port(query, name=f"det-{seed}-{log_path.name if log_path else 'nolog'}")
     client = LinkClient(port)
     client.hello()
     client.request("telem", 50)

@@ -16,6 +16,9 @@ def register(sub) -> None:
                         "EDARM_PORT is not used here so that a plain `edarm demo` never moves a real arm)")
     p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     p.add_argument("--json", action="store_true", help="print metrics.json to stdout instead of the table")
+    p.add_argument("--pd-gains", choices=("zn", "config"), default="zn",
+                   help="PD gains from a relay / Ziegler-Nichols experiment on the arm (default) "
+                        "or from the config's [joint.pd]")
     p.set_defaults(func=_run)
 
 
@@ -23,7 +26,7 @@ def _run(args) -> int:
     from ..demo import ADRC_MAX_OVERSHOOT_PCT, ADRC_MAX_SSE_COUNTS, run_demo, table
 
     log = (lambda s: print(s, file=sys.stderr)) if args.json else print
-    result = run_demo(args.port, args.out, log=log)
+    result = run_demo(args.port, args.out, log=log, pd_source=args.pd_gains)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         print()
