@@ -139,6 +139,9 @@ def cmd_bench(args) -> int:
               f"real-time factor {result['realtime_factor']:.1f} "
               f"(firmware core + plant alone: {result['board_only_realtime_factor']:.1f}) "
               f"for {result['joints']} joints at {1 / result['sample_period_s']:.0f} Hz")
+        host_share = 1.0 - result["native_wall_s"] / result["wall_s"] if result["wall_s"] else 0.0
+        print(f"limited by: the in-process host's Python (frame encoding, line parsing) {host_share:.0%} "
+              f"of the wall time, the native runner (SIL tick + plant) {1 - host_share:.0%}")
         print(f"max tracking error {result['max_tracking_error_counts']} counts, faults: "
               f"{', '.join(result['faults']) or 'none'}, overruns {result['overruns']}")
     return EXIT_OK

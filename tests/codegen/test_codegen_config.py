@@ -172,6 +172,8 @@ def test_default_config_has_no_warnings(cfg):
     (r"^sample_period_s = 0\.001", "sample_period_s = 0.0003", "board.sample_period_s", "whole number"),
     (r"^  peak_current_a = 3\.0", "  peak_current_a = 1.0", "joint[0].supervisor.peak_current_a", ">= overcurrent_a"),
     (r"^  slow_cps = 100\.0", "  slow_cps = 5000.0", "joint[0].homing.slow_cps", "seek_cps"),
+    (r"^  current_limit_a = 1\.8", "  current_limit_a = 2.5", "joint[0].supervisor.current_limit_a", "<= overcurrent_a"),
+    (r"^  peak_ms = 3", "  peak_ms = 0", "joint[0].supervisor.peak_ms", ""),
 ])
 def test_more_bad_inputs(tmp_path, pattern, repl, field, words):
     p = write(tmp_path, edit_first(default_text(), pattern, repl))
