@@ -140,7 +140,7 @@ def cmd_bench(args) -> int:
               f"(firmware core + plant alone: {result['board_only_realtime_factor']:.1f}) "
               f"for {result['joints']} joints at {1 / result['sample_period_s']:.0f} Hz")
         host_share = 1.0 - result["native_wall_s"] / result["wall_s"] if result["wall_s"] else 0.0
-        print(f"limited by: the in-process host's Python (frame encoding, line parsing) {host_share:.0%} "
+        print(f"limited by: Python (the in-process host's frame encoding and line parsing, and the emulator's byte glue) {host_share:.0%} "
               f"of the wall time, the native runner (SIL tick + plant) {1 - host_share:.0%}")
         print(f"max tracking error {result['max_tracking_error_counts']} counts, faults: "
               f"{', '.join(result['faults']) or 'none'}, overruns {result['overruns']}")
@@ -151,7 +151,8 @@ def cmd_steps(args) -> int:
     from .steptest import run_steps
     if args.delta == 0:
         raise _usage("--delta must not be 0")
-    result = run_steps(args.delta, seed=args.seed, params=args.params, config=args.config)
+    result = run_steps(args.delta, seed=args.seed, params=args.params, config=args.config,
+                       faults=args.fault, log_path=args.log)
     if args.json:
         print(json.dumps(result))
         return EXIT_OK

@@ -25,8 +25,18 @@ FREE_RUN_CHUNK_S = 0.01  # virtual seconds per loop turn when running as fast as
 MAX_CATCH_UP_TICKS = 50  # periods run in one turn when behind the wall clock
 
 
+BACKLOG_LIMIT = 4096     # bytes waiting for the host before the board's output is held back
+
+
 class Endpoint:
+    """Moves bytes between the emulator and a host. Output the host does not take yet
+    waits in `backlog`; while it is full the emulator's host buffer fills and the board's
+    writes wait, like USB flow control (nothing is dropped while the port is open)."""
+
     url = ""
+
+    def __init__(self):
+        self.backlog = bytearray()
 
     def fds(self):
         return []
@@ -34,8 +44,24 @@ class Endpoint:
     def poll(self, emu: Emulator) -> None:
         """Move host bytes into the emulator; track the host's open/close."""
 
+    def _write(self, data: bytes) -> int:
+        """Write what the host side takes now; return the count."""
+        return len(data)
+
     def send(self, data: bytes) -> None:
-        pass
+        self.backlog += data
+        if not self.backlog:
+            return
+        try:
+            n = self._write(bytes(self.backlog))
+        except (BlockingIOError, InterruptedError):
+            n = 0
+        except OSError:
+            n = len(self.backlog)  # the host went away; poll() notices the close
+        del self.backlog[:n]
+
+    def room(self) -> int:
+        return max(0, BACKLOG_LIMIT - len(self.backlog))
 
     def close(self) -> None:
         pass
@@ -43,6 +69,7 @@ class Endpoint:
 
 class PtyEndpoint(Endpoint):
     def __init__(self):
+        super().__init__()
         try:
             self.master, slave = os.openpty()
             self.path = os.ttyname(slave)
@@ -89,6 +116,7 @@ class PtyEndpoint(Endpoint):
             touched = attrs is not None and attrs[5] == termios.B1200
             if self._open:
                 self._open = False
+                self.backlog.clear()
                 emu.host_close(baudrate=1200 if touched else None)
             elif touched:
                 emu.enter_bootloader()
@@ -99,13 +127,10 @@ class PtyEndpoint(Endpoint):
                 except termios.error:
                     pass
 
-    def send(self, data: bytes) -> None:
-        if not self._open or not data:
-            return
-        try:
-            os.write(self.master, data)
-        except (BlockingIOError, OSError):
-            pass  # the host is not reading and the tty buffer is full: bytes lost, like USB
+    def _write(self, data: bytes) -> int:
+        if not self._open:
+            return len(data)  # nobody has the port open: dropped, as SerialUSB does
+        return os.write(self.master, data)
 
     def close(self) -> None:
         try:
@@ -140,6 +165,7 @@ class TcpEndpoint(Endpoint):
     """One host at a time; a connection is "port open", a disconnect is "port closed"."""
 
     def __init__(self, host: str, port: int):
+        super().__init__()
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
         self.listener = socket.socket(family, socket.SOCK_STREAM)
         self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -189,15 +215,13 @@ class TcpEndpoint(Endpoint):
             self.client.close()
         finally:
             self.client = None
+            self.backlog.clear()
             emu.host_close()
 
-    def send(self, data: bytes) -> None:
-        if self.client is None or not data:
-            return
-        try:
-            self.client.sendall(data)
-        except OSError:
-            pass  # the host went away; poll() notices the close
+    def _write(self, data: bytes) -> int:
+        if self.client is None:
+            return len(data)
+        return self.client.send(data)
 
     def close(self) -> None:
         if self.client is not None:
@@ -238,8 +262,10 @@ def serve(emu: Emulator, endpoint: Endpoint, speed: float | None = 1.0, duration
                 due = min(due, end_tick - emu.tick)
             if due > 0:
                 emu.run(due)
-                endpoint.send(emu.host_read())
+                endpoint.send(emu.host_read(endpoint.room()))
                 continue
+            if endpoint.backlog:
+                endpoint.send(emu.host_read(endpoint.room()))
             wait = (1 - due) * emu.dt / speed if speed else 0.0
             fds = endpoint.fds()
             try:

@@ -117,9 +117,6 @@ class Serial(SerialBase):
     def _reconfigure_port(self):
         pass  # baud rate matters only for the 1200-baud touch, checked when DTR drops
 
-    def from_url(self, url):
-        return url
-
     # -- virtual time -----------------------------------------------------------------
     def clock(self) -> float:
         return self._emu().clock()

@@ -13,6 +13,7 @@ counts <-> degrees map come from config/ed7220c.toml (edarm_codegen.config).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -97,6 +98,17 @@ def connect(url: str | None = None, *, config=None, force: bool = False, timeout
     except BaseException:
         link.close()
         raise
+
+
+@dataclasses.dataclass
+class Recording:
+    """Telemetry lines captured by Arm.recording()."""
+
+    sample_period_s: float
+    lines: list = dataclasses.field(default_factory=list)
+
+    def arrays(self) -> dict:
+        return telemetry_arrays(self.lines, self.sample_period_s)
 
 
 class Arm:
@@ -504,57 +516,75 @@ class Arm:
     def default_rate(self) -> int:
         return int(min(self.hello.telemetry_max_hz, self.config.board.telemetry_max_hz))
 
+    @contextlib.contextmanager
+    def recording(self, rate_hz: float | None = None):
+        """Telemetry on for the duration of the `with` block, whatever runs inside it (a
+        stream, a step, a wait); the yielded Recording's arrays() gives the data afterwards."""
+        rate = int(rate_hz or self.default_rate())
+        if not 1 <= rate <= self.hello.telemetry_max_hz:
+            raise UsageError(f"rate must be 1..{self.hello.telemetry_max_hz} Hz (got {rate_hz!r})")
+        rec = Recording(self.hello.sample_period_s)
+        self.link.telemetry.clear()
+        self._telemetry(rate)
+        try:
+            yield rec
+        finally:
+            self._telemetry(0)
+            rec.lines = list(self.link.telemetry)
+
     def record(self, duration_s: float, rate_hz: float | None = None) -> dict:
         """Telemetry for `duration_s` seconds: {"t", "tick", joint: {"pos", "ref", "drive",
         "current", "flags"}} as numpy arrays; t in seconds of board time from the first sample."""
         if not (isinstance(duration_s, (int, float)) and 0 < duration_s <= 3600):
             raise UsageError(f"duration must be between 0 and 3600 s (got {duration_s!r})")
-        rate = int(rate_hz or self.default_rate())
-        if not 1 <= rate <= self.hello.telemetry_max_hz:
-            raise UsageError(f"rate must be 1..{self.hello.telemetry_max_hz} Hz (got {rate_hz!r})")
-        self.link.telemetry.clear()
-        self._telemetry(rate)
-        try:
+        with self.recording(rate_hz) as rec:
             self.link.wait(duration_s)
-        finally:
-            self._telemetry(0)
-        return telemetry_arrays(list(self.link.telemetry), self.hello.sample_period_s)
+        return rec.arrays()
 
     def step_test(self, joint: str, delta: float, controller: str = "adrc", duration: float = 2.0,
                   rate_hz: float | None = None) -> StepResult:
         """Raw step of `delta` counts on one joint under `controller`, recorded by telemetry;
         metrics via python-control step_info (see edarm.metrics)."""
-        self._joint(joint)
-        delta_counts = self._counts(joint, delta, "counts")
-        if delta_counts == 0:
-            raise UsageError("step size must not be 0")
+        return self.step_test_many({joint: delta}, controller, duration, rate_hz)[joint]
+
+    def step_test_many(self, deltas: Mapping[str, float], controller: str = "adrc", duration: float = 2.0,
+                       rate_hz: float | None = None) -> dict[str, StepResult]:
+        """Raw steps on several joints in one frame (the paper's simultaneous motion), each
+        under `controller`; one StepResult per joint, analysed as step_test does."""
+        counts = {}
+        for joint, delta in deltas.items():
+            self._joint(joint)
+            counts[joint] = self._counts(joint, delta, "counts")
+            if counts[joint] == 0:
+                raise UsageError(f"{joint}: step size must not be 0")
+        if not counts:
+            raise UsageError("no joint to step")
         if not (isinstance(duration, (int, float)) and 0.1 <= duration <= 600):
             raise UsageError(f"duration must be 0.1..600 s (got {duration!r})")
         st = self.status_raw()
-        js = st.joint(joint)
-        if not js.homed:
-            raise BoardRefused(f"{joint} is not homed: run `edarm home {joint}` first", code="E_NOT_HOMED")
-        self._check_limits(joint, js.reference + delta_counts, what="step target")
-        self.set_controller(joint, controller)
-        rate = int(rate_hz or self.default_rate())
-        self.link.telemetry.clear()
-        self._telemetry(rate)
-        try:
+        for joint, delta_counts in counts.items():
+            js = st.joint(joint)
+            if not js.homed:
+                raise BoardRefused(f"{joint} is not homed: run `edarm home {joint}` first", code="E_NOT_HOMED")
+            self._check_limits(joint, js.reference + delta_counts, what="step target")
+        for joint in counts:
+            self.set_controller(joint, controller)
+        with self.recording(rate_hz) as rec:
             self.link.wait(STEP_PRE_S)
-            targets = self.step({joint: delta_counts})
+            targets = self.step(counts)
             self.link.wait(duration)
-        finally:
-            self._telemetry(0)
-        data = telemetry_arrays(list(self.link.telemetry), self.hello.sample_period_s)
-        t, y, r, u = data["t"], data[joint]["pos"], data[joint]["ref"], data[joint]["drive"]
-        target = targets[joint]
-        jumped = np.nonzero(np.abs(r - target) < 0.5 * abs(delta_counts))[0]
-        if t.size < 5 or jumped.size == 0:
-            raise LinkError(f"too little telemetry to analyse the step ({t.size} samples)")
-        k0 = max(0, int(jumped[0]) - 1)    # last sample before the jump = the start value
-        t, y, r, u = t[k0:] - t[k0], y[k0:], r[k0:], u[k0:]
-        metrics = step_metrics(t, y, r, delta=float(delta_counts))
-        return StepResult(joint, controller, delta_counts, t, y, r, u, metrics)
+        data = rec.arrays()
+        results = {}
+        for joint, delta_counts in counts.items():
+            t, y, r, u = data["t"], data[joint]["pos"], data[joint]["ref"], data[joint]["drive"]
+            jumped = np.nonzero(np.abs(r - targets[joint]) < 0.5 * abs(delta_counts))[0]
+            if t.size < 5 or jumped.size == 0:
+                raise LinkError(f"too little telemetry to analyse the step ({t.size} samples)")
+            k0 = max(0, int(jumped[0]) - 1)    # last sample before the jump = the start value
+            t, y, r, u = t[k0:] - t[k0], y[k0:], r[k0:], u[k0:]
+            metrics = step_metrics(t, y, r, delta=float(delta_counts))
+            results[joint] = StepResult(joint, controller, delta_counts, t, y, r, u, metrics)
+        return results
 
 
 # ---------------------------------------------------------------------- argument checks

@@ -167,37 +167,8 @@ def ultimate_gain(arm, joint: str) -> tuple[float, float, float]:
     return res.ku, res.tu, res.amplitude_counts
 
 
-def step_test_many(arm, deltas: Mapping[str, int], duration: float) -> dict:
-    """Raw steps on several joints at once (the same frame), recorded by telemetry; per joint
-    the same analysis as Arm.step_test."""
-    from .arm import STEP_PRE_S, StepResult, telemetry_arrays
-
-    rate = arm.default_rate()
-    arm.link.telemetry.clear()
-    arm._telemetry(rate)
-    try:
-        arm.link.wait(STEP_PRE_S)
-        targets = arm.step(dict(deltas))
-        arm.link.wait(duration)
-    finally:
-        arm._telemetry(0)
-    data = telemetry_arrays(list(arm.link.telemetry), arm.hello.sample_period_s)
-    results = {}
-    for name, delta in deltas.items():
-        t, y, r, u = data["t"], data[name]["pos"], data[name]["ref"], data[name]["drive"]
-        jumped = np.nonzero(np.abs(r - targets[name]) < 0.5 * abs(delta))[0]
-        if t.size < 5 or jumped.size == 0:
-            raise BoardRefused(f"{name}: too little telemetry to analyse the step ({t.size} samples)")
-        k0 = max(0, int(jumped[0]) - 1)
-        t, y, r, u = t[k0:] - t[k0], y[k0:], r[k0:], u[k0:]
-        results[name] = StepResult(name, "", int(delta), t, y, r, u, step_metrics(t, y, r, delta=float(delta)))
-    return results
-
-
 def _multi_step(arm, deltas: Mapping[str, int], controller: str, duration: float) -> list[Run]:
-    for name in deltas:
-        arm.set_controller(name, controller)
-    results = step_test_many(arm, deltas, duration=duration)
+    results = arm.step_test_many(deltas, controller, duration=duration)
     return [Run(name, controller, "simultaneous" if len(deltas) > 1 else "single", int(deltas[name]),
                 res.t, res.y, res.r, res.u, res.metrics) for name, res in results.items()]
 

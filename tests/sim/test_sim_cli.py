@@ -168,3 +168,14 @@ def test_sim_cli_missing_param_exit_2(tmp_path):
     bad.write_text(text)
     result = run_cli("bench", "--params", str(bad), timeout=30)
     assert result.returncode == 2 and "motor.kt_nm_per_a: missing" in result.stderr
+
+
+def test_sim_cli_info_reports_calibration():
+    result = run_cli("info", "--json")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)
+    assert [r["joint"] for r in rows][:2] == ["base", "shoulder"]
+    for r in rows:
+        assert 0.6 * r["config_b0"] <= r["input_gain_cps2"] <= 1.4 * r["config_b0"], r
+        assert 1000 <= r["no_load_cps"] <= 2000, r
+    assert next(r for r in rows if r["joint"] == "shoulder")["hold_drive"] > 0.05

@@ -1,11 +1,9 @@
 """The plant alone (no firmware): calibration targets, physics and sensor faults."""
 
-import dataclasses
-
 import pytest
 
 from hil_sim.params import parse_params
-from hil_sim.plant import BRIDGE_BRAKE, BRIDGE_COAST, BRIDGE_DRIVE, Plant
+from hil_sim.plant import BRIDGE_BRAKE, BRIDGE_COAST, Plant
 
 
 def make(cfg, params, seed=0):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import math
 
 import numpy as np
@@ -203,24 +205,15 @@ def _run(arm, cfg, plan, args, record=False):
         return {"setpoints": 0}, None
     bar = progress(len(points), "traj" if record else "goto", want_progress(args), unit=" setpoints")
     measured = None
-    can_record = record and hasattr(arm, "_telemetry") and hasattr(arm.link, "telemetry")
-    # Arm.record() cannot run while streaming, so telemetry is switched on around the stream.
-    if can_record:
-        arm.link.telemetry.clear()
-        arm._telemetry(arm.default_rate())
+    recording = arm.recording() if record else contextlib.nullcontext()
     try:
-        with bar:
+        with recording as rec, bar:
             summary = arm.stream(points, progress=bar)
     except KeyboardInterrupt:
         arm.stop()   # queued setpoints would keep the arm moving for a while: hold it now
         raise
-    finally:
-        if can_record:
-            arm._telemetry(0)
-    if can_record:
-        from ..arm import telemetry_arrays
-
-        measured = telemetry_arrays(list(arm.link.telemetry), arm.hello.sample_period_s)
+    if record:
+        measured = rec.arrays()
     return summary, measured
 
 
