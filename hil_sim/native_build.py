@@ -25,7 +25,7 @@ SIL_HEADER_DIR = REPO_ROOT / "firmware" / "sil"
 FIRMWARE_DIR = REPO_ROOT / "firmware"
 SIL_LIBRARY = FIRMWARE_DIR / "build" / "libedarm_sil.so"
 
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror")
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra")  # warning-free: tests/sim checks -Werror
 
 
 class NativeBuildError(RuntimeError):

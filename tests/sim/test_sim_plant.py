@@ -194,3 +194,17 @@ def test_sim_plant_external_torque_backdrives(robot_config, plant_params):
     p.inputs.joint[0].ext_torque = 20.0  # N·m on the base, beyond the gear's breakaway
     p.run(500)
     assert p.counts("base") > start_of(p, "base") + 10.0
+
+
+def test_sim_plant_source_is_warning_free_c99(tmp_path):
+    import shutil
+    import subprocess
+
+    from hil_sim.native_build import PLANT_SOURCE, SIL_HEADER_DIR
+    cc = shutil.which("cc")
+    if cc is None:
+        pytest.skip("needs a C compiler: install gcc")
+    out = tmp_path / "plant.o"
+    proc = subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-c",
+                           f"-I{SIL_HEADER_DIR}", str(PLANT_SOURCE), "-o", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
