@@ -391,6 +391,37 @@ class Emulator:
     def read(self, size: int, timeout_s: float | None = 1.0) -> bytes:
         return self.read_until(b"", size=size, timeout_s=timeout_s)
 
+    def home_at_start(self, timeout_s: float = 180.0) -> None:
+        """Home every joint with the firmware's own homing, through the same serial path a
+        host uses, before any host connects: a board "homed at power-up" for one-shot CLI
+        commands (each `edarm` process opens a new in-process board). Raises SimError when
+        homing does not finish."""
+        from edarm import protocol as proto
+
+        self.host_open()
+        try:
+            self.host_write(proto.encode_frame(1, "hello"))
+            self.host_write(proto.encode_frame(2, "home"))
+            seq, deadline = 3, self.clock() + timeout_s
+            while self.clock() < deadline:
+                self.advance(0.5)
+                self.host_read()                      # drop hello / acks / events
+                self.host_write(proto.encode_frame(seq, "status"))
+                seq += 1
+                line = self.read_until(b"\n", timeout_s=1.0)
+                msg = proto.parse_line(line) if line else None
+                if isinstance(msg, proto.Ok) and msg.joints:
+                    st = msg.status()
+                    if any(j.faults for j in st.joints):
+                        raise SimError("homing at start failed: " + ", ".join(
+                            f"{j.name} {'/'.join(j.fault_names)}" for j in st.joints if j.faults))
+                    if all(j.homed and not j.moving for j in st.joints):
+                        return
+            raise SimError(f"homing at start did not finish within {timeout_s:g} s")
+        finally:
+            self.host_read()
+            self.host_close()
+
     # ------------------------------------------------------------------ faults
     def inject(self, spec) -> Fault:
         """Inject a fault now (or at its @start if later): a SPEC string or a Fault."""

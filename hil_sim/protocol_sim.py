@@ -1,4 +1,4 @@
-"""pyserial URL handler `sim://NAME?seed=N&fault=SPEC&params=FILE&config=FILE&log=FILE`.
+"""pyserial URL handler `sim://NAME?seed=N&fault=SPEC&params=FILE&config=FILE&log=FILE&homed=0|1`.
 
     import hil_sim.protocol_sim            # registers the scheme with pyserial
     port = serial.serial_for_url("sim://demo?seed=3", timeout=0.5)
@@ -57,8 +57,11 @@ def _parse_url(url: str):
     parts = urllib.parse.urlsplit(url)
     if parts.scheme != "sim":
         raise SerialException(f"expected a URL sim://NAME[?seed=N&fault=SPEC...], got {url!r}")
-    name = (parts.netloc + parts.path).strip("/") or "default"
-    opts = {"seed": 0, "faults": [], "params": None, "config": None, "log": None}
+    name = (parts.netloc + parts.path).strip("/")
+    # The unnamed board (plain `sim://`) is homed at start, so that one-shot commands such as
+    # `edarm --port sim:// move base=1000 --wait` work; a named board boots un-homed, like the Due.
+    opts = {"seed": 0, "faults": [], "params": None, "config": None, "log": None, "homed": not name}
+    name = name or "default"
     for key, value in urllib.parse.parse_qsl(parts.query, keep_blank_values=True):
         if key == "seed":
             try:
@@ -69,8 +72,12 @@ def _parse_url(url: str):
             opts["faults"].append(value)
         elif key in ("params", "config", "log"):
             opts[key] = value or None
+        elif key == "homed":
+            if value not in ("0", "1"):
+                raise SerialException(f"{url}: homed={value!r} must be 0 or 1")
+            opts["homed"] = value == "1"
         else:
-            raise SerialException(f"{url}: unknown option {key!r} (options: seed, fault, params, config, log)")
+            raise SerialException(f"{url}: unknown option {key!r} (options: seed, fault, params, config, log, homed)")
     return name, opts
 
 
@@ -84,6 +91,8 @@ def _get_or_create(name: str, opts) -> Emulator:
             discard(idle.pop(0))
         try:
             emu = Emulator(opts["config"], opts["params"], seed=opts["seed"], faults=opts["faults"], log_path=opts["log"])
+            if opts["homed"]:
+                emu.home_at_start()
         except SimError as exc:
             raise SerialException(f"sim://{name}: {exc}") from None
         _boards[name] = emu
