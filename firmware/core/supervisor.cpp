@@ -14,7 +14,7 @@ uint32_t msToTicks(uint32_t ms, float period) {
 JointSupervisor::JointSupervisor()
     : lim_(0), stall_limit_ticks_(1), window_ticks_(1), overcurrent_limit_ticks_(1),
       peak_limit_ticks_(1), stall_ticks_(0), window_elapsed_(0), window_motion_(0), overcurrent_ticks_(0),
-      peak_ticks_(0),
+      peak_ticks_(0), against_drive_(0),
       switch_prev_(false) {}
 
 void JointSupervisor::configure(const gains::SupervisorLimits &limits, float sample_period_s) {
@@ -32,7 +32,15 @@ void JointSupervisor::reset(bool switch_closed) {
     window_motion_ = 0;
     overcurrent_ticks_ = 0;
     peak_ticks_ = 0;
+    against_drive_ = 0;
     switch_prev_ = switch_closed;
+}
+
+int32_t JointSupervisor::runawayCounts() const {
+    // Well beyond a braking distance (a hard stop from full speed under the current limiter
+    // takes < 100 counts) and beyond an encoder jump.
+    const int32_t k = lim_ ? 5 * lim_->encoder_jump_counts : 250;
+    return k > 200 ? k : 200;
 }
 
 uint16_t JointSupervisor::check(const SupervisorInput &in) {
@@ -63,6 +71,19 @@ uint16_t JointSupervisor::check(const SupervisorInput &in) {
     // Following error: profiled / queued motion only.
     if (in.following_applies && absf(in.following_error) > static_cast<float>(lim_->following_error_counts))
         faults |= kFaultFollowing;
+
+    // Runaway (encoder or motor reversed): under a strong drive the joint keeps moving the
+    // other way. Positive feedback would otherwise drive it into its hard stop.
+    if (absf(in.drive) > lim_->stall_drive && in.raw_delta != 0) {
+        if ((in.raw_delta > 0) != (in.drive > 0.0f)) {
+            against_drive_ += absi(in.raw_delta);
+            if (against_drive_ >= runawayCounts()) faults |= kFaultEncoder;
+        } else {
+            against_drive_ = 0;
+        }
+    } else if (absf(in.drive) <= lim_->stall_drive) {
+        against_drive_ = 0;
+    }
 
     // Stall: drive above stall_drive for stall_ms while each motion window saw fewer than
     // stall_min_counts. Motion in a window restarts the timer.

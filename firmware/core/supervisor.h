@@ -38,6 +38,9 @@ public:
     // Detection bounds in ticks (documented; tests assert them).
     uint32_t stallBoundTicks() const { return stall_limit_ticks_ + window_ticks_; }
     uint32_t overcurrentBoundTicks() const { return overcurrent_limit_ticks_; }
+    // Runaway: this many counts moved against a drive above stall_drive, with no tick of motion
+    // in the drive's direction in between, is an encoder (or motor) wired the wrong way round.
+    int32_t runawayCounts() const;
 
 private:
     const gains::SupervisorLimits *lim_;
@@ -50,6 +53,7 @@ private:
     int32_t window_motion_;
     uint32_t overcurrent_ticks_;
     uint32_t peak_ticks_;
+    int32_t against_drive_;          // counts moved against a strong drive, since it last agreed
     bool switch_prev_;
 };
 

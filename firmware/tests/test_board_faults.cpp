@@ -182,6 +182,38 @@ TEST(current_limiter_scales_the_drive_and_recovers) {
     CHECK_EQ(r.joint(kBase).faults, 0);
 }
 
+TEST(reversed_encoder_runaway_is_an_encoder_fault_before_the_hard_stop) {
+    Rig r;
+    CHECK(homeJoint(r, kElbow));
+    r.plant[kElbow].b0 = -r.plant[kElbow].b0;        // motor (or encoder) wired the wrong way round
+    const float start = static_cast<float>(r.joint(kElbow).position);
+    int32_t t[kMaxJoints];
+    targetsOf(t, kElbow, static_cast<int32_t>(start) + 600);
+    CHECK(r.board.stepTo(maskOf(kElbow), t) == ErrorCode::Ok);
+    int ticks = 0;
+    while (!(r.joint(kElbow).faults & kFaultEncoder) && ticks < 2000) {
+        r.step();
+        ++ticks;
+    }
+    CHECK(r.joint(kElbow).faults & kFaultEncoder);
+    // It ran the wrong way by about the runaway distance, then the joint brakes.
+    const float moved = start - static_cast<float>(r.joint(kElbow).position);
+    CHECK(moved > 150.0f && moved < 400.0f);
+    CHECK(r.out.bridge[kElbow].mode() == BridgeMode::Brake);
+    printf("runaway: fault after %d ticks, %.0f counts the wrong way\n", ticks, static_cast<double>(moved));
+}
+
+TEST(hard_braking_against_the_motion_is_not_a_runaway) {
+    Rig r;
+    CHECK(homeJoint(r, kBase));
+    int32_t t[kMaxJoints];
+    targetsOf(t, kBase, r.joint(kBase).position + 3000);   // long saturated run, then a hard stop
+    CHECK(r.board.stepTo(maskOf(kBase), t) == ErrorCode::Ok);
+    r.step(3000);
+    CHECK_EQ(r.joint(kBase).faults, 0);
+    CHECK(r.joint(kBase).position > t[kBase] - 5 && r.joint(kBase).position < t[kBase] + 5);
+}
+
 TEST(limit_switch_closing_outside_homing) {
     Rig r;
     r.plant_drives_switches = false;

@@ -96,16 +96,18 @@ def test_sim_fault_encoder_reversed_during_move_is_following_error(sim_port):
     assert bridge_mode(emu, "base") == BRIDGE_BRAKE
 
 
-def test_sim_fault_encoder_reversed_during_step_ends_at_the_hard_stop(sim_port):
-    """A raw step has no following check: the joint runs the wrong way into its hard stop,
-    where the stall current latches OVERCURRENT (the firmware has no direction check)."""
+def test_sim_fault_encoder_reversed_during_step_is_a_runaway_encoder_fault(sim_port):
+    """A raw step has no following check; the supervisor's runaway check (counts moving against
+    a strong drive) latches ENCODER before the joint reaches its hard stop."""
     port, client, emu = homed(sim_port, "shoulder")
     emu.inject("encoder_reversed:shoulder")
     start_motion(client, "shoulder", "step", 800)
     line, dt = wait_fault(client, "shoulder", timeout=5.0)
-    assert line.name == overload_fault(emu, "shoulder")
-    assert emu.plant.counts("shoulder") == emu.plant.stops("shoulder")[1]
-    assert bridge_mode(emu, "shoulder") == SAFE_STATE.get(line.name, BRIDGE_BRAKE)
+    assert line.name == "ENCODER"
+    assert dt < 0.5
+    lo, hi = emu.plant.stops("shoulder")
+    assert lo < emu.plant.counts("shoulder") < hi
+    assert bridge_mode(emu, "shoulder") == BRIDGE_BRAKE
 
 
 def test_sim_fault_open_circuit_is_stall(sim_port):
