@@ -140,7 +140,10 @@ void JointController::commit(float u_applied, float y) {
         acc += e.gamma_u[i] * u_applied;
         next[i] = acc;
     }
-    for (int i = 0; i < 3; ++i) x_[i] = next[i];
+    // In the dead band the states decay geometrically towards 0 and would become denormal
+    // floats, which cost a slow path in the soft-float library (and on x86): flush them.
+    const float kTiny = 1e-30f;
+    for (int i = 0; i < 3; ++i) x_[i] = (next[i] > -kTiny && next[i] < kTiny) ? 0.0f : next[i];
 }
 
 } // namespace edarm
