@@ -257,7 +257,7 @@ class IIK6Solver:
                     out[2].append(t2)
         return np.array(out[0], dtype=int), np.array(out[1]), np.array(out[2])
 
-    def _polish(self, Q, targets, steps=3):
+    def _polish(self, Q, targets, steps=10):
         """A few Gauss-Newton steps on candidates that are close but not exact (roots near
         a tangency are only found to ~1e-8 rad); exact ones are left untouched."""
         Q = np.array(Q, dtype=float)
