@@ -165,7 +165,7 @@ void Board::tick(const BoardInputs &in, BoardOutputs &out) {
         const uint16_t detected = j.sup.check(si);
         if (detected & ~j.faults) latch(i, detected);
 
-        const float requested = j.ctl.compute(j.reference, y);
+        const float requested = j.ctl.compute(j.reference, y, j.velocity);
         float applied = 0.0f;
         BridgeCommand cmd;
         if (estop_latched_) {

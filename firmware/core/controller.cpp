@@ -73,7 +73,7 @@ float JointController::clampDrive(float u0) {
     return u0;
 }
 
-float JointController::compute(float r, float y) {
+float JointController::compute(float r, float y, float r_dot) {
     in_deadband_ = false;
     saturated_ = false;
     if (!adrc_) return 0.0f;
@@ -94,7 +94,7 @@ float JointController::compute(float r, float y) {
             u0 = 0.0f;
             in_deadband_ = true;
         } else {
-            u0 = ((adrc_->kp * r_minus_z0 - adrc_->kd * z_[1]) - z_[2]) * adrc_->inv_b0;
+            u0 = ((adrc_->kp * r_minus_z0 + adrc_->kd * (r_dot - z_[1])) - z_[2]) * adrc_->inv_b0;
         }
         return clampDrive(u0);
     }

@@ -33,7 +33,9 @@ public:
     void shiftPosition(float delta);
 
     // Steps 1-3 of spec B: returns the drive the law requests, clamped to +-drive_limit.
-    float compute(float r, float y);
+    // r_dot: the reference's velocity (counts/s) from the profile or queue, 0 for a hold or a
+    // raw step; ADRC uses kd*(r_dot - z2) so a ramp is followed without the kd/kp*v lag.
+    float compute(float r, float y, float r_dot = 0.0f);
     // Step 4: advance the observer with the drive actually applied this tick.
     void commit(float u_applied, float y);
 

@@ -82,8 +82,32 @@ TEST(profiled_move_reaches_the_target_within_limits) {
     CHECK_NEAR(ticks * gains::kSamplePeriodS, expected, 0.003);
     CHECK(max_speed <= m.max_speed_cps * 1.001f);
     CHECK_EQ(r.joint(0).target, start + 3000);
-    r.step(1500);   // settle (ADRC ramp lag kd/kp*v closes after the profile ends)
+    r.step(1500);
     CHECK_NEAR(r.joint(0).position, start + 3000, 2.0);
+    CHECK_EQ(r.joint(0).faults, 0);
+}
+
+TEST(adrc_follows_a_profile_without_the_ramp_lag) {
+    // The law uses kd*(r_dot - z2): at cruise the position follows the reference within a few
+    // counts instead of lagging kd/kp*v (160 counts at 1200 counts/s).
+    Rig r;
+    CHECK(r.homeAll(maskOf(0)));
+    r.step(1000);
+    const int32_t start = r.joint(0).position;
+    int32_t t[kMaxJoints];
+    only(t, 0, start + 4000);
+    CHECK(r.board.moveTo(maskOf(0), t) == ErrorCode::Ok);
+    float worst = 0.0f;
+    r.stepUntil([&] {
+        const float e = fabsf(r.joint(0).reference - static_cast<float>(r.joint(0).position));
+        if (e > worst) worst = e;
+        return (r.joint(0).flags & kFlagMoving) == 0;
+    }, 10000);
+    const gains::AdrcGains &g = gains::kJoints[0].adrc;
+    const float lag_without = g.kd / g.kp * gains::kJoints[0].motion.max_speed_cps;
+    printf("profile tracking: worst |r - y| %.1f counts (ramp lag without r_dot: %.0f)\n",
+           static_cast<double>(worst), static_cast<double>(lag_without));
+    CHECK(worst < 0.25f * lag_without);
     CHECK_EQ(r.joint(0).faults, 0);
 }
 

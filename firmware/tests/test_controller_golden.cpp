@@ -106,8 +106,9 @@ TEST(golden_run_matches_python_reference) {
         long k;
         int j;
         char event[16];
-        double r, y, u_ref, z1, z2, z3;
-        if (sscanf(line, "%ld,%d,%15[^,],%lf,%lf,%lf,%lf,%lf,%lf", &k, &j, event, &r, &y, &u_ref, &z1, &z2, &z3) != 9 ||
+        double r, y, u_ref, z1, z2, z3, r_dot;
+        if (sscanf(line, "%ld,%d,%15[^,],%lf,%lf,%lf,%lf,%lf,%lf,%lf", &k, &j, event, &r, &y, &u_ref, &z1, &z2, &z3,
+                   &r_dot) != 10 ||
             j < 0 || j >= kMaxJoints || !joints[j].used) {
             ++bad;
             continue;
@@ -132,7 +133,7 @@ TEST(golden_run_matches_python_reference) {
             ++bad;
             continue;
         }
-        const float u = c.compute(rf, yf);
+        const float u = c.compute(rf, yf, static_cast<float>(r_dot));
         const double du = fabs(u - u_ref);
         if (du > worst_u) worst_u = du;
         if (!(du <= 1e-4 + 1e-4 * fabs(u_ref))) {

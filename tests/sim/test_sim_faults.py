@@ -71,7 +71,7 @@ def test_sim_fault_encoder_stuck_during_step_is_stall(sim_port):
     start_motion(client, "elbow", "step", 600)
     line, dt = wait_fault(client, "elbow")
     assert line.name == "STALL"
-    assert sup.stall_ms / 1000 <= dt <= (sup.stall_ms + 100) / 1000 + 0.05
+    assert sup.stall_ms / 1000 - 1e-9 <= dt <= (sup.stall_ms + 100) / 1000 + 0.05   # 1e-9: float time stamps
     assert bridge_mode(emu, "elbow") == BRIDGE_BRAKE
 
 

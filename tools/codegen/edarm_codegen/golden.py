@@ -30,7 +30,7 @@ from .simulate import DoubleIntegratorPlant
 
 SEED = 20261212
 TICKS_PER_JOINT = 6000
-CSV_COLUMNS = ("k", "joint", "event", "r", "y", "u_applied", "z1", "z2", "z3")
+CSV_COLUMNS = ("k", "joint", "event", "r", "y", "u_applied", "z1", "z2", "z3", "r_dot")
 GAINS_COLUMNS = ("joint method kp kd b0 inv_b0 deadband_counts drive_limit pd_kp pd_kd_discrete "
                  "phi00 phi01 phi02 phi10 phi11 phi12 phi20 phi21 phi22 gu0 gu1 gu2 gy0 gy1 gy2 lc0 lc1 lc2")
 
@@ -68,10 +68,12 @@ def golden_coefficients(cfg, gj: GoldenJoint) -> ControllerCoefficients:
     return ControllerCoefficients.from_numbers(printed)
 
 
-def _reference_profile(k: int, start: float, span: float, T: float) -> float:
-    """The run's reference for one joint: saturating step, fractional target (dead band), slow
-    sine, PD step, ramp during off, jump on re-enable, sine + ramp after the reset."""
+def _reference_profile(k: int, start: float, span: float, T: float) -> tuple[float, float]:
+    """The run's reference for one joint and its velocity r_dot (what a profile feeds the
+    ADRC law): saturating step, fractional target (dead band), slow sine, PD step, ramp
+    during off, jump on re-enable, sine + ramp after the reset."""
     t = k * T
+    v = 0.0
     if k < 100:
         r = start
     elif k < 1500:
@@ -79,18 +81,23 @@ def _reference_profile(k: int, start: float, span: float, T: float) -> float:
     elif k < 2000:
         r = start + span + 0.4                            # inside the dead band once settled
     elif k < 2500:
-        r = start + span + 80.0 * math.sin(2 * math.pi * 1.5 * (t - 2.0))
+        w = 2 * math.pi * 1.5
+        r = start + span + 80.0 * math.sin(w * (t - 2.0))
+        v = 80.0 * w * math.cos(w * (t - 2.0))
     elif k < 3600:
         r = start + span - 0.25 * span                    # PD / ADRC / PD step (PD saturates)
     elif k < 4000:
         r = start + span - 0.25 * span + 300.0 * (t - 3.6)  # ignored: joint is off
+        v = 300.0
     elif k < 4800:
         r = start + 0.5 * span                            # re-enable with a large error
     else:
-        r = start + 0.5 * span + 150.0 * math.sin(2 * math.pi * 0.8 * (t - 4.8)) + 40.0 * (t - 4.8)
-    # Multiples of 1/16 count: exact in float32 and printed exactly in 9 digits, so the C++
-    # replay reads the very reference the run used.
-    return round(r * 16.0) / 16.0
+        w = 2 * math.pi * 0.8
+        r = start + 0.5 * span + 150.0 * math.sin(w * (t - 4.8)) + 40.0 * (t - 4.8)
+        v = 150.0 * w * math.cos(w * (t - 4.8)) + 40.0
+    # Multiples of 1/16 count (count/s): exact in float32 and printed exactly in 9 digits, so
+    # the C++ replay reads the very reference the run used.
+    return round(r * 16.0) / 16.0, round(v * 16.0) / 16.0
 
 
 def generate(cfg=None, seed: int = SEED):
@@ -117,13 +124,13 @@ def generate(cfg=None, seed: int = SEED):
         rows = []
         for k in range(TICKS_PER_JOINT):
             y = plant.measure()
-            r = _reference_profile(k, start, span, T)
+            r, r_dot = _reference_profile(k, start, span, T)
             event = EVENTS.get(k, "none")
             ctl.event(event, r, y)
-            u = ctl.compute(r, y)
+            u = ctl.compute(r, y, r_dot)
             ctl.commit(u, y)
             z = ctl.z if ctl.mode == ADRC else (0.0, 0.0, 0.0)
-            rows.append((k, gj.index, event, r, y, u, z[0], z[1], z[2]))
+            rows.append((k, gj.index, event, r, y, u, z[0], z[1], z[2], r_dot))
             plant.step(u)
         per_joint[gj.index] = rows
     # Interleave by tick so a replay can run all joints in lockstep.
@@ -133,8 +140,8 @@ def generate(cfg=None, seed: int = SEED):
 
 def render_csv(rows) -> str:
     lines = [",".join(CSV_COLUMNS)]
-    for k, joint, event, r, y, u, z1, z2, z3 in rows:
-        lines.append(f"{k},{joint},{event},{_fmt(r)},{int(y)},{_fmt(u)},{_fmt(z1)},{_fmt(z2)},{_fmt(z3)}")
+    for k, joint, event, r, y, u, z1, z2, z3, r_dot in rows:
+        lines.append(f"{k},{joint},{event},{_fmt(r)},{int(y)},{_fmt(u)},{_fmt(z1)},{_fmt(z2)},{_fmt(z3)},{_fmt(r_dot)}")
     return "\n".join(lines) + "\n"
 
 
@@ -183,7 +190,7 @@ def load_run(path) -> list:
     for line in lines[1:]:
         f = line.split(",")
         rows.append((int(f[0]), int(f[1]), f[2], float(f[3]), float(f[4]), float(f[5]),
-                     float(f[6]), float(f[7]), float(f[8])))
+                     float(f[6]), float(f[7]), float(f[8]), float(f[9])))
     return rows
 
 
@@ -192,10 +199,11 @@ def replay(rows, gains, float32: bool = True, offset_form: bool = False) -> dict
     fractions of the spec-B tolerance (<= 1 passes)."""
     ctls = {j: ReferenceController(c, float32=float32, offset_form=offset_form) for j, c in gains.items()}
     worst_u = worst_z = 0.0
-    for k, j, event, r, y, u_ref, *z_ref in rows:
+    for k, j, event, r, y, u_ref, z1, z2, z3, r_dot in rows:
+        z_ref = (z1, z2, z3)
         ctl = ctls[j]
         ctl.event(event, r, y)
-        u = ctl.compute(r, y)
+        u = ctl.compute(r, y, r_dot)
         ctl.commit(u, y)
         worst_u = max(worst_u, abs(u - u_ref) / (U_ABS_TOL + U_REL_TOL * abs(u_ref)))
         if ctl.mode == ADRC:

@@ -8,7 +8,8 @@ arithmetic and lets the golden generator check that its comparison tolerance is 
 
 Per tick (spec B):
   ADRC  1. z = x + lc*(y - x1)
-        2. u0 = 0 if |r - y| < deadband else (kp*(r - z1) - kd*z2 - z3) * inv_b0
+        2. u0 = 0 if |r - y| < deadband else (kp*(r - z1) + kd*(r_dot - z2) - z3) * inv_b0
+           (r_dot: the reference's velocity from a profile or queue; 0 for holds and raw steps)
         3. u = clamp(u0, ±drive_limit)            (the board may override u; pass the applied value)
         4. x = phi*x + gamma_u*u_applied + gamma_y*y
   PD    e = r - y; u0 = kp*e + kd_discrete*(e - e_prev); e_prev = e; u = clamp(u0)
@@ -159,10 +160,10 @@ class ReferenceController:
             raise ValueError(f"unknown event {name!r}")
 
     # ---------------------------------------------------------------- per tick
-    def compute(self, r: float, y: float) -> float:
+    def compute(self, r: float, y: float, r_dot: float = 0.0) -> float:
         """Steps 1-3 (ADRC) or the PD law: the saturated drive to apply this tick."""
         R, c = self._r, self.c
-        r, y = R(float(r)), float(y)
+        r, y, r_dot = R(float(r)), float(y), R(float(r_dot))
         lim = c.drive_limit
         if self.mode == ADRC:
             x = self.x
@@ -180,7 +181,7 @@ class ReferenceController:
             if abs(err) < c.deadband_counts:
                 u0 = 0.0
             else:
-                law = R(R(R(c.kp * r_minus_z0) - R(c.kd * z[1])) - z[2])
+                law = R(R(R(c.kp * r_minus_z0) + R(c.kd * R(r_dot - z[1]))) - z[2])
                 u0 = R(law * c.inv_b0)
         elif self.mode == PD:
             e = R(r - y)
