@@ -30,6 +30,11 @@ if "hil_sim" not in serial.protocol_handler_packages:
 BLOCKING_READ_LIMIT_S = 60.0
 MAX_IDLE_BOARDS = 4          # closed boards kept for reconnects before the oldest is dropped
 
+class SimUrlError(SerialException, ValueError):
+    """A malformed sim:// URL or option (a ValueError, so hosts can tell bad usage from a
+    missing port)."""
+
+
 _boards: dict[str, Emulator] = {}
 _open_count: dict[str, int] = {}
 _lock = threading.RLock()
@@ -56,7 +61,7 @@ def discard_all() -> None:
 def _parse_url(url: str):
     parts = urllib.parse.urlsplit(url)
     if parts.scheme != "sim":
-        raise SerialException(f"expected a URL sim://NAME[?seed=N&fault=SPEC...], got {url!r}")
+        raise SimUrlError(f"expected a URL sim://NAME[?seed=N&fault=SPEC...], got {url!r}")
     name = (parts.netloc + parts.path).strip("/")
     # The unnamed board (plain `sim://`) is homed at start, so that one-shot commands such as
     # `edarm --port sim:// move base=1000 --wait` work; a named board boots un-homed, like the Due.
@@ -67,17 +72,17 @@ def _parse_url(url: str):
             try:
                 opts["seed"] = int(value)
             except ValueError:
-                raise SerialException(f"{url}: seed={value!r} is not an integer") from None
+                raise SimUrlError(f"{url}: seed={value!r} is not an integer") from None
         elif key == "fault":
             opts["faults"].append(value)
         elif key in ("params", "config", "log"):
             opts[key] = value or None
         elif key == "homed":
             if value not in ("0", "1"):
-                raise SerialException(f"{url}: homed={value!r} must be 0 or 1")
+                raise SimUrlError(f"{url}: homed={value!r} must be 0 or 1")
             opts["homed"] = value == "1"
         else:
-            raise SerialException(f"{url}: unknown option {key!r} (options: seed, fault, params, config, log, homed)")
+            raise SimUrlError(f"{url}: unknown option {key!r} (options: seed, fault, params, config, log, homed)")
     return name, opts
 
 

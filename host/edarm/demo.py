@@ -12,13 +12,11 @@ joint's range from its park position (config homing.park_counts, mid-range).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
 import os
 import pathlib
-import tempfile
 import time
 from typing import Callable, Mapping
 
@@ -308,28 +306,18 @@ def table(records: list[dict]) -> str:
     return "\n".join(rows)
 
 
-def _atomic_write(path: pathlib.Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
-    with os.fdopen(fd, "w", newline="") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def write_outputs(out: pathlib.Path, runs: list[Run], result: dict) -> None:
-    import io
+    from .plotting import atomic_path, write_csv
 
     for run in runs:
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(["t_s", "reference_counts", "position_counts", "drive"])
-        for row in zip(run.t, run.r, run.y, run.u):
-            w.writerow([f"{row[0]:.4f}", f"{row[1]:.1f}", f"{row[2]:.1f}", f"{row[3]:.4f}"])
-        _atomic_write(out / f"{run.joint}_{run.controller}_{run.mode}.csv", buf.getvalue())
+        write_csv(str(out / f"{run.joint}_{run.controller}_{run.mode}.csv"),
+                  {"t_s": run.t, "reference_counts": run.r, "position_counts": run.y, "drive": run.u})
     for name in DEMO_JOINTS:
         mine = [r for r in runs if r.joint == name]
         if mine:
             demo_figure(name, mine, out / f"{name}.png")
-    _atomic_write(out / "metrics.json", json.dumps(result, indent=2, sort_keys=False) + "\n")
+    with atomic_path(str(out / "metrics.json")) as tmp:
+        pathlib.Path(tmp).write_text(json.dumps(result, indent=2) + "\n")
 
 
 def demo_figure(joint: str, runs: list[Run], path: pathlib.Path) -> None:
@@ -359,7 +347,8 @@ def demo_figure(joint: str, runs: list[Run], path: pathlib.Path) -> None:
             ax.grid(True, alpha=0.3)
             ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=90)
+    from .plotting import atomic_path
+
+    with atomic_path(str(path)) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
     plt.close(fig)
-    os.replace(tmp, path)

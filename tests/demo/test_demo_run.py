@@ -94,3 +94,13 @@ def test_demo_cli_json(tmp_path, capsys):
     rc = edarm_main(["demo", "--port", "sim://pytest-demo-cli?seed=2", "--out", str(tmp_path), "--json"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and len(out["runs"]) == 16
+
+
+def test_demo_files_get_the_usual_mode_not_mkstemps_0600(demo_result):
+    import os
+
+    out, _, _ = demo_result
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("metrics.json", "base.png", "base_adrc_single.csv"):
+        assert (out / name).stat().st_mode & 0o777 == 0o666 & ~umask, name

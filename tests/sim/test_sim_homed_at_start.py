@@ -50,3 +50,10 @@ def test_one_shot_move_outside_the_soft_limits_exits_2_and_names_the_limit():
     r = _edarm("--port", "sim://", "move", "base=16000", "--wait")
     assert r.returncode == 2
     assert "0..15000" in r.stderr and "nothing was sent" in r.stderr
+
+
+def test_bad_sim_option_is_bad_usage_exit_2_missing_device_is_link_failure_exit_3():
+    r = _edarm("--port", "sim://x?bogus=1", "status")
+    assert r.returncode == 2 and "unknown option 'bogus'" in r.stderr
+    r = _edarm("--port", "/dev/ttyEDARM-NOPE", "status")
+    assert r.returncode == 3 and "cannot open" in r.stderr
