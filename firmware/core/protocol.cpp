@@ -3,33 +3,43 @@
 // double helpers.
 #include "protocol.h"
 
-#include "crc16.h"
+#include "crc32.h"
 
 namespace edarm {
 
-const uint16_t kCrc16Table[256] = {
-    0x0000, 0x1021, 0x2042, 0x3063, 0x4084, 0x50A5, 0x60C6, 0x70E7, 0x8108, 0x9129, 0xA14A, 0xB16B,
-    0xC18C, 0xD1AD, 0xE1CE, 0xF1EF, 0x1231, 0x0210, 0x3273, 0x2252, 0x52B5, 0x4294, 0x72F7, 0x62D6,
-    0x9339, 0x8318, 0xB37B, 0xA35A, 0xD3BD, 0xC39C, 0xF3FF, 0xE3DE, 0x2462, 0x3443, 0x0420, 0x1401,
-    0x64E6, 0x74C7, 0x44A4, 0x5485, 0xA56A, 0xB54B, 0x8528, 0x9509, 0xE5EE, 0xF5CF, 0xC5AC, 0xD58D,
-    0x3653, 0x2672, 0x1611, 0x0630, 0x76D7, 0x66F6, 0x5695, 0x46B4, 0xB75B, 0xA77A, 0x9719, 0x8738,
-    0xF7DF, 0xE7FE, 0xD79D, 0xC7BC, 0x48C4, 0x58E5, 0x6886, 0x78A7, 0x0840, 0x1861, 0x2802, 0x3823,
-    0xC9CC, 0xD9ED, 0xE98E, 0xF9AF, 0x8948, 0x9969, 0xA90A, 0xB92B, 0x5AF5, 0x4AD4, 0x7AB7, 0x6A96,
-    0x1A71, 0x0A50, 0x3A33, 0x2A12, 0xDBFD, 0xCBDC, 0xFBBF, 0xEB9E, 0x9B79, 0x8B58, 0xBB3B, 0xAB1A,
-    0x6CA6, 0x7C87, 0x4CE4, 0x5CC5, 0x2C22, 0x3C03, 0x0C60, 0x1C41, 0xEDAE, 0xFD8F, 0xCDEC, 0xDDCD,
-    0xAD2A, 0xBD0B, 0x8D68, 0x9D49, 0x7E97, 0x6EB6, 0x5ED5, 0x4EF4, 0x3E13, 0x2E32, 0x1E51, 0x0E70,
-    0xFF9F, 0xEFBE, 0xDFDD, 0xCFFC, 0xBF1B, 0xAF3A, 0x9F59, 0x8F78, 0x9188, 0x81A9, 0xB1CA, 0xA1EB,
-    0xD10C, 0xC12D, 0xF14E, 0xE16F, 0x1080, 0x00A1, 0x30C2, 0x20E3, 0x5004, 0x4025, 0x7046, 0x6067,
-    0x83B9, 0x9398, 0xA3FB, 0xB3DA, 0xC33D, 0xD31C, 0xE37F, 0xF35E, 0x02B1, 0x1290, 0x22F3, 0x32D2,
-    0x4235, 0x5214, 0x6277, 0x7256, 0xB5EA, 0xA5CB, 0x95A8, 0x8589, 0xF56E, 0xE54F, 0xD52C, 0xC50D,
-    0x34E2, 0x24C3, 0x14A0, 0x0481, 0x7466, 0x6447, 0x5424, 0x4405, 0xA7DB, 0xB7FA, 0x8799, 0x97B8,
-    0xE75F, 0xF77E, 0xC71D, 0xD73C, 0x26D3, 0x36F2, 0x0691, 0x16B0, 0x6657, 0x7676, 0x4615, 0x5634,
-    0xD94C, 0xC96D, 0xF90E, 0xE92F, 0x99C8, 0x89E9, 0xB98A, 0xA9AB, 0x5844, 0x4865, 0x7806, 0x6827,
-    0x18C0, 0x08E1, 0x3882, 0x28A3, 0xCB7D, 0xDB5C, 0xEB3F, 0xFB1E, 0x8BF9, 0x9BD8, 0xABBB, 0xBB9A,
-    0x4A75, 0x5A54, 0x6A37, 0x7A16, 0x0AF1, 0x1AD0, 0x2AB3, 0x3A92, 0xFD2E, 0xED0F, 0xDD6C, 0xCD4D,
-    0xBDAA, 0xAD8B, 0x9DE8, 0x8DC9, 0x7C26, 0x6C07, 0x5C64, 0x4C45, 0x3CA2, 0x2C83, 0x1CE0, 0x0CC1,
-    0xEF1F, 0xFF3E, 0xCF5D, 0xDF7C, 0xAF9B, 0xBFBA, 0x8FD9, 0x9FF8, 0x6E17, 0x7E36, 0x4E55, 0x5E74,
-    0x2E93, 0x3EB2, 0x0ED1, 0x1EF0,
+const uint32_t kCrc32Table[256] = {
+    0x00000000u, 0x77073096u, 0xEE0E612Cu, 0x990951BAu, 0x076DC419u, 0x706AF48Fu, 0xE963A535u, 0x9E6495A3u,
+    0x0EDB8832u, 0x79DCB8A4u, 0xE0D5E91Eu, 0x97D2D988u, 0x09B64C2Bu, 0x7EB17CBDu, 0xE7B82D07u, 0x90BF1D91u,
+    0x1DB71064u, 0x6AB020F2u, 0xF3B97148u, 0x84BE41DEu, 0x1ADAD47Du, 0x6DDDE4EBu, 0xF4D4B551u, 0x83D385C7u,
+    0x136C9856u, 0x646BA8C0u, 0xFD62F97Au, 0x8A65C9ECu, 0x14015C4Fu, 0x63066CD9u, 0xFA0F3D63u, 0x8D080DF5u,
+    0x3B6E20C8u, 0x4C69105Eu, 0xD56041E4u, 0xA2677172u, 0x3C03E4D1u, 0x4B04D447u, 0xD20D85FDu, 0xA50AB56Bu,
+    0x35B5A8FAu, 0x42B2986Cu, 0xDBBBC9D6u, 0xACBCF940u, 0x32D86CE3u, 0x45DF5C75u, 0xDCD60DCFu, 0xABD13D59u,
+    0x26D930ACu, 0x51DE003Au, 0xC8D75180u, 0xBFD06116u, 0x21B4F4B5u, 0x56B3C423u, 0xCFBA9599u, 0xB8BDA50Fu,
+    0x2802B89Eu, 0x5F058808u, 0xC60CD9B2u, 0xB10BE924u, 0x2F6F7C87u, 0x58684C11u, 0xC1611DABu, 0xB6662D3Du,
+    0x76DC4190u, 0x01DB7106u, 0x98D220BCu, 0xEFD5102Au, 0x71B18589u, 0x06B6B51Fu, 0x9FBFE4A5u, 0xE8B8D433u,
+    0x7807C9A2u, 0x0F00F934u, 0x9609A88Eu, 0xE10E9818u, 0x7F6A0DBBu, 0x086D3D2Du, 0x91646C97u, 0xE6635C01u,
+    0x6B6B51F4u, 0x1C6C6162u, 0x856530D8u, 0xF262004Eu, 0x6C0695EDu, 0x1B01A57Bu, 0x8208F4C1u, 0xF50FC457u,
+    0x65B0D9C6u, 0x12B7E950u, 0x8BBEB8EAu, 0xFCB9887Cu, 0x62DD1DDFu, 0x15DA2D49u, 0x8CD37CF3u, 0xFBD44C65u,
+    0x4DB26158u, 0x3AB551CEu, 0xA3BC0074u, 0xD4BB30E2u, 0x4ADFA541u, 0x3DD895D7u, 0xA4D1C46Du, 0xD3D6F4FBu,
+    0x4369E96Au, 0x346ED9FCu, 0xAD678846u, 0xDA60B8D0u, 0x44042D73u, 0x33031DE5u, 0xAA0A4C5Fu, 0xDD0D7CC9u,
+    0x5005713Cu, 0x270241AAu, 0xBE0B1010u, 0xC90C2086u, 0x5768B525u, 0x206F85B3u, 0xB966D409u, 0xCE61E49Fu,
+    0x5EDEF90Eu, 0x29D9C998u, 0xB0D09822u, 0xC7D7A8B4u, 0x59B33D17u, 0x2EB40D81u, 0xB7BD5C3Bu, 0xC0BA6CADu,
+    0xEDB88320u, 0x9ABFB3B6u, 0x03B6E20Cu, 0x74B1D29Au, 0xEAD54739u, 0x9DD277AFu, 0x04DB2615u, 0x73DC1683u,
+    0xE3630B12u, 0x94643B84u, 0x0D6D6A3Eu, 0x7A6A5AA8u, 0xE40ECF0Bu, 0x9309FF9Du, 0x0A00AE27u, 0x7D079EB1u,
+    0xF00F9344u, 0x8708A3D2u, 0x1E01F268u, 0x6906C2FEu, 0xF762575Du, 0x806567CBu, 0x196C3671u, 0x6E6B06E7u,
+    0xFED41B76u, 0x89D32BE0u, 0x10DA7A5Au, 0x67DD4ACCu, 0xF9B9DF6Fu, 0x8EBEEFF9u, 0x17B7BE43u, 0x60B08ED5u,
+    0xD6D6A3E8u, 0xA1D1937Eu, 0x38D8C2C4u, 0x4FDFF252u, 0xD1BB67F1u, 0xA6BC5767u, 0x3FB506DDu, 0x48B2364Bu,
+    0xD80D2BDAu, 0xAF0A1B4Cu, 0x36034AF6u, 0x41047A60u, 0xDF60EFC3u, 0xA867DF55u, 0x316E8EEFu, 0x4669BE79u,
+    0xCB61B38Cu, 0xBC66831Au, 0x256FD2A0u, 0x5268E236u, 0xCC0C7795u, 0xBB0B4703u, 0x220216B9u, 0x5505262Fu,
+    0xC5BA3BBEu, 0xB2BD0B28u, 0x2BB45A92u, 0x5CB36A04u, 0xC2D7FFA7u, 0xB5D0CF31u, 0x2CD99E8Bu, 0x5BDEAE1Du,
+    0x9B64C2B0u, 0xEC63F226u, 0x756AA39Cu, 0x026D930Au, 0x9C0906A9u, 0xEB0E363Fu, 0x72076785u, 0x05005713u,
+    0x95BF4A82u, 0xE2B87A14u, 0x7BB12BAEu, 0x0CB61B38u, 0x92D28E9Bu, 0xE5D5BE0Du, 0x7CDCEFB7u, 0x0BDBDF21u,
+    0x86D3D2D4u, 0xF1D4E242u, 0x68DDB3F8u, 0x1FDA836Eu, 0x81BE16CDu, 0xF6B9265Bu, 0x6FB077E1u, 0x18B74777u,
+    0x88085AE6u, 0xFF0F6A70u, 0x66063BCAu, 0x11010B5Cu, 0x8F659EFFu, 0xF862AE69u, 0x616BFFD3u, 0x166CCF45u,
+    0xA00AE278u, 0xD70DD2EEu, 0x4E048354u, 0x3903B3C2u, 0xA7672661u, 0xD06016F7u, 0x4969474Du, 0x3E6E77DBu,
+    0xAED16A4Au, 0xD9D65ADCu, 0x40DF0B66u, 0x37D83BF0u, 0xA9BCAE53u, 0xDEBB9EC5u, 0x47B2CF7Fu, 0x30B5FFE9u,
+    0xBDBDF21Cu, 0xCABAC28Au, 0x53B39330u, 0x24B4A3A6u, 0xBAD03605u, 0xCDD70693u, 0x54DE5729u, 0x23D967BFu,
+    0xB3667A2Eu, 0xC4614AB8u, 0x5D681B02u, 0x2A6F2B94u, 0xB40BBE37u, 0xC30C8EA1u, 0x5A05DF1Bu, 0x2D02EF8Du,
 };
 
 namespace {
@@ -52,11 +62,16 @@ const uint8_t kMaxTextField = 64;   // longest firmware version / config hash pr
 //   status reply "ok 65535 " + 13 board fields (names + 10-digit values)        = 209
 //   per joint " name:" + 3 x int32 + drive "-9.999" + current "-99.99" + controller,
 //   "approaching", 2 x 4 hex digits and 8 commas                                  = 19 + kMaxJointName + ... = 94
-//   "*CRC\n"                                                                        = 6
+//   "*" + 8 CRC digits + "\n"                                                       = 10
 static const uint16_t kWorstJoint = 1 + kMaxJointName + 1 + 3 * 11 + 6 + 6 + 4 + 11 + 4 + 4 + 8;
-static const uint16_t kWorstStatus = 209 + kMaxJoints * kWorstJoint + 6;
+static const uint16_t kCrcSuffix = 10;   // "*" + 8 hex digits + "\n"
+static const uint16_t kWorstStatus = 209 + kMaxJoints * kWorstJoint + kCrcSuffix;
 static_assert(kWorstStatus <= kMaxBoardLine, "kMaxBoardLine must hold the longest status line");
-static_assert(12 + 4 + 64 + 8 + 14 + 15 + 8 + 64 + 21 + 11 + 12 + 9 + 7 + kMaxJoints * (kMaxJointName + 1) + 6
+// The longest reply to a state-changing command, "err 65535 E_RANGE joint=" + name +
+// " min=-2147483648 max=-2147483648" + CRC suffix, is kept whole for a retransmission.
+static_assert(24 + kMaxJointName + 32 + kCrcSuffix <= kMaxStoredReply,
+              "kMaxStoredReply must hold the longest E_RANGE reply");
+static_assert(12 + 4 + 64 + 8 + 14 + 15 + 8 + 64 + 21 + 11 + 12 + 9 + 7 + kMaxJoints * (kMaxJointName + 1) + kCrcSuffix
                   <= kMaxBoardLine, "kMaxBoardLine must hold the longest hello");
 
 bool streq(const char *a, const char *b) {
@@ -194,7 +209,7 @@ const char *resetCauseName(ResetCause cause) {
 // through their bits, not with soft-float compares.
 class Protocol::LineWriter {
 public:
-    LineWriter() : len_(0), crc_(kCrc16Init), cut_(false), finished_(false) {}
+    LineWriter() : len_(0), crc_(kCrc32Init), cut_(false), finished_(false) {}
     // Copies a field and runs the CRC over it in the same loop (no second pass over the
     // line at finish(), and no memcpy call for a 1-6 byte field).
     void put(const char *s, uint16_t n) {
@@ -205,7 +220,7 @@ public:
         for (uint16_t i = 0; i < n; ++i) {
             uint8_t c = static_cast<uint8_t>(s[i]);
             out[i] = static_cast<char>(c);
-            crc = (crc << 8) ^ kCrc16Table[((crc >> 8) ^ c) & 0xFFu];
+            crc = crc32Update(crc, c);
         }
         crc_ = crc;
         len_ = static_cast<uint16_t>(len + n);
@@ -222,7 +237,7 @@ public:
             if (i == room) { cut_ = true; break; }
             uint8_t c = static_cast<uint8_t>(s[i]);
             out[i] = static_cast<char>(c);
-            crc = (crc << 8) ^ kCrc16Table[((crc >> 8) ^ c) & 0xFFu];
+            crc = crc32Update(crc, c);
         }
         crc_ = crc;
         len_ = static_cast<uint16_t>(len + i);
@@ -289,17 +304,14 @@ public:
         if (finished_) return;
         finished_ = true;
         static const char kHex[] = "0123456789ABCDEF";
-        uint16_t crc = static_cast<uint16_t>(crc_);   // == crc16(buf_, len_)
+        uint32_t crc = crc32Final(crc_);   // == crc32(buf_, len_)
         char *out = buf_ + len_;
         out[0] = '*';
-        out[1] = kHex[(crc >> 12) & 0xFu];
-        out[2] = kHex[(crc >> 8) & 0xFu];
-        out[3] = kHex[(crc >> 4) & 0xFu];
-        out[4] = kHex[crc & 0xFu];
-        out[5] = '\n';
-        len_ = static_cast<uint16_t>(len_ + 6);
+        for (int i = 8; i >= 1; --i) { out[i] = kHex[crc & 0xFu]; crc >>= 4; }
+        out[9] = '\n';
+        len_ = static_cast<uint16_t>(len_ + kCrcSuffix);
     }
-    void reset() { len_ = 0; crc_ = kCrc16Init; cut_ = false; finished_ = false; }
+    void reset() { len_ = 0; crc_ = kCrc32Init; cut_ = false; finished_ = false; }
     const uint8_t *data() const { return reinterpret_cast<const uint8_t *>(buf_); }
     uint16_t size() const { return len_; }
     bool cut() const { return cut_; }
@@ -315,10 +327,10 @@ private:
         unsigned char *dst = reinterpret_cast<unsigned char *>(&v);
         for (unsigned i = 0; i < sizeof bits; ++i) dst[i] = src[i];
     }
-    static const uint16_t kBody = kMaxBoardLine - 6;   // room for "*CRC\n"
+    static const uint16_t kBody = kMaxBoardLine - kCrcSuffix;   // room for "*" + CRC + "\n"
     char buf_[kMaxBoardLine];
     uint16_t len_;
-    uint32_t crc_;   // CRC-16 of buf_[0, len_) in a 32-bit accumulator (see crc16.h)
+    uint32_t crc_;   // CRC-32 register over buf_[0, len_) (crc32Final gives the CRC; see crc32.h)
     bool cut_;
     bool finished_;
 };
@@ -394,25 +406,25 @@ bool Protocol::receive(uint8_t byte) {
 
 void Protocol::handleLine(char *line, uint16_t len) {
     ++counters_.lines;
-    // Framed iff it ends in '*' + 4 hex digits; any other '*' means a damaged frame.
+    // Framed iff it ends in '*' + 8 hex digits; any other '*' means a damaged frame.
     int32_t star = -1;
     for (int32_t i = static_cast<int32_t>(len) - 1; i >= 0; --i)
         if (line[i] == '*') { star = i; break; }
     if (star >= 0) {
         uint16_t body_len = static_cast<uint16_t>(star);
-        uint16_t want = crc16(reinterpret_cast<const uint8_t *>(line), body_len);
-        bool well_formed = (len - body_len) == 5;
-        uint16_t got = 0;
+        uint32_t want = crc32(reinterpret_cast<const uint8_t *>(line), body_len);
+        bool well_formed = (len - body_len) == 9;
+        uint32_t got = 0;
         for (uint16_t i = static_cast<uint16_t>(body_len + 1); well_formed && i < len; ++i) {
             int d = hexDigit(line[i]);
             if (d < 0) well_formed = false;
-            else got = static_cast<uint16_t>((got << 4) | static_cast<uint16_t>(d));
+            else got = (got << 4) | static_cast<uint32_t>(d);
         }
         if (!well_formed || got != want) {
             ++counters_.crc_errors;
             LineWriter w;
             errorLine(0, ErrorCode::Crc, w);
-            if (well_formed) { w.str(" reason=mismatch want="); w.hex(want, 4); }
+            if (well_formed) { w.str(" reason=mismatch want="); w.hex(want, 8); }
             else w.str(" reason=malformed");
             sendLine(w, true, 0);
             return;
@@ -463,7 +475,7 @@ void Protocol::handleUnframed(char *line, uint16_t len) {
     sendLine(w, true, 0);
 }
 
-void Protocol::handleFrame(char *body, uint16_t len, uint16_t frame_crc) {
+void Protocol::handleFrame(char *body, uint16_t len, uint32_t frame_crc) {
     LineWriter w;
     char *tok[kMaxTokens];
     uint32_t seq32 = 0;
@@ -526,7 +538,7 @@ void Protocol::handleFrame(char *body, uint16_t len, uint16_t frame_crc) {
     sendLine(w, true, 0);
 }
 
-void Protocol::remember(uint16_t seq, uint16_t frame_crc, bool replay, LineWriter &w) {
+void Protocol::remember(uint16_t seq, uint32_t frame_crc, bool replay, LineWriter &w) {
     w.finish();
     HistoryEntry &h = history_[history_next_];
     history_next_ = static_cast<uint8_t>((history_next_ + 1) % kSeqHistory);

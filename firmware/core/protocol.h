@@ -1,4 +1,4 @@
-// The host link: line-oriented ASCII frames with CRC-16 and sequence numbers
+// The host link: line-oriented ASCII frames with CRC-32 and sequence numbers
 // (docs/protocol.md is the specification; tests/golden/protocol_vectors.txt the examples).
 //
 // The protocol runs inside the control tick. It parses and validates host lines, calls
@@ -35,20 +35,21 @@
 
 namespace edarm {
 
-static const uint8_t kProtocolVersion = 1;
+static const uint8_t kProtocolVersion = 2;
 // A host line holds at most kMaxHostLine bytes before its terminator (\n, \r or \r\n):
 // 160 bytes with the \n. Longer lines are discarded whole and answered E_TOO_LONG.
 static const uint16_t kMaxHostLine = 159;
 // Longest line the board writes, terminator and CRC included: the worst-case status line
-// (every counter at 10 digits) is 779 bytes, a typical one ~360 (bound checked in protocol.cpp).
+// (every counter at 10 digits) is 783 bytes, a typical one ~360 (bound checked in protocol.cpp).
 static const uint16_t kMaxBoardLine = 800;
 // Joint names (BoardControl::jointName) are at most this long; longer ones are cut in output.
 static const uint8_t kMaxJointName = 16;
 // Retransmission history: the last kSeqHistory accepted frames and their replies.
 static const uint8_t kSeqHistory = 16;
 // Longest reply remembered for a retransmission (replies to commands that change state
-// are short: "err 65535 E_RANGE joint=wrist_pitch min=-2147483648 max=2147483647*ABCD\n").
-static const uint8_t kMaxStoredReply = 80;
+// are short; the longest, an E_RANGE naming a 16-character joint with two 11-character
+// limits, is 82 bytes: "err 65535 E_RANGE joint=... min=-2147483648 max=-2147483648*CRC32HEX\n").
+static const uint8_t kMaxStoredReply = 84;
 // Tokens in one host frame: seq, command, q's duration, one per joint, plus one spare.
 static const uint8_t kMaxTokens = kMaxJoints + 4;
 
@@ -147,8 +148,8 @@ public:
 
 private:
     struct HistoryEntry {
+        uint32_t frame_crc;            // CRC of the frame, to tell a retransmission from a reused seq
         uint16_t seq;                  // 0 = empty slot
-        uint16_t frame_crc;            // CRC of the frame, to tell a retransmission from a reused seq
         uint8_t replay;                // 1 = read-only command: run it again instead of replaying text
         uint8_t len;                   // 0 = reply was too long to keep: rebuilt from `code`
         ErrorCode code;
@@ -157,7 +158,7 @@ private:
     class LineWriter;
 
     void handleLine(char *line, uint16_t len);
-    void handleFrame(char *body, uint16_t len, uint16_t frame_crc);
+    void handleFrame(char *body, uint16_t len, uint32_t frame_crc);
     void handleUnframed(char *line, uint16_t len);
     // Executes a parsed command and writes its reply into w. seq 0 = unframed ("-").
     // Returns true if the command only reads (replay by running it again).
@@ -170,7 +171,7 @@ private:
     void writeStatusBody(LineWriter &w);
     void errorLine(uint16_t seq, ErrorCode code, LineWriter &w);
     bool sendLine(LineWriter &w, bool is_reply, uint16_t reserve);
-    void remember(uint16_t seq, uint16_t frame_crc, bool replay, LineWriter &w);
+    void remember(uint16_t seq, uint32_t frame_crc, bool replay, LineWriter &w);
     const HistoryEntry *findHistory(uint16_t seq) const;
     int8_t jointIndex(const char *name) const;
     void emitAsync();

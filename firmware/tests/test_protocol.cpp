@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "crc16.h"
+#include "crc32.h"
 #include "protocol.h"
 
 using namespace edarm;
@@ -372,8 +372,9 @@ static int runGolden(const Golden &g) {
 // Properties beyond the vectors
 
 static std::string frame(const std::string &body) {
-    char crc[8];
-    std::snprintf(crc, sizeof crc, "*%04X\n", crc16(reinterpret_cast<const uint8_t *>(body.data()), body.size()));
+    char crc[12];
+    std::snprintf(crc, sizeof crc, "*%08X\n",
+                  static_cast<unsigned>(crc32(reinterpret_cast<const uint8_t *>(body.data()), body.size())));
     return body + crc;
 }
 
@@ -383,7 +384,17 @@ static void feed(Protocol &p, const std::string &s) {
 
 static void testCrcCheckValue() {
     const char *s = "123456789";
-    CHECK(crc16(reinterpret_cast<const uint8_t *>(s), 9) == 0x29B1, "CRC-16/CCITT-FALSE check value");
+    CHECK(crc32(reinterpret_cast<const uint8_t *>(s), 9) == 0xCBF43926u, "CRC-32/ISO-HDLC check value");
+    CHECK(crc32(reinterpret_cast<const uint8_t *>(s), 0) == 0u, "CRC-32 of nothing");
+    // Against a bitwise reference over every byte value (the nibble table is derived, not typed).
+    uint8_t all[256];
+    for (int i = 0; i < 256; ++i) all[i] = static_cast<uint8_t>(255 - i);
+    uint32_t ref = 0xFFFFFFFFu;
+    for (int i = 0; i < 256; ++i) {
+        ref ^= all[i];
+        for (int k = 0; k < 8; ++k) ref = (ref & 1u) ? (ref >> 1) ^ 0xEDB88320u : ref >> 1;
+    }
+    CHECK(crc32(all, sizeof all) == (ref ^ 0xFFFFFFFFu), "CRC-32 table matches the bitwise definition");
 }
 
 // A reply that does not fit (receive() cannot push back) is counted; the retransmission
@@ -523,11 +534,12 @@ static void testRandomBytesNeverReachTheBoard(const Golden &g) {
     for (size_t i = 0; i < lines.size(); ++i) {
         const std::string &l = lines[i];
         size_t star = l.rfind('*');
-        bool ok = star != std::string::npos && l.size() - star == 5 && l.compare(0, 6, "err - ") == 0;
+        bool ok = star != std::string::npos && l.size() - star == 9 && l.compare(0, 6, "err - ") == 0;
         if (ok) {
-            char want[6];
-            std::snprintf(want, sizeof want, "%04X", crc16(reinterpret_cast<const uint8_t *>(l.data()), star));
-            ok = l.compare(star + 1, 4, want) == 0;
+            char want[10];
+            std::snprintf(want, sizeof want, "%08X",
+                          static_cast<unsigned>(crc32(reinterpret_cast<const uint8_t *>(l.data()), star)));
+            ok = l.compare(star + 1, 8, want) == 0;
         }
         if (!ok && ++bad < 5) std::printf("  malformed: %s\n", l.c_str());
     }
@@ -571,6 +583,36 @@ static void testWorstCaseStatusFits(const Golden &g) {
     CHECK(l[0].find(last) != std::string::npos, "last joint group complete: %s", l[0].c_str());
 }
 
+// The longest reply to a state-changing command (E_RANGE naming a 16-character joint with two
+// 11-character limits, seq 65535, 8 CRC digits: 82 bytes) is kept whole in the history, so a
+// retransmission gets it byte for byte, not a shortened rebuild.
+static void testLongestRangeReplyIsReplayedWhole(const Golden &g) {
+    std::vector<FakeJoint> joints(1);
+    joints[0].name = "wrist_pitch_long";
+    joints[0].soft_min = -2147483647 - 1;
+    joints[0].soft_max = -2147483647;
+    joints[0].homed = true;
+    BoardInfo info = g.info;
+    info.soft_min[0] = joints[0].soft_min;
+    info.soft_max[0] = joints[0].soft_max;
+    FakeBoard board(joints, 4);
+    TestSink tx;
+    Protocol proto(board, info, tx);
+    feed(proto, frame("65534 hello"));
+    tx.takeLines();
+    feed(proto, frame("65535 move wrist_pitch_long=0"));
+    std::vector<std::string> first = tx.takeLines();
+    feed(proto, frame("65535 move wrist_pitch_long=0"));
+    std::vector<std::string> again = tx.takeLines();
+    std::string want = "err 65535 E_RANGE joint=wrist_pitch_long min=-2147483648 max=-2147483647";
+    CHECK(first.size() == 1 && first[0] == frame(want).substr(0, want.size() + 9), "E_RANGE reply: %s",
+          first.empty() ? "" : first[0].c_str());
+    CHECK(first[0].size() + 1 == 82, "82 bytes with the terminator (%zu)", first[0].size() + 1);
+    CHECK(again.size() == 1 && again[0] == first[0], "retransmission gets the same bytes: %s",
+          again.empty() ? "" : again[0].c_str());
+    CHECK(board.calls.size() == 1 && proto.counters().duplicates == 1, "applied once, answered twice");
+}
+
 // hello resynchronises; the history of the previous session is forgotten.
 static void testHelloForgetsHistory(const Golden &g) {
     FakeBoard board(g.joints, g.info.queue_capacity);
@@ -600,6 +642,7 @@ int main() {
     testRandomBytesNeverReachTheBoard(g);
     testHelloForgetsHistory(g);
     testWorstCaseStatusFits(g);
+    testLongestRangeReplyIsReplayedWhole(g);
     std::printf("test_protocol: %d golden vectors, %d checks, %d failures\n", n, g_checks, g_failures);
     return g_failures ? 1 : 0;
 }

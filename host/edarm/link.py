@@ -34,7 +34,7 @@ import warnings
 from typing import Callable, Iterable
 
 from . import protocol as proto
-from .errors import BoardRefused, LinkError
+from .errors import BoardRefused, LinkError, UsageError
 
 DEFAULT_BAUD = 115200          # ignored by the Due's native USB port; 1200 is the reset touch
 READ_POLL_S = 0.002            # one blocking read waits at most this long
@@ -66,7 +66,9 @@ def open_serial(url: str, baudrate: int = DEFAULT_BAUD, timeout: float = READ_PO
             serial.protocol_handler_packages.append("hil_sim")
     try:
         return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout, write_timeout=2.0)
-    except (OSError, ValueError) as exc:  # SerialException is an OSError; bad URL -> ValueError
+    except ValueError as exc:  # a malformed URL or option (sim:// option errors are ValueErrors too)
+        raise UsageError(f"bad port URL {url}: {exc}") from exc
+    except OSError as exc:     # SerialException is an OSError: the port is missing or busy
         raise LinkError(f"cannot open {url}: {exc}") from exc
 
 
@@ -510,7 +512,7 @@ class Link:
 
 
 # The host only sends frames it built itself, so the board calling one malformed means it was
-# damaged on the way in a way CRC-16 missed (about 1 in 65536 damaged frames): a link failure.
+# damaged on the way in a way the CRC-32 missed (about 1 in 4.3e9 damaged frames): a link failure.
 TRANSIT_DAMAGE_CODES = ("E_SYNTAX", "E_UNKNOWN")
 
 

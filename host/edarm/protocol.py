@@ -2,9 +2,10 @@
 
 Public API (stable; the link is built on it):
 
-    crc16(data: bytes, crc: int = 0xFFFF) -> int
+    crc32(data: bytes, crc: int = 0) -> int       CRC-32/ISO-HDLC (= zlib.crc32), chainable
+    with_crc(body: bytes) -> bytes                   b"body*1A2B3C4D" (CRC_DIGITS upper-case hex)
     encode_frame(seq: int, command: str, *args, **joint_values) -> bytes
-        b"12 move base=1000*ABCD\\n"; joint_values become name=value pairs after *args.
+        b"12 move base=1000*1A2B3C4D\\n"; joint_values become name=value pairs after *args.
     encode_unframed(command: str) -> bytes          b"status\\n" (hello / status / help only)
     next_seq(seq: int) -> int                        1..65535, wraps to 1
     parse_line(line: bytes | str) -> Ok | Err | Hello | Telemetry | Fault | Event | Unframed | Corrupt
@@ -22,13 +23,14 @@ serial monitor (the CRC is computed for you).
 
 from __future__ import annotations
 
-import binascii
+import zlib
 import pathlib
 import sys
 from dataclasses import dataclass, field
 from typing import Iterable, Union
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
+CRC_DIGITS = 8               # hex digits after the '*' (CRC-32)
 MAX_HOST_LINE = 159          # bytes before the terminator
 MAX_BOARD_LINE = 800         # terminator and CRC included (worst-case status line)
 SEQ_HISTORY = 16
@@ -87,9 +89,25 @@ class ProtocolError(ValueError):
     """An argument that cannot be put on the wire (the frame would be refused)."""
 
 
-def crc16(data: bytes, crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor)."""
-    return binascii.crc_hqx(bytes(data), crc)
+def crc32(data: bytes, crc: int = 0) -> int:
+    """CRC-32/ISO-HDLC (reflected poly 0xEDB88320, init and final xor 0xFFFFFFFF): zlib.crc32.
+
+    `crc` chains a previous result (crc32(b, crc32(a)) == crc32(a + b)), as in zlib."""
+    return zlib.crc32(bytes(data), crc) & 0xFFFFFFFF
+
+
+def with_crc(body: bytes) -> bytes:
+    """body + b'*' + its CRC as CRC_DIGITS upper-case hex digits (no terminator)."""
+    body = bytes(body)
+    return body + b"*%08X" % crc32(body)
+
+
+def __getattr__(name: str):
+    # Protocol version 1 used CRC-16; fail loudly instead of framing with the old check.
+    if name == "crc16":
+        raise AttributeError("edarm.protocol.crc16 is gone: protocol version 2 frames carry a CRC-32 "
+                             "(use edarm.protocol.crc32 or with_crc)")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def next_seq(seq: int) -> int:
@@ -119,7 +137,7 @@ def encode_frame(seq: int, command: str, *args, **joint_values) -> bytes:
     parts += [_arg_text(a) for a in args]
     parts += [f"{_arg_text(name)}={_arg_text(v)}" for name, v in joint_values.items()]
     body = " ".join(parts).encode("ascii")
-    line = body + b"*%04X" % crc16(body)
+    line = with_crc(body)
     if len(line) > MAX_HOST_LINE:
         raise ProtocolError(f"frame is {len(line)} bytes, the board takes at most {MAX_HOST_LINE}")
     return line + b"\n"
@@ -318,9 +336,9 @@ Parsed = Union[Ok, Err, Hello, Telemetry, Fault, Event, Unframed, Corrupt]
 
 
 def split_crc(line: bytes) -> tuple[bytes, int | None]:
-    """(body, crc) for b'body*ABCD'; crc None if the suffix is absent or malformed."""
+    """(body, crc) for b'body*1A2B3C4D'; crc None if the suffix is absent or malformed."""
     star = line.rfind(b"*")
-    if star < 0 or len(line) - star != 5:
+    if star < 0 or len(line) - star != 1 + CRC_DIGITS:
         return line, None
     digits = line[star + 1:]
     if not all(c in b"0123456789ABCDEFabcdef" for c in digits):
@@ -335,9 +353,9 @@ def parse_line(line: bytes | str) -> Parsed:
     body, crc = split_crc(text_line)
     if crc is None:
         return Unframed(text_line.decode("latin-1"), "no CRC", raw)
-    want = crc16(body)
+    want = crc32(body)
     if want != crc:
-        return Corrupt(f"CRC {crc:04X} != computed {want:04X}", raw)
+        return Corrupt(f"CRC {crc:08X} != computed {want:08X}", raw)
     try:
         text = body.decode("ascii")
         tok = text.split(" ")

@@ -104,3 +104,19 @@ def test_demo_files_get_the_usual_mode_not_mkstemps_0600(demo_result):
     os.umask(umask)
     for name in ("metrics.json", "base.png", "base_adrc_single.csv"):
         assert (out / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
+
+
+def test_readme_demo_table_is_what_the_demo_prints(demo_result):
+    """The README quotes rows of `make demo`'s table (sim://demo?seed=1): they must be the
+    figures this code produces, not a stale copy."""
+    import pathlib
+
+    _, result, _ = demo_result
+    printed = {" ".join(line.split()) for line in demo.table(result["runs"]).splitlines()}
+    readme = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
+    block = readme.split("## What `make demo` shows", 1)[1].split("```", 2)[1]
+    quoted = [" ".join(line.split()) for line in block.splitlines()
+              if line.split() and line.split()[0] in demo.DEMO_JOINTS]
+    assert len(quoted) >= 4
+    for row in quoted:
+        assert row in printed, f"README row not in the demo's output: {row}"

@@ -15,7 +15,7 @@ package `unicorn`; says so and exits 2 if either is missing.
 
 from __future__ import annotations
 
-import binascii
+import zlib
 import pathlib
 import shutil
 import struct
@@ -32,7 +32,7 @@ CPI, F_CPU, PERIOD_US = 1.5, 84e6, 1000.0
 
 def frame(body: str) -> bytes:
     b = body.encode()
-    return b + b"*%04X\n" % binascii.crc_hqx(b, 0xFFFF)
+    return b + b"*%08X\n" % zlib.crc32(b)
 
 
 def load(uc, elf: pathlib.Path) -> dict:

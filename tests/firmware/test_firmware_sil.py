@@ -4,10 +4,10 @@ listens), determinism, and a few supervisor paths end to end through the protoco
 
 from __future__ import annotations
 
-import binascii
 import ctypes
 import re
 import tomllib
+import zlib
 
 import pytest
 
@@ -17,7 +17,7 @@ BRAKE, DRIVE, COAST = 2, 1, 0
 
 def frame(seq: int, body: str) -> bytes:
     text = f"{seq} {body}"
-    return f"{text}*{binascii.crc_hqx(text.encode(), 0xFFFF):04X}\n".encode()
+    return f"{text}*{zlib.crc32(text.encode()):08X}\n".encode()
 
 
 class Board:

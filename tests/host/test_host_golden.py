@@ -14,7 +14,7 @@ from edarm import protocol as proto
 from edarm.link import Link
 
 GOLDEN = proto.load_golden_file()
-FRAME = re.compile(rb"^(\d+) (\S+)((?: \S+)*)\*[0-9A-F]{4}\n$")
+FRAME = re.compile(rb"^(\d+) (\S+)((?: \S+)*)\*[0-9A-F]{8}\n$")
 
 
 class ScriptPort:

@@ -145,8 +145,8 @@ def test_spontaneous_hello_with_new_boot_id_warns(silport):
     link = Link("silport", open_port=lambda url, baudrate: port, warn=warnings.append)
     link.open()
     link.handshake()
-    body = b"hello - fw=0.1.0 proto=1 boot=00000006 reset=watchdog config=x period_us=1000 tmax=200 queue=64 joints=1 names=base"
-    link._dispatch(proto.parse_line(body + b"*%04X" % proto.crc16(body)))
+    body = b"hello - fw=0.1.0 proto=2 boot=00000006 reset=watchdog config=x period_us=1000 tmax=200 queue=64 joints=1 names=base"
+    link._dispatch(proto.parse_line(proto.with_crc(body)))
     assert warnings and "restarted" in warnings[0] and "watchdog" in warnings[0]
     assert link.stats.board_resets == 1
 

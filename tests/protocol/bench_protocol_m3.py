@@ -15,7 +15,7 @@ package `unicorn` (pip install unicorn); says so and exits 2 if either is missin
 
 from __future__ import annotations
 
-import binascii
+import zlib
 import pathlib
 import shutil
 import struct
@@ -36,7 +36,7 @@ CPI, F_CPU = 1.5, 84e6
 
 def frame(body: str) -> bytes:
     b = body.encode()
-    return b + b"*%04X\n" % binascii.crc_hqx(b, 0xFFFF)
+    return b + b"*%08X\n" % zlib.crc32(b)
 
 
 def build(tmp: pathlib.Path) -> pathlib.Path:
@@ -116,7 +116,9 @@ def _measure(unicorn, arm_const) -> list[tuple[str, int]]:
         rows.append(("frame: 4 status (reply ~360 bytes)", feed(frame("4 status"))))
         rows.append(("retransmission of 3 (history reply)", feed(frame("3 move base=7500 shoulder=1200 elbow=1700 "
                                                                            "wrist_pitch=2250 wrist_roll=3115 gripper=750"))))
-        rows.append(("159-byte line, bad CRC", feed(b"5 move base=" + b"0" * 142 + b"1*0000\n")))
+        bad_crc = b"5 move base=" + b"0" * 137 + b"1*00000000"   # longest line the board reads
+        assert len(bad_crc) == 159
+        rows.append(("159-byte line, bad CRC", feed(bad_crc + b"\n")))
         rows.append(("200-byte over-long line", feed(b"A" * 200 + b"\n")))
         feed(frame("5 telem 200"))
         ticks = [call("bench_tick") for _ in range(10)]

@@ -11,26 +11,41 @@ filled in by this tool, in place, so that the file holds literal bytes afterward
     @burst SEED N    a whole line           -> N seeded random bytes (then a '\\n') as '>hex',
                                               followed by the replies the framing rules of
                                               docs/protocol.md give for them
+    @hex TEXT        a whole line           -> '>hex' of TEXT with the escapes \\t \\r \\n \\xHH;
+                                              '*@@@@' / '*@lower@' in it -> the CRC (upper / lower
+                                              case) of the text before it
 
-The CRC is binascii.crc_hqx (independent of the codec under test). The burst replies come
-from the few framing rules below, written from the spec, not from either implementation.
+The CRC is CRC-32/ISO-HDLC from zlib (independent of the codec under test), 8 upper-case hex
+digits. The burst replies come from the few framing rules below, written from the spec, not
+from either implementation.
 Run:  .venv/bin/python tests/protocol/fill_golden_crcs.py [FILE]
 """
 
 from __future__ import annotations
 
-import binascii
 import pathlib
 import random
 import re
 import sys
+import zlib
 
 MAX_LINE = 159
 HEX = b"0123456789ABCDEFabcdef"
+CRC_DIGITS = 8
 
 
 def crc(data: bytes) -> str:
-    return "%04X" % binascii.crc_hqx(data, 0xFFFF)
+    return "%08X" % (zlib.crc32(data) & 0xFFFFFFFF)
+
+
+def hex_text(text: str) -> bytes:
+    """The bytes of an '@hex' line: escapes decoded, CRC placeholders filled."""
+    data = text.encode("latin-1").decode("unicode_escape").encode("latin-1")
+    for mark, case in ((b"*@@@@", str.upper), (b"*@lower@", str.lower)):
+        i = data.find(mark)
+        if i >= 0:
+            data = data[:i] + b"*" + case(crc(data[:i])).encode() + data[i + len(mark):]
+    return data
 
 
 def burst_replies(data: bytes) -> list[str]:
@@ -44,8 +59,8 @@ def burst_replies(data: bytes) -> list[str]:
                 line = bytes(buf)
                 star = line.rfind(b"*")
                 if star >= 0:
-                    if len(line) - star == 5 and all(c in HEX for c in line[star + 1:]):
-                        if int(line[star + 1:], 16) == binascii.crc_hqx(line[:star], 0xFFFF):
+                    if len(line) - star == 1 + CRC_DIGITS and all(c in HEX for c in line[star + 1:]):
+                        if int(line[star + 1:], 16) == int(crc(line[:star]), 16):
                             raise SystemExit("burst holds a valid frame: pick another seed")
                         out.append(f"err - E_CRC reason=mismatch want={crc(line[:star])}")
                     else:
@@ -79,6 +94,12 @@ def fill(text: str) -> str:
             out.append(">hex " + data.hex(" "))
             out += ["< " + finish(r) for r in burst_replies(data)]
             continue
+        if line.startswith("@hex "):
+            data = hex_text(line[5:])
+            out.append(">hex " + data.hex(" "))
+            star = data.rfind(b"*")
+            last_body = data[:star] if star >= 0 else data
+            continue
         if line.startswith("> "):
             line = re.sub(r"\{(.)\*(\d+)\}", lambda m: m.group(1) * int(m.group(2)), line)
             m = re.search(r"\{zeros-to:(\d+)\}", line)
@@ -86,7 +107,7 @@ def fill(text: str) -> str:
                 target = int(m.group(1))
                 bare = line[2:].replace(m.group(0), "")
                 if bare.endswith("*@@@@"):
-                    bare = bare[:-5] + "*XXXX"
+                    bare = bare[:-5] + "*" + "X" * CRC_DIGITS
                 line = line.replace(m.group(0), "0" * (target - len(bare)))
         if line.startswith("< "):
             line = line.replace("want=@@@@", "want=" + crc(last_body))

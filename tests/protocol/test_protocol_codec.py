@@ -30,14 +30,14 @@ def golden() -> P.GoldenFile:
 
 
 def bitwise_crc(data: bytes) -> int:
-    """Straight from the definition (poly 0x1021, init 0xFFFF, MSB first)."""
-    crc = 0xFFFF
+    """Straight from the definition (CRC-32/ISO-HDLC: reflected poly 0xEDB88320, LSB first,
+    init 0xFFFFFFFF, final xor 0xFFFFFFFF)."""
+    crc = 0xFFFFFFFF
     for b in data:
-        crc ^= b << 8
+        crc ^= b
         for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else crc << 1
-            crc &= 0xFFFF
-    return crc
+            crc = (crc >> 1) ^ 0xEDB88320 if crc & 1 else crc >> 1
+    return crc ^ 0xFFFFFFFF
 
 
 def board_lines(golden):
@@ -50,11 +50,23 @@ def board_lines(golden):
 # ---- CRC and frames ---------------------------------------------------------------------
 
 def test_crc_check_value_and_definition():
-    assert P.crc16(b"123456789") == 0x29B1
+    assert P.crc32(b"123456789") == 0xCBF43926
+    assert P.crc32(b"") == 0
     rng = random.Random(3)
     for n in range(0, 200, 7):
         data = bytes(rng.randrange(256) for _ in range(n))
-        assert P.crc16(data) == bitwise_crc(data)
+        assert P.crc32(data) == bitwise_crc(data)
+        assert P.crc32(data[n // 2:], P.crc32(data[:n // 2])) == P.crc32(data)   # chainable
+    assert P.with_crc(b"2 stop") == b"2 stop*%08X" % bitwise_crc(b"2 stop")
+    assert P.CRC_DIGITS == 8 and P.PROTOCOL_VERSION == 2
+
+
+def test_protocol_1_crc16_is_refused_loudly():
+    with pytest.raises(AttributeError, match="crc32"):
+        P.crc16(b"x")
+    # a version-1 line (4-digit CRC-16 suffix) carries no version-2 CRC
+    assert isinstance(P.parse_line(b"ok 2*7291"), P.Unframed)
+    assert P.split_crc(b"2 move base=1000*5B07") == (b"2 move base=1000*5B07", None)
 
 
 def test_encode_frame_reproduces_every_intact_golden_frame(golden):
@@ -65,7 +77,7 @@ def test_encode_frame_reproduces_every_intact_golden_frame(golden):
                 continue
             line = st.data.rstrip(b"\r\n")
             body, crc = P.split_crc(line)
-            if crc is None or crc != P.crc16(body) or len(line) > P.MAX_HOST_LINE or line[-4:] != line[-4:].upper():
+            if crc is None or crc != P.crc32(body) or len(line) > P.MAX_HOST_LINE or line[-8:] != line[-8:].upper():
                 continue   # damaged, too long or lower-case hex (accepted, never written)
             tok = body.decode("ascii").split(" ")
             if not tok[0].isdigit() or not P.SEQ_MIN <= int(tok[0]) <= P.SEQ_MAX or len(tok) < 2:
@@ -75,6 +87,17 @@ def test_encode_frame_reproduces_every_intact_golden_frame(golden):
             assert P.encode_frame(int(tok[0]), tok[1], *tok[2:]) == line + b"\n", v.name
             checked += 1
     assert checked > 100
+
+
+def test_longest_frame_of_the_shipped_config_fits_the_line():
+    """With 8 CRC digits, the longest command the host can send for the shipped joints (a
+    six-joint `q` or `move`, highest seq and duration, every value -2147483648) still fits."""
+    from edarm_codegen.config import load_config
+
+    names = [j.name for j in load_config().joints]
+    worst = {name: -2**31 for name in names}
+    for frame in (P.encode_frame(P.SEQ_MAX, "q", 65535, **worst), P.encode_frame(P.SEQ_MAX, "move", **worst)):
+        assert len(frame) - 1 <= P.MAX_HOST_LINE, frame
 
 
 def test_encode_frame_keyword_joints_and_numbers():
@@ -176,14 +199,14 @@ def test_fault_and_event_lines(golden):
 
 
 def test_any_single_byte_change_is_detected(golden):
-    """CRC-16 catches every burst of up to 16 bits, so no damaged line parses as data."""
+    """CRC-32 catches every burst of up to 32 bits, so no damaged line parses as data."""
     rng = random.Random(11)
     samples = list(dict.fromkeys(board_lines(golden)))[:60]
     for line in samples:
         for i in range(len(line)):
             damaged = bytearray(line)
             damaged[i] ^= rng.randrange(1, 256)
-            if bytes(damaged).upper() == line.upper() and i >= len(line) - 4:
+            if bytes(damaged).upper() == line.upper() and i >= len(line) - P.CRC_DIGITS:
                 continue   # a CRC digit in the other case: same value, accepted on purpose
             assert isinstance(P.parse_line(bytes(damaged)), (P.Corrupt, P.Unframed)), (line, i)
 
@@ -196,7 +219,7 @@ def test_parse_line_never_raises_on_noise():
         P.parse_line(data)
         # valid CRC around garbage must still not raise
         body = data.replace(b"\n", b"").replace(b"*", b"")
-        P.parse_line(body + b"*%04X" % P.crc16(body))
+        P.parse_line(P.with_crc(body))
 
 
 def test_unframed_and_corrupt():
@@ -253,15 +276,15 @@ def test_spec_examples_are_valid_frames():
     lines = SPEC.read_text().splitlines()
     frames = 0
     for i, line in enumerate(lines):
-        m = re.fullmatch(r"> (\d+ [a-z][^*]*\*[0-9A-F]{4})", line)
+        m = re.fullmatch(r"> (\d+ [a-z][^*]*\*[0-9A-F]{8})", line)
         if not m:
             continue
         body, crc = P.split_crc(m.group(1).encode())
         refused = i + 1 < len(lines) and lines[i + 1].startswith("< err - E_CRC")
-        assert (crc == P.crc16(body)) != refused, f"spec example {line!r}"
+        assert (crc == P.crc32(body)) != refused, f"spec example {line!r}"
         frames += 1
     assert frames >= 15
-    replies = [l[2:] for l in lines if re.fullmatch(r"< (ok|err|hello|t|fault|event) .*\*[0-9A-F]{4}", l)]
+    replies = [l[2:] for l in lines if re.fullmatch(r"< (ok|err|hello|t|fault|event) .*\*[0-9A-F]{8}", l)]
     assert len(replies) >= 15
     for r in replies:
         assert not isinstance(P.parse_line(r.encode()), (P.Corrupt, P.Unframed)), r
