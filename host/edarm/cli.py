@@ -52,6 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     except EdarmError as exc:
         print(f"edarm: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # stdout closed early (`edarm ... | head`): not a link failure
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:  # serial.SerialException included: the port went away mid-command
         print(f"edarm: link failure: {exc}", file=sys.stderr)
         return EXIT_LINK

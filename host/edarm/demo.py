@@ -56,11 +56,16 @@ class Run:
 # ------------------------------------------------------------------ analysis (pure functions)
 
 
-def step_sizes(config) -> dict[str, int]:
-    """Base: the paper's 1000 counts; the others: the same joint angle in their own counts."""
+def step_sizes(config, signs: str = "++++") -> dict[str, int]:
+    """Base: the paper's 1000 counts; the others: the same joint angle in their own counts.
+    `signs`: one + or - per joint (base, shoulder, elbow, wrist_pitch), the step directions."""
+    if len(signs) != len(DEMO_JOINTS) or set(signs) - {"+", "-"}:
+        raise UsageError(f"signs must be {len(DEMO_JOINTS)} characters of + or - "
+                         f"({', '.join(DEMO_JOINTS)}), got {signs!r}")
     base = config.joint("base")
     angle = PAPER_BASE_STEP_COUNTS / base.counts_per_unit
-    return {name: int(round(angle * config.joint(name).counts_per_unit)) for name in DEMO_JOINTS}
+    return {name: (1 if sign == "+" else -1) * int(round(angle * config.joint(name).counts_per_unit))
+            for name, sign in zip(DEMO_JOINTS, signs)}
 
 
 def time_optimal_s(distance: float, a_max: float, v_max: float | None = None) -> float:
@@ -172,9 +177,12 @@ def _multi_step(arm, deltas: Mapping[str, int], controller: str, duration: float
 
 
 def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
-             log: Callable[[str], None] = print, config=None, pd_source: str = "zn") -> dict:
+             log: Callable[[str], None] = print, config=None, pd_source: str = "zn",
+             signs: str = "++++") -> dict:
     """pd_source "zn": PD gains from the relay / Ziegler-Nichols experiment on the arm;
     "config": the PD gains of the config (kp, td, or ku/tu through Table 4.1)."""
+    if len(signs) != len(DEMO_JOINTS) or set(signs) - {"+", "-"}:
+        step_sizes(None, signs)                       # raises the UsageError, before connecting
     if pd_source not in ("zn", "config"):
         raise UsageError(f"pd gains must come from 'zn' or 'config' (got {pd_source!r})")
     from edarm_codegen.design import design_config
@@ -187,7 +195,7 @@ def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
     with connect(url or DEFAULT_PORT, config=config) as arm:
         cfg = arm.config
         designs = {d.name: d for d in design_config(cfg)}
-        deltas = step_sizes(cfg)
+        deltas = step_sizes(cfg, signs)
         log("edarm demo: PD versus ADRC on %s (%s), config %s" % (arm.link.url, cfg.robot, cfg.config_hash))
         log("")
         log("1. designed ADRC gains (config/ed7220c.toml -> edarm-design):")

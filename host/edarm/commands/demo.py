@@ -19,6 +19,8 @@ def register(sub) -> None:
     p.add_argument("--pd-gains", choices=("zn", "config"), default="zn",
                    help="PD gains from a relay / Ziegler-Nichols experiment on the arm (default) "
                         "or from the config's [joint.pd]")
+    p.add_argument("--signs", default="++++", metavar="SSSS",
+                   help="step directions of base, shoulder, elbow, wrist_pitch, e.g. +-++ (default ++++)")
     p.set_defaults(func=_run)
 
 
@@ -26,7 +28,7 @@ def _run(args) -> int:
     from ..demo import ADRC_MAX_OVERSHOOT_PCT, ADRC_MAX_SSE_COUNTS, run_demo, table
 
     log = (lambda s: print(s, file=sys.stderr)) if args.json else print
-    result = run_demo(args.port, args.out, log=log, pd_source=args.pd_gains)
+    result = run_demo(args.port, args.out, log=log, pd_source=args.pd_gains, signs=args.signs)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         print()
