@@ -23,7 +23,6 @@ from typing import Callable, Mapping
 import numpy as np
 
 from .errors import BoardRefused, UsageError
-from .metrics import step_metrics
 
 DEMO_JOINTS = ("base", "shoulder", "elbow", "wrist_pitch")
 PAPER_BASE_STEP_COUNTS = 1000          # paper ch. 5.3: "a reference of 1000 counts" (base)

@@ -15,74 +15,24 @@ package `unicorn`; says so and exits 2 if either is missing.
 
 from __future__ import annotations
 
-import zlib
 import pathlib
-import shutil
-import struct
 import subprocess
 import sys
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))   # tests/: the shared harness
+from m3_unicorn import CPI, M3Runner, frame, micros, missing_tool  # noqa: E402
+
 REPO = pathlib.Path(__file__).resolve().parents[2]
 ELF = REPO / "firmware" / "build" / "arm" / "edarm_bench.elf"
-MEM_BASE, MEM_SIZE = 0x0, 0x200000
-STACK_TOP = 0x1FF000
-RETURN_ADDR = 0x1FFF00        # the runner stops when a called function returns here
-CPI, F_CPU, PERIOD_US = 1.5, 84e6, 1000.0
-
-
-def frame(body: str) -> bytes:
-    b = body.encode()
-    return b + b"*%08X\n" % zlib.crc32(b)
-
-
-def load(uc, elf: pathlib.Path) -> dict:
-    data = elf.read_bytes()
-    e_phoff, = struct.unpack_from("<I", data, 28)
-    e_phentsize, e_phnum = struct.unpack_from("<HH", data, 42)
-    for i in range(e_phnum):
-        p_type, p_offset, p_vaddr, _, p_filesz, _, _, _ = struct.unpack_from("<8I", data, e_phoff + i * e_phentsize)
-        if p_type == 1 and p_filesz:   # PT_LOAD; .bss stays zero (fresh mapping)
-            uc.mem_write(p_vaddr, data[p_offset:p_offset + p_filesz])
-    nm = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True, check=True).stdout
-    return {parts[2]: int(parts[0], 16) for parts in (line.split() for line in nm.splitlines()) if len(parts) == 3}
-
-
-def missing_tool() -> str | None:
-    """What to install for this benchmark, or None when everything is there."""
-    if not shutil.which("arm-none-eabi-g++"):
-        return "arm-none-eabi-g++: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi"
-    try:
-        import unicorn  # noqa: F401
-    except ImportError:
-        return "the Python package unicorn: .venv/bin/pip install unicorn"
-    return None
+MEM_SIZE = 0x200000
+PERIOD_US = 1000.0
 
 
 def measure() -> list[tuple[str, int]]:
     """(scenario, instructions) for each measured call; builds the image first."""
-    import unicorn
-    from unicorn import arm_const
     subprocess.run(["make", "--no-print-directory", "-s", "-C", str(REPO / "firmware"), "arm-bench"], check=True)
-
-    uc = unicorn.Uc(unicorn.UC_ARCH_ARM, unicorn.UC_MODE_THUMB | unicorn.UC_MODE_MCLASS)
-    uc.ctl_set_cpu_model(arm_const.UC_CPU_ARM_CORTEX_M3)
-    uc.mem_map(MEM_BASE, MEM_SIZE)
-    sym = load(uc, ELF)
-    uc.mem_write(RETURN_ADDR, b"\x00\xbf" * 8)   # nops where the runner stops
-    count = [0]
-    uc.hook_add(unicorn.UC_HOOK_CODE, lambda *_: count.__setitem__(0, count[0] + 1))
-
-    def call(name: str) -> int:
-        count[0] = 0
-        uc.reg_write(arm_const.UC_ARM_REG_SP, STACK_TOP)
-        uc.reg_write(arm_const.UC_ARM_REG_LR, RETURN_ADDR | 1)
-        uc.emu_start(sym[name] | 1, RETURN_ADDR)
-        return count[0]
-
-    def feed(line: bytes) -> None:
-        uc.mem_write(sym["bench_line"], line)
-        uc.mem_write(sym["bench_line_len"], struct.pack("<I", len(line)))
-        call("bench_feed")
+    m3 = M3Runner(ELF, MEM_SIZE)
+    call, feed = m3.call, m3.feed
 
     def ticks(n: int) -> list[int]:
         return [call("bench_tick") for _ in range(n)]
@@ -110,10 +60,6 @@ def measure() -> list[tuple[str, int]]:
     return rows
 
 
-def micros(instructions: int) -> float:
-    return instructions * CPI / F_CPU * 1e6
-
-
 def main() -> int:
     missing = missing_tool()
     if missing:
@@ -126,7 +72,7 @@ def main() -> int:
     for name, n in rows:
         us = micros(n)
         print(f"{name:52s} {n:12d} {us:11.1f} {100 * us / PERIOD_US:8.1f}%")
-    print(f"worst tick: {worst} instructions ~ {worst * CPI / F_CPU * 1e6:.0f} us of the {PERIOD_US:.0f} us period "
+    print(f"worst tick: {worst} instructions ~ {micros(worst):.0f} us of the {PERIOD_US:.0f} us period "
           f"(time = instructions x {CPI} cycles / 84 MHz; HAL not included)")
     return 0
 

@@ -15,28 +15,20 @@ package `unicorn` (pip install unicorn); says so and exits 2 if either is missin
 
 from __future__ import annotations
 
-import zlib
 import pathlib
-import shutil
-import struct
 import subprocess
 import sys
 import tempfile
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))   # tests/: the shared harness
+from m3_unicorn import CPI, F_CPU, M3Runner, frame, missing_tool  # noqa: E402
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SOURCES = [REPO / "tests" / "protocol" / "m3_bench" / "protocol_m3_bench.cpp", REPO / "firmware" / "core" / "protocol.cpp"]
 FLAGS = ["-std=gnu++11", "-Os", "-mcpu=cortex-m3", "-mthumb", "-fno-exceptions", "-fno-rtti",
          "-ffunction-sections", "-fdata-sections", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion"]
 LINK = ["-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", "-Wl,--gc-sections", "-Wl,-e,bench_entry"]
-MEM_BASE, MEM_SIZE = 0x0, 0x100000
-STACK_TOP = 0xFF000
-RETURN_ADDR = 0xFFF00          # the runner stops when a function returns here
-CPI, F_CPU = 1.5, 84e6
-
-
-def frame(body: str) -> bytes:
-    b = body.encode()
-    return b + b"*%08X\n" % zlib.crc32(b)
+MEM_SIZE = 0x100000
 
 
 def build(tmp: pathlib.Path) -> pathlib.Path:
@@ -46,28 +38,12 @@ def build(tmp: pathlib.Path) -> pathlib.Path:
     return elf
 
 
-def load(uc, elf: pathlib.Path) -> dict:
-    data = elf.read_bytes()
-    e_phoff, = struct.unpack_from("<I", data, 28)
-    e_phentsize, e_phnum = struct.unpack_from("<HH", data, 42)
-    for i in range(e_phnum):
-        p_type, p_offset, p_vaddr, _, p_filesz, _, _, _ = struct.unpack_from("<8I", data, e_phoff + i * e_phentsize)
-        if p_type == 1 and p_filesz:   # PT_LOAD; .bss stays zero (fresh mapping)
-            uc.mem_write(p_vaddr, data[p_offset:p_offset + p_filesz])
-    nm = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True, check=True).stdout
-    return {parts[2]: int(parts[0], 16) for parts in (l.split() for l in nm.splitlines()) if len(parts) == 3}
-
-
 def measure() -> list[tuple[str, int]]:
     """(what, instructions) rows; raises RuntimeError naming what is missing."""
-    if not shutil.which("arm-none-eabi-g++"):
-        raise RuntimeError("needs arm-none-eabi-g++: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
-    try:
-        import unicorn
-        from unicorn import arm_const
-    except ImportError:
-        raise RuntimeError("needs the Python package unicorn: .venv/bin/pip install unicorn") from None
-    return _measure(unicorn, arm_const)
+    missing = missing_tool()
+    if missing:
+        raise RuntimeError(f"needs {missing}")
+    return _measure()
 
 
 def main() -> int:
@@ -83,28 +59,10 @@ def main() -> int:
     return 0
 
 
-def _measure(unicorn, arm_const) -> list[tuple[str, int]]:
+def _measure() -> list[tuple[str, int]]:
     with tempfile.TemporaryDirectory() as tmp:
-        elf = build(pathlib.Path(tmp))
-        uc = unicorn.Uc(unicorn.UC_ARCH_ARM, unicorn.UC_MODE_THUMB | unicorn.UC_MODE_MCLASS)
-        uc.ctl_set_cpu_model(arm_const.UC_CPU_ARM_CORTEX_M3)
-        uc.mem_map(MEM_BASE, MEM_SIZE)
-        sym = load(uc, elf)
-        uc.mem_write(RETURN_ADDR, b"\x00\xbf" * 8)   # nops where the runner stops
-        count = [0]
-        uc.hook_add(unicorn.UC_HOOK_CODE, lambda *_: count.__setitem__(0, count[0] + 1))
-
-        def call(name: str) -> int:
-            count[0] = 0
-            uc.reg_write(arm_const.UC_ARM_REG_SP, STACK_TOP)
-            uc.reg_write(arm_const.UC_ARM_REG_LR, RETURN_ADDR | 1)
-            uc.emu_start(sym[name] | 1, RETURN_ADDR)
-            return count[0]
-
-        def feed(line: bytes) -> int:
-            uc.mem_write(sym["bench_line"], line)
-            uc.mem_write(sym["bench_line_len"], struct.pack("<I", len(line)))
-            return call("bench_feed")
+        m3 = M3Runner(build(pathlib.Path(tmp)), MEM_SIZE)
+        call, feed = m3.call, m3.feed
 
         call("bench_setup")
         feed(frame("1 hello"))
