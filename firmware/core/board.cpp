@@ -549,7 +549,7 @@ void Board::status(BoardStatus &out) const {
     out.faults = board_faults_;
     out.overruns = overruns_;
     out.queue_free = player_.freeSlots();
-    out.queue_depth = static_cast<uint16_t>(player_.depth() - player_.freeSlots());   // waiting
+    out.queue_waiting = static_cast<uint16_t>(player_.depth() - player_.freeSlots());
     out.queue_applied = player_.applied();
     out.frames_applied = frames_applied_;
     for (uint8_t i = 0; i < kMaxJoints; ++i) {

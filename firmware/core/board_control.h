@@ -77,7 +77,7 @@ struct BoardStatus {
     uint16_t faults;             // BoardFault bits
     uint32_t overruns;           // control ticks that overran their period
     uint16_t queue_free;         // free slots in the timed setpoint queue
-    uint16_t queue_depth;
+    uint16_t queue_waiting;      // setpoints waiting in the queue (capacity: hello's queue=)
     uint32_t queue_applied;      // setpoints taken from the queue since boot
     uint32_t frames_applied;     // host frames applied since boot (each exactly once)
     JointStatus joint[kMaxJoints];

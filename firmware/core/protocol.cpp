@@ -871,10 +871,8 @@ void Protocol::writeStatusBody(LineWriter &w) {
     w.u32(s.overruns);
     w.str(" qf=");
     w.u32(s.queue_free);
-    // Setpoints waiting = capacity - free (BoardStatus::queue_depth is the capacity on the
-    // real Board; hello reports it as queue=).
-    w.str(" qd=");
-    w.u32(s.queue_free < info_.queue_capacity ? static_cast<uint32_t>(info_.queue_capacity - s.queue_free) : 0u);
+    w.str(" qd=");   // setpoints waiting (the capacity is hello's queue=)
+    w.u32(s.queue_waiting);
     w.str(" qa=");
     w.u32(s.queue_applied);
     w.str(" fa=");

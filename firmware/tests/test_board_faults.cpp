@@ -317,7 +317,7 @@ TEST(a_fault_stops_the_other_joints_and_the_queue) {
     r.in.encoder_illegal[1] = 0;
     CHECK(r.joint(1).faults & kFaultEncoder);
     CHECK_EQ(r.status().queue_free, gains::kSetpointQueueDepth);
-    CHECK_EQ(r.status().queue_depth, 0);
+    CHECK_EQ(r.status().queue_waiting, 0);
     const int stopped = r.stepUntil([&] { return (r.joint(kBase).flags & kFlagMoving) == 0; }, 200);
     CHECK(stopped > 0 && stopped <= 61);
     CHECK(r.joint(kBase).target != 12000);

@@ -124,7 +124,7 @@ TEST(queue_plays_linear_segments_on_time) {
         CHECK(r.board.queuePush(maskOf(3), t, 50) == ErrorCode::Ok);
     }
     CHECK_EQ(r.status().queue_free, gains::kSetpointQueueDepth - 10);
-    CHECK_EQ(r.status().queue_depth, 10);
+    CHECK_EQ(r.status().queue_waiting, 10);
     // First segment: from ref0 to p0+20 in 50 ticks, linearly.
     r.step(25);
     CHECK_NEAR(r.joint(3).reference, ref0 + (p0 + 20 - ref0) * 0.5f, 1e-3);
@@ -162,7 +162,7 @@ TEST(queue_refuses_full_too_fast_and_zero_duration) {
     CHECK(r.board.moveTo(maskOf(3), t) == ErrorCode::Busy);   // streaming joint
     CHECK(r.board.queueClear() == ErrorCode::Ok);
     CHECK_EQ(r.status().queue_free, gains::kSetpointQueueDepth);
-    CHECK_EQ(r.status().queue_depth, 0);
+    CHECK_EQ(r.status().queue_waiting, 0);
 }
 
 TEST(stop_decelerates_and_holds) {

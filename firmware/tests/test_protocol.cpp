@@ -102,7 +102,7 @@ public:
         out = st_;
         out.tick = tick_;
         out.faults = static_cast<uint16_t>(board_faults_ | (estop_ ? kBoardFaultEStop : 0));
-        out.queue_depth = queue_depth_;
+        out.queue_waiting = queue_depth_;
         out.queue_free = static_cast<uint16_t>(queue_capacity_ - queue_depth_);
         out.frames_applied = frames_ok_;
     }

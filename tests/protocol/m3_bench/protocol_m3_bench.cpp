@@ -34,7 +34,7 @@ public:
         st.faults = 0;
         st.overruns = 0;
         st.queue_free = 40;
-        st.queue_depth = 64;
+        st.queue_waiting = 24;   // of 64
         st.queue_applied = 123456;
         st.frames_applied = 234567;
         for (uint8_t j = 0; j < kMaxJoints; ++j) {
