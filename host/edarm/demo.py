@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import os
 import pathlib
 import time
 from typing import Callable, Mapping
 
 import numpy as np
+
+from edarm_codegen.config import ziegler_nichols_pd
 
 from .errors import BoardRefused, UsageError
 
@@ -55,35 +56,21 @@ class Run:
 # ------------------------------------------------------------------ analysis (pure functions)
 
 
-def step_sizes(config, signs: str = "++++") -> dict[str, int]:
-    """Base: the paper's 1000 counts; the others: the same joint angle in their own counts.
-    `signs`: one + or - per joint (base, shoulder, elbow, wrist_pitch), the step directions."""
+def check_signs(signs: str) -> None:
+    """Step directions: one + or - per joint (base, shoulder, elbow, wrist_pitch)."""
     if len(signs) != len(DEMO_JOINTS) or set(signs) - {"+", "-"}:
         raise UsageError(f"signs must be {len(DEMO_JOINTS)} characters of + or - "
                          f"({', '.join(DEMO_JOINTS)}), got {signs!r}")
+
+
+def step_sizes(config, signs: str = "++++") -> dict[str, int]:
+    """Base: the paper's 1000 counts; the others: the same joint angle in their own counts,
+    in the directions `signs` gives (check_signs)."""
+    check_signs(signs)
     base = config.joint("base")
     angle = PAPER_BASE_STEP_COUNTS / base.counts_per_unit
     return {name: (1 if sign == "+" else -1) * int(round(angle * config.joint(name).counts_per_unit))
             for name, sign in zip(DEMO_JOINTS, signs)}
-
-
-def time_optimal_s(distance: float, a_max: float, v_max: float | None = None) -> float:
-    """Rest-to-rest time of a bang-bang move under |acceleration| <= a_max (and |speed| <=
-    v_max): 2 sqrt(d/a), or d/v + v/a once the speed cap is reached."""
-    d = abs(float(distance))
-    if d == 0:
-        return 0.0
-    if a_max <= 0:
-        raise ValueError("a_max must be positive")
-    if v_max is None or d <= v_max * v_max / a_max:
-        return 2.0 * math.sqrt(d / a_max)
-    return d / v_max + v_max / a_max
-
-
-def ziegler_nichols_pd(ku: float, tu: float) -> tuple[float, float]:
-    from edarm_codegen.config import ziegler_nichols_pd as zn
-
-    return zn(ku, tu)
 
 
 # ------------------------------------------------------------------ plant bound (emulator)
@@ -180,8 +167,7 @@ def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
              signs: str = "++++") -> dict:
     """pd_source "zn": PD gains from the relay / Ziegler-Nichols experiment on the arm;
     "config": the PD gains of the config (kp, td, or ku/tu through Table 4.1)."""
-    if len(signs) != len(DEMO_JOINTS) or set(signs) - {"+", "-"}:
-        step_sizes(None, signs)                       # raises the UsageError, before connecting
+    check_signs(signs)                                # before anything connects
     if pd_source not in ("zn", "config"):
         raise UsageError(f"pd gains must come from 'zn' or 'config' (got {pd_source!r})")
     from edarm_codegen.design import design_config

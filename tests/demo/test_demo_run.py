@@ -25,22 +25,15 @@ def test_step_sizes_follow_the_paper_and_share_one_angle():
         assert j.soft_limits[0] <= park + counts <= j.soft_limits[1]
 
 
-def test_time_optimal_formula():
-    # 2 sqrt(d/a) without a speed cap; d/v + v/a once the cap is reached.
-    assert demo.time_optimal_s(1000, 4e4) == pytest.approx(2 * math.sqrt(1000 / 4e4))
-    assert demo.time_optimal_s(1000, 4e4, v_max=1000) == pytest.approx(1.0 + 1000 / 4e4)
-    assert demo.time_optimal_s(0, 1.0) == 0.0
-
-
 def test_time_optimal_on_plant_is_a_lower_bound_and_grows_with_distance():
     cfg = load_config(DEFAULT_CONFIG)
     start = {j.name: j.homing.park_counts for j in cfg.joints}
     short = demo.time_optimal_on_plant(cfg, "base", start, 200, 1.0)
     long = demo.time_optimal_on_plant(cfg, "base", start, 1000, 1.0)
     assert 0 < short < long
-    # Faster than any bang-bang bound with an unlimited speed cannot be: at least 2 sqrt(d/a)
-    # with a generous a (the config's b0 is the assumed acceleration per unit drive).
-    assert long >= demo.time_optimal_s(1000, 2 * cfg.joint("base").adrc.b0)
+    # No rest-to-rest move beats bang-bang without a speed cap, 2 sqrt(d/a), even with a
+    # generous a (twice the config's b0, the assumed acceleration per unit drive).
+    assert long >= 2 * math.sqrt(1000 / (2 * cfg.joint("base").adrc.b0))
 
 
 @pytest.fixture(scope="module")
