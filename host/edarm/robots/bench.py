@@ -95,8 +95,9 @@ def bench_comau(n, rng):
     ch = clik.chain
     Q, seeds = ch.random_q(rng, n), ch.random_q(rng, n)
     poses = ch.fk(Q)
-    rows = []
-    for label, centre in ((" (batched)", False), (" + track centring (batched)", True)):
+    impl = "" if clik.backend == "c" else ", numpy"       # compiled unless no C compiler
+    rows = [_serial_rows("comau_track", ch, clik.solve, Q, seeds, clik.name + f" (one pose per call{impl})")]
+    for label, centre in ((f" (batched{impl})", False), (f" + track centring (batched{impl})", True)):
         t0 = time.perf_counter()
         q, done, iters = clik.solve_batch(poses, seeds, tol=TOL, max_iter=300, restarts=10,
                                           rng=np.random.default_rng(7), centre_track=centre)

@@ -11,16 +11,24 @@ with J_p# the damped least-squares inverse, damping from the smallest singular v
 λ² = (1 − (σmin/ε_sing)²) λmax² inside the singular region σmin < ε_sing, else 0.
 Stage 2, outer joints q_o = (q6, q7): q̇_o = k_o (J_sᵀ s_d + J_aᵀ a_d) (Jacobian transpose).
 Joint positions come from Euler integration of the velocities.
+
+Point-to-point solving (`solve_batch`, `solve`) runs compiled (comau_track_clik.c, loaded
+with ctypes) when a C compiler is available, else in numpy; both follow the same steps,
+stop test and restart samples, and the tests compare them.  C rather than numba: the
+project already builds its native libraries with the system compiler, and a 7-joint
+iteration is a few hundred flops, where numpy's per-call overhead is the whole cost.
 """
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
 
 import numpy as np
 
-from .chain import DHLink, IKResult, SerialChain, evaluate_solutions, pose_error, wrap_angle
+from .chain import DHLink, IKResult, IKSolution, SerialChain, evaluate_solutions, pose_error, wrap_angle
+from .native import NativeBuildError, load_library
 
 PI = math.pi
 D7 = 0.103
@@ -70,14 +78,112 @@ def batched_dls(J, epsilon, lambda_max):
     return Jd, smin, np.sqrt(lam2)
 
 
+# ---------------------------------------------------------------------- restart samples
+_GOLDEN = 0x9E3779B97F4A7C15
+_M64 = (1 << 64) - 1
+
+
+def _mix64(z):
+    """SplitMix64's finaliser on uint64 arrays (wrapping arithmetic, as the C code)."""
+    z = np.asarray(z, dtype=np.uint64)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+def seed_key(seed: int) -> int:
+    """The generator key of a user seed: SplitMix64's finaliser of the seed (Python ints)."""
+    z = int(seed) & _M64
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _M64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _M64
+    return z ^ (z >> 31)
+
+
+def restart_samples(qlim, key: int, poses, attempt: int) -> np.ndarray:
+    """Restart joints (len(poses), 7) of attempt ≥ 1: uniform in the limits from a counter-based
+    generator keyed by (seed, pose index, attempt, joint), so a pose's restarts do not depend
+    on which other poses are in the batch or still unsolved (the C code draws the same)."""
+    k = np.asarray(poses, dtype=np.uint64)[:, None]
+    j = np.arange(qlim.shape[0], dtype=np.uint64)[None, :]
+    counter = (k * np.uint64(256) + np.uint64(attempt)) * np.uint64(8) + j
+    with np.errstate(over="ignore"):
+        z = _mix64(np.uint64(key) + counter * np.uint64(_GOLDEN))
+    u = (z >> np.uint64(11)).astype(float) * (1.0 / 9007199254740992.0)
+    return qlim[:, 0] + u * (qlim[:, 1] - qlim[:, 0])
+
+
+class _Params(ctypes.Structure):
+    _fields_ = [("a", ctypes.c_double * 7), ("cos_alpha", ctypes.c_double * 7), ("sin_alpha", ctypes.c_double * 7),
+                ("d", ctypes.c_double * 7),
+                ("offset", ctypes.c_double * 7), ("track_lo", ctypes.c_double), ("track_hi", ctypes.c_double),
+                ("d7", ctypes.c_double), ("Kp", ctypes.c_double), ("ko", ctypes.c_double), ("kc", ctypes.c_double),
+                ("epsilon", ctypes.c_double), ("lambda_max", ctypes.c_double), ("dt", ctypes.c_double),
+                ("tol", ctypes.c_double), ("max_iter", ctypes.c_int), ("restarts", ctypes.c_int),
+                ("stall_iter", ctypes.c_int), ("centre_track", ctypes.c_int)]
+
+
+_native = None
+
+
+def native_library():
+    """The compiled CLIK (built on first use), or raises NativeBuildError."""
+    global _native
+    if _native is None:
+        lib = load_library("comau_track_clik", ["comau_track_clik.c"])
+        vp, L = ctypes.c_void_p, ctypes.c_long
+        lib.comau_clik_solve.argtypes = [vp, L, vp, vp, vp, ctypes.c_ulonglong, vp, vp, vp]
+        lib.comau_clik_solve.restype = ctypes.c_int
+        lib.comau_clik_step.argtypes = [vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
+        lib.comau_clik_evaluate.argtypes = [vp, L, vp, vp, vp, vp]
+        lib.comau_clik_mix64.argtypes = [ctypes.c_ulonglong]
+        lib.comau_clik_mix64.restype = ctypes.c_ulonglong
+        _native = lib
+    return _native
+
+
+def native_available() -> bool:
+    try:
+        native_library()
+        return True
+    except NativeBuildError:
+        return False
+
+
 class ComauTrackClik:
     """Two-stage CLIK for the 7-joint arm on its track, vectorised over a leading batch."""
 
     name = "two-stage-clik-dls"
 
-    def __init__(self, gains: ClikGains | None = None):
+    def __init__(self, gains: ClikGains | None = None, backend: str = "auto"):
+        """backend: "c" (compiled; NativeBuildError without a compiler), "numpy", or "auto"
+        (C when it builds, else numpy).  Only solve/solve_batch have a compiled path."""
+        if backend not in ("auto", "c", "numpy"):
+            raise ValueError(f"backend must be 'auto', 'c' or 'numpy', not {backend!r}")
         self.chain = make_chain()
         self.gains = gains or ClikGains()
+        if backend == "auto":
+            backend = "c" if native_available() else "numpy"
+        elif backend == "c":
+            native_library()
+        self.backend = backend
+        self._qlim = np.ascontiguousarray(self.chain.qlim)
+        self._param_cache = {}
+        self._single = None
+
+    def _params(self, tol, max_iter, restarts, stall_iter, centre_track):
+        key = (float(tol), int(max_iter), int(restarts), int(stall_iter), bool(centre_track))
+        cached = self._param_cache.get(key)
+        if cached is not None:
+            return cached
+        g, ch = self.gains, self.chain
+        if not (np.allclose(ch.base, np.eye(4)) and np.allclose(ch.tool, np.eye(4))):
+            raise ValueError("the compiled CLIK assumes identity base and tool frames")
+        dbl7 = ctypes.c_double * 7
+        params = _Params(dbl7(*ch._a), dbl7(*np.cos(ch._alpha)), dbl7(*np.sin(ch._alpha)), dbl7(*ch._d),
+                         dbl7(*ch._offset), ch.qlim[0, 0], ch.qlim[0, 1], D7, g.Kp, g.ko, g.kc, g.epsilon,
+                         g.lambda_max, g.dt, *key)
+        self._param_cache[key] = params     # gains are read here: replace the solver to change them
+        return params
 
     # ------------------------------------------------------------------ task functions
     def stage1_terms(self, q, a_d):
@@ -168,33 +274,60 @@ class ComauTrackClik:
             qdot, info = self.step(q, T_d, Tdot_d, constraint, damped, track_locked=locked)
         return qdot, info
 
-    def solve_batch(self, T_targets, q_seeds, tol=1e-5, max_iter=300, restarts=10, rng=None,
-                    centre_track=False, stall_iter=60):
+    def solve_batch(self, T_targets, q_seeds, tol=1e-5, max_iter=300, restarts=10, seed=0,
+                    centre_track=False, stall_iter=60, rng=None):
         """Regulate every seed to its target (point-to-point CLIK, gains as configured).
 
         The stop test is the primary task only: position and orientation error ≤ tol.  A pose
         that has not converged after `max_iter` steps, or whose error has not halved in the
         last `stall_iter` steps, is retried from a fresh random joint sample, up to `restarts`
-        times (as TRAC-IK and KDL do).  The track never leaves its range: at an end stop its
-        column leaves the stage-1 Jacobian.  `centre_track`: add the paper's track-centring
-        task (q1 → the middle of its range) in the null space of stage 1; it shapes the
-        solution but is not part of the stop test.  Returns (q, converged mask, total
+        times (as TRAC-IK and KDL do; samples from `restart_samples`, keyed by `seed` — or
+        drawn from `rng` when one is given).  The track never leaves its range: at an end
+        stop its column leaves the stage-1 Jacobian.  `centre_track`: add the paper's
+        track-centring task (q1 → the middle of its range) in the null space of stage 1; it
+        shapes the solution but is not part of the stop test, and a pose that stalls with it
+        goes on without it (before any restart).  Returns (q, converged mask, total
         iterations per pose)."""
-        q = np.array(q_seeds, dtype=float)
+        if rng is not None:
+            seed = int(rng.integers(0, 2**63))
+        if not 1 <= int(stall_iter) <= 4096 or not 0 <= int(restarts) <= 255 or int(max_iter) < 0:
+            raise ValueError("need 1 <= stall_iter <= 4096, 0 <= restarts <= 255, max_iter >= 0")
+        T_targets = np.ascontiguousarray(T_targets, dtype=float)
+        q = np.array(q_seeds, dtype=float, order="C")
+        if T_targets.shape[1:] != (4, 4) or q.shape != (len(T_targets), 7):
+            raise ValueError(f"need targets (n, 4, 4) and seeds (n, 7), got {T_targets.shape} and {q.shape}")
+        key = seed_key(seed)
+        if self.backend == "c":
+            return self._solve_batch_c(T_targets, q, tol, max_iter, restarts, key, centre_track, stall_iter)
+        return self._solve_batch_numpy(T_targets, q, tol, max_iter, restarts, key, centre_track, stall_iter)
+
+    def _solve_batch_c(self, T_targets, q, tol, max_iter, restarts, key, centre_track, stall_iter):
+        n = len(q)
+        out = np.empty((n, 7))
+        done = np.zeros(n, dtype=np.uint8)
+        iters = np.zeros(n, dtype=np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}"))
+        params = self._params(tol, max_iter, restarts, stall_iter, centre_track)
+        rc = native_library().comau_clik_solve(ctypes.byref(params), n, T_targets.ctypes.data, q.ctypes.data,
+                                               self._qlim.ctypes.data, key, out.ctypes.data, done.ctypes.data,
+                                               iters.ctypes.data)
+        if rc != 0:
+            raise ValueError("comau_clik_solve refused its parameters")
+        return out, done.astype(bool), iters.astype(int)
+
+    def _solve_batch_numpy(self, T_targets, q, tol, max_iter, restarts, key, centre_track, stall_iter):
         stalled_left = []
-        T_targets = np.asarray(T_targets, dtype=float)
         done = np.zeros(len(q), dtype=bool)
         iters = np.zeros(len(q), dtype=int)
         active = np.arange(len(q))
         centre = float(np.mean(self.chain.qlim[0]))
         Jc_track = np.zeros(5)
         Jc_track[0] = 1.0
-        if rng is None:
-            rng = np.random.default_rng(0)
         for attempt in range(restarts + 1):
             if attempt:
-                q[active] = self.chain.random_q(rng, len(active))
+                q[active] = restart_samples(self._qlim, key, active, attempt)
             history = []
+            centring = np.full(len(active), bool(centre_track))
+            since = np.zeros(len(active), dtype=int)
             for it in range(max_iter + 1):
                 T = self.chain.fk(q[active])
                 ep, eo = pose_error(T, T_targets[active])
@@ -202,16 +335,23 @@ class ComauTrackClik:
                 err = np.maximum(ep, eo)
                 stalled = np.zeros(len(active), dtype=bool)
                 if it >= stall_iter:
-                    stalled = err > 0.5 * history[it - stall_iter]
+                    stalled = ~ok & (it - since >= stall_iter) & (err > 0.5 * history[it - stall_iter])
+                    # The centring can hold the error up (the track creeps while the wrist lags
+                    # behind): a pose that stalls with it drops it and goes on without.
+                    drop_centring = stalled & centring
+                    centring &= ~drop_centring
+                    since[drop_centring] = it
+                    stalled &= ~drop_centring
                 if ok.any() or stalled.any():
                     done[active[ok]] = True
                     iters[active[ok]] += it
-                    iters[active[stalled & ~ok]] += it
+                    iters[active[stalled]] += it
                     keep = ~ok & ~stalled
-                    dropped = active[stalled & ~ok]
+                    dropped = active[stalled]
                     active = active[keep]
                     history = [h[keep] for h in history]
                     err = err[keep]
+                    centring, since = centring[keep], since[keep]
                     if dropped.size:
                         stalled_left.append(dropped)
                     if not active.size:
@@ -225,7 +365,7 @@ class ComauTrackClik:
                     # The damped inverse's null-space projector is not exact: near the target
                     # the centring would keep disturbing the primary task, so it fades out
                     # below 1e-3 of error (the track is centred by then, the rest is polish).
-                    fade = np.clip(err / 1e-3, 0.0, 1.0)
+                    fade = np.clip(err / 1e-3, 0.0, 1.0) * centring
                     constraint = (np.broadcast_to(Jc_track, (len(active), 5)), fade * (centre - q[active, 0]))
                 qdot, _ = self._step_in_range(q[active], T_targets[active], constraint=constraint)
                 q[active] = self._advance(q[active], qdot)
@@ -237,11 +377,41 @@ class ComauTrackClik:
                 break
         return q, done, iters
 
-    def solve(self, T, q_seed, tol=1e-5, max_iter=300, restarts=10, rng=None) -> IKResult:
-        q, done, iters = self.solve_batch(np.asarray(T)[None], np.asarray(q_seed)[None], tol,
-                                          max_iter, restarts, rng)
-        sols = evaluate_solutions(self.chain, [q[0]], T, tol, tol) if done[0] else []
-        return IKResult(sols, solver=self.name, iterations=int(iters[0]))
+    def solve(self, T, q_seed, tol=1e-5, max_iter=300, restarts=10, seed=0, rng=None) -> IKResult:
+        """One target: the solution reached from q_seed (restarts as solve_batch, pose index
+        0), with its pose error, limit flag, σmin and manipulability of the full Jacobian.
+        The compiled path reuses per-solver buffers: one solver per thread."""
+        if self.backend != "c":
+            T = np.asarray(T, dtype=float).reshape(1, 4, 4)
+            q, done, iters = self.solve_batch(T, np.asarray(q_seed, dtype=float).reshape(1, 7), tol, max_iter,
+                                              restarts, seed, rng=rng)
+            sols = evaluate_solutions(self.chain, [q[0]], T[0], tol, tol) if done[0] else []
+            return IKResult(sols, solver=self.name, iterations=int(iters[0]))
+        if rng is not None:
+            seed = int(rng.integers(0, 2**63))
+        b = self._single
+        if b is None:
+            # numpy's .ctypes.data costs µs per array: keep buffers and their addresses
+            arrays = {"T": np.empty((1, 4, 4)), "q0": np.empty((1, 7)), "q": np.empty((1, 7)),
+                      "done": np.zeros(1, np.uint8), "iters": np.zeros(1, np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}")),
+                      "fig": np.empty(5)}
+            b = self._single = (arrays, {k: v.ctypes.data for k, v in arrays.items()}, self._qlim.ctypes.data)
+        arrays, addr, qlim = b
+        arrays["T"][0] = T
+        arrays["q0"][0] = q_seed
+        params = self._params(tol, max_iter, restarts, 60, False)
+        lib = native_library()
+        if lib.comau_clik_solve(ctypes.byref(params), 1, addr["T"], addr["q0"], qlim, seed_key(seed), addr["q"],
+                                addr["done"], addr["iters"]) != 0:
+            raise ValueError("need 0 <= restarts <= 255, max_iter >= 0")
+        iterations = int(arrays["iters"][0])
+        if not arrays["done"][0]:
+            return IKResult([], solver=self.name, iterations=iterations)
+        lib.comau_clik_evaluate(ctypes.byref(params), 1, addr["q"], addr["T"], qlim, addr["fig"])
+        fig = arrays["fig"].tolist()
+        sol = IKSolution(q=arrays["q"][0].copy(), within_limits=bool(fig[4]), sigma_min=fig[2],
+                         manipulability=fig[3], position_error=fig[0], orientation_error=fig[1])
+        return IKResult([sol], solver=self.name, iterations=iterations)
 
     # ------------------------------------------------------------------ trajectories
     def track(self, q0, pose_fn, duration, constraint_fn=None, damped=True):
