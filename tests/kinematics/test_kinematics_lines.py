@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from edarm.cli import main
-from edarm.trajectory import (BranchError, CollisionError, JointRateError, PathError, SampledPlan,
+from edarm.trajectory import (BranchError, CollisionError, JointRateError, PathError, SampledPlan, WorkspaceError,
                               cartesian_line, check_clear, sample_plan, setpoint_rates)
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from line_property import DT, check_lines, random_lines  # noqa: E402
+from line_property import (DT, check_lines, random_lines, refusal_classes, verify_planned,  # noqa: E402
+                           verify_refusal)
 
 REPRODUCERS = [
     # the roll would have to turn past its end: used to flip the base 180 deg and then plan ~1e8 s
@@ -31,23 +32,84 @@ def test_branch_flip_reproducers_are_refused_with_the_joint_and_the_place(argv, 
     assert "not in one IK solution" in err and "outside [-155, 155]" in err and "% of the way (tool at" in err, err
 
 
-def test_random_lines_fast_subset(kin, limits):
-    lines = random_lines(kin, 300, seed=3)
+def _property_run(kin, limits, lines, verify_per_class, seed):
+    """Both timings over `lines`: the setpoint checks of check_lines, the same refusals in both
+    timings (only the joint-rate refusal depends on the timing), and a seeded sample of each
+    refusal class and of the planned lines checked by the independent follower.  Returns
+    (planned per timing, refusal classes)."""
+    records = {}
+    planned = {}
     for timing in ("uniform", "adaptive"):
-        planned, refused = check_lines(kin, limits, lines, timing)
-        assert planned >= 100, (planned, refused)     # the check is not vacuous
-        assert set(refused) <= {"workspace", "branch", "collision", "joint-rate"}
+        records[timing] = []
+        planned[timing], refused = check_lines(kin, limits, lines, timing, record=records[timing])
+        assert set(refused) <= {"workspace", "branch", "collision", "joint-rate"}, refused
+    kinds = {t: {i: (r.kind if isinstance(r, PathError) else "planned") for i, r in records[t]} for t in records}
+    differ = [i for i in kinds["uniform"] if kinds["uniform"][i] != kinds["adaptive"][i]
+              and "joint-rate" not in (kinds["uniform"][i], kinds["adaptive"][i])]
+    assert not differ, differ
+    classes = refusal_classes(records["uniform"])
+    rng = np.random.default_rng(seed)
+    by_class = {}
+    for timing in ("uniform", "adaptive"):
+        for i, item in records[timing]:
+            key = "planned" if not isinstance(item, PathError) else refusal_classes([(i, item)]).popitem()[0]
+            if key != "planned" and timing == "adaptive" and key != "joint-rate":
+                continue                                   # the same refusal as with uniform timing
+            by_class.setdefault((key, timing if key in ("planned", "joint-rate") else "uniform"), []).append((i, item))
+    checked = {}
+    for (key, timing), items in sorted(by_class.items()):
+        pick = rng.permutation(len(items))[:verify_per_class]
+        for j in pick:
+            i, item = items[j]
+            if key == "planned":
+                verify_planned(kin, lines[i], item)
+            else:
+                verify_refusal(kin, lines[i], item, limits, timing)
+        checked[(key, timing)] = len(pick)
+    return planned, classes, checked
+
+
+def test_random_lines_fast_subset(kin, limits):
+    """300 seeded lines (the 10,000-line run below is `slow`); every refusal class is
+    sampled and checked by the independent follower."""
+    lines = random_lines(kin, 300, seed=3)
+    planned, classes, checked = _property_run(kin, limits, lines, verify_per_class=3, seed=3)
+    # The floor: half the random lines end in a correct refusal (their goal is only reachable
+    # in another solution, or the straight way leaves the workspace; checked above), so
+    # ~51 % plan; 45 % leaves room for a changed planner grid, not for a broken planner.
+    assert min(planned.values()) >= 0.45 * len(lines), (planned, classes)
+    assert {"workspace", "branch: leaves the limits"} <= set(classes), classes
+    assert checked[("planned", "uniform")] == 3 and checked[("planned", "adaptive")] == 3
+
+
+def test_the_refusal_check_rejects_a_wrong_refusal(kin, limits):
+    """The independent check can fail: a made-up refusal of a line that plans is rejected."""
+    vmax, amax = limits
+    line = random_lines(kin, 300, seed=3)[2]
+    plan = sample_plan(cartesian_line(kin, *line, vmax, amax), DT, vmax=vmax, amax=amax)
+    fake_branch = BranchError("straight line to x: every point is reachable, but not in one IK solution: the arm "
+                              "starts front-up and following it elbow 131.00 deg outside [-130, 130] 40.0% of the way")
+    fake_collision = CollisionError("straight line to x collides 40.0% of the way (tool at 0, 0, 0 mm): table")
+    for fake in (fake_branch, fake_collision, WorkspaceError("straight line to x leaves the workspace 40.0% of the way")):
+        with pytest.raises(AssertionError):
+            verify_refusal(kin, line, fake, limits, "uniform")
+    verify_planned(kin, line, plan)
+    with pytest.raises(AssertionError):          # and a plan that ends elsewhere is caught
+        verify_planned(kin, line, SampledPlan(plan.names, plan.t, plan.q + 0.01))
 
 
 @pytest.mark.slow
 def test_ten_thousand_random_lines_both_timings(kin, limits):
-    """Property test over 10,000 seeded random lines: every plan is a documented refusal or
-    stays on one branch with setpoint speed ≤ vmax and acceleration ≤ amax."""
+    """Property test over 10,000 seeded random lines: every plan is one IK solution (by its
+    configuration labels) with setpoint speed ≤ vmax and acceleration ≤ amax; every refusal
+    is a documented one, the same in both timings, and 40 per class (and 40 planned lines
+    per timing) are checked by the independent follower."""
     lines = random_lines(kin, 10_000, seed=11)
-    for timing in ("uniform", "adaptive"):
-        planned, refused = check_lines(kin, limits, lines, timing)
-        print(f"\n{timing}: {planned} planned, refused {refused}")
-        assert planned >= 3000
+    planned, classes, checked = _property_run(kin, limits, lines, verify_per_class=40, seed=11)
+    print(f"\nplanned {planned}; refused (uniform) {classes}; independently checked {checked}")
+    # Measured: 5,0xx planned (docs/kinematics.md); the floor is 4,500 for the reason in the
+    # fast subset.
+    assert min(planned.values()) >= 4500, (planned, classes)
 
 
 def test_line_across_the_waist_axis_is_refused_not_flipped(kin, limits):
@@ -76,8 +138,11 @@ def test_a_line_that_would_take_forever_is_refused_quickly(kin, limits):
     uniform speed scaling for the whole line would take days (and used to allocate it)."""
     vmax, amax = limits
     _, q0 = kin.solve([0.01, -150, 750], 90, elbow="down")
-    with pytest.raises(JointRateError, match=r"would take .* s .*more than 600 s.*0\.0 mm from the waist axis"):
+    with pytest.raises(JointRateError, match=r"would take .* s .*more than 600 s.*0\.0 mm from the waist axis") as exc:
         cartesian_line(kin, q0, [0.01, 150, 750], 90, None, vmax, amax, timing="uniform")
+    # and rightly: the follower's joints need more than that with one quintic over the line
+    line = (q0, np.array([0.01, 150.0, 750.0]), 90.0, float(kin.fk_pose(q0).roll_deg))
+    assert verify_refusal(kin, line, exc.value, limits, "uniform") == "ok"
     # slowing down only there is fine: the base turns at its own speed while the tool waits
     line = cartesian_line(kin, q0, [0.01, 150, 750], 90, None, vmax, amax, timing="adaptive")
     plan = sample_plan(line, DT, vmax=vmax, amax=amax)
