@@ -110,7 +110,7 @@ needs_c = pytest.mark.skipif(not ct.native_available(),
 def test_compiled_step_matches_numpy_at_end_stops_singularities_and_with_centring():
     import ctypes
 
-    c = ct.ComauTrackClik(backend="c")
+    c = ct.ComauTrackClik(backend="native")
     py = ct.ComauTrackClik(backend="numpy")
     lib = ct.native_library()
     params = c._params(1e-5, 300, 10, 60, False)
@@ -130,8 +130,8 @@ def test_compiled_step_matches_numpy_at_end_stops_singularities_and_with_centrin
         for e_c in (0.0, 0.3):
             q_c, T_c = np.ascontiguousarray(q), np.ascontiguousarray(T)
             out, smin = np.zeros(7), np.zeros(1)
-            lib.comau_clik_step(ctypes.byref(params), q_c.ctypes.data, T_c.ctypes.data, int(e_c != 0), e_c,
-                                out.ctypes.data, smin.ctypes.data)
+            assert lib.comau_clik_step(ctypes.byref(c._c_chain), ctypes.byref(params), q_c.ctypes.data,
+                                       T_c.ctypes.data, int(e_c != 0), e_c, out.ctypes.data, smin.ctypes.data) == 0
             cons = (np.array([[1.0, 0, 0, 0, 0]]), np.array([e_c])) if e_c else None
             ref, info = py._step_in_range(q[None], T[None], constraint=cons)
             assert np.abs(out - ref[0]).max() <= 1e-12 * max(1.0, np.abs(ref[0]).max())
@@ -142,7 +142,7 @@ def test_compiled_step_matches_numpy_at_end_stops_singularities_and_with_centrin
 
 @needs_c
 def test_compiled_restarts_draw_the_documented_samples():
-    c = ct.ComauTrackClik(backend="c")
+    c = ct.ComauTrackClik(backend="native")
     T = CHAIN.fk(CHAIN.random_q(np.random.default_rng(1), 5))
     for restarts in (1, 4):
         # max_iter=0: every attempt stops at once, so q is the last attempt's start
@@ -163,7 +163,7 @@ def test_compiled_and_numpy_solves_agree(centre):
     rng = np.random.default_rng(5)
     Q, seeds = CHAIN.random_q(rng, 120), CHAIN.random_q(rng, 120)
     T = CHAIN.fk(Q)
-    qc, dc, ic = ct.ComauTrackClik(backend="c").solve_batch(T, seeds, seed=3, centre_track=centre)
+    qc, dc, ic = ct.ComauTrackClik(backend="native").solve_batch(T, seeds, seed=3, centre_track=centre)
     qp, dp, ip = ct.ComauTrackClik(backend="numpy").solve_batch(T, seeds, seed=3, centre_track=centre)
     assert dc.mean() >= 0.99 and dp.mean() >= 0.99
     dq = np.abs(ct.wrap_angle(qc - qp)).max(axis=1)
@@ -177,7 +177,7 @@ def test_compiled_and_numpy_solves_agree(centre):
 def test_single_pose_solve_reports_what_evaluate_solutions_reports():
     from edarm.robots.chain import evaluate_solutions
 
-    c = ct.ComauTrackClik(backend="c")
+    c = ct.ComauTrackClik(backend="native")
     rng = np.random.default_rng(8)
     for q_true, seed in zip(CHAIN.random_q(rng, 10), CHAIN.random_q(rng, 10)):
         T = CHAIN.fk(q_true)
@@ -196,7 +196,7 @@ def test_single_pose_solve_reports_what_evaluate_solutions_reports():
 
 
 def test_bad_solver_parameters_are_refused_by_name():
-    for backend in ("numpy",) + (("c",) if ct.native_available() else ()):
+    for backend in ("numpy",) + (("native",) if ct.native_available() else ()):
         c = ct.ComauTrackClik(backend=backend)
         T = CHAIN.fk(np.zeros((1, 7)))
         for kw in ({"restarts": 300}, {"stall_iter": 0}, {"max_iter": -1}):
@@ -209,13 +209,20 @@ def test_bad_solver_parameters_are_refused_by_name():
 
 
 def test_solve_without_a_compiler_falls_back_to_numpy(monkeypatch):
-    def no_compiler():
-        raise ct.NativeBuildError("no C compiler found: install gcc")
+    from edarm.robots import native
 
-    monkeypatch.setattr(ct, "native_library", no_compiler)
+    def no_compiler(name):
+        raise native.NativeBuildError("the compiled kinematics need a C compiler: install gcc")
+
+    monkeypatch.setattr(native, "load", no_compiler)
+    monkeypatch.setattr(native, "_libs", {})
+    monkeypatch.setattr(native, "_errors", {})
     c = ct.ComauTrackClik()
     assert c.backend == "numpy"
-    res = c.solve(CHAIN.fk(np.array([1.0, 0.3, -0.5, 0.2, 0.4, -0.3, 0.1])), np.array([1.0, 0.3, -0.5, 0.2, 0.4, -0.3, 0.1]) + 0.05)
-    assert res.success
-    with pytest.raises(ct.NativeBuildError):
-        ct.ComauTrackClik(backend="c")
+    q = np.array([1.0, 0.3, -0.5, 0.2, 0.4, -0.3, 0.1])
+    assert c.solve(CHAIN.fk(q), q + 0.05).success
+    with pytest.raises(native.NativeBuildError, match="C compiler"):
+        ct.ComauTrackClik(backend="native")
+    monkeypatch.undo()                           # a compiler again, but switched off
+    monkeypatch.setenv("EDARM_KIN_NATIVE", "0")
+    assert ct.ComauTrackClik().backend == "numpy"

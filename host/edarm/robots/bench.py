@@ -95,7 +95,7 @@ def bench_comau(n, rng):
     ch = clik.chain
     Q, seeds = ch.random_q(rng, n), ch.random_q(rng, n)
     poses = ch.fk(Q)
-    impl = "" if clik.backend == "c" else ", numpy"       # compiled unless no C compiler
+    impl = "" if clik.backend == "native" else ", numpy"       # compiled unless no C compiler
     rows = [_serial_rows("comau_track", ch, clik.solve, Q, seeds, clik.name + f" (one pose per call{impl})")]
     for label, centre in ((f" (batched{impl})", False), (f" + track centring (batched{impl})", True)):
         t0 = time.perf_counter()

@@ -12,11 +12,11 @@ with J_p# the damped least-squares inverse, damping from the smallest singular v
 Stage 2, outer joints q_o = (q6, q7): q̇_o = k_o (J_sᵀ s_d + J_aᵀ a_d) (Jacobian transpose).
 Joint positions come from Euler integration of the velocities.
 
-Point-to-point solving (`solve_batch`, `solve`) runs compiled (comau_track_clik.c, loaded
-with ctypes) when a C compiler is available, else in numpy; both follow the same steps,
-stop test and restart samples, and the tests compare them.  C rather than numba: the
-project already builds its native libraries with the system compiler, and a 7-joint
-iteration is a few hundred flops, where numpy's per-call overhead is the whole cost.
+Point-to-point solving (`solve_batch`, `solve`) runs compiled (native/comau_track.c, built
+on first use and loaded with ctypes by `edarm.robots.native`) when a C compiler is
+available, else in numpy; both follow the same steps, stop test and restart samples, and
+the tests compare them.  Compiled because one 7-joint iteration is a few hundred flops,
+where numpy's per-call overhead was the whole cost.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ import math
 
 import numpy as np
 
-from .chain import DHLink, IKResult, IKSolution, SerialChain, evaluate_solutions, pose_error, wrap_angle
-from .native import NativeBuildError, load_library
+from .chain import DHLink, IKResult, SerialChain, evaluate_solutions, pose_error, wrap_angle
+from . import native
 
 PI = math.pi
 D7 = 0.103
@@ -113,10 +113,9 @@ def restart_samples(qlim, key: int, poses, attempt: int) -> np.ndarray:
 
 
 class _Params(ctypes.Structure):
-    _fields_ = [("a", ctypes.c_double * 7), ("cos_alpha", ctypes.c_double * 7), ("sin_alpha", ctypes.c_double * 7),
-                ("d", ctypes.c_double * 7),
-                ("offset", ctypes.c_double * 7), ("track_lo", ctypes.c_double), ("track_hi", ctypes.c_double),
-                ("d7", ctypes.c_double), ("Kp", ctypes.c_double), ("ko", ctypes.c_double), ("kc", ctypes.c_double),
+    """Mirror of ComauClikParams in native/comau_track.c."""
+
+    _fields_ = [("d7", ctypes.c_double), ("Kp", ctypes.c_double), ("ko", ctypes.c_double), ("kc", ctypes.c_double),
                 ("epsilon", ctypes.c_double), ("lambda_max", ctypes.c_double), ("dt", ctypes.c_double),
                 ("tol", ctypes.c_double), ("max_iter", ctypes.c_int), ("restarts", ctypes.c_int),
                 ("stall_iter", ctypes.c_int), ("centre_track", ctypes.c_int)]
@@ -129,24 +128,18 @@ def native_library():
     """The compiled CLIK (built on first use), or raises NativeBuildError."""
     global _native
     if _native is None:
-        lib = load_library("comau_track_clik", ["comau_track_clik.c"])
-        vp, L = ctypes.c_void_p, ctypes.c_long
-        lib.comau_clik_solve.argtypes = [vp, L, vp, vp, vp, ctypes.c_ulonglong, vp, vp, vp]
-        lib.comau_clik_solve.restype = ctypes.c_int
-        lib.comau_clik_step.argtypes = [vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
-        lib.comau_clik_evaluate.argtypes = [vp, L, vp, vp, vp, vp]
-        lib.comau_clik_mix64.argtypes = [ctypes.c_ulonglong]
-        lib.comau_clik_mix64.restype = ctypes.c_ulonglong
+        lib = native.load("comau_track")
+        vp, L, i = ctypes.c_void_p, ctypes.c_long, ctypes.c_int
+        native.bind(lib, "comau_clik_solve", i, vp, vp, L, vp, vp, ctypes.c_ulonglong, vp, vp, vp)
+        native.bind(lib, "comau_clik_step", i, vp, vp, vp, vp, i, ctypes.c_double, vp, vp)
+        native.bind(lib, "comau_clik_evaluate", i, vp, vp, vp, ctypes.c_double, vp)
+        native.bind(lib, "comau_clik_mix64", ctypes.c_ulonglong, ctypes.c_ulonglong)
         _native = lib
     return _native
 
 
 def native_available() -> bool:
-    try:
-        native_library()
-        return True
-    except NativeBuildError:
-        return False
+    return native.available("comau_track")[0]
 
 
 class ComauTrackClik:
@@ -155,35 +148,29 @@ class ComauTrackClik:
     name = "two-stage-clik-dls"
 
     def __init__(self, gains: ClikGains | None = None, backend: str = "auto"):
-        """backend: "c" (compiled; NativeBuildError without a compiler), "numpy", or "auto"
-        (C when it builds, else numpy).  Only solve/solve_batch have a compiled path."""
-        if backend not in ("auto", "c", "numpy"):
-            raise ValueError(f"backend must be 'auto', 'c' or 'numpy', not {backend!r}")
+        """backend: "native" (compiled; NativeBuildError without a compiler), "numpy", or
+        "auto" (compiled when it builds, else numpy; EDARM_KIN_NATIVE=0 forces numpy).
+        Only solve/solve_batch have a compiled path."""
         self.chain = make_chain()
         self.gains = gains or ClikGains()
-        if backend == "auto":
-            backend = "c" if native_available() else "numpy"
-        elif backend == "c":
-            native_library()
-        self.backend = backend
-        self._qlim = np.ascontiguousarray(self.chain.qlim)
+        self.backend = native.resolve_backend(backend, "comau_track")
+        self._c_chain = None
         self._param_cache = {}
         self._single = None
+        if self.backend == "native":
+            native_library()
+            self._c_chain = native.kin_chain(self.chain)
+            if not (self._c_chain.base_is_identity and self._c_chain.tool_is_identity):
+                raise ValueError("the compiled CLIK is written for identity base and tool frames")
+        self._qlim = np.ascontiguousarray(self.chain.qlim)
 
     def _params(self, tol, max_iter, restarts, stall_iter, centre_track):
         key = (float(tol), int(max_iter), int(restarts), int(stall_iter), bool(centre_track))
         cached = self._param_cache.get(key)
-        if cached is not None:
-            return cached
-        g, ch = self.gains, self.chain
-        if not (np.allclose(ch.base, np.eye(4)) and np.allclose(ch.tool, np.eye(4))):
-            raise ValueError("the compiled CLIK assumes identity base and tool frames")
-        dbl7 = ctypes.c_double * 7
-        params = _Params(dbl7(*ch._a), dbl7(*np.cos(ch._alpha)), dbl7(*np.sin(ch._alpha)), dbl7(*ch._d),
-                         dbl7(*ch._offset), ch.qlim[0, 0], ch.qlim[0, 1], D7, g.Kp, g.ko, g.kc, g.epsilon,
-                         g.lambda_max, g.dt, *key)
-        self._param_cache[key] = params     # gains are read here: replace the solver to change them
-        return params
+        if cached is None:
+            g = self.gains                      # read here: replace the solver to change them
+            cached = self._param_cache[key] = _Params(D7, g.Kp, g.ko, g.kc, g.epsilon, g.lambda_max, g.dt, *key)
+        return cached
 
     # ------------------------------------------------------------------ task functions
     def stage1_terms(self, q, a_d):
@@ -297,7 +284,7 @@ class ComauTrackClik:
         if T_targets.shape[1:] != (4, 4) or q.shape != (len(T_targets), 7):
             raise ValueError(f"need targets (n, 4, 4) and seeds (n, 7), got {T_targets.shape} and {q.shape}")
         key = seed_key(seed)
-        if self.backend == "c":
+        if self.backend == "native":
             return self._solve_batch_c(T_targets, q, tol, max_iter, restarts, key, centre_track, stall_iter)
         return self._solve_batch_numpy(T_targets, q, tol, max_iter, restarts, key, centre_track, stall_iter)
 
@@ -307,9 +294,9 @@ class ComauTrackClik:
         done = np.zeros(n, dtype=np.uint8)
         iters = np.zeros(n, dtype=np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}"))
         params = self._params(tol, max_iter, restarts, stall_iter, centre_track)
-        rc = native_library().comau_clik_solve(ctypes.byref(params), n, T_targets.ctypes.data, q.ctypes.data,
-                                               self._qlim.ctypes.data, key, out.ctypes.data, done.ctypes.data,
-                                               iters.ctypes.data)
+        rc = native_library().comau_clik_solve(ctypes.byref(self._c_chain), ctypes.byref(params), n,
+                                               T_targets.ctypes.data, q.ctypes.data, key, out.ctypes.data,
+                                               done.ctypes.data, iters.ctypes.data)
         if rc != 0:
             raise ValueError("comau_clik_solve refused its parameters")
         return out, done.astype(bool), iters.astype(int)
@@ -381,7 +368,7 @@ class ComauTrackClik:
         """One target: the solution reached from q_seed (restarts as solve_batch, pose index
         0), with its pose error, limit flag, σmin and manipulability of the full Jacobian.
         The compiled path reuses per-solver buffers: one solver per thread."""
-        if self.backend != "c":
+        if self.backend != "native":
             T = np.asarray(T, dtype=float).reshape(1, 4, 4)
             q, done, iters = self.solve_batch(T, np.asarray(q_seed, dtype=float).reshape(1, 7), tol, max_iter,
                                               restarts, seed, rng=rng)
@@ -394,24 +381,21 @@ class ComauTrackClik:
             # numpy's .ctypes.data costs µs per array: keep buffers and their addresses
             arrays = {"T": np.empty((1, 4, 4)), "q0": np.empty((1, 7)), "q": np.empty((1, 7)),
                       "done": np.zeros(1, np.uint8), "iters": np.zeros(1, np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}")),
-                      "fig": np.empty(5)}
-            b = self._single = (arrays, {k: v.ctypes.data for k, v in arrays.items()}, self._qlim.ctypes.data)
-        arrays, addr, qlim = b
+                      "row": np.empty(7 + native.SOLUTION_EXTRA)}
+            b = self._single = (arrays, {k: v.ctypes.data for k, v in arrays.items()}, ctypes.byref(self._c_chain))
+        arrays, addr, chain = b
         arrays["T"][0] = T
         arrays["q0"][0] = q_seed
         params = self._params(tol, max_iter, restarts, 60, False)
         lib = native_library()
-        if lib.comau_clik_solve(ctypes.byref(params), 1, addr["T"], addr["q0"], qlim, seed_key(seed), addr["q"],
+        if lib.comau_clik_solve(chain, ctypes.byref(params), 1, addr["T"], addr["q0"], seed_key(seed), addr["q"],
                                 addr["done"], addr["iters"]) != 0:
             raise ValueError("need 0 <= restarts <= 255, max_iter >= 0")
         iterations = int(arrays["iters"][0])
-        if not arrays["done"][0]:
+        if not arrays["done"][0] or not lib.comau_clik_evaluate(chain, addr["q"], addr["T"], tol, addr["row"]):
             return IKResult([], solver=self.name, iterations=iterations)
-        lib.comau_clik_evaluate(ctypes.byref(params), 1, addr["q"], addr["T"], qlim, addr["fig"])
-        fig = arrays["fig"].tolist()
-        sol = IKSolution(q=arrays["q"][0].copy(), within_limits=bool(fig[4]), sigma_min=fig[2],
-                         manipulability=fig[3], position_error=fig[0], orientation_error=fig[1])
-        return IKResult([sol], solver=self.name, iterations=iterations)
+        return IKResult(native.solutions_from_buffer(arrays["row"][None], 1, 7), solver=self.name,
+                        iterations=iterations)
 
     # ------------------------------------------------------------------ trajectories
     def track(self, q0, pose_fn, duration, constraint_fn=None, damped=True):

@@ -1,54 +1,32 @@
 /* Two-stage CLIK for the COMAU SMART-3 S on its track, regulation to a pose: the compiled
  * twin of ComauTrackClik.solve_batch in comau_track.py (same law, same stop test, same
- * restarts; the Python module documents the method and tests compare the two).
+ * restart samples; the Python module documents the method and tests compare the two).
+ * The chain (DH FK, pose error, angle wrap, solution evaluation) is kin_chain.h's.
  *
  * Differences of implementation only:
  *   - the damped least-squares inverse is J^T (J J^T + lambda^2 I)^-1 (Cholesky) instead of
  *     the SVD form V S/(S^2+lambda^2) U^T; they are the same matrix whenever lambda > 0 or J
  *     has full row rank, which the damping rule guarantees (sigma_min < epsilon => lambda > 0);
- *   - sigma_min comes from the smallest eigenvalue of J J^T (cyclic Jacobi).
- * Frames are 3x4 (rotation | origin), row-major.  No heap, no globals: thread-safe.
+ *   - sigma_min comes from the smallest eigenvalue of J J^T (cyclic Jacobi), and only inside
+ *     the singular region (outside it there is no damping to compute).
+ * No heap, no globals: thread-safe.
  */
-#include <math.h>
-#include <stddef.h>
+#include "kin_chain.h"
 
 #define NJ 7      /* joints: track + 6 revolute */
 #define NP 5      /* stage-1 joints q1..q5 */
 #define NT 4      /* stage-1 task: wrist point (3) + the a^T z5 constraint */
 #define MAX_STALL 4096
-#define PI 3.14159265358979323846
 
+/* Mirror of comau_track._Params. */
 typedef struct {
-    double a[NJ], cos_alpha[NJ], sin_alpha[NJ], d[NJ], offset[NJ];
-    double track_lo, track_hi;   /* prismatic joint 1 range (m) */
     double d7;                   /* wrist point p' = p - d7 a */
     double Kp, ko, kc, epsilon, lambda_max, dt;
     double tol;                  /* stop test: position (m) and orientation (rad) error */
     int max_iter, restarts, stall_iter, centre_track;
 } ComauClikParams;
 
-typedef double Frame[12];
-
-static void dh_frames(const ComauClikParams *p, const double *q, Frame F[NJ + 1])
-{
-    for (int k = 0; k < 12; ++k) F[0][k] = (k % 5 == 0) ? 1.0 : 0.0;   /* identity 3x4 */
-    for (int i = 0; i < NJ; ++i) {
-        const double th = p->offset[i] + (i == 0 ? 0.0 : q[i]);
-        const double d = p->d[i] + (i == 0 ? q[0] : 0.0);
-        const double ct = cos(th), st = sin(th), ca = p->cos_alpha[i], sa = p->sin_alpha[i];
-        const double A[12] = {ct, -st * ca, st * sa, p->a[i] * ct,
-                              st, ct * ca, -ct * sa, p->a[i] * st,
-                              0.0, sa, ca, d};
-        const double *R = F[i];
-        double *o = F[i + 1];
-        for (int r = 0; r < 3; ++r) {
-            for (int c = 0; c < 4; ++c) {
-                double s = R[4 * r] * A[c] + R[4 * r + 1] * A[4 + c] + R[4 * r + 2] * A[8 + c];
-                o[4 * r + c] = (c == 3) ? s + R[4 * r + 3] : s;
-            }
-        }
-    }
-}
+typedef double Frame[16];        /* row-major 4x4, as kin_fk_all writes them */
 
 static inline double col(const Frame f, int c, int r) { return f[4 * r + c]; }
 
@@ -60,21 +38,6 @@ static inline void cross(const double a[3], const double b[3], double out[3])
 }
 
 static inline double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-
-/* Position error (m) and rotation angle (rad) between frame f and a 4x4 row-major target. */
-static void pose_error(const Frame f, const double *T, double *ep, double *eo)
-{
-    double dp[3], dR[9];
-    for (int r = 0; r < 3; ++r) dp[r] = f[4 * r + 3] - T[4 * r + 3];
-    *ep = sqrt(dot3(dp, dp));
-    for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c)
-            dR[3 * r + c] = f[r] * T[c] + f[4 + r] * T[4 + c] + f[8 + r] * T[8 + c];   /* R^T Rt */
-    const double sx = dR[7] - dR[5], sy = dR[2] - dR[6], sz = dR[3] - dR[1];
-    const double s = 0.5 * sqrt(sx * sx + sy * sy + sz * sz);
-    const double c = 0.5 * (dR[0] + dR[4] + dR[8] - 1.0);
-    *eo = atan2(s, c);
-}
 
 /* Smallest eigenvalue of a symmetric n x n matrix (n <= 6), cyclic Jacobi; A is destroyed.
  * All eigenvalues are left on the diagonal; returns the smallest. */
@@ -263,11 +226,11 @@ static void clik_step(const ComauClikParams *p, const Frame F[NJ + 1], const dou
 }
 
 /* clik_step with the track's end stops: redone without the track when it would push on one. */
-static void clik_step_in_range(const ComauClikParams *p, const double *q, const Frame F[NJ + 1], const double *T,
-                               int use_centring, double e_c, double qdot[NJ], double *sigma_min)
+static void clik_step_in_range(const kin_chain *c, const ComauClikParams *p, const double *q, const Frame F[NJ + 1],
+                               const double *T, int use_centring, double e_c, double qdot[NJ], double *sigma_min)
 {
     clik_step(p, F, T, use_centring, e_c, 0, qdot, sigma_min);
-    const int locked = (q[0] <= p->track_lo + 1e-12 && qdot[0] < 0.0) || (q[0] >= p->track_hi - 1e-12 && qdot[0] > 0.0);
+    const int locked = (q[0] <= c->qlo[0] + 1e-12 && qdot[0] < 0.0) || (q[0] >= c->qhi[0] - 1e-12 && qdot[0] > 0.0);
     if (locked) clik_step(p, F, T, use_centring, e_c, 1, qdot, sigma_min);
 }
 
@@ -287,41 +250,36 @@ static double restart_value(unsigned long long key, long k, int a, int j, double
     return lo + u * (hi - lo);
 }
 
-static double wrap_angle(double x)
+static int chain_ok(const kin_chain *c)
 {
-    const double two_pi = 2.0 * PI;
-    double m = fmod(PI - x, two_pi);
-    if (m != 0.0) {
-        if (m < 0.0) m += two_pi;
-    } else {
-        m = 0.0;
-    }
-    return PI - m;
+    return c->n == NJ && !c->modified && c->prismatic[0] && c->base_is_identity && c->tool_is_identity;
 }
 
-/* One CLIK step for tests: joint velocities at q toward T (centring error e_c if use_centring). */
 unsigned long long comau_clik_mix64(unsigned long long z) { return mix64(z); }
 
-int comau_clik_step(const ComauClikParams *p, const double *q, const double *T, int use_centring, double e_c,
-                    double *qdot, double *sigma_min)
+/* One CLIK step (for the tests): joint velocities at q toward T, centring error e_c if
+ * use_centring.  Returns -1 for a chain this solver is not written for. */
+int comau_clik_step(const kin_chain *c, const ComauClikParams *p, const double *q, const double *T, int use_centring,
+                    double e_c, double *qdot, double *sigma_min)
 {
+    if (!chain_ok(c)) return -1;
     Frame F[NJ + 1];
-    dh_frames(p, q, F);
-    clik_step_in_range(p, q, F, T, use_centring, e_c, qdot, sigma_min);
+    kin_fk_all(c, q, &F[0][0]);
+    clik_step_in_range(c, p, q, (const Frame *)F, T, use_centring, e_c, qdot, sigma_min);
     return 0;
 }
 
-/* Regulate every seed to its target.  targets: n 4x4 row-major; seeds: n x 7; qlim: 7 x 2
- * (restart samples); seed_key: mix64 of the user's seed.  Out: q (n x 7), done (n), iters (n,
- * total over attempts).  Returns 0, or -1 on bad parameters (nothing written). */
-int comau_clik_solve(const ComauClikParams *p, long n, const double *targets, const double *seeds,
-                     const double *qlim, unsigned long long seed_key, double *q_out, unsigned char *done,
-                     long *iters)
+/* Regulate every seed to its target.  targets: n 4x4 row-major; seeds: n x 7; seed_key:
+ * mix64 of the user's seed (restart samples uniform in the chain's limits).  Out: q (n x 7),
+ * done (n), iters (n, total over attempts).  Returns 0, or -1 on bad parameters or a chain
+ * this solver is not written for (nothing written). */
+int comau_clik_solve(const kin_chain *c, const ComauClikParams *p, long n, const double *targets, const double *seeds,
+                     unsigned long long seed_key, double *q_out, unsigned char *done, long *iters)
 {
-    if (p->stall_iter < 1 || p->stall_iter > MAX_STALL || p->max_iter < 0 || p->restarts < 0 || p->restarts > 255 ||
-        n < 0)
+    if (!chain_ok(c) || p->stall_iter < 1 || p->stall_iter > MAX_STALL || p->max_iter < 0 || p->restarts < 0 ||
+        p->restarts > 255 || n < 0)
         return -1;
-    const double centre = 0.5 * (p->track_lo + p->track_hi);
+    const double centre = 0.5 * (c->qlo[0] + c->qhi[0]);
     double hist[MAX_STALL];
     for (long k = 0; k < n; ++k) {
         const double *T = targets + 16 * k;
@@ -331,13 +289,13 @@ int comau_clik_solve(const ComauClikParams *p, long n, const double *targets, co
         for (int j = 0; j < NJ; ++j) q[j] = seeds[NJ * k + j];
         for (int attempt = 0; attempt <= p->restarts && !ok; ++attempt) {
             if (attempt)
-                for (int j = 0; j < NJ; ++j) q[j] = restart_value(seed_key, k, attempt, j, qlim[2 * j], qlim[2 * j + 1]);
+                for (int j = 0; j < NJ; ++j) q[j] = restart_value(seed_key, k, attempt, j, c->qlo[j], c->qhi[j]);
             int centring = p->centre_track, since = 0;
             for (int it = 0; it <= p->max_iter; ++it) {
                 Frame F[NJ + 1];
                 double ep, eo;
-                dh_frames(p, q, F);
-                pose_error(F[NJ], T, &ep, &eo);
+                kin_fk_all(c, q, &F[0][0]);
+                kin_pose_error(F[NJ], T, &ep, &eo);
                 if (ep <= p->tol && eo <= p->tol) {
                     ok = 1;
                     total += it;
@@ -366,10 +324,10 @@ int comau_clik_solve(const ComauClikParams *p, long n, const double *targets, co
                     e_c = fade * (centre - q[0]);
                 }
                 double qdot[NJ], smin;
-                clik_step_in_range(p, q, (const Frame *)F, T, centring, e_c, qdot, &smin);
+                clik_step_in_range(c, p, q, (const Frame *)F, T, centring, e_c, qdot, &smin);
                 for (int j = 0; j < NJ; ++j) q[j] += p->dt * qdot[j];
-                for (int j = 1; j < NJ; ++j) q[j] = wrap_angle(q[j]);
-                q[0] = q[0] < p->track_lo ? p->track_lo : (q[0] > p->track_hi ? p->track_hi : q[0]);
+                for (int j = 1; j < NJ; ++j) q[j] = kin_wrap(q[j]);
+                q[0] = q[0] < c->qlo[0] ? c->qlo[0] : (q[0] > c->qhi[0] ? c->qhi[0] : q[0]);
             }
         }
         for (int j = 0; j < NJ; ++j) q_out[NJ * k + j] = q[j];
@@ -379,56 +337,10 @@ int comau_clik_solve(const ComauClikParams *p, long n, const double *targets, co
     return 0;
 }
 
-/* What a planner needs about solutions q (n x 7): pose error to the targets, whether q is
- * inside the limits (qlim: 7 x 2), and sigma_min / manipulability of the 6 x 7 geometric
- * Jacobian at the tool.  out: n x 5 (ep, eo, sigma_min, manipulability, within_limits). */
-int comau_clik_evaluate(const ComauClikParams *p, long n, const double *q_all, const double *targets,
-                        const double *qlim, double *out)
+/* chain.evaluate_solutions of one solution q (kin_evaluate): a row q, within_limits,
+ * sigma_min, manipulability, position error, orientation error; returns 1, or 0 when q
+ * misses the target by more than the tolerances. */
+int comau_clik_evaluate(const kin_chain *c, const double *q, const double *T, double tol, double *row)
 {
-    for (long k = 0; k < n; ++k) {
-        const double *q = q_all + NJ * k;
-        Frame F[NJ + 1];
-        dh_frames(p, q, F);
-        double ep, eo;
-        pose_error(F[NJ], targets + 16 * k, &ep, &eo);
-        double J[6][NJ];
-        const double pt[3] = {F[NJ][3], F[NJ][7], F[NJ][11]};
-        for (int i = 0; i < NJ; ++i) {
-            const double zi[3] = {col(F[i], 2, 0), col(F[i], 2, 1), col(F[i], 2, 2)};
-            if (i == 0) {
-                for (int r = 0; r < 3; ++r) {
-                    J[r][0] = zi[r];
-                    J[3 + r][0] = 0.0;
-                }
-                continue;
-            }
-            const double arm[3] = {pt[0] - F[i][3], pt[1] - F[i][7], pt[2] - F[i][11]};
-            double c[3];
-            cross(zi, arm, c);
-            for (int r = 0; r < 3; ++r) {
-                J[r][i] = c[r];
-                J[3 + r][i] = zi[r];
-            }
-        }
-        double M[36];
-        for (int i = 0; i < 6; ++i)
-            for (int j = 0; j < 6; ++j) {
-                double t = 0.0;
-                for (int c = 0; c < NJ; ++c) t += J[i][c] * J[j][c];
-                M[6 * i + j] = t;
-            }
-        const double emin = jacobi_min_eig(M, 6);
-        double prod = 1.0;
-        for (int i = 0; i < 6; ++i) prod *= sqrt(M[6 * i + i] > 0.0 ? M[6 * i + i] : 0.0);
-        int inside = 1;
-        for (int j = 0; j < NJ; ++j)
-            if (q[j] < qlim[2 * j] - 1e-9 || q[j] > qlim[2 * j + 1] + 1e-9) inside = 0;
-        double *o = out + 5 * k;
-        o[0] = ep;
-        o[1] = eo;
-        o[2] = sqrt(emin > 0.0 ? emin : 0.0);
-        o[3] = prod;
-        o[4] = inside;
-    }
-    return 0;
+    return kin_evaluate(c, q, 1, T, tol, tol, 1e-6, row);
 }
