@@ -14,12 +14,11 @@ Two things here do not use the planner's code:
   way and at the place the refusal names.  It is itself checked against planned lines.
 """
 
-import math
 import re
 
 import numpy as np
 
-from edarm.kinematics import pitch_roll, wrap_deg
+from edarm.kinematics import ARM_JOINTS, BRANCHES, pitch_roll, wrap_deg
 from edarm.trajectory import PathError, cartesian_line, sample_plan, setpoint_rates
 
 DT = 0.02   # the CLI's default 50 Hz
@@ -84,8 +83,6 @@ def check_lines(kin, limits, lines, timing, record=None):
         assert labels.any(axis=1).all(), ("a setpoint is no IK solution of its own pose", q0, p1, pitch, roll)
         common = labels.all(axis=0)
         assert common.any(), ("branch change mid-line", q0, p1, pitch, roll, labels.argmax(axis=1))
-        from edarm.kinematics import BRANCHES
-
         assert common[BRANCHES.index(line.branch)], (line.branch, common)
         assert kin.within_limits(q).all() and kin.clear(q).all()
         # Still the straight line, ending at the goal.
@@ -163,7 +160,7 @@ def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_s
     than `max_joint_step` deg; each step starts from a linear prediction."""
     at, extent = line_targets(kin, q0, p1, goal_pitch, goal_roll)
     q = np.asarray(q0, dtype=float).copy()
-    path, s_path = [q], [0.0]
+    path = [q]
     s, ds0 = 0.0, step / max(extent, 1e-9)
     ds = ds0
     velocity = np.zeros(5)                        # dq/ds of the last step
@@ -191,7 +188,6 @@ def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_s
         velocity = (qn - q) / (s_next - s)
         s, q = s_next, qn
         path.append(q)
-        s_path.append(s)
         ds = min(ds0, 2.0 * ds)
     return "ok", 1.0, np.array(path)
 
@@ -237,8 +233,6 @@ def verify_refusal(kin, line, exc, limits, timing):
     elif exc.kind == "branch" and "not in one IK solution" in text:
         assert status == "limits" and abs(s_fail - where) <= tol, (status, s_fail, where, text)
         named = re.findall(r"(base|shoulder|elbow|wrist_pitch|wrist_roll) -?\d", text.split("following it")[1])
-        from edarm.kinematics import ARM_JOINTS
-
         lo, hi = kin.limits_deg[:, 0], kin.limits_deg[:, 1]
         out = [ARM_JOINTS[j] for j in range(5) if not lo[j] - 1e-9 <= path[-1][j] <= hi[j] + 1e-9]
         assert set(out) & set(named), (out, named, text)
@@ -291,5 +285,5 @@ def refusal_classes(records):
     return out
 
 
-__all__ = ["DT", "check_lines", "follow_numerically", "line_targets", "math", "random_lines", "refusal_classes",
+__all__ = ["DT", "check_lines", "follow_numerically", "line_targets", "random_lines", "refusal_classes",
            "reported_place", "solution_labels", "verify_planned", "verify_refusal"]

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from .chain import DHLink, IKResult, SerialChain, evaluate_solutions, pose_error, wrap_angle
+from .chain import DHLink, IKResult, IKSolution, SerialChain, evaluate_solutions, pose_error, wrap_angle
 from . import native
 
 PI = math.pi
@@ -394,8 +394,10 @@ class ComauTrackClik:
         iterations = int(arrays["iters"][0])
         if not arrays["done"][0] or not lib.comau_clik_evaluate(chain, addr["q"], addr["T"], tol, addr["row"]):
             return IKResult([], solver=self.name, iterations=iterations)
-        return IKResult(native.solutions_from_buffer(arrays["row"][None], 1, 7), solver=self.name,
-                        iterations=iterations)
+        r = arrays["row"].tolist()     # q, within_limits, σmin, manipulability, ep, eo
+        sol = IKSolution(q=arrays["row"][:7].copy(), within_limits=r[7] != 0.0, sigma_min=r[8], manipulability=r[9],
+                         position_error=r[10], orientation_error=r[11])
+        return IKResult([sol], solver=self.name, iterations=iterations)
 
     # ------------------------------------------------------------------ trajectories
     def track(self, q0, pose_fn, duration, constraint_fn=None, damped=True):
