@@ -151,19 +151,27 @@ def _newton(kin, q, target, iters=12, tol=1e-7):
     return q, bool(np.abs(_residual(kin, q[None], target)[0]).max() < tol)
 
 
-def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_step=5.0, min_ds=1e-7):
+def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_step=5.0, min_ds=1e-7,
+                       dense_near=None):
     """Continue the arm's solution from q0 along the line.  Returns (status, s, q_path):
     status "ok" (reached the goal), "limits" / "collision" (first path point outside the
     joint limits / hitting something, at s, located by bisection), "stuck" (no continuation
     at s: a singularity the task cannot pass, e.g. pitch and roll turning over on the waist
     axis).  Steps of `step` mm (or deg), halved where Newton fails or a joint would move more
-    than `max_joint_step` deg; each step starts from a linear prediction."""
+    than `max_joint_step` deg; each step starts from a linear prediction.  A step with a joint
+    within 0.5 deg of a limit, or with the tool within 5 mm of `dense_near` (a position), is
+    checked at 16 points inside it too: a joint can peak past its limit between two steps."""
     at, extent = line_targets(kin, q0, p1, goal_pitch, goal_roll)
+    lo_lim, hi_lim = kin.limits_deg[:, 0], kin.limits_deg[:, 1]
     q = np.asarray(q0, dtype=float).copy()
     path = [q]
     s, ds0 = 0.0, step / max(extent, 1e-9)
     ds = ds0
     velocity = np.zeros(5)                        # dq/ds of the last step
+
+    def fault(qq):
+        return "limits" if not kin.within_limits(qq) else "collision" if not kin.clear(qq) else None
+
     while s < 1.0:
         s_next = min(1.0, s + ds)
         qn, ok = _newton(kin, q + velocity * (s_next - s), at(s_next))
@@ -172,19 +180,30 @@ def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_s
             if ds < min_ds:
                 return "stuck", s, np.array(path)
             continue
-        bad = "limits" if not kin.within_limits(qn) else "collision" if not kin.clear(qn) else None
-        if bad:
-            lo_s, hi_s, q_lo = s, s_next, q          # bisect to the first bad point
-            for _ in range(12):
-                mid = 0.5 * (lo_s + hi_s)
-                qm, ok = _newton(kin, q_lo + velocity * (mid - lo_s), at(mid))
-                good = ok and (kin.within_limits(qm) if bad == "limits" else kin.clear(qm))
-                if good:
-                    lo_s, q_lo = mid, qm
-                else:
-                    hi_s, qn = mid, qm
-            path.append(qn)
-            return bad, hi_s, np.array(path)
+        near_limit = np.minimum(np.minimum(q, qn) - lo_lim, hi_lim - np.maximum(q, qn)).min() < 0.5
+        near_place = dense_near is not None and min(np.linalg.norm(at(s)[0] - dense_near),
+                                                     np.linalg.norm(at(s_next)[0] - dense_near)) < 5.0
+        checks = [(s_next, qn)]
+        if near_limit or near_place:
+            checks, qs = [], q
+            for sub in s + (s_next - s) * np.arange(1, 17) / 16:
+                qs, ok = _newton(kin, qs + velocity * (s_next - s) / 16, at(sub))
+                checks.append((sub, qs))
+        prev_s, prev_q = s, q
+        for sub, qs in checks:
+            bad = fault(qs)
+            if bad:
+                lo_s, hi_s, q_lo, q_hi = prev_s, sub, prev_q, qs     # bisect to the first bad point
+                for _ in range(12):
+                    mid = 0.5 * (lo_s + hi_s)
+                    qm, ok = _newton(kin, q_lo + velocity * (mid - lo_s), at(mid))
+                    if ok and fault(qm) != bad:
+                        lo_s, q_lo = mid, qm
+                    else:
+                        hi_s, q_hi = mid, qm
+                path.append(q_hi)
+                return bad, hi_s, np.array(path)
+            prev_s, prev_q = sub, qs
         velocity = (qn - q) / (s_next - s)
         s, q = s_next, qn
         path.append(q)
@@ -222,11 +241,13 @@ def verify_refusal(kin, line, exc, limits, timing):
     status.  Place tolerances: the message rounds to 0.1 %, the planner samples every 1 mm
     (refined near trouble), the follower every 0.5 mm."""
     q0, p1, pitch, roll = line
+    text = str(exc)
+    if " s in (tool at " in text:
+        return _verify_setpoint_refusal(kin, line, exc)
     status, s_fail, path = follow_numerically(kin, q0, p1, pitch, roll)
     where = reported_place(exc)
     at, extent = line_targets(kin, q0, p1, pitch, roll)
     tol = 0.0015 + 1.5 / max(extent, 1.0)     # 0.1 % rounding + the planner's 1 mm grid
-    text = str(exc)
     if exc.kind == "workspace":
         # some point has no usable solution at all: the arm's own one fails there or earlier
         assert status != "ok" and s_fail <= where + tol, (status, s_fail, where, text)
@@ -265,6 +286,27 @@ def verify_refusal(kin, line, exc, limits, timing):
     return status
 
 
+_TOOL_AT = re.compile(r"tool at (-?[\d.]+), (-?[\d.]+), (-?[\d.]+) mm")
+
+
+def _verify_setpoint_refusal(kin, line, exc):
+    """A refusal by the streamed-setpoint check (named by time and tool position, not % of
+    the way): the line, followed finely near that position, leaves the limits (naming the
+    same joint) or collides there."""
+    q0, p1, pitch, roll = line
+    text = str(exc)
+    place = np.array([float(v) for v in _TOOL_AT.search(text).groups()])
+    status, _, path = follow_numerically(kin, q0, p1, pitch, roll, dense_near=place)
+    tool = kin.fk(path[-1])[:3, 3]
+    want = "limits" if exc.kind == "branch" else "collision"
+    assert status == want and np.linalg.norm(tool - place) < 5.0, (status, tool, place, text)
+    if want == "limits":
+        lo, hi = kin.limits_deg[:, 0], kin.limits_deg[:, 1]
+        out = [ARM_JOINTS[j] for j in range(5) if not lo[j] - 1e-9 <= path[-1][j] <= hi[j] + 1e-9]
+        assert any(name in text for name in out), (out, text)
+    return status
+
+
 def verify_planned(kin, line, plan):
     """The follower on a planned line: it must reach the goal in the same joints."""
     q0, p1, pitch, roll = line
@@ -279,7 +321,9 @@ def refusal_classes(records):
     for _, item in records:
         if isinstance(item, PathError):
             key = item.kind
-            if key == "branch":
+            if " s in (tool at " in str(item):
+                key += ": a setpoint"          # found by the streamed-setpoint check
+            elif key == "branch":
                 key += ": leaves the limits" if "not in one IK solution" in str(item) else ": jump"
             out[key] = out.get(key, 0) + 1
     return out
