@@ -250,6 +250,15 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
         turn = turn.any(axis=-1) & (np.maximum(np.abs(d[:-1]), np.abs(d[1:])).max(axis=-1) > 1e-7)
         need[:-1] |= turn
         need[1:] |= turn
+        # ... and one whose extremum lies inside a cell (the slope, second-order at the ends,
+        # changes sign across it), e.g. a peak just past the limit in the last cell before a
+        # goal that sits on it.
+        if len(s) > 2:
+            g = np.gradient(qf, s, axis=0, edge_order=2)
+            near = np.minimum(np.minimum(qf[:-1], qf[1:]) - kin.limits_deg[:, 0],
+                              kin.limits_deg[:, 1] - np.maximum(qf[:-1], qf[1:])) < 1.0
+            peak = (g[:-1] * g[1:] < 0) & near & (np.maximum(np.abs(g[:-1]), np.abs(g[1:])) * ds[:, None] > 1e-7)
+            need |= peak.any(axis=-1)
         need &= ds > 2.0 * min_ds
         if not need.any() or len(s) + int(need.sum()) > _MAX_SAMPLES:
             break
