@@ -8,8 +8,10 @@ Public API (stable; the link is built on it):
         b"12 move base=1000*1A2B3C4D\\n"; joint_values become name=value pairs after *args.
     encode_unframed(command: str) -> bytes          b"status\\n" (hello / status / help only)
     next_seq(seq: int) -> int                        1..65535, wraps to 1
-    parse_line(line: bytes | str) -> Ok | Err | Hello | Telemetry | Fault | Event | Unframed | Corrupt
+    parse_line(line: bytes | str) -> Ok | Err | Hello | Telemetry | CompactTelemetry | Fault | Event
+                                      | Unframed | Corrupt
         never raises on board output; a bad CRC gives Corrupt, a line without CRC Unframed.
+    decode_compact(lines, names=()) -> dict      compact `T` telemetry, vectorised (numpy)
     Ok.status() -> Status                            for the reply to `status`
     ERROR_CODES: dict[str, str]                      wire name -> meaning
     JOINT_FAULTS, BOARD_FAULTS, JOINT_FLAGS: dict[int, str]   bit -> name
@@ -23,8 +25,10 @@ serial monitor (the CRC is computed for you).
 
 from __future__ import annotations
 
+import binascii
 import pathlib
 import re
+import struct
 import secrets
 import zlib
 import sys
@@ -37,6 +41,8 @@ from .tables import (  # noqa: F401  (re-exported: the codec's public tables)
     BOARD_FAULTS,
     COMMAND_ARGS,
     COMMANDS,
+    COMPACT_HEADER,
+    COMPACT_JOINT,
     CONTROLLERS,
     CRC_DIGITS,
     ERROR_CODES,
@@ -265,6 +271,117 @@ def _status_from(fields: dict[str, str], joints: dict[str, str], raw: bytes, cls
         joints=tuple(js), raw=raw)
 
 
+def _compact_layout(njoints: int):
+    """struct format of a compact record with njoints joint groups."""
+    code = {"u1": "B", "<u2": "H", "<u4": "I", "<i2": "h", "<i4": "i"}
+    fmt = "<" + "".join(code[d] for _n, d, _s in COMPACT_HEADER) + "".join(code[d] for _n, d, _s in COMPACT_JOINT) * njoints
+    return fmt
+
+
+COMPACT_HEADER_BYTES = sum(int(d[-1]) for _n, d, _s in COMPACT_HEADER)
+COMPACT_JOINT_BYTES = sum(int(d[-1]) for _n, d, _s in COMPACT_JOINT)
+
+
+def _compact_joint_state(rec: dict, name: str) -> JointState:
+    state = rec["state"]
+    ctl, homing = state & 7, state >> 3
+    return JointState(name, rec["position"], None, rec["reference"], rec["drive"] / _SCALE["drive"],
+                      rec["current"] / _SCALE["current"],
+                      CONTROLLERS[ctl] if ctl < len(CONTROLLERS) else f"?{ctl}",
+                      HOMING_STATES[homing] if homing < len(HOMING_STATES) else f"?{homing}",
+                      rec["faults"], rec["flags"])
+
+
+_SCALE = {n: s for n, _d, s in COMPACT_JOINT}
+
+
+@dataclass
+class CompactTelemetry:
+    """A compact `T` line (docs/protocol.md section 7, "Compact telemetry"), CRC checked,
+    not yet decoded: decode_compact() turns many of them into arrays at once; tick / joints
+    decode this one (joint names from `names`, which the link fills in from hello)."""
+    payload: bytes                      # the base64 text
+    raw: bytes = b""
+    names: tuple = ()
+
+    def record(self) -> tuple[dict, list[dict]]:
+        """(header fields, [joint fields]) of this line, wire integers."""
+        data = binascii.a2b_base64(self.payload)
+        if len(data) < COMPACT_HEADER_BYTES or (len(data) - COMPACT_HEADER_BYTES) % COMPACT_JOINT_BYTES:
+            raise ValueError(f"compact telemetry record of {len(data)} bytes")
+        n = (len(data) - COMPACT_HEADER_BYTES) // COMPACT_JOINT_BYTES
+        values = struct.unpack(_compact_layout(n), data)
+        nh = len(COMPACT_HEADER)
+        header = dict(zip((f for f, *_ in COMPACT_HEADER), values[:nh]))
+        if header["joints"] != n:
+            raise ValueError(f"compact telemetry says {header['joints']} joints, carries {n}")
+        nj = len(COMPACT_JOINT)
+        joints = [dict(zip((f for f, *_ in COMPACT_JOINT), values[nh + k * nj:nh + (k + 1) * nj])) for k in range(n)]
+        return header, joints
+
+    @property
+    def tick(self) -> int:
+        return self.record()[0]["tick"]
+
+    @property
+    def joints(self) -> tuple:
+        """JointState per joint (target None: a compact line does not carry it)."""
+        _h, joints = self.record()
+        return tuple(_compact_joint_state(rec, self.names[k] if k < len(self.names) else f"joint{k}")
+                     for k, rec in enumerate(joints))
+
+
+def compact_dtype(njoints: int):
+    """numpy dtype of one compact record with njoints groups (packed, little-endian)."""
+    import numpy as np
+    joint = np.dtype([(n, d) for n, d, _s in COMPACT_JOINT])
+    return np.dtype([(n, d) for n, d, _s in COMPACT_HEADER] + [("joint", joint, (njoints,))])
+
+
+def decode_compact(lines, names=()) -> dict:
+    """Compact telemetry, vectorised: `lines` are CompactTelemetry objects or raw `T` lines
+    (bytes, terminator optional; their CRC is checked, a bad one raises ValueError). Returns
+    numpy arrays: "tick", "board_faults", "overruns", "telemetry_skipped", "queue_waiting",
+    and per joint (names, else joint0...) {"position", "reference", "drive", "current",
+    "faults", "flags", "controller", "homing"} (drive and current scaled to -1..1 and A;
+    controller / homing as enum indices into CONTROLLERS / HOMING_STATES)."""
+    import numpy as np
+    payloads = []
+    for line in lines:
+        if isinstance(line, CompactTelemetry):
+            payloads.append(line.payload)
+            continue
+        body = bytes(line).rstrip(b"\r\n")
+        star = len(body) - 1 - CRC_DIGITS
+        if not body.startswith(b"T ") or star < 2 or body[star:star + 1] != b"*":
+            raise ValueError(f"not a compact telemetry line: {body[:40]!r}")
+        if b"%08X" % crc32(body[:star]) != body[star + 1:]:
+            raise ValueError(f"compact telemetry line with a bad CRC: {body[:40]!r}")
+        payloads.append(body[2:star])
+    if not payloads:
+        return {"tick": np.zeros(0, dtype=np.int64)}
+    size = len(payloads[0])
+    if any(len(p) != size for p in payloads):
+        raise ValueError("compact telemetry lines of different lengths (the joint count changed?)")
+    blob = b"".join(binascii.a2b_base64(p) for p in payloads)
+    per = len(blob) // len(payloads)
+    n = (per - COMPACT_HEADER_BYTES) // COMPACT_JOINT_BYTES
+    if per != COMPACT_HEADER_BYTES + n * COMPACT_JOINT_BYTES or n < 0:
+        raise ValueError(f"compact telemetry record of {per} bytes")
+    rec = np.frombuffer(blob, dtype=compact_dtype(n))
+    if n and np.any(rec["joints"] != n):
+        raise ValueError("compact telemetry header's joint count differs from its length")
+    out: dict = {f: rec[f].astype(np.int64) for f, *_ in COMPACT_HEADER if f != "joints"}
+    for k in range(n):
+        g = rec["joint"][:, k]
+        name = names[k] if k < len(names) else f"joint{k}"
+        out[name] = {"position": g["position"].astype(np.int64), "reference": g["reference"].astype(np.int64),
+                     "drive": g["drive"] / float(_SCALE["drive"]), "current": g["current"] / float(_SCALE["current"]),
+                     "faults": g["faults"].astype(np.int64), "flags": g["flags"].astype(np.int64),
+                     "controller": (g["state"] & 7).astype(np.int64), "homing": (g["state"] >> 3).astype(np.int64)}
+    return out
+
+
 @dataclass(frozen=True)
 class Ok:
     seq: int | None                    # None for a reply to an unframed command
@@ -337,7 +454,7 @@ class Corrupt:
     raw: bytes = b""
 
 
-Parsed = Ok | Err | Hello | Telemetry | Fault | Event | Unframed | Corrupt
+Parsed = Ok | Err | Hello | Telemetry | CompactTelemetry | Fault | Event | Unframed | Corrupt
 
 
 def split_crc(line: bytes) -> tuple[bytes, int | None]:
@@ -385,6 +502,10 @@ def parse_line(line: bytes | str) -> Parsed:
             return Hello(_seq(tok[1]), f["fw"], _int(f["proto"]), _hex(f["boot"]), f["reset"],
                          f["config"], _int(f["period_us"]) * 1e-6, _int(f["tmax"]), _int(f["queue"]),
                          names, f, raw)
+        if kind == "T":
+            if len(tok) != 2 or not tok[1]:
+                raise ValueError("compact telemetry needs one base64 word")
+            return CompactTelemetry(tok[1].encode("ascii"), raw)
         if kind == "t":
             fields, joints = _pairs(tok[1:])
             return _status_from(fields, joints, raw, Telemetry)

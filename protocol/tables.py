@@ -40,8 +40,12 @@ COMMANDS = ('hello', 'status', 'help', 'limits', 'move', 'step', 'ctl', 'pd', 'r
 READ_ONLY_COMMANDS = ('hello', 'status', 'help', 'limits')
 UNFRAMED_COMMANDS = ('hello', 'status', 'help', 'limits')
 # command -> (min, max) argument words; max None: as many as a line holds
-COMMAND_ARGS: dict[str, tuple] = {'hello': (0, 1), 'status': (0, 0), 'help': (0, 0), 'limits': (0, 0), 'move': (1, None), 'step': (1, None), 'ctl': (2, 2), 'pd': (3, 3), 'relay': (3, 3), 'home': (0, None), 'stop': (0, 0), 'estop': (0, 0), 'clear': (0, 0), 'telem': (1, 1), 'q': (2, None), 'qclear': (0, 0)}
+COMMAND_ARGS: dict[str, tuple] = {'hello': (0, 1), 'status': (0, 0), 'help': (0, 0), 'limits': (0, 0), 'move': (1, None), 'step': (1, None), 'ctl': (2, 2), 'pd': (3, 3), 'relay': (3, 3), 'home': (0, None), 'stop': (0, 0), 'estop': (0, 0), 'clear': (0, 0), 'telem': (1, 2), 'q': (2, None), 'qclear': (0, 0)}
 STATUS_KEYS = ('tick', 'bf', 'ovr', 'qf', 'qd', 'qa', 'fa')
 LINK_KEYS = ('crc', 'seqe', 'dup', 'long', 'rdrop', 'tskip')
 HEX_STATUS_KEYS = ('bf',)
 JOINT_FIELDS = ('position', 'target', 'reference', 'drive', 'current', 'controller', 'homing', 'faults', 'flags')
+# Compact telemetry record: (name, numpy dtype, scale) in wire order, header then one
+# group per joint; the value is the wire integer / scale.
+COMPACT_HEADER = (('tick', '<u4', 1), ('board_faults', '<u2', 1), ('overruns', '<u2', 1), ('telemetry_skipped', '<u2', 1), ('queue_waiting', 'u1', 1), ('joints', 'u1', 1))
+COMPACT_JOINT = (('position', '<i4', 1), ('reference', '<i4', 1), ('drive', '<i2', 10000), ('current', '<i2', 1000), ('faults', '<u2', 1), ('flags', 'u1', 1), ('state', 'u1', 1))

@@ -86,7 +86,7 @@ Board::Joints::Joints() {
 }
 
 Board::Board(uint32_t boot_id, ResetCause reset_cause)
-    : tick_(0), overruns_(0), frames_applied_(0), refused_joint_(kNoJoint), last_host_tick_(0),
+    : tick_(0), overruns_(0), frames_applied_(0), refused_joint_(kNoJoint), last_host_tick_(0), report_epoch_(1),
       host_timeout_ticks_(msToTicks(gains::kHostTimeoutMs)), board_faults_(0),
       watchdog_armed_(false), estop_latched_(false), estop_input_(false), estop_agree_(0), started_(false),
       host_connected_(false), joints_(all_.j), info_(makeInfo(boot_id, reset_cause))
@@ -164,6 +164,7 @@ void Board::act(BoardOutputs &out) {
         stopAll();
         board_faults_ |= kBoardFaultHostTimeout;
         watchdog_armed_ = false;
+        noteReport();
     }
 
     // 5. Streamed setpoints.
@@ -256,6 +257,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         const float t = static_cast<float>(j.profile_ticks) * kPeriod;
         j.profile.sample(t, j.reference, j.velocity, j.accel);
         if (j.profile.finished(t)) {
+            noteReport();
             j.motion = Motion::Hold;
             j.hold_target = j.profile.finalPosition();
             j.velocity = 0.0f;
@@ -266,6 +268,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
     case Motion::Queue:
         j.accel = 0.0f;   // piecewise-linear segments: no acceleration to feed forward
         if (!(queue_driven & bit(index)) && player_.idle()) {
+            noteReport();
             j.motion = Motion::Hold;
             j.hold_target = j.reference;
             j.velocity = 0.0f;
@@ -283,6 +286,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         j.velocity = s.velocity;
         j.accel = 0.0f;
         if (j.homing.state() == HomingState::Homed) {
+            noteReport();
             j.homed = true;
             j.motion = Motion::Hold;
             j.hold_target = j.reference;
@@ -297,6 +301,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
 // ---------------------------------------------------------------- faults and stops
 
 void Board::holdHere(Joint &j) {
+    noteReport();
     j.motion = Motion::Hold;
     j.reference = static_cast<float>(j.position);
     j.hold_target = j.reference;
@@ -357,6 +362,7 @@ void Board::stopAll() {
 
 void Board::latch(uint8_t index, uint16_t faults) {
     Joint &j = joints_[index];
+    noteReport();
     const bool first = j.faults == 0;
     j.faults = static_cast<uint16_t>(j.faults | faults);
     // Overcurrent: take the supply off the motor (coast); everything else brakes, except on a
@@ -587,6 +593,7 @@ void Board::estop() {
 }
 
 void Board::latchEstop() {
+    noteReport();
     estop_latched_ = true;
     board_faults_ |= kBoardFaultEStop;
     player_.clear();

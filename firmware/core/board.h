@@ -81,6 +81,7 @@ public:
     uint8_t jointCount() const { return gains::kJointCount; }
     const char *jointName(uint8_t joint) const;
     uint8_t refusedJoint() const { return refused_joint_; }
+    uint32_t reportEpoch() const { return report_epoch_; }
 
     // Test / SIL visibility (not reachable from the protocol).
     const JointController &controller(uint8_t joint) const { return joints_[joint].ctl; }
@@ -134,6 +135,8 @@ private:
     void updateMotion(uint8_t index, uint8_t queue_driven);
     float limitCurrent(Joint &j);
     void armWatchdog() { watchdog_armed_ = true; }
+    // Something fault / event lines report changed on the board's own initiative (never 0).
+    void noteReport() { report_epoch_ = report_epoch_ + 1u == 0u ? 1u : report_epoch_ + 1u; }
     void sense(const BoardInputs &in);
     void act(BoardOutputs &out);
     void serviceLink(bool host_connected);
@@ -150,6 +153,7 @@ private:
     uint32_t frames_applied_;
     mutable uint8_t refused_joint_;   // refusedJoint(): set by the checks (const ones too)
     uint32_t last_host_tick_;
+    volatile uint32_t report_epoch_;   // reportEpoch(): written by the control tick, read by the link
     uint32_t host_timeout_ticks_;
     uint16_t board_faults_;
     bool watchdog_armed_;

@@ -73,6 +73,13 @@ public:
     // status() for the refusals it can (docs/protocol.md, error details).
     virtual uint8_t refusedJoint() const { return kNoJoint; }
     virtual void status(BoardStatus &out) const = 0;
+    // Changes whenever the board changed something that `fault` / `event` lines report on
+    // its own (a fault latched, a move or the queue finished, homing ended, the host watchdog
+    // tripped, the e-stop input latched); commands from the protocol need not change it (the
+    // protocol looks after each command itself). The protocol compares status() with what it
+    // last reported only when this moved, not every tick. 0: the board does not track it
+    // (the protocol then compares every tick).
+    virtual uint32_t reportEpoch() const { return 0; }
     virtual uint8_t jointCount() const = 0;
     virtual const char *jointName(uint8_t joint) const = 0;
 protected:

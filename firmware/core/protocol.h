@@ -135,7 +135,8 @@ public:
         return n;
     }
     // Once per control tick, after the board's tick: telemetry at the requested rate,
-    // `fault` lines for newly latched faults, `event` lines for state changes.
+    // `fault` lines for newly latched faults, `event` lines for state changes (looked for
+    // only after a command, or when the board's reportEpoch() moved: not a diff per tick).
     // now_tick = control ticks since boot (BoardStatus::tick).
     void tick(uint32_t now_tick);
     // Host opened (true) or closed (false) the port. Open: stale TX is flushed and a `hello`
@@ -199,7 +200,8 @@ private:
     // protocol_reports.cpp: what the board reports.
     void writeHello(uint16_t seq, LineWriter &w, const char *nonce = 0);
     void writeStatusBody(LineWriter &w);
-    void emitAsync();
+    bool emitAsync();   // false: a line did not fit, try again next tick
+    void writeCompactTelemetry(LineWriter &w);
     uint32_t ticksPerSecond() const;
 
     BoardControl &board_;
@@ -212,6 +214,7 @@ private:
     HistoryEntry history_[kSeqHistory];
     uint8_t history_next_;
     uint16_t telemetry_hz_;
+    bool telemetry_compact_;      // `telem <hz> compact`: T lines instead of t lines
     uint32_t telemetry_acc_;
     uint32_t last_tick_;
     bool ticked_;
@@ -222,6 +225,8 @@ private:
     uint8_t reported_homing_[kMaxJoints];
     uint8_t reported_moving_;
     bool async_synced_;           // first tick seen: homing / moving state snapshotted
+    bool async_due_;              // compare status with what was reported at the next tick
+    uint32_t seen_epoch_;         // board_.reportEpoch() at the last comparison
     ErrorCode last_code_;         // code of the reply being built (for the history)
     BoardStatus status_;   // scratch, filled by board_.status()
     ProtocolCounters counters_;

@@ -25,6 +25,7 @@ bool Protocol::execute(uint16_t seq, char **tok, uint8_t ntok, LineWriter &w) {
     static_assert(sizeof(kHandlers) / sizeof(kHandlers[0]) == static_cast<unsigned>(Command::Count_),
                   "one handler per command of the schema");
     last_code_ = ErrorCode::Ok;
+    async_due_ = true;   // whatever it changed (motion, faults, homing) is compared next tick
     w.reset();
     int8_t c = commandIndex(tok[0]);
     if (c < 0) {
@@ -330,6 +331,16 @@ void Protocol::cmdTelem(Request &rq, LineWriter &w) {
         w.u32(info_.telemetry_max_hz);
         return;
     }
+    bool compact = false;
+    if (rq.nargs > 1) {
+        if (wire::streq(rq.arg[1], "compact")) {
+            compact = true;
+        } else if (!wire::streq(rq.arg[1], "text")) {
+            errorArg(rq.seq, ErrorCode::BadValue, 2, w);
+            return;
+        }
+    }
+    telemetry_compact_ = compact;
     if (static_cast<uint16_t>(hz) != telemetry_hz_) {
         telemetry_hz_ = static_cast<uint16_t>(hz);
         uint32_t tps = ticksPerSecond();
@@ -339,6 +350,7 @@ void Protocol::cmdTelem(Request &rq, LineWriter &w) {
     replyOk(rq, w);
     w.str(" hz=");
     w.u32(telemetry_hz_);
+    if (compact) w.str(" format=compact");
 }
 
 void Protocol::cmdQ(Request &rq, LineWriter &w) {

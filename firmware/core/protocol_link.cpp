@@ -9,9 +9,9 @@ namespace edarm {
 
 Protocol::Protocol(BoardControl &board, const BoardInfo &info, ByteSink &tx)
     : board_(board), info_(info), tx_(tx), line_len_(0), line_overflow_(false), expected_seq_(1),
-      history_next_(0), telemetry_hz_(0), telemetry_acc_(0), last_tick_(0), ticked_(false),
-      hello_pending_(true), reported_board_faults_(0), reported_moving_(0),
-      async_synced_(false), last_code_(ErrorCode::Ok) {
+      history_next_(0), telemetry_hz_(0), telemetry_compact_(false), telemetry_acc_(0), last_tick_(0),
+      ticked_(false), hello_pending_(true), reported_board_faults_(0), reported_moving_(0),
+      async_synced_(false), async_due_(true), seen_epoch_(0), last_code_(ErrorCode::Ok) {
     for (uint8_t i = 0; i < kSeqHistory; ++i) { history_[i].seq = 0; history_[i].len = 0; }
     for (uint8_t j = 0; j < kMaxJoints; ++j) {
         reported_joint_faults_[j] = 0;
@@ -38,6 +38,8 @@ void Protocol::hostConnected(bool connected) {
     line_len_ = 0;
     line_overflow_ = false;
     telemetry_hz_ = 0;
+    telemetry_compact_ = false;
+    async_due_ = true;
     if (connected) {
         // Faults still latched are reported again to the new host, after its hello.
         reported_board_faults_ = 0;
@@ -156,6 +158,7 @@ void Protocol::handleFrame(char *body, uint16_t len, uint32_t frame_crc) {
         if (h && h->frame_crc == frame_crc) {
             ++counters_.duplicates;
             board_.hostActivity();
+            async_due_ = true;   // a cleared host watchdog is reported (`event watchdog resume`)
             if (h->replay && ntok >= 2 && ntok <= kMaxTokens) {
                 execute(seq, tok + 1, static_cast<uint8_t>(ntok - 1), w);
             } else if (h->len) {
@@ -180,6 +183,7 @@ void Protocol::handleFrame(char *body, uint16_t len, uint32_t frame_crc) {
     ++counters_.frames_accepted;
     expected_seq_ = static_cast<uint16_t>(seq == 65535u ? 1u : seq + 1u);
     board_.hostActivity();
+    async_due_ = true;   // a cleared host watchdog is reported (`event watchdog resume`)
     bool replay;
     if (ntok > kMaxTokens) {
         errorLine(seq, ErrorCode::Syntax, w);

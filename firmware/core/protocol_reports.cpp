@@ -133,8 +133,15 @@ void Protocol::tick(uint32_t now_tick) {
     ticked_ = true;
     last_tick_ = now_tick;
     flushHello();
-    board_.status(status_);
-    emitAsync();
+    // fault / event lines: only when a command ran, a line is still waiting for room, or the
+    // board says something it reports on changed (read before the snapshot: a change after it
+    // moves the epoch again and is looked at next tick).
+    const uint32_t epoch = board_.reportEpoch();
+    if (async_due_ || epoch == 0 || epoch != seen_epoch_) {
+        seen_epoch_ = epoch;
+        board_.status(status_);
+        async_due_ = !emitAsync();
+    }
     if (telemetry_hz_ == 0) return;
     uint32_t tps = ticksPerSecond();
     if (elapsed > tps) elapsed = tps;   // a long gap gives one line, not a burst
@@ -143,15 +150,84 @@ void Protocol::tick(uint32_t now_tick) {
     telemetry_acc_ -= tps;
     if (telemetry_acc_ >= tps) telemetry_acc_ = 0;
     LineWriter w;
-    w.str("t ");
-    writeStatusBody(w);
+    if (telemetry_compact_) {
+        writeCompactTelemetry(w);
+    } else {
+        w.str("t ");
+        writeStatusBody(w);
+    }
     if (sendLine(w, false, kMaxBoardLine)) ++counters_.telemetry_sent;
     else ++counters_.telemetry_skipped;
 }
 
+namespace {
+
+void put16(uint8_t *p, uint32_t v) {
+    p[0] = static_cast<uint8_t>(v);
+    p[1] = static_cast<uint8_t>(v >> 8);
+}
+
+void put32(uint8_t *p, uint32_t v) {
+    p[0] = static_cast<uint8_t>(v);
+    p[1] = static_cast<uint8_t>(v >> 8);
+    p[2] = static_cast<uint8_t>(v >> 16);
+    p[3] = static_cast<uint8_t>(v >> 24);
+}
+
+// round(v x scale) saturated to int16 (NaN: 0); one soft-float multiply and compare pair.
+int16_t scaled16(float v, float scale) {
+    const float s = v * scale;
+    if (!(s == s)) return 0;
+    if (s >= 32767.0f) return 32767;
+    if (s <= -32768.0f) return -32768;
+    return static_cast<int16_t>(s >= 0.0f ? s + 0.5f : s - 0.5f);
+}
+
+// A reference in counts, rounded half away from zero, saturated to int32.
+int32_t roundCounts(float v) {
+    if (!(v == v)) return 0;
+    if (v >= 2147483520.0f) return 2147483647;
+    if (v <= -2147483520.0f) return -2147483647 - 1;
+    return static_cast<int32_t>(v >= 0.0f ? v + 0.5f : v - 0.5f);
+}
+
+} // namespace
+
+// A `T` line (docs/protocol.md section 7, "Compact telemetry"): the schema's record, packed
+// little-endian, base64. No number formatting: integer stores, then 4 characters per 3 bytes.
+void Protocol::writeCompactTelemetry(LineWriter &w) {
+    board_.status(status_);
+    const BoardStatus &s = status_;
+    uint8_t n = board_.jointCount();
+    if (n > kMaxJoints) n = kMaxJoints;
+    uint8_t rec[kCompactHeaderBytes + kMaxJoints * kCompactJointBytes];
+    static_assert(kCompactHeaderJoints + 1 == kCompactHeaderBytes && kCompactJointState + 1 == kCompactJointBytes,
+                  "the writer below fills every byte of the schema's record");
+    put32(rec + kCompactHeaderTick, s.tick);
+    put16(rec + kCompactHeaderBoardFaults, s.faults);
+    put16(rec + kCompactHeaderOverruns, s.overruns);
+    put16(rec + kCompactHeaderTelemetrySkipped, counters_.telemetry_skipped);
+    rec[kCompactHeaderQueueWaiting] = static_cast<uint8_t>(s.queue_waiting > 255u ? 255u : s.queue_waiting);
+    rec[kCompactHeaderJoints] = n;
+    for (uint8_t j = 0; j < n; ++j) {
+        const JointStatus &js = s.joint[j];
+        uint8_t *g = rec + kCompactHeaderBytes + j * kCompactJointBytes;
+        put32(g + kCompactJointPosition, static_cast<uint32_t>(js.position));
+        put32(g + kCompactJointReference, static_cast<uint32_t>(roundCounts(js.reference)));
+        put16(g + kCompactJointDrive, static_cast<uint16_t>(scaled16(js.drive, kCompactJointDriveScale)));
+        put16(g + kCompactJointCurrent, static_cast<uint16_t>(scaled16(js.current_a, kCompactJointCurrentScale)));
+        put16(g + kCompactJointFaults, js.faults);
+        g[kCompactJointFlags] = static_cast<uint8_t>(js.flags);
+        g[kCompactJointState] = static_cast<uint8_t>(static_cast<uint8_t>(js.controller) |
+                                                     (static_cast<uint8_t>(js.homing) << 3));
+    }
+    w.str("T ");
+    w.base64(rec, static_cast<uint16_t>(kCompactHeaderBytes + n * kCompactJointBytes));
+}
+
 // fault / event lines from the difference between the board's state and what was last
 // reported. A line that does not fit now is retried next tick (the state is not updated).
-void Protocol::emitAsync() {
+bool Protocol::emitAsync() {
     const BoardStatus &s = status_;
     LineWriter w;
     uint8_t n = board_.jointCount();
@@ -181,7 +257,7 @@ void Protocol::emitAsync() {
             reported_board_faults_ = static_cast<uint16_t>(reported_board_faults_ & ~m);   // cleared: silent
             continue;
         }
-        if (!sendLine(w, false, kMaxBoardLine)) return;
+        if (!sendLine(w, false, kMaxBoardLine)) return false;
         reported_board_faults_ = static_cast<uint16_t>(now ? (reported_board_faults_ | m) : (reported_board_faults_ & ~m));
     }
     for (uint8_t j = 0; j < n; ++j) {
@@ -195,7 +271,7 @@ void Protocol::emitAsync() {
             w.str(board_.jointName(j), kMaxJointName);
             w.ch(' ');
             faultName(tables::kJointFaultNames, bit, w);
-            if (!sendLine(w, false, kMaxBoardLine)) return;
+            if (!sendLine(w, false, kMaxBoardLine)) return false;
             reported_joint_faults_[j] = static_cast<uint16_t>(reported_joint_faults_[j] | m);
         }
         uint8_t homing = static_cast<uint8_t>(js.homing);
@@ -205,7 +281,7 @@ void Protocol::emitAsync() {
                 w.str("event home ");
                 w.str(board_.jointName(j), kMaxJointName);
                 w.str(js.homing == HomingState::Homed ? " done" : " failed");
-                if (!sendLine(w, false, kMaxBoardLine)) return;
+                if (!sendLine(w, false, kMaxBoardLine)) return false;
             }
             reported_homing_[j] = homing;
         }
@@ -217,10 +293,11 @@ void Protocol::emitAsync() {
             w.reset();
             w.str("event idle ");
             w.str(board_.jointName(j), kMaxJointName);
-            if (!sendLine(w, false, kMaxBoardLine)) return;
+            if (!sendLine(w, false, kMaxBoardLine)) return false;
             reported_moving_ = static_cast<uint8_t>(reported_moving_ & ~bitj);
         }
     }
+    return true;
 }
 
 } // namespace edarm

@@ -93,6 +93,31 @@ public:
         do { tmp[--n] = kHex[v & 0xFu]; v >>= 4; } while (v || 8 - n < min_digits);
         put(tmp + n, static_cast<uint16_t>(8 - n));
     }
+    // `n` bytes as base64 (RFC 4648, '=' padding): 4 characters per 3 bytes, no terminator,
+    // no '*' and no space in the output (compact telemetry, docs/protocol.md section 7).
+    void base64(const uint8_t *data, uint16_t n) {
+        static const char kB64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+        uint16_t len = len_;
+        const uint16_t need = static_cast<uint16_t>((n + 2u) / 3u * 4u);
+        if (need > kBody - len) { cut_ = true; return; }   // whole or nothing
+        char *out = buf_ + len;
+        uint32_t crc = crc_;
+        uint16_t o = 0;
+        for (uint16_t i = 0; i < n; i = static_cast<uint16_t>(i + 3u)) {
+            const uint16_t left = static_cast<uint16_t>(n - i);
+            const uint32_t v = (static_cast<uint32_t>(data[i]) << 16) |
+                               (left > 1 ? static_cast<uint32_t>(data[i + 1]) << 8 : 0u) |
+                               (left > 2 ? static_cast<uint32_t>(data[i + 2]) : 0u);
+            char c[4] = {kB64[(v >> 18) & 63u], kB64[(v >> 12) & 63u],
+                         left > 1 ? kB64[(v >> 6) & 63u] : '=', left > 2 ? kB64[v & 63u] : '='};
+            for (int k = 0; k < 4; ++k) {
+                out[o++] = c[k];
+                crc = crc32Update(crc, static_cast<uint8_t>(c[k]));
+            }
+        }
+        crc_ = crc;
+        len_ = static_cast<uint16_t>(len + o);
+    }
     void seq(uint16_t s) {
         if (s) u32(s);
         else ch('-');

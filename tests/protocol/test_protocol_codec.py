@@ -130,7 +130,8 @@ def test_longest_frame_accepted_is_159_bytes(golden):
 # ---- board lines -> typed objects --------------------------------------------------------
 
 def test_every_golden_board_line_parses(golden):
-    kinds = {"ok": P.Ok, "err": P.Err, "hello": P.Hello, "t": P.Telemetry, "fault": P.Fault, "event": P.Event}
+    kinds = {"ok": P.Ok, "err": P.Err, "hello": P.Hello, "t": P.Telemetry, "T": P.CompactTelemetry,
+             "fault": P.Fault, "event": P.Event}
     n = 0
     for line in board_lines(golden):
         parsed = P.parse_line(line)
@@ -138,6 +139,59 @@ def test_every_golden_board_line_parses(golden):
         assert isinstance(parsed, kinds[word]), (line, parsed)
         n += 1
     assert n > 150
+
+
+def test_compact_telemetry_golden_lines_decode(golden):
+    """The golden `T` lines (packed by hand from the record table) decode, one by one and
+    vectorised, to the fake board's state: ticks 1, 6, 11; base and shoulder homed under
+    adrc, the rest not homed; zeros elsewhere."""
+    v = next(v for v in golden.vectors if v.name == "telemetry_compact")
+    lines = [line for st in v.steps for line in st.expect_lines if line.startswith(b"T ")]
+    assert len(lines) == 3
+    names = [j.name for j in golden.fixture.joints]
+    data = P.decode_compact(lines, names)
+    assert data["tick"].tolist() == [1, 6, 11]
+    assert data["telemetry_skipped"].tolist() == [0, 0, 0]
+    assert data["base"]["homing"].tolist() == [P.HOMING_STATES.index("homed")] * 3
+    assert data["elbow"]["homing"].tolist() == [0, 0, 0]
+    assert data["shoulder"]["controller"].tolist() == [P.CONTROLLERS.index("adrc")] * 3
+    assert data["base"]["flags"].tolist() == [1, 1, 1] and data["gripper"]["flags"].tolist() == [0, 0, 0]
+    one = P.parse_line(lines[1])
+    one.names = tuple(names)
+    assert one.tick == 6
+    assert [(j.name, j.homing, j.controller, j.flags) for j in one.joints][:3] == [
+        ("base", "homed", "adrc", 1), ("shoulder", "homed", "adrc", 1), ("elbow", "not_homed", "adrc", 0)]
+
+
+def test_compact_telemetry_values_round_trip_and_refusals():
+    """Negative and scaled values through a record packed here from the schema's table; a bad
+    CRC, a truncated record and mixed lengths are refused with a message."""
+    import base64
+    import struct
+    fmt = "<IHHHBB" + "iihhHBB" * 2
+    rec = struct.pack(fmt, 4_000_000_000, 3, 65535, 7, 200, 2,
+                      -123456, -123450, -10000, 32767, 0x21, 0x3F, 3 | 6 << 3,
+                      2**31 - 1, -(2**31), 1234, -5, 0, 2, 2 | 1 << 3)
+    line = P.with_crc(b"T " + base64.b64encode(rec))
+    d = P.decode_compact([line, line], ["a", "b"])
+    assert d["tick"].tolist() == [4_000_000_000] * 2 and d["overruns"][0] == 65535
+    assert d["queue_waiting"][0] == 200 and d["board_faults"][0] == 3
+    a, b = d["a"], d["b"]
+    assert a["position"][0] == -123456 and a["reference"][0] == -123450
+    assert a["drive"][0] == -1.0 and a["current"][0] == pytest.approx(32.767)
+    assert P.HOMING_STATES[a["homing"][0]] == "failed" and P.CONTROLLERS[a["controller"][0]] == "relay"
+    assert b["position"][0] == 2**31 - 1 and b["reference"][0] == -(2**31)
+    assert b["drive"][0] == pytest.approx(0.1234) and b["current"][0] == pytest.approx(-0.005)
+    assert isinstance(P.parse_line(line), P.CompactTelemetry)
+    bad = line[:-1] + (b"0" if line[-1:] != b"0" else b"1")
+    assert isinstance(P.parse_line(bad), P.Corrupt)
+    with pytest.raises(ValueError, match="bad CRC"):
+        P.decode_compact([bad])
+    short = P.with_crc(b"T " + base64.b64encode(rec[:-3]))
+    with pytest.raises(ValueError, match="bytes"):
+        P.decode_compact([short])
+    with pytest.raises(ValueError, match="different lengths"):
+        P.decode_compact([line, short])
 
 
 def test_error_lines_use_known_codes(golden):

@@ -131,6 +131,26 @@ struct StatusKeySpec {
 };
 static const uint8_t kJointFieldCount = 9;
 
+// Compact telemetry record (section 7): byte offsets, little-endian; scale = wire
+// integer per unit of the value.
+static const uint8_t kCompactHeaderBytes = 12;
+static const uint8_t kCompactJointBytes = 16;
+static const uint8_t kCompactHeaderTick = 0;   // u32
+static const uint8_t kCompactHeaderBoardFaults = 4;   // u16
+static const uint8_t kCompactHeaderOverruns = 6;   // u16
+static const uint8_t kCompactHeaderTelemetrySkipped = 8;   // u16
+static const uint8_t kCompactHeaderQueueWaiting = 10;   // u8
+static const uint8_t kCompactHeaderJoints = 11;   // u8
+static const uint8_t kCompactJointPosition = 0;   // i32
+static const uint8_t kCompactJointReference = 4;   // i32
+static const uint8_t kCompactJointDrive = 8;   // i16
+static const uint16_t kCompactJointDriveScale = 10000;
+static const uint8_t kCompactJointCurrent = 10;   // i16
+static const uint16_t kCompactJointCurrentScale = 1000;
+static const uint8_t kCompactJointFaults = 12;   // u16
+static const uint8_t kCompactJointFlags = 14;   // u8
+static const uint8_t kCompactJointState = 15;   // u8
+
 namespace tables {
 extern const char *const kErrorNames[static_cast<unsigned>(ErrorCode::Count_)];
 extern const char *const kControllerKindNames[kControllerKindCount];
@@ -182,7 +202,7 @@ const CommandSpec kCommands[static_cast<unsigned>(Command::Count_)] = {
     {"stop", 0, 0, 0},
     {"estop", 0, 0, 0},
     {"clear", 0, 0, 0},
-    {"telem", 1, 1, 0},
+    {"telem", 1, 2, 0},
     {"q", 2, kAnyArgs, 0},
     {"qclear", 0, 0, 0},
 };

@@ -49,6 +49,11 @@ LIMIT_CXX = {
 }
 
 
+# Compact telemetry field types: bytes, numpy dtype (little-endian), C++ type.
+COMPACT_TYPES = {"u8": (1, "u1", "uint8_t"), "u16": (2, "<u2", "uint16_t"), "u32": (4, "<u4", "uint32_t"),
+                 "i16": (2, "<i2", "int16_t"), "i32": (4, "<i4", "int32_t")}
+
+
 class SchemaError(ValueError):
     """protocol.toml is invalid: '<file>: <where>: <problem>'."""
 
@@ -82,6 +87,16 @@ class Schema:
     bits: dict                # key -> {"cxx", "doc", "values": [(bit, name, cxx, doc)]}
     status_keys: tuple        # dicts: key, cxx, group, hex, meaning
     joint_fields: tuple       # dicts: name, meaning, enum?, bits?
+    compact_header: tuple = ()   # dicts: name, type, scale, wraps, bits?, meaning, offset
+    compact_joint: tuple = ()    # the same, offsets within one joint group
+
+    @property
+    def compact_header_bytes(self) -> int:
+        return sum(COMPACT_TYPES[f["type"]][0] for f in self.compact_header)
+
+    @property
+    def compact_joint_bytes(self) -> int:
+        return sum(COMPACT_TYPES[f["type"]][0] for f in self.compact_joint)
 
 
 def _fail(where: str, problem: str) -> SchemaError:
@@ -120,7 +135,7 @@ def parse(text: str) -> Schema:
     except _toml.TOMLDecodeError as exc:
         raise _fail("TOML", str(exc)) from None
     _check_keys(data, {"version", "limits", "commands", "errors", "enums", "bits", "status_keys",
-                       "joint_fields"}, "top level")
+                       "joint_fields", "compact_header", "compact_joint"}, "top level")
     version = _get(data, "version", int, "top level")
 
     limits_t = _get(data, "limits", dict, "top level")
@@ -232,8 +247,35 @@ def parse(text: str) -> Schema:
         joint_fields.append(item)
     _unique([f["name"] for f in joint_fields], "joint field", "joint_fields")
 
+    compact = {}
+    for group in ("compact_header", "compact_joint"):
+        fields, offset = [], 0
+        for i, f in enumerate(_get(data, group, list, "top level")):
+            where = f"{group}[{i}]"
+            _check_keys(f, {"name", "type", "scale", "wraps", "bits", "meaning"}, where)
+            item = {"name": _get(f, "name", str, where), "type": _get(f, "type", str, where),
+                    "scale": _get(f, "scale", int, where, 1), "wraps": _get(f, "wraps", bool, where, False),
+                    "bits": _get(f, "bits", str, where, None), "meaning": _get(f, "meaning", str, where),
+                    "offset": offset}
+            if item["type"] not in COMPACT_TYPES:
+                raise _fail(f"{where}.type", f"must be one of {', '.join(COMPACT_TYPES)}, got {item['type']!r}")
+            if not _WIRE_WORD.fullmatch(item["name"]):
+                raise _fail(f"{where}.name", f"bad name {item['name']!r}")
+            if item["scale"] < 1:
+                raise _fail(f"{where}.scale", "must be >= 1")
+            if item["bits"]:
+                if item["bits"] not in bits:
+                    raise _fail(f"{where}.bits", f"no bits.{item['bits']}")
+                width = 8 * COMPACT_TYPES[item["type"]][0]
+                if any(b >= width for b, *_ in bits[item["bits"]]["values"]):
+                    raise _fail(f"{where}.type", f"{item['type']} cannot hold every bit of bits.{item['bits']}")
+            offset += COMPACT_TYPES[item["type"]][0]
+            fields.append(item)
+        _unique([f["name"] for f in fields], "compact field", group)
+        compact[group] = tuple(fields)
+
     return Schema(version, limits, tuple(commands), tuple(errors), enums, bits, tuple(status_keys),
-                  tuple(joint_fields))
+                  tuple(joint_fields), compact["compact_header"], compact["compact_joint"])
 
 
 def load(path: str | pathlib.Path = SCHEMA) -> Schema:
@@ -311,6 +353,17 @@ def emit_header(schema: Schema) -> str:
             "};",
             f"static const uint8_t kJointFieldCount = {len(schema.joint_fields)};",
             "",
+            "// Compact telemetry record (section 7): byte offsets, little-endian; scale = wire",
+            "// integer per unit of the value.",
+            f"static const uint8_t kCompactHeaderBytes = {schema.compact_header_bytes};",
+            f"static const uint8_t kCompactJointBytes = {schema.compact_joint_bytes};"]
+    for group, prefix in ((schema.compact_header, "kCompactHeader"), (schema.compact_joint, "kCompactJoint")):
+        for f in group:
+            cx = "".join(part.capitalize() for part in f["name"].split("_"))
+            out.append(f"static const uint8_t {prefix}{cx} = {f['offset']};   // {f['type']}")
+            if f["scale"] != 1:
+                out.append(f"static const uint16_t {prefix}{cx}Scale = {f['scale']};")
+    out += ["",
             "namespace tables {",
             "extern const char *const kErrorNames[static_cast<unsigned>(ErrorCode::Count_)];"]
     for _key, t in schema.enums.items():
@@ -405,6 +458,12 @@ def emit_python(schema: Schema) -> str:
             f"LINK_KEYS = {link!r}",
             f"HEX_STATUS_KEYS = {tuple(s['key'] for s in schema.status_keys if s['hex'])!r}",
             f"JOINT_FIELDS = {tuple(f['name'] for f in schema.joint_fields)!r}",
+            "# Compact telemetry record: (name, numpy dtype, scale) in wire order, header then one",
+            "# group per joint; the value is the wire integer / scale.",
+            "COMPACT_HEADER = " + repr(tuple((f["name"], COMPACT_TYPES[f["type"]][1], f["scale"])
+                                             for f in schema.compact_header)),
+            "COMPACT_JOINT = " + repr(tuple((f["name"], COMPACT_TYPES[f["type"]][1], f["scale"])
+                                            for f in schema.compact_joint)),
             ""]
     return "\n".join(out)
 
@@ -456,8 +515,18 @@ def doc_tables(schema: Schema) -> dict:
     errors = ["| code | meaning | reply seq | seq advances |", "|---|---|---|---|"]
     for e in schema.errors:
         errors.append(f"| `{e['name']}` | {_md(e['meaning'])} | {e['reply_seq']} | {e['advances']} |")
+    compact = [f"Header ({schema.compact_header_bytes} bytes), then one group per joint "
+               f"({schema.compact_joint_bytes} bytes each):", "",
+               "| part | offset | field | type | scale | meaning |", "|---|---|---|---|---|---|"]
+    for part, group in (("header", schema.compact_header), ("joint", schema.compact_joint)):
+        for f in group:
+            meaning = f["meaning"] + ("; wraps" if f["wraps"] else "")
+            if f["bits"]:
+                meaning += ": " + ", ".join(f"bit {b} `{n}`" for b, n, _c, _d in schema.bits[f["bits"]]["values"])
+            compact.append(f"| {part} | {f['offset']} | `{f['name']}` | {f['type']} | "
+                           f"{f['scale'] if f['scale'] != 1 else ''} | {_md(meaning)} |")
     return {"limits": "\n".join(limits), "commands": "\n".join(commands), "status": "\n".join(status),
-            "joint": "\n".join(joint), "errors": "\n".join(errors)}
+            "joint": "\n".join(joint), "errors": "\n".join(errors), "compact": "\n".join(compact)}
 
 
 _BLOCK = re.compile(r"(<!-- BEGIN GENERATED: (\w+) [^>]*-->\n)(.*?)(<!-- END GENERATED: \2 -->)", re.S)
