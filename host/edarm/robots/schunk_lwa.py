@@ -15,6 +15,10 @@ eq. 5, θ1 from the linear pair in (C1, S1) (eqs. 7-8, rederived), and θ5..θ7 
 remaining rotation Rz(θ5) Ry(−θ6) Rz(θ7 − 90°). Table 2's singular cases are handled by
 keeping the joint nearer the base at its current value and giving the motion to the next
 collinear joint (the paper's allocation rule).
+
+Two implementations of the same formulas: this numpy/float code, and native/lwa.c (compiled
+at first use, see edarm.robots.native), which the solver uses by default (`backend`); tests
+hold them to the same solutions.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import math
 
 import numpy as np
 
+from . import native
 from .chain import DHLink, IKResult, SerialChain, evaluate_solutions, wrap_angle
 
 DEG = math.pi / 180.0
@@ -87,9 +92,11 @@ class LWASolver:
 
     name = "algebraic-theta2"
 
-    def __init__(self, params: LWAParams = LWAParams()):
+    def __init__(self, params: LWAParams = LWAParams(), backend: str = "auto"):
         self.params = params
         self.chain = make_chain(params)
+        self.backend = native.resolve_backend(backend, "lwa")
+        self._native = _NativeLWA(self) if self.backend == "native" else None
 
     # ------------------------------------------------------------------ pieces
     def wrist_point(self, T) -> np.ndarray:
@@ -156,9 +163,32 @@ class LWASolver:
     # ------------------------------------------------------------------ solve
     def solve(self, T, q_current=None, theta2=None) -> IKResult:
         """All solutions with θ2 = `theta2` if given, else near q_current[1]."""
+        if self._native is not None:
+            return self._native.solve(T, q_current, theta2)
+        return self._solve_numpy(T, q_current, theta2)
+
+    def solve_within_limits(self, T, q_current, samples: int = 16) -> IKResult:
+        """If the θ2 near q_current gives no in-limit solution, try θ2 values across the
+        solvable interval in order of distance from the current one (the paper's search)."""
+        if self._native is not None:
+            return self._native.solve_within_limits(T, q_current, samples)
+        return self._solve_within_limits_numpy(T, q_current, samples)
+
+    def solve_batch(self, Ts, q_current, samples: int = 16) -> list[IKResult]:
+        """`solve_within_limits` for each pose of Ts (N, 4, 4) with q_current (N, 7) (or one
+        (7,) for all): one call into the compiled code for all of them."""
+        Ts = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
+        qc = np.broadcast_to(np.asarray(q_current, dtype=float), (len(Ts), 7))
+        if self._native is not None:
+            return self._native.solve_batch(Ts, qc, samples)
+        return [self._solve_within_limits_numpy(T, q, samples) for T, q in zip(Ts, qc)]
+
+    def _solve_numpy(self, T, q_current=None, theta2=None) -> IKResult:
         p = self.params
         T = np.asarray(T, dtype=float)
         qc = np.zeros(7) if q_current is None else np.asarray(q_current, dtype=float)
+        if not (np.all(np.isfinite(T)) and np.all(np.isfinite(qc))):
+            return IKResult([], solver=self.name, info={"reason": "target pose or current joints not finite"})
         pA = self.wrist_point(T)
         r2 = float(pA @ pA)
         C4 = (r2 - p.L2 ** 2 - p.L3 ** 2) / (2 * p.L2 * p.L3)
@@ -210,7 +240,8 @@ class LWASolver:
                 return []
             C3 = max(-1.0, min(1.0, C3))
             qs = []
-            for S3 in {math.sqrt(1 - C3 * C3), -math.sqrt(1 - C3 * C3)}:
+            s3 = math.sqrt(1 - C3 * C3)
+            for S3 in ((s3, -s3) if s3 != 0.0 else (s3,)):
                 # pA_x = u·S1 + w·C1, pA_y = w·S1 − u·C1 (eqs. 7-8 rederived)
                 u = p.L3 * (C2 * C3 * S4 + C4 * S2) + p.L2 * S2
                 w = p.L3 * S3 * S4
@@ -244,10 +275,8 @@ class LWASolver:
                 out.append(wrap_angle(np.array([t1, t2, t3, t4, t5, t6, t7])))
         return out
 
-    def solve_within_limits(self, T, q_current, samples: int = 16) -> IKResult:
-        """If the θ2 near q_current gives no in-limit solution, try θ2 values across the
-        solvable interval in order of distance from the current one (the paper's search)."""
-        res = self.solve(T, q_current)
+    def _solve_within_limits_numpy(self, T, q_current, samples: int = 16) -> IKResult:
+        res = self._solve_numpy(T, q_current)
         if res.feasible() or "reason" in res.info:
             return res
         p = self.params
@@ -261,9 +290,78 @@ class LWASolver:
         grid = np.concatenate([np.linspace(lo, hi, samples), -np.linspace(lo, hi, samples)])
         lim_lo, lim_hi = self.chain.qlim[1]
         grid = grid[(grid >= lim_lo) & (grid <= lim_hi)]
-        for t2 in grid[np.argsort(np.abs(grid - t2c))]:
-            trial = self.solve(T, q_current, theta2=t2)
+        for t2 in grid[np.argsort(np.abs(grid - t2c), kind="stable")]:
+            trial = self._solve_numpy(T, q_current, theta2=t2)
             if trial.feasible():
                 trial.info["searched"] = True
                 return trial
         return res
+
+
+_REASONS = {1: "wrist point out of reach", 2: "no solvable theta2", 3: "solvable theta2 outside joint limits",
+            4: "target pose or current joints not finite"}
+_SINGULAR_NAMES = {2: "theta2", 4: "theta4", 6: "theta6"}
+_ROWS = 8                       # LWA_MAX_CANDIDATES in lwa.c
+_STRIDE = 7 + native.SOLUTION_EXTRA
+
+
+class _NativeLWA:
+    """native/lwa.c behind the LWASolver methods (buffers allocated once per solver)."""
+
+    def __init__(self, solver: LWASolver):
+        import ctypes
+
+        lib = native.load("lwa")
+        vp, i, dbl = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+        self._solve = native.bind(lib, "lwa_solve", i, vp, vp, vp, vp, dbl, i, i, vp, vp, vp)
+        self._batch = native.bind(lib, "lwa_solve_batch", None, vp, vp, vp, vp, i, i, vp, vp, vp, vp)
+        self.name = solver.name
+        self._chain = native.kin_chain(solver.chain)
+        p = solver.params
+        self._L = np.array([p.L1, p.L2, p.L3, p.L4])
+        self._T = np.zeros((4, 4))
+        self._qc = np.zeros(7)
+        self._out = np.zeros((_ROWS, _STRIDE))
+        self._info = np.zeros(11, dtype=np.int32)
+        self._t2 = np.zeros(1)
+        self._args = (ctypes.addressof(self._chain), native.address(self._L), native.address(self._T),
+                      native.address(self._qc))
+        self._outs = tuple(native.address(a) for a in (self._out, self._info, self._t2))
+
+    def _result(self, out, count, info, t2) -> IKResult:
+        status = int(info[0])
+        if status:
+            return IKResult([], solver=self.name, info={"reason": _REASONS[status]})
+        meta = {"singular": [_SINGULAR_NAMES[int(c)] for c in info[3:3 + info[2]]],
+                "theta2": None if math.isnan(t2) else float(t2)}
+        if info[1]:
+            meta["searched"] = True
+        return IKResult(native.solutions_from_buffer(out, count, 7), solver=self.name, info=meta)
+
+    def _call(self, T, q_current, theta2, within, samples) -> IKResult:
+        self._T[...] = T
+        if q_current is None:
+            self._qc[:] = 0.0
+        else:
+            self._qc[:] = q_current
+        count = self._solve(*self._args, math.nan if theta2 is None else float(theta2), within, samples,
+                            *self._outs)
+        return self._result(self._out, count, self._info, self._t2[0])
+
+    def solve(self, T, q_current, theta2) -> IKResult:
+        return self._call(T, q_current, theta2, 0, 16)
+
+    def solve_within_limits(self, T, q_current, samples) -> IKResult:
+        return self._call(T, q_current, None, 1, samples)
+
+    def solve_batch(self, Ts, qc, samples) -> list[IKResult]:
+        n = len(Ts)
+        Ts = np.ascontiguousarray(Ts)
+        qc = np.ascontiguousarray(qc)
+        out = np.empty((n, _ROWS, _STRIDE))
+        counts = np.empty(n, dtype=np.int32)
+        info = np.empty((n, 11), dtype=np.int32)
+        t2 = np.empty(n)
+        self._batch(self._args[0], self._args[1], native.address(Ts), native.address(qc), n, samples,
+                    *(native.address(a) for a in (out, counts, info, t2)))
+        return [self._result(out[k], int(counts[k]), info[k], t2[k]) for k in range(n)]

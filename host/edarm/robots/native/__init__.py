@@ -39,6 +39,8 @@ import threading
 
 import numpy as np
 
+from ..chain import IKSolution
+
 NATIVE_DIR = pathlib.Path(__file__).resolve().parent
 # host/edarm/robots/native in a checkout (pyproject.toml at the top); site-packages otherwise.
 IN_CHECKOUT = (NATIVE_DIR.parents[3] / "pyproject.toml").exists() and NATIVE_DIR.parents[2].name == "host"
@@ -246,14 +248,11 @@ SOLUTION_EXTRA = 5      # per solution after q: within_limits, sigma_min, manipu
 
 def solutions_from_buffer(buf: np.ndarray, count: int, n: int) -> list:
     """IKSolution objects from `count` rows of a C solution buffer (stride n + 5)."""
-    from ..chain import IKSolution
-
-    out = []
-    for row in buf[:count].tolist():
-        out.append(IKSolution(q=np.array(row[:n]), within_limits=row[n] != 0.0, sigma_min=row[n + 1],
-                              manipulability=row[n + 2], position_error=row[n + 3],
-                              orientation_error=row[n + 4]))
-    return out
+    if not count:
+        return []
+    Q = buf[:count, :n].copy()          # one array; each solution's q is a row of it
+    return [IKSolution(q, row[0] != 0.0, row[1], row[2], row[3], row[4])
+            for q, row in zip(Q, buf[:count, n:].tolist())]
 
 
 class ChainLib:

@@ -195,17 +195,21 @@ static inline void kin_svd(const double *A, int m, int n, double *s, double *U, 
         for (int r = 0; r < L; ++r) W[c * L + r] = tr ? A[c * n + r] : A[r * n + c];
     for (int c = 0; c < k; ++c)
         for (int r = 0; r < k; ++r) R[c * k + r] = (r == c) ? 1.0 : 0.0;
+    const int want_rot = tr ? U != 0 : V != 0;
+    double nrm[KIN_MAX_JOINTS]; /* squared column norms, updated by each rotation */
     for (int sweep = 0; sweep < 80; ++sweep) {
         int rotated = 0;
+        for (int c = 0; c < k; ++c) { /* exact at the start of every sweep */
+            double acc = 0.0;
+            for (int r = 0; r < L; ++r) acc += W[c * L + r] * W[c * L + r];
+            nrm[c] = acc;
+        }
         for (int p = 0; p < k - 1; ++p) {
             for (int q = p + 1; q < k; ++q) {
                 double *wp = W + p * L, *wq = W + q * L;
-                double al = 0.0, be = 0.0, ga = 0.0;
-                for (int r = 0; r < L; ++r) {
-                    al += wp[r] * wp[r];
-                    be += wq[r] * wq[r];
-                    ga += wp[r] * wq[r];
-                }
+                double ga = 0.0;
+                for (int r = 0; r < L; ++r) ga += wp[r] * wq[r];
+                const double al = nrm[p], be = nrm[q];
                 if (ga == 0.0 || fabs(ga) <= 1e-15 * sqrt(al * be)) continue;
                 rotated = 1;
                 const double zeta = (be - al) / (2.0 * ga);
@@ -216,11 +220,26 @@ static inline void kin_svd(const double *A, int m, int n, double *s, double *U, 
                     wp[r] = cs * x - sn * y;
                     wq[r] = sn * x + cs * y;
                 }
-                double *rp = R + p * k, *rq = R + q * k;
-                for (int r = 0; r < k; ++r) {
-                    const double x = rp[r], y = rq[r];
-                    rp[r] = cs * x - sn * y;
-                    rq[r] = sn * x + cs * y;
+                /* rotated norms: al - t ga and be + t ga; where that cancels (a column
+                 * shrinking towards a zero singular value) take the exact sum instead */
+                double np_ = al - t * ga, nq_ = be + t * ga;
+                if (!(np_ > 1e-6 * al)) {
+                    np_ = 0.0;
+                    for (int r = 0; r < L; ++r) np_ += wp[r] * wp[r];
+                }
+                if (!(nq_ > 1e-6 * be)) {
+                    nq_ = 0.0;
+                    for (int r = 0; r < L; ++r) nq_ += wq[r] * wq[r];
+                }
+                nrm[p] = np_;
+                nrm[q] = nq_;
+                if (want_rot) {
+                    double *rp = R + p * k, *rq = R + q * k;
+                    for (int r = 0; r < k; ++r) {
+                        const double x = rp[r], y = rq[r];
+                        rp[r] = cs * x - sn * y;
+                        rq[r] = sn * x + cs * y;
+                    }
                 }
             }
         }
@@ -294,39 +313,59 @@ static inline double kin_dls_apply(const double *A, int m, int n, double epsilon
 }
 
 /* ------------------------------------------------------------------ solution evaluation */
-/* chain.evaluate_solutions: wrap each candidate into the limits, keep those that reach the
- * target within the tolerances (finite only), drop duplicates (wrapped distance < dedupe_tol
- * to one kept before), and write rows q[n], within_limits, sigma_min, manipulability,
- * position error, orientation error (stride n + KIN_SOLUTION_EXTRA).  Returns the count. */
-static inline int kin_evaluate(const kin_chain *c, const double *cands, int count, const double Tt[16],
-                               double tol_p, double tol_o, double dedupe_tol, double *out) {
-    const int n = c->n, stride = n + KIN_SOLUTION_EXTRA, k = n < 6 ? n : 6;
+/* chain.evaluate_solutions without the singular values: wrap each candidate into the limits,
+ * keep those that reach the target within the tolerances (finite only), drop duplicates
+ * (wrapped distance < dedupe_tol to one kept before), and write rows q[n], within_limits,
+ * (sigma_min, manipulability left 0), position error, orientation error (stride
+ * n + KIN_SOLUTION_EXTRA).  Returns the count.  kin_fill_singular adds the two figures; a
+ * solver that may discard the set (a search) calls it only on the set it returns. */
+static inline int kin_evaluate_nosvd(const kin_chain *c, const double *cands, int count, const double Tt[16],
+                                     double tol_p, double tol_o, double dedupe_tol, double *out) {
+    const int n = c->n, stride = n + KIN_SOLUTION_EXTRA;
     int kept = 0;
     for (int i = 0; i < count; ++i) {
-        double q[KIN_MAX_JOINTS], T[16], J[6 * KIN_MAX_JOINTS], sv[KIN_MAX_JOINTS], ep, eo;
+        double q[KIN_MAX_JOINTS], T[16], ep, eo;
         int finite = 1;
         memcpy(q, cands + i * n, n * sizeof(double));
         kin_wrap_into_limits(c, q);
         for (int j = 0; j < n; ++j) finite &= isfinite(q[j]) != 0;
         if (!finite) continue;
-        kin_fk_jacobian(c, q, T, J);
+        kin_fk(c, q, T);
         kin_pose_error(T, Tt, &ep, &eo);
         if (!(ep <= tol_p && eo <= tol_o)) continue;
         int dup = 0;
         for (int j = 0; j < kept && !dup; ++j) dup = kin_wrapped_distance(q, out + j * stride, n) < dedupe_tol;
         if (dup) continue;
-        kin_svd(J, 6, n, sv, NULL, NULL);
-        double manip = 1.0;
-        for (int j = 0; j < k; ++j) manip *= sv[j];
         double *row = out + kept * stride;
         memcpy(row, q, n * sizeof(double));
         row[n] = kin_within_limits(c, q, 1e-9) ? 1.0 : 0.0;
-        row[n + 1] = sv[k - 1];
-        row[n + 2] = manip;
+        row[n + 1] = row[n + 2] = 0.0;
         row[n + 3] = ep;
         row[n + 4] = eo;
         ++kept;
     }
+    return kept;
+}
+
+/* sigma_min and manipulability (product of the singular values of the 6 x n Jacobian) of
+ * `count` solution rows. */
+static inline void kin_fill_singular(const kin_chain *c, double *rows, int count) {
+    const int n = c->n, stride = n + KIN_SOLUTION_EXTRA, k = n < 6 ? n : 6;
+    for (int i = 0; i < count; ++i) {
+        double *row = rows + i * stride, T[16], J[6 * KIN_MAX_JOINTS], sv[KIN_MAX_JOINTS], manip = 1.0;
+        kin_fk_jacobian(c, row, T, J);
+        kin_svd(J, 6, n, sv, NULL, NULL);
+        for (int j = 0; j < k; ++j) manip *= sv[j];
+        row[n + 1] = sv[k - 1];
+        row[n + 2] = manip;
+    }
+}
+
+/* chain.evaluate_solutions: kin_evaluate_nosvd + kin_fill_singular. */
+static inline int kin_evaluate(const kin_chain *c, const double *cands, int count, const double Tt[16],
+                               double tol_p, double tol_o, double dedupe_tol, double *out) {
+    const int kept = kin_evaluate_nosvd(c, cands, count, Tt, tol_p, tol_o, dedupe_tol, out);
+    kin_fill_singular(c, out, kept);
     return kept;
 }
 
