@@ -15,11 +15,38 @@ namespace {
 inline int32_t clampPosition(int32_t y) { return fx::clamp(y, -gains::kQMaxPosition, gains::kQMaxPosition); }
 // Both inside +-kQMaxPosition: the difference is exact in int32; then clamp to kQMaxDy.
 inline int32_t countStep(int32_t y, int32_t y_base) { return fx::clamp(y - y_base, -gains::kQMaxDy, gains::kQMaxDy); }
+
+// Han's fhan in tick units (docs/design.md; the float form is controller.cpp's fhan): x1 =
+// position - target (Q32 counts), v = velocity * T (Q32 counts per tick), d = td_accel * T^2
+// (Q32 counts). Returns the acceleration * T^2 (Q32 counts per tick^2), |result| <= d. With
+// a0 = h*x2 = v and r*h^2 = d the float form's output times h^2 is -a inside the linear zone
+// (|a| < d) and -d*sign(a) outside; at |y| = d and |a| = d both of its branches agree, so the
+// strict compares here are the same law. sqrt(d*(d + 8|y|)): d*m can exceed 2^64, so m is
+// first shifted right by an even 2j until it has <= 33 bits (keeps >= 31 of them) and the root
+// shifted back by j (fixed_point.fhan_q is this, operation for operation).
+int32_t fhanQ(int64_t x1, int64_t v, int32_t d) {
+    const int64_t y = x1 + v;
+    int64_t a;
+    if (fx::abs64(y) < d) {
+        a = v + y;
+    } else {
+        const uint64_t m = static_cast<uint64_t>(d) + 8u * static_cast<uint64_t>(fx::abs64(y));
+        const uint32_t hi = static_cast<uint32_t>(m >> 32);
+        const uint32_t bits = hi ? 64u - static_cast<uint32_t>(__builtin_clz(hi)) : 32u;
+        const uint32_t j = bits > 33u ? (bits - 32u) >> 1 : 0u;
+        const int64_t a1 = static_cast<int64_t>(fx::isqrt64(static_cast<uint64_t>(d) * (m >> (2u * j)))) << j;
+        const int64_t half = (a1 - d) >> 1;   // a1 >= 3d here: positive
+        a = y > 0 ? v + half : v - half;
+    }
+    if (fx::abs64(a) < d) return static_cast<int32_t>(-a);
+    return a > 0 ? -d : d;
+}
 }  // namespace
 
 JointControllerQ::JointControllerQ()
     : g_(0), y_base_(0), z_base_(0), e_prev_(0), u_last_(0), pd_kp_(0), pd_kd_(0), relay_amplitude_(0),
-      relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), still_ticks_(0), relay_sign_(1), kind_(ControllerKind::Off),
+      relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), td_x1_(0), td_v_(0), td_target_(0), still_ticks_(0),
+      motion_sign_(0), td_done_(true), relay_sign_(1), kind_(ControllerKind::Off),
       holding_(false), saturated_(false) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = z_[i] = 0;
@@ -54,9 +81,13 @@ void JointControllerQ::select(ControllerKind kind, int32_t r_q8, int32_t y) {
     still_ticks_ = 0;
     y_prev_ = clampPosition(y);
     switch (kind) {
-    case ControllerKind::Adrc:
+    case ControllerKind::Adrc: {
         resetObserver(y);
+        // The shaped reference starts at the measurement, at rest (controller.cpp).
+        const int32_t r = fx::clamp(r_q8, -(gains::kQMaxPosition << gains::kQPos), gains::kQMaxPosition << gains::kQPos);
+        startShaping(r, (static_cast<int64_t>(y_base_) << 32) - (static_cast<int64_t>(r) << 24), 0);
         break;
+    }
     case ControllerKind::Pd:
         e_prev_ = sat32(static_cast<int64_t>(r_q8) - (static_cast<int64_t>(y) << gains::kQPos));
         break;
@@ -92,6 +123,7 @@ void JointControllerQ::shiftPosition(int32_t delta) {
     z_base_ = clampPosition(z_base_ + delta);
     y_prev_ = clampPosition(y_prev_ + delta);
     r_hold_ = sat32(static_cast<int64_t>(r_hold_) + (static_cast<int64_t>(delta) << gains::kQPos));
+    td_target_ = sat32(static_cast<int64_t>(td_target_) + (static_cast<int64_t>(delta) << gains::kQPos));
 }
 
 int32_t JointControllerQ::clampDrive(int32_t u0) {
@@ -123,25 +155,59 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
             for (int i = 0; i < 3; ++i) z_[i] = x_[i];
         }
         z_base_ = y_base_;
-        // |r|, |y_base| < 2^21 counts: r - y_base*2^8 - z0/2^8 fits an int32 (fixed_point.py).
-        const int32_t ep = r_q8 - (y_base_ << gains::kQPos) - fx::roundShift8(z_[0]);
-        const int32_t ev = sat32(static_cast<int64_t>(r_dot_q8) - z_[1]);
-        const int32_t ea = sat32(static_cast<int64_t>(r_ddot_q4) - z_[2]);
-        // Hold latch (controller.h): engage at rest within the band on a resting reference,
-        // release on any reference change or an error beyond the release band.
+        // Hold latch bookkeeping (controller.cpp): ticks at rest, direction of the last motion.
         const int32_t abs_err = fx::abs32(r_q8 - (y << gains::kQPos));
         if (y == y_prev_) {
             if (still_ticks_ < 0xFFFFu) ++still_ticks_;
         } else {
             still_ticks_ = 0;
+            motion_sign_ = y > y_prev_ ? 1 : -1;
         }
         y_prev_ = y;
-        const bool resting = r_dot_q8 == 0 && r_ddot_q4 == 0;
+        // Reference shaping: a resting reference (a hold, a raw step) goes through the tracking
+        // differentiator; a profile or the queue is used as given.
+        int32_t shift_q8 = 0, rv = r_dot_q8, ra = r_ddot_q4;
+        if (r_dot_q8 == 0 && r_ddot_q4 == 0 && a.td_d > 0) {
+            if (r_q8 != td_target_) {   // a new target: shape from where the shaped reference is
+                td_x1_ += static_cast<int64_t>(td_target_ - r_q8) << 24;
+                td_target_ = r_q8;
+                td_done_ = false;
+            }
+            const bool stuck_off = still_ticks_ >= a.hold_settle_ticks &&
+                                   (holding_ ? abs_err > a.hold_release : abs_err >= a.hold_band);
+            if (td_done_ && stuck_off)
+                startShaping(r_q8, (static_cast<int64_t>(y) << 32) - (static_cast<int64_t>(r_q8) << 24), 0);
+            if (!td_done_) {
+                const int32_t acc = fhanQ(td_x1_, td_v_, a.td_d);
+                shift_q8 = narrow(td_x1_, 24);
+                rv = narrow(td_v_ * a.rate, 24);
+                ra = narrow(mul(acc, a.rate2), 28);
+                td_x1_ += td_v_;
+                td_v_ += acc;
+                if (fx::abs64(td_x1_) < gains::kQTdDonePosition && fx::abs64(td_v_) < a.td_done_velocity) {
+                    startShaping(td_target_, 0, 0);   // exactly on the target, at rest
+                    td_done_ = true;
+                }
+            }
+        } else {
+            startShaping(r_q8, 0, fx::roundShift(mul(r_dot_q8, a.inv_rate), 16));
+        }
+        // |r|, |y_base| < 2^21 counts: r - y_base*2^8 - z0/2^8 fits an int32 (fixed_point.py).
+        const int32_t ep = sat32(static_cast<int64_t>(r_q8 - (y_base_ << gains::kQPos) - fx::roundShift8(z_[0])) + shift_q8);
+        const int32_t ev = sat32(static_cast<int64_t>(rv) - z_[1]);
+        const int32_t ea = sat32(static_cast<int64_t>(ra) - z_[2]);
+        // Hold latch (controller.cpp): engage at rest within the band on a resting, shaped
+        // reference once the observer agrees (|u_last + z3/b0| small); release on any reference
+        // change or an error beyond the release band.
+        const bool resting = r_dot_q8 == 0 && r_ddot_q4 == 0 && td_done_;
         if (holding_ && (!resting || r_q8 != r_hold_ || abs_err > a.hold_release)) holding_ = false;
         if (!holding_ && resting && abs_err < a.hold_band && still_ticks_ >= a.hold_settle_ticks) {
-            holding_ = true;
-            r_hold_ = r_q8;
-            u_hold_ = clampDrive(narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift));   // the load estimate alone
+            const int32_t load = narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift);   // -z3/b0, Q16
+            if (fx::abs64(static_cast<int64_t>(u_last_) - load) < gains::kQHoldAgreement) {
+                holding_ = true;
+                r_hold_ = r_q8;
+                u_hold_ = clampDrive(sat32(static_cast<int64_t>(load) - motion_sign_ * a.hold_friction));
+            }
         }
         if (holding_) {
             saturated_ = false;

@@ -1,6 +1,8 @@
-// Per-joint controller in fixed point: the ESO (Tustin or ZOH-current), the ADRC law, PD and
-// the relay of controller.h in integer arithmetic, with the coefficients and shifts the design
-// tool emits (gains::kJointsQ). Formats, rounding and saturation: fixed_point.h and
+// Per-joint controller in fixed point: the control law of controller.h (ESO, Tustin or
+// ZOH-current; ADRC with velocity and acceleration feed-forward, Han's tracking differentiator
+// for resting references, the hold latch; PD; the relay) in integer arithmetic, with the
+// coefficients and shifts the design tool emits (gains::kJointsQ). This is what the board runs
+// in the control interrupt. Formats, rounding and saturation: fixed_point.h and
 // tools/codegen/edarm_codegen/fixed_point.py, whose Python model this matches bit for bit.
 // No float in compute()/commit(); setPdGains() converts run-time gains (not in the tick).
 #ifndef EDARM_CONTROLLER_Q_H
@@ -36,9 +38,9 @@ public:
     void shiftPosition(int32_t delta);
 
     // The drive (Q16) the law requests, clamped to +-drive_limit. r, r_dot in Q8, r_ddot in Q4.
-    // ADRC: u = (kp*(r - z1) + kd*(r_dot - z2) + r_ddot - z3) / b0, and the hold latch of the
-    // float controller (controller.h): at rest on a resting reference the drive freezes at the
-    // load estimate -z3/b0.
+    // ADRC: u = (kp*(r - z1) + kd*(r_dot - z2) + r_ddot - z3) / b0; a resting reference is
+    // shaped by the tracking differentiator first, and the hold latch freezes the drive at the
+    // load estimate (less the kinetic friction) at rest, exactly as controller.h describes.
     int32_t compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int32_t r_ddot_q4);
     // Advance the observer with the drive (Q16) actually applied this tick.
     void commit(int32_t u_q16, int32_t y);
@@ -51,6 +53,7 @@ public:
     const float *estimate() const;
     const int32_t *stateQ() const { return x_; }   // x0 relative to the last measurement
     bool holding() const { return holding_; }
+    bool shapingDone() const { return td_done_; }
     int32_t holdDrive() const { return u_hold_; }
     bool saturated() const { return saturated_; }
     int32_t lastApplied() const { return u_last_; }
@@ -60,6 +63,14 @@ public:
 
 private:
     int32_t clampDrive(int32_t u0);
+    // Tracking differentiator restart: target r (Q8), position - target x1 (Q32 counts),
+    // velocity v (Q32 counts per tick).
+    void startShaping(int32_t target_q8, int64_t x1, int64_t v) {
+        td_target_ = target_q8;
+        td_x1_ = x1;
+        td_v_ = v;
+        td_done_ = false;
+    }
 
     const gains::QJointGains *g_;
     int32_t x_[3];
@@ -74,7 +85,12 @@ private:
     int32_t y_prev_;      // hold latch: last measurement,
     int32_t r_hold_;      //   the reference it engaged on (Q8),
     int32_t u_hold_;      //   the frozen drive (Q16),
+    int64_t td_x1_;       // tracking differentiator: position - target (Q32 counts),
+    int64_t td_v_;        //   velocity (Q32 counts per tick),
+    int32_t td_target_;   //   the resting reference it converges to (Q8)
     uint16_t still_ticks_;  // ticks with an unchanged measurement
+    int8_t motion_sign_;  // direction of the last change of the count (+1 / -1; 0 before any)
+    bool td_done_;        // tracking differentiator at rest on its target
     int8_t relay_sign_;
     ControllerKind kind_;
     bool holding_;

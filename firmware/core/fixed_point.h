@@ -44,6 +44,38 @@ inline int32_t fromFloat(float v, uint8_t q) {
 inline float toFloat(int32_t v, uint8_t q) { return static_cast<float>(v) * (1.0f / static_cast<float>(1ul << q)); }
 inline int32_t clamp(int32_t a, int32_t lo, int32_t hi) { return a > hi ? hi : (a < lo ? lo : a); }
 inline int32_t abs32(int32_t a) { return a < 0 ? (a == INT32_MIN ? INT32_MAX : -a) : a; }
+inline int64_t abs64(int64_t a) { return a < 0 ? -a : a; }   // |a| < 2^63 wherever it is used
+
+// floor(sqrt(x)) of a uint32 >= 2^30: three Newton steps (hardware UDIV) from a chord below
+// the root, then an exact correction.
+inline uint32_t isqrtNormalized32(uint32_t x) {
+    uint32_t g = (x >> 17) + 24576u;   // within 12.5 % of the root on [2^30, 2^32)
+    g = (g + x / g) >> 1;
+    g = (g + x / g) >> 1;
+    g = (g + x / g) >> 1;
+    while (static_cast<uint64_t>(g) * g > x) --g;
+    while (static_cast<uint64_t>(g + 1) * (g + 1) <= x) ++g;
+    return g;
+}
+
+// floor(sqrt(n)), exact, for any uint64 (Python: math.isqrt). Normalise n by an even shift so
+// that its top word is >= 2^30, take the 16-bit root of the top word, refine it with one Newton
+// step on the remainder (a 32-bit UDIV), correct to the floor, shift back.
+inline uint32_t isqrt64(uint64_t n) {
+    if (n == 0) return 0;
+    const uint32_t hi0 = static_cast<uint32_t>(n >> 32);
+    uint32_t k = hi0 ? static_cast<uint32_t>(__builtin_clz(hi0)) : 32u + static_cast<uint32_t>(__builtin_clz(static_cast<uint32_t>(n)));
+    k &= ~1u;
+    const uint64_t m = n << k;
+    const uint32_t hi = static_cast<uint32_t>(m >> 32), lo = static_cast<uint32_t>(m);
+    const uint32_t s = isqrtNormalized32(hi);                 // 2^15 <= s < 2^16
+    const uint32_t rem = hi - s * s;                          // <= 2s < 2^17
+    uint64_t t = (static_cast<uint64_t>(s) << 16) + ((rem << 15) | (lo >> 17)) / s;
+    if (t > 0xFFFFFFFFu) t = 0xFFFFFFFFu;                     // t*t below cannot wrap
+    while (t * t > m) --t;
+    while (t < 0xFFFFFFFFu && (t + 1) * (t + 1) <= m) ++t;
+    return static_cast<uint32_t>(t >> (k >> 1));
+}
 
 }  // namespace fx
 }  // namespace edarm

@@ -5,6 +5,7 @@
 #include <new>
 
 #include "../core/controller_q.h"
+#include "../core/fixed_point.h"
 
 using namespace edarm;
 
@@ -17,7 +18,7 @@ JointControllerQ *g_ctl[kJoints];
 
 extern "C" {
 struct QTickIn { int32_t joint, event, r, y, r_dot, r_ddot; };   // event: 0 none 1 adrc 2 pd 3 off 4 reset
-struct QTickOut { int32_t u, z0, z1, z2, z_base, x0, x1, x2; uint32_t flags; };  // flags: 1 saturated, 2 holding
+struct QTickOut { int32_t u, z0, z1, z2, z_base, x0, x1, x2; uint32_t flags; };  // flags: 1 saturated, 2 holding, 4 shaping done
 
 __attribute__((visibility("default"))) gains::QJointGains q_gains[kJoints];
 __attribute__((visibility("default"))) QTickIn q_in[kBatch];
@@ -55,7 +56,7 @@ __attribute__((visibility("default"))) void q_run(void) {
         o.z1 = c.estimateQ()[1];
         o.z2 = c.estimateQ()[2];
         o.z_base = c.estimateBase();
-        o.flags = (c.saturated() ? 1u : 0u) | (c.holding() ? 2u : 0u);
+        o.flags = (c.saturated() ? 1u : 0u) | (c.holding() ? 2u : 0u) | (c.shapingDone() ? 4u : 0u);
         c.commit(u, in.y);
         o.x0 = c.stateQ()[0];
         o.x1 = c.stateQ()[1];
@@ -63,9 +64,17 @@ __attribute__((visibility("default"))) void q_run(void) {
     }
 }
 
+// fx::isqrt64 over a batch (q_sqrt_in -> q_sqrt_out), for its exactness test.
+__attribute__((visibility("default"))) uint64_t q_sqrt_in[kBatch];
+__attribute__((visibility("default"))) uint32_t q_sqrt_out[kBatch];
+__attribute__((visibility("default"))) void q_sqrt(void) {
+    for (uint32_t i = 0; i < q_n && i < static_cast<uint32_t>(kBatch); ++i) q_sqrt_out[i] = fx::isqrt64(q_sqrt_in[i]);
+}
+
 void q_entry(void) {   // keeps every entry point in the M3 image
     q_init();
     q_set_pd();
     q_run();
+    q_sqrt();
 }
 }

@@ -35,7 +35,9 @@ class QEso(ctypes.Structure):
 class QAdrc(ctypes.Structure):
     _fields_ = [("kp_u", ctypes.c_int32), ("kd_u", ctypes.c_int32), ("inv_b0_u", ctypes.c_int32),
                 ("b0", ctypes.c_int32), ("drive_limit", ctypes.c_int32), ("hold_band", ctypes.c_int32),
-                ("hold_release", ctypes.c_int32), ("hold_settle_ticks", ctypes.c_uint16),
+                ("hold_release", ctypes.c_int32), ("hold_friction", ctypes.c_int32), ("td_d", ctypes.c_int32),
+                ("td_done_velocity", ctypes.c_int32), ("rate", ctypes.c_int32), ("rate2", ctypes.c_int32),
+                ("inv_rate", ctypes.c_int32), ("hold_settle_ticks", ctypes.c_uint16),
                 ("law_shift", ctypes.c_uint8), ("method", ctypes.c_uint8), ("eso", QEso)]
 
 
@@ -64,6 +66,8 @@ def to_struct(g: fp.QGains) -> QJointGains:
     a.kp_u, a.kd_u, a.inv_b0_u, a.b0 = g.kp_u, g.kd_u, g.inv_b0_u, g.b0
     a.drive_limit, a.law_shift, a.method = g.drive_limit, g.law_shift, g.method
     a.hold_band, a.hold_release, a.hold_settle_ticks = g.hold_band, g.hold_release, g.hold_settle_ticks
+    a.hold_friction, a.td_d, a.td_done_velocity = g.hold_friction, g.td_d, g.td_done_velocity
+    a.rate, a.rate2, a.inv_rate = g.rate, g.rate2, g.inv_rate
     for i in range(3):
         for j in range(3):
             a.eso.phi[i][j] = g.phi[i][j]
@@ -97,7 +101,7 @@ def python_run(qg, ticks) -> list[tuple]:
         c.event(names[event], r, y)
         u = c.compute(r, y, r_dot, r_ddot)
         z, zb = list(c.z), c.z_base
-        flags = (1 if c.saturated else 0) | (2 if c.holding else 0)
+        flags = (1 if c.saturated else 0) | (2 if c.holding else 0) | (4 if c.td_done else 0)
         c.commit(u, y)
         out.append((u, *z, zb, *c.x, flags))
     return out

@@ -54,6 +54,7 @@ def test_the_golden_run_exercises_every_branch(run):
     _, ticks, out = run
     flags = [o[-1] for o in out]
     assert any(f & 1 for f in flags) and any(f & 2 for f in flags)     # saturation, hold latch
+    assert any(not f & 4 for f in flags) and any(f & 4 for f in flags)  # shaping raw steps, and done
     assert {t[1] for t in ticks} == set(rp.EVENTS.values())           # every event
 
 
@@ -61,9 +62,7 @@ def test_observer_tracks_the_float64_golden_run_within_a_hundredth_of_a_count():
     """The fixed-point ESO fed the golden run's measurements AND its applied drive (what the
     board feeds back): its estimate stays within 0.01 count (z1), 0.5 count/s (z2) and
     0.2 % of |z3| + 5 count/s^2 of the float64 reference's, over all 12 000 joint-ticks.
-    (The law itself is checked bit for bit against the Python model above; the float law of
-    the golden run now shapes raw steps with a tracking differentiator that the fixed-point
-    law does not have yet, so its drives are not compared here.)"""
+    (The law's drives: test_the_law_follows_the_float64_reference_along_the_golden_run.)"""
     gains = golden.load_gains(rp.REPO / "tests" / "golden" / "controller_run_gains.txt")
     ctl = {j: fp.QController(fp.quantize(c)) for j, c in gains.items()}
     worst = [0.0, 0.0, 0.0]
@@ -83,6 +82,40 @@ def test_observer_tracks_the_float64_golden_run_within_a_hundredth_of_a_count():
         c.commit(fp.to_q(u, fp.U_Q), yi)
     assert n > 5000
     assert worst[0] < 0.01 and worst[1] < 0.5 and worst[2] < 1.0, worst
+
+
+def test_the_law_follows_the_float64_reference_along_the_golden_run():
+    """Open loop along the golden run (its measurements), each controller fed the drive it
+    computed itself: the fixed-point law's drive stays within 1e-3 of full scale of the float64
+    reference law's, its shaped reference (tracking differentiator) within 1e-3 count, its
+    observer position estimate within 0.01 count, and the hold latch engages and releases on
+    exactly the same ticks."""
+    from edarm_codegen.reference import ReferenceController
+
+    gains = golden.load_gains(rp.REPO / "tests" / "golden" / "controller_run_gains.txt")
+    q = {j: fp.QController(fp.quantize(c)) for j, c in gains.items()}
+    f = {j: ReferenceController(c, float32=False, offset_form=True) for j, c in gains.items()}
+    du = dr = dz = 0.0
+    shaping = latch_ticks = 0
+    for _k, j, event, r, y, _u, *_z, r_dot, r_ddot in golden.load_run(
+            rp.REPO / "tests" / "golden" / "controller_run.csv"):
+        rq, yi = fp.to_q(r, fp.POS_Q), int(y)
+        q[j].event(event, rq, yi)
+        f[j].event(event, r, y)
+        uq = q[j].compute(rq, yi, fp.to_q(r_dot, fp.POS_Q), fp.to_q(r_ddot, fp.ACC_Q))
+        uf = f[j].compute(r, y, r_dot, r_ddot)
+        du = max(du, abs(uq / 2.0**fp.U_Q - uf))
+        if q[j].mode == ADRC:
+            assert q[j].holding == f[j].holding and q[j].td_done == f[j].td_done
+            latch_ticks += q[j].holding
+            shaping += not q[j].td_done
+            shaped_q = q[j].td_target / 2.0**fp.POS_Q + q[j].td_x1 / 2.0**fp.TD_Q
+            dr = max(dr, abs(shaped_q - (f[j].td_whole + f[j].td_frac)))
+            dz = max(dz, abs(q[j].estimate()[0] - f[j].z[0]))
+        q[j].commit(uq, yi)
+        f[j].commit(uf, y)
+    assert shaping > 200 and latch_ticks > 1000
+    assert du < 1e-3 and dr < 1e-3 and dz < 0.01, (du, dr, dz)
 
 
 def _extreme_gains(**changes) -> fp.QGains:
@@ -109,12 +142,28 @@ def test_saturates_at_the_extremes_instead_of_wrapping(changes):
         assert all(fp.I32_MIN <= v <= fp.I32_MAX for v in c.x + c.z)
         if k == 10:
             y = fp.MAX_POSITION        # a jump of 2^23 counts: clamped to MAX_DY in the observer
-    c2 = fp.QController(g)
-    c2.select(ADRC, 0, 0)
-    assert c2.compute(fp.to_q(4.0e6, fp.POS_Q), 0, 0, 0) == g.drive_limit   # big error: full drive, right sign
-    c3 = fp.QController(g)
-    c3.select(ADRC, 0, 0)
-    assert c3.compute(fp.to_q(-4.0e6, fp.POS_Q), 0, 0, 0) == -g.drive_limit
+    # A profile-fed reference (r_dot != 0: no shaping) far away: full drive with the error's sign.
+    for sign in (1, -1):
+        c2 = fp.QController(g)
+        c2.select(ADRC, 0, 0)
+        assert c2.compute(fp.to_q(sign * 4.0e6, fp.POS_Q), 0, 1, 0) == sign * g.drive_limit
+    # A raw step across the whole range goes through the tracking differentiator: it asks for
+    # at most td_accel at first (the acceleration feed-forward, the error's sign), its states
+    # stay in range over a long shaping with the joint stuck, and the drive never leaves its limit.
+    for sign in (1, -1):
+        c4 = fp.QController(g)
+        y = -sign * fp.MAX_POSITION
+        c4.select(ADRC, fp.to_q(y, fp.POS_Q), y)
+        r = fp.to_q(sign * fp.MAX_POSITION, fp.POS_Q)
+        u = c4.compute(r, y, 0, 0)
+        assert 0 < sign * u <= g.drive_limit
+        c4.commit(u, y)
+        for _ in range(20000):
+            u = c4.compute(r, y, 0, 0)
+            assert -g.drive_limit <= u <= g.drive_limit
+            c4.commit(u, y)
+            assert abs(c4.td_v) < 1 << 50 and abs(c4.td_x1) <= (2 * fp.MAX_POSITION + 1) << 32
+        assert sign * u == g.drive_limit   # stuck far from the target: the observer's z3 has saturated it
 
 
 def test_designs_the_formats_cannot_hold_are_refused():
@@ -122,6 +171,52 @@ def test_designs_the_formats_cannot_hold_are_refused():
         _extreme_gains(b0=2.0e7)
     with pytest.raises(fp.QuantizationError, match="PD gain"):
         fp.pd_gain_q(2.5, 0.1)
+
+
+def _sqrt_inputs() -> list[int]:
+    import random
+    rng = random.Random(15)
+    edges = [0, 1, 2, 3, 4, 5, (1 << 30) - 1, 1 << 30, (1 << 32) - 1, 1 << 32, (1 << 62) - 1, 1 << 62,
+             ((1 << 32) - 1) ** 2, ((1 << 32) - 1) ** 2 - 1, ((1 << 32) - 1) ** 2 + 1, (1 << 64) - 1]
+    squares = [v for k in range(1, 32) for s in (rng.getrandbits(k) + 1,) for v in (s * s - 1, s * s, s * s + 1)]
+    rand = [rng.getrandbits(rng.randint(1, 64)) for _ in range(400)]
+    return [v for v in edges + squares + rand if 0 <= v < 1 << 64]
+
+
+def test_integer_square_root_is_exact(tmp_path, fw):
+    """fx::isqrt64 (the tracking differentiator's root) is floor(sqrt(n)) = math.isqrt, at the
+    edges of its normalisation and the 64-bit range, natively and on the Cortex-M3 model."""
+    import ctypes
+    import math
+    import struct as st
+
+    fw.require_tool("g++", "g++")
+    values = _sqrt_inputs()
+    lib = ctypes.CDLL(str(rp.build_native(tmp_path)))
+    q_in = (ctypes.c_uint64 * rp.BATCH).in_dll(lib, "q_sqrt_in")
+    q_out = (ctypes.c_uint32 * rp.BATCH).in_dll(lib, "q_sqrt_out")
+    n = ctypes.c_uint32.in_dll(lib, "q_n")
+    got = []
+    for start in range(0, len(values), rp.BATCH):
+        chunk = values[start:start + rp.BATCH]
+        for i, v in enumerate(chunk):
+            q_in[i] = v
+        n.value = len(chunk)
+        lib.q_sqrt()
+        got.extend(q_out[:len(chunk)])
+    assert got == [math.isqrt(v) for v in values]
+    if missing_tool():
+        return
+    qg, _ = rp.golden_inputs()
+    m3 = rp.m3_runner(rp.build_m3(tmp_path), qg)
+    got = []
+    for start in range(0, len(values), rp.BATCH):
+        chunk = values[start:start + rp.BATCH]
+        m3.write("q_sqrt_in", b"".join(st.pack("<Q", v) for v in chunk))
+        m3.write("q_n", st.pack("<I", len(chunk)))
+        m3.call("q_sqrt", count=False)
+        got.extend(st.unpack(f"<{len(chunk)}I", m3.read("q_sqrt_out", 4 * len(chunk))))
+    assert got == [math.isqrt(v) for v in values]
 
 
 def test_run_time_pd_gains_match_the_python_conversion(tmp_path, fw):

@@ -26,13 +26,29 @@ Per tick, ADRC (the float law of reference.py, in these formats):
   ep = sat32(r - y_base*2^8 - roundShift(z0, 8))            Q8
   ev = sat32(r_dot - z1)  Q8,   ea = sat32(r_ddot - z2)  Q4
   law = narrow(kp_u*ep + kd_u*ev + inv_b0_u*ea, law_shift), narrow = sat32(roundShift())
-  hold latch (reference.py, integer compares): still = ticks y unchanged; release if holding
-       and (r_dot or r_ddot != 0 or r != r_hold or |r - y*2^8| > hold_release); engage if
-       resting, |r - y*2^8| < hold_band and still >= hold_settle_ticks: r_hold = r,
-       u_hold = clamp(narrow(-inv_b0_u*z2, law_shift)); u = u_hold while holding,
-       else clamp(law, +-drive_limit)
+  still = ticks y unchanged (0 when it changes; motion_sign = sign of that change)
+  tracking differentiator (reference.py step 1b) in tick units: x1 = position - target in
+       Q32 counts (int64), v = velocity*T in Q32 counts/tick (int64), d = td_accel*T^2 in Q32
+       counts; when r_dot = r_ddot = 0 and d > 0: a new target r shifts x1 by
+       (target - r)*2^24; done and stuck off (still >= settle and |r - y| > release when
+       holding, >= band when not) restarts it at x1 = y*2^32 - r*2^24, v = 0; not done:
+       acc = fhan_q(x1, v, d); shift = narrow(x1, 24), rv = narrow(v*rate, 24) (Q8),
+       ra = narrow(acc*rate^2, 28) (Q4) replace (0, r_dot, r_ddot); x1 += v; v += acc; done
+       (x1 = v = 0) once |x1| < TD_DONE_POSITION and |v| < td_done_velocity.
+       Otherwise x1 = 0, v = round_shift(r_dot*inv_rate, 16) (inv_rate = 2^40/rate), not done.
+  ep = sat32(r - y_base*2^8 - roundShift(z0, 8) + shift)
+  hold latch (reference.py, integer compares): resting = r_dot = r_ddot = 0 and done; release if
+       holding and (not resting or r != r_hold or |r - y*2^8| > hold_release); engage if
+       resting, |r - y*2^8| < hold_band, still >= hold_settle_ticks and
+       |u_last - load| < HOLD_AGREEMENT with load = narrow(-inv_b0_u*z2, law_shift):
+       r_hold = r, u_hold = clamp(sat32(load - motion_sign*hold_friction)); u = u_hold while
+       holding, else clamp(law, +-drive_limit)
   commit: d0 = sat32(x0 - dy*2^16); y_base = y;
           x_i' = sat32(roundShift(phi_i0*d0 + phi_i1*x1 + phi_i2*x2 + gamma_u_i*u, shift_i))
+fhan_q(x1, v, d) (Han's fhan times T^2, a0 = v): y = x1 + v; a = v + y if |y| < d, else
+       m = d + 8|y|, j = (bits(m) - 32) >> 1 if bits(m) > 33 else 0,
+       a1 = isqrt(d*(m >> 2j)) << j, a = v +- ((a1 - d) >> 1) (sign of y);
+       return -a if |a| < d else -d*sign(a)
 PD:  e = sat32(r - y*2^8), u0 = roundShift(pd_kp*e + pd_kd*sat32(e - e_prev), PD_SHIFT)
 """
 
@@ -42,7 +58,7 @@ import math
 import struct
 from dataclasses import dataclass
 
-from .reference import ADRC, OFF, PD, ControllerCoefficients
+from .reference import ADRC, HOLD_AGREEMENT_DRIVE, OFF, PD, SHAPING_DONE_COUNTS, SHAPING_DONE_CPS, ControllerCoefficients
 
 POS_Q, ACC_Q, U_Q = 8, 4, 16
 X_Q = (16, 8, 4)
@@ -54,6 +70,11 @@ MAX_POSITION = (1 << 21) - 1  # |count|: r - y_base*2^8 - z0/2^8 stays inside an
 MAX_SHIFT = 31                # the firmware's narrow() takes shifts 1..31
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 RELAY = "relay"
+TD_Q = 32                     # tracking differentiator: position, velocity per tick in Q32 counts
+TD_DONE_POSITION = int(SHAPING_DONE_COUNTS * 2.0**TD_Q + 0.5)   # the float law's constants in Q
+HOLD_AGREEMENT = int(HOLD_AGREEMENT_DRIVE * 2.0**U_Q + 0.5)
+MIN_RATE_HZ = 513             # inv_rate = 2^40/rate must fit an int32
+MAX_RATE_HZ = 46340           # rate^2 must fit an int32
 
 
 class QuantizationError(ValueError):
@@ -132,6 +153,12 @@ class QGains:
     hold_band: int      # Q8
     hold_release: int   # Q8
     hold_settle_ticks: int
+    hold_friction: int  # Q16
+    td_d: int           # td_accel*T^2, Q32 counts (0: no shaping)
+    td_done_velocity: int   # SHAPING_DONE_CPS*T, Q32 counts per tick
+    rate: int           # 1/T, ticks per second
+    rate2: int
+    inv_rate: int       # round(2^40 / rate)
     phi: tuple          # 3 x 3
     gamma_u: tuple
     shift: tuple
@@ -143,6 +170,7 @@ class QGains:
     def flat(self) -> list[int]:
         """Header order (see render_q_section)."""
         out = [self.kp_u, self.kd_u, self.inv_b0_u, self.b0, self.drive_limit, self.hold_band, self.hold_release,
+               self.hold_friction, self.td_d, self.td_done_velocity, self.rate, self.rate2, self.inv_rate,
                self.hold_settle_ticks, self.law_shift, self.method]
         for row in self.phi:
             out.extend(row)
@@ -194,10 +222,23 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
     pd_kp, pd_kd = pd_gain_q(c.pd_kp, c.pd_kd_discrete)
     if not 1 <= int(c.hold_settle_ticks) <= 0xFFFF:
         raise QuantizationError(f"{what}: hold_settle_ticks {c.hold_settle_ticks} outside 1..65535")
+    rate = _round(1.0 / c.sample_period_s)
+    if abs(rate * c.sample_period_s - 1.0) > 1e-9 or not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
+        raise QuantizationError(f"{what}: sample rate 1/{c.sample_period_s:g} s is not a whole number of Hz in "
+                                f"{MIN_RATE_HZ}..{MAX_RATE_HZ}")
+    td_d = _round(c.td_accel * c.sample_period_s**2 * 2.0**TD_Q) if c.td_accel > 0.0 else 0
+    if td_d and not (1 << 10) <= td_d < (1 << 31):
+        raise QuantizationError(f"{what}: td_accel {c.td_accel:g} counts/s^2 outside what the tracking "
+                                f"differentiator's Q32 format holds at {rate} Hz")
+    if not 0.0 <= c.hold_friction_drive <= 1.0:
+        raise QuantizationError(f"{what}: hold_friction_drive {c.hold_friction_drive:g} outside 0..1")
     return QGains(method=int(c.method), kp_u=_round(law[0] * 2.0**ls), kd_u=_round(law[1] * 2.0**ls),
                   inv_b0_u=_round(law[2] * 2.0**ls), law_shift=ls, b0=b0,
                   drive_limit=_round(c.drive_limit * 2.0**U_Q), hold_band=_round(c.hold_band_counts * 2.0**POS_Q),
                   hold_release=_round(c.hold_release_counts * 2.0**POS_Q), hold_settle_ticks=int(c.hold_settle_ticks),
+                  hold_friction=_round(c.hold_friction_drive * 2.0**U_Q), td_d=td_d,
+                  td_done_velocity=_round(SHAPING_DONE_CPS * c.sample_period_s * 2.0**TD_Q), rate=rate,
+                  rate2=rate * rate, inv_rate=_round(2.0**40 / rate),
                   phi=tuple(phi_q), gamma_u=tuple(gu_q), shift=tuple(shifts), lc=tuple(lc_q), lc_shift=tuple(lc_s),
                   pd_kp=pd_kp, pd_kd=pd_kd)
 
@@ -215,6 +256,28 @@ def fixed_point_problem(joint, d) -> tuple[str, str] | None:
         field = "adrc.b0" if "b0" in str(exc) else ("pd" if "PD" in str(exc) else "adrc.omega_o")
         return field, str(exc)
     return None
+
+
+def narrow(a: int, s: int) -> int:
+    """fixed_point.h narrow(): round half up by s bits, saturate to int32."""
+    return sat32(round_shift(a, s))
+
+
+def fhan_q(x1: int, v: int, d: int) -> int:
+    """Han's fhan in tick units (module docstring; controller_q.cpp fhanQ, operation for operation)."""
+    y = x1 + v
+    if abs(y) < d:
+        a = v + y
+    else:
+        m = d + 8 * abs(y)
+        bits = m.bit_length()
+        j = (bits - 32) >> 1 if bits > 33 else 0
+        a1 = math.isqrt(d * (m >> (2 * j))) << j
+        half = (a1 - d) >> 1
+        a = v + half if y > 0 else v - half
+    if abs(a) < d:
+        return -a
+    return -d if a > 0 else d
 
 
 def to_q(value: float, q: int) -> int:
@@ -248,6 +311,14 @@ class QController:
         self.r_hold = 0
         self.u_hold = 0
         self.saturated = False
+        self.td_x1 = 0           # tracking differentiator: position - target (Q32 counts),
+        self.td_v = 0            # velocity (Q32 counts per tick), target (Q8), done
+        self.td_target = 0
+        self.td_done = True
+        self.motion_sign = 0
+
+    def _start_shaping(self, target: int, x1: int, v: int) -> None:
+        self.td_target, self.td_x1, self.td_v, self.td_done = target, x1, v, False
 
     def set_pd_gains(self, kp: float, td: float, T: float) -> None:
         self.pd_kp, self.pd_kd = pd_gain_q(kp, _f32(_f32(_f32(kp) * _f32(td)) / _f32(T)))
@@ -266,6 +337,8 @@ class QController:
         self.holding, self.still, self.y_prev = False, 0, clamp_position(y)
         if mode == ADRC:
             self.reset_observer(y)
+            r = clamp(r, -(MAX_POSITION << POS_Q), MAX_POSITION << POS_Q)
+            self._start_shaping(r, (self.y_base << 32) - (r << 24), 0)
         elif mode == PD:
             self.e_prev = sat32(r - (y << POS_Q))
         elif mode == RELAY:
@@ -285,6 +358,7 @@ class QController:
         self.z_base = clamp_position(self.z_base + delta)
         self.y_prev = clamp_position(self.y_prev + delta)
         self.r_hold = sat32(self.r_hold + (delta << POS_Q))
+        self.td_target = sat32(self.td_target + (delta << POS_Q))
 
     def _clamp(self, u0: int) -> int:
         lim = self.g.drive_limit
@@ -311,23 +385,50 @@ class QController:
                 self.z = list(x)
             z = self.z
             self.z_base = self.y_base
-            ep = sat32(r - (self.y_base << POS_Q) - round_shift(z[0], X_Q[0] - POS_Q))
-            ev = sat32(r_dot - z[1])
-            ea = sat32(r_ddot - z[2])
             abs_err = abs(r - (y << POS_Q))
-            self.still = min(self.still + 1, 0xFFFF) if y == self.y_prev else 0
+            if y == self.y_prev:
+                self.still = min(self.still + 1, 0xFFFF)
+            else:
+                self.still = 0
+                self.motion_sign = 1 if y > self.y_prev else -1
             self.y_prev = y
-            resting = r_dot == 0 and r_ddot == 0
+            shift, rv, ra = 0, r_dot, r_ddot
+            if r_dot == 0 and r_ddot == 0 and g.td_d > 0:
+                if r != self.td_target:
+                    self.td_x1 += (self.td_target - r) << 24
+                    self.td_target, self.td_done = r, False
+                stuck_off = self.still >= g.hold_settle_ticks and (
+                    abs_err > g.hold_release if self.holding else abs_err >= g.hold_band)
+                if self.td_done and stuck_off:
+                    self._start_shaping(r, (y << 32) - (r << 24), 0)
+                if not self.td_done:
+                    acc = fhan_q(self.td_x1, self.td_v, g.td_d)
+                    shift = narrow(self.td_x1, 24)
+                    rv = narrow(self.td_v * g.rate, 24)
+                    ra = narrow(acc * g.rate2, 28)
+                    self.td_x1 += self.td_v
+                    self.td_v += acc
+                    if abs(self.td_x1) < TD_DONE_POSITION and abs(self.td_v) < g.td_done_velocity:
+                        self._start_shaping(self.td_target, 0, 0)
+                        self.td_done = True
+            else:
+                self._start_shaping(r, 0, round_shift(r_dot * g.inv_rate, 16))
+            ep = sat32(r - (self.y_base << POS_Q) - round_shift(z[0], X_Q[0] - POS_Q) + shift)
+            ev = sat32(rv - z[1])
+            ea = sat32(ra - z[2])
+            resting = r_dot == 0 and r_ddot == 0 and self.td_done
             if self.holding and (not resting or r != self.r_hold or abs_err > g.hold_release):
                 self.holding = False
             if not self.holding and resting and abs_err < g.hold_band and self.still >= g.hold_settle_ticks:
-                self.holding = True
-                self.r_hold = r
-                self.u_hold = self._clamp(sat32(round_shift(-(g.inv_b0_u * z[2]), g.law_shift)))
+                load = narrow(-(g.inv_b0_u * z[2]), g.law_shift)
+                if abs(self.u_last - load) < HOLD_AGREEMENT:
+                    self.holding = True
+                    self.r_hold = r
+                    self.u_hold = self._clamp(sat32(load - self.motion_sign * g.hold_friction))
             if self.holding:
                 self.saturated = False
                 return self.u_hold
-            return self._clamp(sat32(round_shift(g.kp_u * ep + g.kd_u * ev + g.inv_b0_u * ea, g.law_shift)))
+            return self._clamp(narrow(g.kp_u * ep + g.kd_u * ev + g.inv_b0_u * ea, g.law_shift))
         self.z = [0, 0, 0]
         if self.mode == PD:
             e = sat32(r - (y << POS_Q))
@@ -377,6 +478,7 @@ def render_q_section(designs) -> str:
         blocks.append(
             f"    // [{d.name}] law shift {q.law_shift}, observer row shifts {q.shift}\n"
             f"    {{ {{ {q.kp_u}, {q.kd_u}, {q.inv_b0_u}, {q.b0}, {q.drive_limit}, {q.hold_band}, {q.hold_release}, "
+            f"{q.hold_friction}, {q.td_d}, {q.td_done_velocity}, {q.rate}, {q.rate2}, {q.inv_rate}, "
             f"{q.hold_settle_ticks}, {q.law_shift}, {q.method},\n      {{ {phi}, {vec(q.gamma_u)}, {vec(q.lc)}, {vec(q.shift)}, {vec(q.lc_shift)} }} }},\n"
             f"      {{ {q.pd_kp}, {q.pd_kd} }} }}")
     body = ",\n".join(blocks)
@@ -390,8 +492,13 @@ static const uint8_t kQX0 = {X_Q[0]}, kQX1 = {X_Q[1]}, kQX2 = {X_Q[2]};   // obs
 static const uint8_t kQPdShift = {PD_SHIFT};
 static const int32_t kQMaxDy = {MAX_DY};   // counts per tick the observer accepts
 static const int32_t kQMaxPosition = {MAX_POSITION};   // |count| the formats hold (ADRC clamps beyond)
+static const int32_t kQTdDonePosition = {TD_DONE_POSITION};   // tracking differentiator done within (Q32 counts)
+static const int32_t kQHoldAgreement = {HOLD_AGREEMENT};   // hold latch: |u_last + z3/b0| below (Q16)
 struct QEso {{ int32_t phi[3][3]; int32_t gamma_u[3]; int32_t lc[3]; uint8_t shift[3]; uint8_t lc_shift[3]; }};
 struct QAdrc {{ int32_t kp_u, kd_u, inv_b0_u, b0, drive_limit, hold_band, hold_release;   // hold bands in Q8
+               int32_t hold_friction;                 // Q16
+               int32_t td_d, td_done_velocity;        // td_accel*T^2, 50 counts/s*T: Q32 counts (per tick)
+               int32_t rate, rate2, inv_rate;         // 1/T, 1/T^2, 2^40*T
                uint16_t hold_settle_ticks; uint8_t law_shift, method; QEso eso; }};
 struct QPd {{ int32_t kp, kd; }};   // Q(kQDrive - kQPos + kQPdShift)
 struct QJointGains {{ QAdrc adrc; QPd pd; }};
