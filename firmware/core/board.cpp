@@ -8,10 +8,17 @@ namespace edarm {
 namespace {
 
 const float kPeriod = gains::kSamplePeriodS;
-// Current limiter recovery: back to full drive 50 ms after the current fell below the limit.
-const float kCurrentScaleRecovery = 0.02f;
+const int32_t kRate = gains::kSampleRateHz;   // ticks per second (the integer references)
+const int32_t kFullScaleQ16 = 1 << gains::kQDrive;
+// Current limiter recovery: back to full drive 50 ms after the current fell below the limit
+// (0.02 of full scale per tick, Q16).
+const int32_t kCurrentScaleRecoveryQ16 = 1311;
 
 int32_t roundToCount(float v) { return static_cast<int32_t>(v >= 0.0f ? v + 0.5f : v - 0.5f); }
+int32_t countToQ8(int32_t c) { return c << gains::kQPos; }   // |c| < 2^21 (the design check)
+float q8ToFloat(int32_t v) { return fx::toFloat(v, gains::kQPos); }
+// u * scale / 2^16, rounded; scale in 0..65536 (the current limiter's multiplier).
+int32_t scaleDrive(int32_t u, int32_t scale_q16) { return fx::narrow(fx::mul(u, scale_q16), 16); }
 bool isFinite(float v) { return v == v && (v - v) == 0.0f; }   // false for NaN and +-inf
 uint32_t msToTicks(uint32_t ms) {
     uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / kPeriod + 0.5f);
@@ -54,30 +61,34 @@ Board::Joints::Joints() {
     for (uint8_t i = 0; i < kMaxJoints; ++i) {
         Joint &jt = j[i];
         jt.cfg = i < gains::kJointCount ? &gains::kJoints[i] : 0;
+        jt.current_limit_ma = 0;
+        jt.fault_hold_drive_q16 = 0;
         if (jt.cfg) {
-            jt.ctl.configure(jt.cfg->adrc, jt.cfg->pd);
+            jt.ctl.configure(gains::kJointsQ[i]);
             jt.sup.configure(jt.cfg->supervisor, kPeriod);
             jt.homing.configure(jt.cfg->homing, jt.cfg->motion, kPeriod);
+            // Thresholds of the tick, converted once.
+            jt.current_limit_ma = milliamps(jt.cfg->supervisor.current_limit_a);
+            jt.fault_hold_drive_q16 = fx::fromFloat(jt.cfg->supervisor.fault_hold_drive, gains::kQDrive);
             // Controller kind from the config now; the first tick re-initialises it bumplessly
             // at the measured position.
-            jt.ctl.select(static_cast<ControllerKind>(jt.cfg->initial_controller), 0.0f, 0.0f);
+            jt.ctl.select(static_cast<ControllerKind>(jt.cfg->initial_controller), 0, 0);
         }
         jt.motion = Motion::Hold;
-        jt.profile_ticks = 0;
         jt.raw_prev = 0;
         jt.offset = 0;
         jt.position = 0;
         jt.raw_delta = 0;
         jt.illegal = 0;
-        jt.current_a = 0.0f;
+        jt.current_ma = 0;
         jt.switch_closed = false;
         jt.switch_agree = 0;
-        jt.reference = 0.0f;
-        jt.velocity = 0.0f;
-        jt.accel = 0.0f;
-        jt.drive = 0.0f;
-        jt.current_scale = 1.0f;
-        jt.hold_target = 0.0f;
+        jt.ref_q8 = 0;
+        jt.vel_q8 = 0;
+        jt.acc_q4 = 0;
+        jt.drive_q16 = 0;
+        jt.current_scale_q16 = kFullScaleQ16;
+        jt.hold_target_q8 = 0;
         jt.homed = false;
         jt.faults = 0;
         jt.safe_mode = BridgeMode::Brake;
@@ -133,7 +144,7 @@ void Board::sense(const BoardInputs &in) {
         j.raw_prev = raw;
         j.position = raw + j.offset;
         j.illegal = in.encoder_illegal[i];
-        j.current_a = in.current_a[i];
+        j.current_ma = in.current_ma[i];
         debounced(in.limit_switch[i], j.switch_closed, j.switch_agree, !started_);
     }
     if (!started_) {
@@ -142,8 +153,7 @@ void Board::sense(const BoardInputs &in) {
         for (uint8_t i = 0; i < n; ++i) {
             Joint &j = joints_[i];
             if (j.motion == Motion::Hold) holdHere(j);
-            const float y = static_cast<float>(j.position);
-            j.ctl.select(static_cast<ControllerKind>(j.cfg->initial_controller), y, y);
+            j.ctl.select(static_cast<ControllerKind>(j.cfg->initial_controller), countToQ8(j.position), j.position);
             j.sup.reset(j.switch_closed);
         }
         started_ = true;
@@ -167,17 +177,17 @@ void Board::act(BoardOutputs &out) {
     }
 
     // 5. Streamed setpoints.
-    float refs[kMaxJoints];
-    float vels[kMaxJoints];
+    int32_t refs[kMaxJoints];
+    int32_t vels[kMaxJoints];
     for (uint8_t i = 0; i < kMaxJoints; ++i) {
-        refs[i] = joints_[i].reference;
-        vels[i] = joints_[i].velocity;
+        refs[i] = joints_[i].ref_q8;
+        vels[i] = joints_[i].vel_q8;
     }
-    const uint8_t queue_driven = estop_latched_ ? 0 : player_.step(refs, vels, kPeriod);
+    const uint8_t queue_driven = estop_latched_ ? 0 : player_.step(refs, vels, kRate);
     for (uint8_t i = 0; i < n; ++i) {
         if ((queue_driven & bit(i)) && joints_[i].motion == Motion::Queue) {
-            joints_[i].reference = refs[i];
-            joints_[i].velocity = vels[i];
+            joints_[i].ref_q8 = refs[i];
+            joints_[i].vel_q8 = vels[i];
         }
     }
 
@@ -185,61 +195,61 @@ void Board::act(BoardOutputs &out) {
     for (uint8_t i = 0; i < n; ++i) {
         updateMotion(i, queue_driven);
         Joint &j = joints_[i];
-        const float y = static_cast<float>(j.position);
+        const int32_t y = j.position;
 
-        SupervisorInput si;
+        SupervisorInputQ si;
         si.raw_delta = j.raw_delta;
         si.illegal = j.illegal;
-        si.current_a = j.current_a;
+        si.current_ma = j.current_ma;
         si.switch_closed = j.switch_closed;
         si.homing = j.homing.active();
         si.following_applies = j.motion == Motion::Profile || j.motion == Motion::Queue;
-        si.following_error = j.reference - y;
-        si.drive = j.drive;
+        si.following_error_q8 = fx::sat32(static_cast<int64_t>(j.ref_q8) - countToQ8(y));
+        si.drive_q16 = j.drive_q16;
         const uint16_t detected = j.sup.check(si);
         if (detected & ~j.faults) latch(i, detected);
 
-        const float requested = j.ctl.compute(j.reference, y, j.velocity, j.accel);
-        float applied = 0.0f;
+        const int32_t requested = j.ctl.compute(j.ref_q8, y, j.vel_q8, j.acc_q4);
+        int32_t applied = 0;
         BridgeCommand cmd;
         if (estop_latched_) {
             cmd = BridgeCommand::brake();
         } else if (j.faults && j.fault_hold && j.ctl.kind() != ControllerKind::Off) {
             // Gravity axis: hold where the fault found it, drive bounded and current-limited,
             // so the arm does not fall on a shorted motor (docs/firmware.md, "Safe states").
-            const float limit = j.cfg->supervisor.fault_hold_drive;
-            float u = requested > limit ? limit : (requested < -limit ? -limit : requested);
-            applied = u * limitCurrent(j);
-            cmd = BridgeCommand::drive(applied * static_cast<float>(j.cfg->drive_polarity));
+            const int32_t u = fx::clamp(requested, -j.fault_hold_drive_q16, j.fault_hold_drive_q16);
+            applied = scaleDrive(u, limitCurrent(j));
+            cmd = BridgeCommand::driveQ16(j.cfg->drive_polarity < 0 ? -applied : applied);
         } else if (j.faults) {
             cmd = j.safe_mode == BridgeMode::Coast ? BridgeCommand::coast() : BridgeCommand::brake();
         } else if (j.ctl.kind() == ControllerKind::Off) {
             cmd = BridgeCommand::coast();
         } else {
-            applied = requested * limitCurrent(j);
-            cmd = BridgeCommand::drive(applied * static_cast<float>(j.cfg->drive_polarity));
+            applied = scaleDrive(requested, limitCurrent(j));
+            cmd = BridgeCommand::driveQ16(j.cfg->drive_polarity < 0 ? -applied : applied);
         }
         j.ctl.commit(applied, y);
-        j.drive = applied;
+        j.drive_q16 = applied;
         out.bridge[i] = cmd;
     }
     for (uint8_t i = n; i < kMaxJoints; ++i) out.bridge[i] = BridgeCommand::coast();
 }
 
-float Board::limitCurrent(Joint &j) {
+int32_t Board::limitCurrent(Joint &j) {
     // The L298 has no current limit of its own: reversing a motor at speed (plugging) draws
     // (V + E)/R, up to twice the stall current. Above current_limit_a the drive is scaled down
     // in proportion to the overshoot (the current is quasi-static, so this lands near the limit
-    // in 2-3 ticks) and recovers by kCurrentScaleRecovery per tick. The observer is fed the
-    // scaled drive, exactly like saturation.
-    const float limit = j.cfg->supervisor.current_limit_a;
-    if (j.current_a > limit) {
-        j.current_scale *= limit / j.current_a;
+    // in 2-3 ticks) and recovers by 0.02 of full scale per tick. The observer is fed the scaled
+    // drive, exactly like saturation. Q16; the one division is the M3's hardware UDIV.
+    if (j.current_ma > j.current_limit_ma) {
+        j.current_scale_q16 = static_cast<int32_t>(static_cast<uint32_t>(j.current_scale_q16) *
+                                                   static_cast<uint32_t>(j.current_limit_ma) /
+                                                   static_cast<uint32_t>(j.current_ma));
     } else {
-        j.current_scale += kCurrentScaleRecovery;
-        if (j.current_scale > 1.0f) j.current_scale = 1.0f;
+        j.current_scale_q16 += kCurrentScaleRecoveryQ16;
+        if (j.current_scale_q16 > kFullScaleQ16) j.current_scale_q16 = kFullScaleQ16;
     }
-    return j.current_scale;
+    return j.current_scale_q16;
 }
 
 void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
@@ -247,45 +257,41 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
     if (estop_latched_ || j.faults) return;   // held where the fault / e-stop found it
     switch (j.motion) {
     case Motion::Hold:
-        j.reference = j.hold_target;
-        j.velocity = 0.0f;
-        j.accel = 0.0f;
+        j.ref_q8 = j.hold_target_q8;
+        j.vel_q8 = 0;
+        j.acc_q4 = 0;
         break;
-    case Motion::Profile: {
-        ++j.profile_ticks;
-        const float t = static_cast<float>(j.profile_ticks) * kPeriod;
-        j.profile.sample(t, j.reference, j.velocity, j.accel);
-        if (j.profile.finished(t)) {
+    case Motion::Profile:
+        if (j.track.step(j.ref_q8, j.vel_q8, j.acc_q4)) {
             j.motion = Motion::Hold;
-            j.hold_target = j.profile.finalPosition();
-            j.velocity = 0.0f;
-            j.accel = 0.0f;
+            j.hold_target_q8 = j.ref_q8;
         }
         break;
-    }
     case Motion::Queue:
-        j.accel = 0.0f;   // piecewise-linear segments: no acceleration to feed forward
+        j.acc_q4 = 0;   // piecewise-linear segments: no acceleration to feed forward
         if (!(queue_driven & bit(index)) && player_.idle()) {
             j.motion = Motion::Hold;
-            j.hold_target = j.reference;
-            j.velocity = 0.0f;
+            j.hold_target_q8 = j.ref_q8;
+            j.vel_q8 = 0;
         }
         break;
     case Motion::Homing: {
+        // The homing machine is float (its slow seek and backoff moves); homing is not a
+        // real-time path of the running arm (docs/firmware.md, real-time budget).
         const HomingMachine::Step s = j.homing.step(static_cast<float>(j.position), j.switch_closed);
         if (s.rezero) {
             const int32_t d = roundToCount(s.rezero_delta);
             j.offset += d;
             j.position += d;
-            j.ctl.shiftPosition(static_cast<float>(d));
+            j.ctl.shiftPosition(d);
         }
-        j.reference = s.reference;
-        j.velocity = s.velocity;
-        j.accel = 0.0f;
+        j.ref_q8 = fx::fromFloat(s.reference, gains::kQPos);
+        j.vel_q8 = fx::fromFloat(s.velocity, gains::kQPos);
+        j.acc_q4 = 0;
         if (j.homing.state() == HomingState::Homed) {
             j.homed = true;
             j.motion = Motion::Hold;
-            j.hold_target = j.reference;
+            j.hold_target_q8 = j.ref_q8;
         } else if (j.homing.state() == HomingState::Failed) {
             latch(index, kFaultHomingTimeout);
         }
@@ -298,49 +304,55 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
 
 void Board::holdHere(Joint &j) {
     j.motion = Motion::Hold;
-    j.reference = static_cast<float>(j.position);
-    j.hold_target = j.reference;
-    j.velocity = 0.0f;
-    j.accel = 0.0f;
+    j.ref_q8 = countToQ8(j.position);
+    j.hold_target_q8 = j.ref_q8;
+    j.vel_q8 = 0;
+    j.acc_q4 = 0;
 }
 
 // The observer restarts from rest (no load assumed) at the measured position: a fault that
 // came from a jam or a saturated drive must not carry that drive into the hold, and a real
 // gravity load is learnt again within a few observer time constants.
 void Board::enterFaultHold(Joint &j) {
-    const float y = static_cast<float>(j.position);
-    j.ctl.select(j.ctl.kind(), y, y);
-    j.ctl.forgetDrive(y);
+    j.ctl.select(j.ctl.kind(), countToQ8(j.position), j.position);
+    j.ctl.forgetDrive(j.position);
+}
+
+// The tick plays the plan just made in j.profile from its first sample on.
+void Board::startProfile(Joint &j) {
+    j.track.load(j.profile, kPeriod, kRate);
+    j.motion = Motion::Profile;
 }
 
 // Controlled stop: decelerate from the current reference velocity at max_accel, then hold.
 // A homed joint never stops beyond its soft limits: if the braking distance at max_accel
 // would cross one (a streamed segment ending at the limit, stopped early), it brakes harder,
-// just enough to come to rest on the limit.
+// just enough to come to rest on the limit. (Float planning: a stop command in the main loop,
+// or in the tick on a fault or the host watchdog, the rare ticks the budget lists apart.)
 void Board::decelerate(Joint &j) {
     if (j.motion == Motion::Hold) return;
     if (j.motion == Motion::Homing) j.homing.abort();
     const float amax = j.cfg->motion.max_accel_cps2;
-    j.profile.planStop(j.reference, j.velocity, amax);
+    const float ref = refFloat(j), vel = velFloat(j);
+    j.profile.planStop(ref, vel, amax);
     if (j.homed) {
         const float lo = static_cast<float>(j.cfg->soft_min);
         const float hi = static_cast<float>(j.cfg->soft_max);
         const float stop = j.profile.finalPosition();
         if (stop > hi || stop < lo) {
-            const float limit = stop > hi ? hi : lo;
-            float room = limit - j.reference;
+            const int32_t limit = stop > hi ? j.cfg->soft_max : j.cfg->soft_min;
+            float room = static_cast<float>(limit) - ref;
             if (room < 0.0f) room = -room;
             if (room < 0.5f) {
                 holdHere(j);
-                j.hold_target = j.reference = limit;
+                j.hold_target_q8 = j.ref_q8 = countToQ8(limit);
                 return;
             }
-            const float needed = j.velocity * j.velocity / (2.0f * room);
-            j.profile.planStop(j.reference, j.velocity, needed > amax ? needed : amax);
+            const float needed = vel * vel / (2.0f * room);
+            j.profile.planStop(ref, vel, needed > amax ? needed : amax);
         }
     }
-    j.profile_ticks = 0;
-    j.motion = Motion::Profile;
+    startProfile(j);
 }
 
 bool Board::anyMotion() const {
@@ -364,7 +376,7 @@ void Board::latch(uint8_t index, uint16_t faults) {
     // current can no longer be trusted (encoder, overcurrent).
     j.safe_mode = (j.faults & kFaultOvercurrent) ? BridgeMode::Coast : BridgeMode::Brake;
     const bool could_hold = j.fault_hold;
-    j.fault_hold = j.cfg->supervisor.fault_hold_drive > 0.0f &&
+    j.fault_hold = j.fault_hold_drive_q16 > 0 &&
                    !(j.faults & (kFaultEncoder | kFaultOvercurrent));
     if (faults & kFaultEncoder) j.homed = false;   // the count can no longer be trusted
     if (j.homing.active() || j.homing.state() == HomingState::Failed) {
@@ -418,10 +430,9 @@ ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
     for (uint8_t i = 0; i < gains::kJointCount; ++i) {
         if (!(mask & bit(i))) continue;
         Joint &j = joints_[i];
-        j.profile.plan(j.reference, j.velocity, static_cast<float>(targets[i]),
+        j.profile.plan(refFloat(j), velFloat(j), static_cast<float>(targets[i]),
                        j.cfg->motion.max_speed_cps, j.cfg->motion.max_accel_cps2);
-        j.profile_ticks = 0;
-        j.motion = Motion::Profile;
+        startProfile(j);
     }
     armWatchdog();
     return ErrorCode::Ok;
@@ -436,8 +447,8 @@ ErrorCode Board::stepTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
         if (!(mask & bit(i))) continue;
         Joint &j = joints_[i];
         j.motion = Motion::Hold;   // a raw jump: no profile, no following-error check
-        j.hold_target = static_cast<float>(targets[i]);
-        j.velocity = 0.0f;
+        j.hold_target_q8 = countToQ8(targets[i]);
+        j.vel_q8 = 0;
     }
     armWatchdog();
     return ErrorCode::Ok;
@@ -454,7 +465,7 @@ ErrorCode Board::setController(uint8_t joint, ControllerKind kind) {
     const ControllerKind before = j.ctl.kind();
     // From off (coasting, the joint may have been moved by hand) or to off: hold here.
     if (before == ControllerKind::Off || kind == ControllerKind::Off) holdHere(j);
-    j.ctl.select(kind, j.reference, static_cast<float>(j.position));
+    j.ctl.select(kind, j.ref_q8, j.position);
     return ErrorCode::Ok;
 }
 
@@ -463,7 +474,8 @@ ErrorCode Board::setPdGains(uint8_t joint, float kp, float td) {
     ++frames_applied_;
     if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
     if (!isFinite(kp) || !isFinite(td) || kp < 0.0f || td < 0.0f) return ErrorCode::BadValue;
-    joints_[joint].ctl.setPdGains(kp, td, kPeriod);
+    // The fixed-point PD holds gains below 2 drive per count (kd = kp*td/T too).
+    if (!joints_[joint].ctl.setPdGains(kp, td, kPeriod)) return ErrorCode::BadValue;
     return ErrorCode::Ok;
 }
 
@@ -473,7 +485,8 @@ ErrorCode Board::setRelay(uint8_t joint, float amplitude, float hysteresis_count
     if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
     Joint &j = joints_[joint];
     if (!isFinite(amplitude) || !isFinite(hysteresis_counts) || amplitude <= 0.0f ||
-        amplitude > j.ctl.driveLimit() || hysteresis_counts < 0.0f)
+        amplitude > fx::toFloat(j.ctl.driveLimit(), gains::kQDrive) || hysteresis_counts < 0.0f ||
+        hysteresis_counts > static_cast<float>(gains::kQMaxPosition))
         return ErrorCode::BadValue;
     if (estop_latched_) return ErrorCode::EStop;
     if (j.faults) return ErrorCode::Faulted;
@@ -481,8 +494,8 @@ ErrorCode Board::setRelay(uint8_t joint, float amplitude, float hysteresis_count
     if (j.homing.active() || j.motion != Motion::Hold || (player_.streamingMask() & bit(joint)))
         return ErrorCode::Busy;
     if (j.ctl.kind() == ControllerKind::Off) holdHere(j);
-    j.ctl.setRelay(amplitude, hysteresis_counts);
-    j.ctl.select(ControllerKind::Relay, j.reference, static_cast<float>(j.position));
+    j.ctl.setRelay(fx::fromFloat(amplitude, gains::kQDrive), fx::fromFloat(hysteresis_counts, gains::kQPos));
+    j.ctl.select(ControllerKind::Relay, j.ref_q8, j.position);
     armWatchdog();
     return ErrorCode::Ok;
 }
@@ -509,7 +522,7 @@ ErrorCode Board::home(uint8_t mask) {
         if (!(mask & bit(i))) continue;
         Joint &j = joints_[i];
         j.homed = false;
-        j.homing.start(j.reference, j.switch_closed);
+        j.homing.start(refFloat(j), j.switch_closed);
         j.motion = Motion::Homing;
     }
     armWatchdog();
@@ -528,7 +541,7 @@ ErrorCode Board::queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint
     for (uint8_t i = 0; i < gains::kJointCount; ++i) {
         if (!(mask & bit(i))) continue;
         const Joint &j = joints_[i];
-        const float from = (player_.streamingMask() & bit(i)) ? player_.tailTarget(i) : j.reference;
+        const float from = (player_.streamingMask() & bit(i)) ? player_.tailTarget(i) : refFloat(j);
         float dist = static_cast<float>(targets[i]) - from;
         if (dist < 0.0f) dist = -dist;
         // A streamed segment faster than the joint's speed limit is refused, not slowed.
@@ -552,13 +565,13 @@ ErrorCode Board::queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint
     float from[kMaxJoints];
     for (uint8_t i = 0; i < kMaxJoints; ++i) {
         s.target[i] = targets[i];
-        from[i] = joints_[i].reference;
+        from[i] = refFloat(joints_[i]);
     }
     player_.push(s, from, seconds);
     for (uint8_t i = 0; i < gains::kJointCount; ++i) {
         if (!(mask & bit(i))) continue;
         joints_[i].motion = Motion::Queue;
-        joints_[i].velocity = 0.0f;
+        joints_[i].vel_q8 = 0;
     }
     armWatchdog();
     return ErrorCode::Ok;
@@ -614,10 +627,9 @@ ErrorCode Board::clear() {
         j.fault_hold = false;
         if (j.homing.state() == HomingState::Failed) j.homing.abort();
         j.sup.reset(j.switch_closed);
-        j.current_scale = 1.0f;
+        j.current_scale_q16 = kFullScaleQ16;
         holdHere(j);
-        const float y = static_cast<float>(j.position);
-        j.ctl.select(j.ctl.kind(), y, y);   // bumpless restart from the measured position
+        j.ctl.select(j.ctl.kind(), countToQ8(j.position), j.position);   // bumpless restart where it is
     }
     return ErrorCode::Ok;
 }
@@ -641,9 +653,9 @@ void Board::status(BoardStatus &out) const {
         JointStatus &s = out.joint[i];
         const Joint &j = joints_[i];
         s.position = j.position;
-        s.reference = j.reference;
-        s.drive = j.drive;
-        s.current_a = j.current_a;
+        s.reference = q8ToFloat(j.ref_q8);
+        s.drive = fx::toFloat(j.drive_q16, gains::kQDrive);
+        s.current_a = static_cast<float>(j.current_ma) * 0.001f;
         s.faults = j.faults;
         s.controller = j.ctl.kind();
         s.homing = j.homing.state();
@@ -652,13 +664,13 @@ void Board::status(BoardStatus &out) const {
         case Motion::Queue: s.target = roundToCount(player_.tailTarget(i)); break;
         case Motion::Homing: s.target = j.cfg ? j.cfg->homing.park_counts : 0; break;
         case Motion::Hold:
-        default: s.target = roundToCount(j.hold_target); break;
+        default: s.target = roundToCount(q8ToFloat(j.hold_target_q8)); break;
         }
         uint16_t flags = 0;
         if (j.homed) flags |= kFlagHomed;
         if (j.motion != Motion::Hold) flags |= kFlagMoving;
-        if (j.ctl.saturated() && j.drive != 0.0f) flags |= kFlagSaturated;
-        if (j.current_scale < 1.0f) flags |= kFlagCurrentLimited;
+        if (j.ctl.saturated() && j.drive_q16 != 0) flags |= kFlagSaturated;
+        if (j.current_scale_q16 < kFullScaleQ16) flags |= kFlagCurrentLimited;
         if (j.ctl.holding()) flags |= kFlagInDeadband;   // the hold latch (bit kept for the protocol)
         if (j.switch_closed) flags |= kFlagAtLimit;
         s.flags = flags;

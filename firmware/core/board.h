@@ -1,8 +1,11 @@
 // The board: six joints {encoder -> controller (ADRC | PD | off) -> supervisor -> bridge},
 // LSPB profiles, the timed setpoint queue, homing, host watchdog, e-stop and the protocol.
 // Board::tick() runs once per sample period (SysTick on the Due, the emulator's clock in
-// the SIL) and is the only place anything moves: the protocol runs inside it, fed from the
-// RX ring, writing to the TX ring. Nothing here blocks, allocates or uses double.
+// the SIL) and is the only place anything moves. On the Due it is split: controlTick() (the
+// control interrupt) is integer arithmetic only in its normal paths - sensors, references
+// (hold, ProfileTrack, the setpoint queue), JointSupervisorQ, JointControllerQ, the current
+// limiter, the bridges - and serviceHost() (the main loop) parses, plans profiles in float and
+// formats replies. Nothing here blocks, allocates or uses double.
 #ifndef EDARM_BOARD_H
 #define EDARM_BOARD_H
 
@@ -10,14 +13,15 @@
 
 #include "board_control.h"
 #include "bridge.h"
-#include "controller.h"
+#include "controller_q.h"
 #include "generated/edarm_gains.h"
 #include "homing.h"
 #include "lspb.h"
+#include "profile_track.h"
 #include "protocol.h"
 #include "ring_buffer.h"
 #include "setpoint_queue.h"
-#include "supervisor.h"
+#include "supervisor_q.h"
 
 namespace edarm {
 
@@ -27,7 +31,7 @@ static_assert(gains::kJointCount <= kMaxJoints, "generated header has more joint
 struct BoardInputs {
     int32_t encoder_count[kMaxJoints];     // raw quadrature count
     uint16_t encoder_illegal[kMaxJoints];  // illegal transitions since the previous tick
-    float current_a[kMaxJoints];           // shunt current magnitude
+    int32_t current_ma[kMaxJoints];        // shunt current magnitude, mA
     bool limit_switch[kMaxJoints];         // true = closed
     bool estop_input;                      // true = hardware e-stop pressed (or its wire broken)
     bool host_connected;                   // host has the port open (DTR)
@@ -83,9 +87,9 @@ public:
     uint8_t refusedJoint() const { return refused_joint_; }
 
     // Test / SIL visibility (not reachable from the protocol).
-    const JointController &controller(uint8_t joint) const { return joints_[joint].ctl; }
-    float reference(uint8_t joint) const { return joints_[joint].reference; }
-    float appliedDrive(uint8_t joint) const { return joints_[joint].drive; }
+    const JointControllerQ &controller(uint8_t joint) const { return joints_[joint].ctl; }
+    float reference(uint8_t joint) const { return fx::toFloat(joints_[joint].ref_q8, gains::kQPos); }
+    float appliedDrive(uint8_t joint) const { return fx::toFloat(joints_[joint].drive_q16, gains::kQDrive); }
     int32_t position(uint8_t joint) const { return joints_[joint].position; }
     bool watchdogArmed() const { return watchdog_armed_; }
     bool estopLatched() const { return estop_latched_; }
@@ -94,28 +98,32 @@ public:
 
 private:
     enum class Motion : uint8_t { Hold, Profile, Queue, Homing };
+    // The tick's state is integer: references in Q8 counts (gains::kQPos), velocities in Q8
+    // counts/s, accelerations in Q4 counts/s^2, drives in Q16 (65536 = full), currents in mA.
     struct Joint {
         const gains::JointConfig *cfg;
-        JointController ctl;
-        JointSupervisor sup;
+        JointControllerQ ctl;
+        JointSupervisorQ sup;
         HomingMachine homing;
-        LspbProfile profile;
+        LspbProfile profile;   // the plan (float, made outside the tick) ...
+        ProfileTrack track;    // ... and what the tick plays of it
         Motion motion;
-        uint32_t profile_ticks;
         int32_t raw_prev;
         int32_t offset;        // position = raw + offset (set by homing)
         int32_t position;
         int32_t raw_delta;
         uint16_t illegal;
-        float current_a;
+        int32_t current_ma;
         bool switch_closed;    // debounced (gains::kInputDebounceSamples equal samples)
         uint8_t switch_agree;  // consecutive samples that disagree with switch_closed
-        float reference;
-        float velocity;
-        float accel;           // reference acceleration (profile), feed-forward r_ddot
-        float drive;           // applied this tick, joint count direction
-        float current_scale;   // current limiter: drive multiplier, 0..1
-        float hold_target;
+        int32_t ref_q8;
+        int32_t vel_q8;
+        int32_t acc_q4;        // reference acceleration (profile), feed-forward r_ddot
+        int32_t drive_q16;     // applied this tick, joint count direction
+        int32_t current_scale_q16;   // current limiter: drive multiplier, 0..65536
+        int32_t hold_target_q8;
+        int32_t current_limit_ma;    // supervisor.current_limit_a, converted once
+        int32_t fault_hold_drive_q16;
         bool homed;
         uint16_t faults;
         BridgeMode safe_mode;  // what the bridge does while faults are latched ...
@@ -132,7 +140,10 @@ private:
     void stopAll();
     bool anyMotion() const;
     void updateMotion(uint8_t index, uint8_t queue_driven);
-    float limitCurrent(Joint &j);
+    int32_t limitCurrent(Joint &j);
+    static float refFloat(const Joint &j) { return fx::toFloat(j.ref_q8, gains::kQPos); }
+    static float velFloat(const Joint &j) { return fx::toFloat(j.vel_q8, gains::kQPos); }
+    void startProfile(Joint &j);
     void armWatchdog() { watchdog_armed_ = true; }
     void sense(const BoardInputs &in);
     void act(BoardOutputs &out);

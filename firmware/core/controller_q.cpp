@@ -148,11 +148,16 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
         y = clampPosition(y);
         r_q8 = fx::clamp(r_q8, -(gains::kQMaxPosition << gains::kQPos), gains::kQMaxPosition << gains::kQPos);
         if (a.method == gains::kZohCurrent) {
-            const int32_t dy = countStep(y, y_base_);
-            const int32_t innov = sat32((static_cast<int64_t>(dy) << gains::kQX0) - x_[0]);
-            for (int i = 0; i < 3; ++i) z_[i] = sat32(x_[i] + static_cast<int64_t>(narrow(mul(a.eso.lc[i], innov), a.eso.lc_shift[i])));
+            // |dy| <= kQMaxDy: dy*2^16 fits an int32.
+            const int32_t innov = fx::subSat(countStep(y, y_base_) << gains::kQX0, x_[0]);
+            const gains::QEso &e = a.eso;
+            z_[0] = fx::addSat(x_[0], narrow(mul(e.lc[0], innov), e.lc_shift[0]));
+            z_[1] = fx::addSat(x_[1], narrow(mul(e.lc[1], innov), e.lc_shift[1]));
+            z_[2] = fx::addSat(x_[2], narrow(mul(e.lc[2], innov), e.lc_shift[2]));
         } else {
-            for (int i = 0; i < 3; ++i) z_[i] = x_[i];
+            z_[0] = x_[0];
+            z_[1] = x_[1];
+            z_[2] = x_[2];
         }
         z_base_ = y_base_;
         // Hold latch bookkeeping (controller.cpp): ticks at rest, direction of the last motion.
@@ -193,9 +198,9 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
             startShaping(r_q8, 0, fx::roundShift(mul(r_dot_q8, a.inv_rate), 16));
         }
         // |r|, |y_base| < 2^21 counts: r - y_base*2^8 - z0/2^8 fits an int32 (fixed_point.py).
-        const int32_t ep = sat32(static_cast<int64_t>(r_q8 - (y_base_ << gains::kQPos) - fx::roundShift8(z_[0])) + shift_q8);
-        const int32_t ev = sat32(static_cast<int64_t>(rv) - z_[1]);
-        const int32_t ea = sat32(static_cast<int64_t>(ra) - z_[2]);
+        const int32_t ep = fx::addSat(r_q8 - (y_base_ << gains::kQPos) - fx::roundShift8(z_[0]), shift_q8);
+        const int32_t ev = fx::subSat(rv, z_[1]);
+        const int32_t ea = fx::subSat(ra, z_[2]);
         // Hold latch (controller.cpp): engage at rest within the band on a resting, shaped
         // reference once the observer agrees (|u_last + z3/b0| small); release on any reference
         // change or an error beyond the release band.
@@ -246,9 +251,22 @@ void JointControllerQ::commit(int32_t u_q16, int32_t y) {
     // Offset form (as the float controller): x0 is kept relative to the last measurement.
     const gains::QEso &e = g_->adrc.eso;
     y = clampPosition(y);
-    const int32_t d0 = sat32(static_cast<int64_t>(x_[0]) - (static_cast<int64_t>(countStep(y, y_base_)) << gains::kQX0));
-    const int32_t d1 = x_[1], d2 = x_[2];
+    const int32_t dy_q16 = countStep(y, y_base_) << gains::kQX0;
     y_base_ = y;
+    if (g_->adrc.method == gains::kZohCurrent) {
+        // Predictor form x' = A*z + B*u: the generator's phi is A - A*L*e1' (checked when the
+        // coefficients are quantized), so advancing this tick's estimate z (compute() made
+        // it from this y) through the integrator chain A is the same observer, with five
+        // products instead of twelve. z0 is relative to the old y_base: re-base it first.
+        const gains::QPredict &p = e.predict;
+        const int32_t w0 = fx::subSat(z_[0], dy_q16);
+        x_[0] = fx::addSat(w0, narrow(mul(p.a01, z_[1]) + mul(p.a02, z_[2]) + mul(p.g0, u_q16), p.s0));
+        x_[1] = fx::addSat(z_[1], narrow(mul(p.a12, z_[2]) + mul(p.g1, u_q16), p.s1));
+        x_[2] = z_[2];
+        return;
+    }
+    const int32_t d0 = fx::subSat(x_[0], dy_q16);
+    const int32_t d1 = x_[1], d2 = x_[2];
     for (int i = 0; i < 3; ++i) {
         const int64_t acc = mul(e.phi[i][0], d0) + mul(e.phi[i][1], d1) + mul(e.phi[i][2], d2) + mul(e.gamma_u[i], u_q16);
         x_[i] = narrow(acc, e.shift[i]);

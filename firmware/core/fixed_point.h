@@ -13,17 +13,34 @@
 
 #include <stdint.h>
 
+// Forced inline: at -Os GCC would call these with 64-bit arguments (a dozen instructions of
+// call overhead around a ten-instruction body) in the control interrupt.
+#define EDARM_FX_INLINE inline __attribute__((always_inline))
+
 namespace edarm {
 namespace fx {
 
-inline int32_t sat32(int64_t a) {
+EDARM_FX_INLINE int32_t sat32(int64_t a) {
     return a > INT32_MAX ? INT32_MAX : (a < INT32_MIN ? INT32_MIN : static_cast<int32_t>(a));
 }
-inline int64_t mul(int32_t a, int32_t b) { return static_cast<int64_t>(a) * b; }
-inline int64_t roundShift(int64_t a, uint8_t s) { return (a + (static_cast<int64_t>(1) << (s - 1))) >> s; }
+// sat32(int64(a) + b) and sat32(int64(a) - b) in 32-bit arithmetic (overflow from the signs).
+EDARM_FX_INLINE int32_t addSat(int32_t a, int32_t b) {
+    const uint32_t r = static_cast<uint32_t>(a) + static_cast<uint32_t>(b);
+    if (static_cast<int32_t>((static_cast<uint32_t>(a) ^ r) & (static_cast<uint32_t>(b) ^ r)) < 0)
+        return a < 0 ? INT32_MIN : INT32_MAX;
+    return static_cast<int32_t>(r);
+}
+EDARM_FX_INLINE int32_t subSat(int32_t a, int32_t b) {
+    const uint32_t r = static_cast<uint32_t>(a) - static_cast<uint32_t>(b);
+    if (static_cast<int32_t>((static_cast<uint32_t>(a) ^ static_cast<uint32_t>(b)) & (static_cast<uint32_t>(a) ^ r)) < 0)
+        return a < 0 ? INT32_MIN : INT32_MAX;
+    return static_cast<int32_t>(r);
+}
+EDARM_FX_INLINE int64_t mul(int32_t a, int32_t b) { return static_cast<int64_t>(a) * b; }
+EDARM_FX_INLINE int64_t roundShift(int64_t a, uint8_t s) { return (a + (static_cast<int64_t>(1) << (s - 1))) >> s; }
 // roundShift + sat32 for 1 <= s <= 31 (every shift the generator emits), on the two 32-bit
 // halves: the rounding add, a 3-instruction funnel shift and a fit check, no 64-bit shifter.
-inline int32_t narrow(int64_t acc, uint8_t s) {
+EDARM_FX_INLINE int32_t narrow(int64_t acc, uint8_t s) {
     acc += static_cast<int32_t>(1u << (s - 1));
     const uint32_t lo = static_cast<uint32_t>(acc);
     const int32_t hi = static_cast<int32_t>(acc >> 32);
@@ -32,7 +49,7 @@ inline int32_t narrow(int64_t acc, uint8_t s) {
     return res;
 }
 // roundShift(a, 8) of an int32 without the overflow of a + 128.
-inline int32_t roundShift8(int32_t a) { return (a >> 8) + ((a >> 7) & 1); }
+EDARM_FX_INLINE int32_t roundShift8(int32_t a) { return (a >> 8) + ((a >> 7) & 1); }
 // float -> Qq (round half away from zero, saturated). Soft float on the M3: for the edges of
 // the fixed-point path (commands, the board's float references), not for its arithmetic.
 inline int32_t fromFloat(float v, uint8_t q) {
@@ -42,9 +59,9 @@ inline int32_t fromFloat(float v, uint8_t q) {
     return static_cast<int32_t>(scaled >= 0.0f ? scaled + 0.5f : scaled - 0.5f);
 }
 inline float toFloat(int32_t v, uint8_t q) { return static_cast<float>(v) * (1.0f / static_cast<float>(1ul << q)); }
-inline int32_t clamp(int32_t a, int32_t lo, int32_t hi) { return a > hi ? hi : (a < lo ? lo : a); }
-inline int32_t abs32(int32_t a) { return a < 0 ? (a == INT32_MIN ? INT32_MAX : -a) : a; }
-inline int64_t abs64(int64_t a) { return a < 0 ? -a : a; }   // |a| < 2^63 wherever it is used
+EDARM_FX_INLINE int32_t clamp(int32_t a, int32_t lo, int32_t hi) { return a > hi ? hi : (a < lo ? lo : a); }
+EDARM_FX_INLINE int32_t abs32(int32_t a) { return a < 0 ? (a == INT32_MIN ? INT32_MAX : -a) : a; }
+EDARM_FX_INLINE int64_t abs64(int64_t a) { return a < 0 ? -a : a; }   // |a| < 2^63 wherever it is used
 
 // floor(sqrt(x)) of a uint32 >= 2^30: three Newton steps (hardware UDIV) from a chord below
 // the root, then an exact correction.

@@ -27,6 +27,7 @@ public:
     float finalPosition() const { return final_; }
     bool finished(float t) const { return t >= duration_; }
     uint8_t segmentCount() const { return count_; }
+    float segmentStart(uint8_t i) const { return seg_[i].t0; }   // s after planning
 
 private:
     struct Segment {

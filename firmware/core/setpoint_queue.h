@@ -1,13 +1,16 @@
 // Timed setpoint queue for streamed trajectories: each entry moves the joints in its mask
 // linearly from their previous queued target to the new one in duration_ticks control
 // ticks. Bounded (depth from the generated header); the board checks every entry before
-// it is pushed (homed, soft limits, speed), so the player only interpolates.
+// it is pushed (homed, soft limits, speed), so the player only interpolates. push() (main
+// loop) works out each joint's step per tick once; step() (the control interrupt) is integer:
+// reference = start + step * elapsed, the target exactly on the last tick.
 #ifndef EDARM_SETPOINT_QUEUE_H
 #define EDARM_SETPOINT_QUEUE_H
 
 #include <stdint.h>
 
 #include "board_control.h"
+#include "fixed_point.h"
 
 namespace edarm {
 
@@ -15,6 +18,7 @@ struct TimedSetpoint {
     uint8_t mask;
     uint16_t duration_ticks;   // >= 1
     int32_t target[kMaxJoints];
+    int32_t step_q24[kMaxJoints];   // set by SetpointPlayer::push: counts per tick, Q24
 };
 
 template <uint16_t Depth>
@@ -52,7 +56,7 @@ class SetpointPlayer {
 public:
     SetpointPlayer() : active_(false), elapsed_(0), streaming_mask_(0), applied_(0) {
         for (uint8_t j = 0; j < kMaxJoints; ++j) {
-            start_[j] = 0.0f;
+            start_q8_[j] = 0;
             tail_[j] = 0.0f;
             tail_speed_[j] = 0.0f;
         }
@@ -74,12 +78,19 @@ public:
     // `from` holds every joint's current reference; used for joints new to the stream.
     // `seconds`: the entry's duration, for the speed the board's acceleration check compares
     // the next entry with (0 = unknown: counted as a stop).
-    bool push(const TimedSetpoint &s, const float from[kMaxJoints], float seconds = 0.0f) {
+    // A joint's segment starts where its previous one ended (or, new to the stream, at its
+    // reference now: the board refuses motion commands for a streaming joint, and a holding one
+    // keeps its reference, so that is where it still is when the segment starts).
+    bool push(const TimedSetpoint &setpoint, const float from[kMaxJoints], float seconds = 0.0f) {
         if (queue_.freeSlots() == 0) return false;
+        TimedSetpoint s = setpoint;
         for (uint8_t j = 0; j < kMaxJoints; ++j) {
             const uint8_t bit = static_cast<uint8_t>(1u << j);
+            s.step_q24[j] = 0;
             if (!(s.mask & bit)) continue;
             if (!(streaming_mask_ & bit)) tail_[j] = from[j];
+            const float per_tick = (static_cast<float>(s.target[j]) - tail_[j]) / static_cast<float>(s.duration_ticks);
+            s.step_q24[j] = fx::fromFloat(per_tick, 24);
         }
         queue_.push(s);
         for (uint8_t j = 0; j < kMaxJoints; ++j)
@@ -92,35 +103,35 @@ public:
         return true;
     }
 
-    // Advance one tick. refs/vels: joints in the running entry's mask are overwritten.
-    // Returns the mask of joints the queue drives this tick (0 when idle).
-    uint8_t step(float refs[kMaxJoints], float vels[kMaxJoints], float sample_period_s) {
+    // Advance one tick (integer). refs (Q8 counts), vels (Q8 counts/s): joints in the running
+    // entry's mask are overwritten. rate = ticks per second. Returns the mask of joints the
+    // queue drives this tick (0 when idle).
+    uint8_t step(int32_t refs_q8[kMaxJoints], int32_t vels_q8[kMaxJoints], int32_t rate) {
         if (!active_) {
             if (!queue_.pop(current_)) {
                 streaming_mask_ = 0;
                 return 0;
             }
-            for (uint8_t j = 0; j < kMaxJoints; ++j) start_[j] = refs[j];
+            for (uint8_t j = 0; j < kMaxJoints; ++j) start_q8_[j] = refs_q8[j];
             elapsed_ = 0;
             active_ = true;
             ++applied_;
         }
         ++elapsed_;
-        const float frac = static_cast<float>(elapsed_) / static_cast<float>(current_.duration_ticks);
-        const float seconds = static_cast<float>(current_.duration_ticks) * sample_period_s;
+        const bool last = elapsed_ >= current_.duration_ticks;
         for (uint8_t j = 0; j < kMaxJoints; ++j) {
             if (!(current_.mask & (1u << j))) continue;
-            const float goal = static_cast<float>(current_.target[j]);
-            refs[j] = elapsed_ >= current_.duration_ticks ? goal : start_[j] + (goal - start_[j]) * frac;
-            vels[j] = (goal - start_[j]) / seconds;
+            const int32_t step = current_.step_q24[j];
+            refs_q8[j] = last ? (current_.target[j] << 8) : start_q8_[j] + fx::narrow(fx::mul(step, elapsed_), 16);
+            vels_q8[j] = fx::narrow(fx::mul(step, rate), 16);
         }
         const uint8_t driven = current_.mask;
-        if (elapsed_ >= current_.duration_ticks) {
+        if (last) {
             active_ = false;
             if (queue_.size() == 0) {
                 streaming_mask_ = 0;
                 for (uint8_t j = 0; j < kMaxJoints; ++j)
-                    if (driven & (1u << j)) vels[j] = 0.0f;
+                    if (driven & (1u << j)) vels_q8[j] = 0;
             }
         }
         return driven;
@@ -142,7 +153,7 @@ private:
     uint16_t elapsed_;
     uint8_t streaming_mask_;
     uint32_t applied_;
-    float start_[kMaxJoints];
+    int32_t start_q8_[kMaxJoints];
     float tail_[kMaxJoints];
     float tail_speed_[kMaxJoints];
     float tail_seconds_;

@@ -165,6 +165,13 @@ void DueHal::begin() {
     startCycleCounter();
 }
 
+namespace {
+// The shunt scale for the control interrupt's integer current: mA = count * this / 1000
+// (computed once at start-up; the tick only multiplies and divides integers).
+const uint32_t kAdcMicroampsPerCount =
+    static_cast<uint32_t>(pins::kAdcReferenceV / pins::kAdcFullScale / gains::kShuntOhms * 1.0e6f + 0.5f);
+}  // namespace
+
 void DueHal::read(BoardInputs &in, bool host_connected) {
     for (uint8_t j = 0; j < pins::kJoints; ++j) {
         const pins::EncoderPins &e = pins::kEncoder[j];
@@ -180,7 +187,7 @@ void DueHal::read(BoardInputs &in, bool host_connected) {
             in.encoder_illegal[j] = (tc->TC_QISR & TC_QISR_QERR) ? 1 : 0;
         }
         const uint32_t raw = ADC->ADC_CDR[g_APinDescription[pins::kShuntPin[j]].ulADCChannelNumber] & 0xFFFu;
-        in.current_a[j] = static_cast<float>(raw) * (pins::kAdcReferenceV / pins::kAdcFullScale) / gains::kShuntOhms;
+        in.current_ma[j] = static_cast<int32_t>((raw * kAdcMicroampsPerCount + 500u) / 1000u);   // integer: no float in the tick
         const bool level = fastRead(pins::kLimitSwitch[j]);
         in.limit_switch[j] = pins::kLimitClosedIsLow ? !level : level;
     }
@@ -191,7 +198,7 @@ void DueHal::read(BoardInputs &in, bool host_connected) {
 void DueHal::writeBridge(uint8_t j, const BridgeCommand &cmd) {
     const pins::BridgePins &p = pins::kBridge[j];
     const L298Pins levels = l298Pins(cmd);
-    uint32_t duty = static_cast<uint32_t>(levels.enable_duty * static_cast<float>(pwm_period_) + 0.5f);
+    uint32_t duty = (levels.enable_duty_q16 * pwm_period_ + (kDutyFullQ16 >> 1)) >> 16;   // Q16 -> PWM counts
     if (duty > pwm_period_) duty = pwm_period_;
     PwmCh_num &ch = PWM->PWM_CH_NUM[p.pwm_channel];
     const uint32_t en_bit = 1u << p.pwm_channel;

@@ -73,7 +73,7 @@ void edarm_sil_tick(edarm_sil *sil, const edarm_sensors *in, edarm_actuators *ou
     for (int j = 0; j < EDARM_SIL_MAX_JOINTS; ++j) {
         bi.encoder_count[j] = in->encoder_count[j];
         bi.encoder_illegal[j] = in->encoder_illegal[j];
-        bi.current_a[j] = in->current_a[j];
+        bi.current_ma[j] = edarm::milliamps(in->current_a[j]);   // the board's integer input
         bi.limit_switch[j] = in->limit_switch[j] != 0;
     }
     bi.estop_input = in->estop_input != 0;

@@ -22,14 +22,14 @@ volatile uint32_t g_reg_pins;            // bit j = limit switch j level, bit 7 
 volatile uint32_t g_reg_pwm_duty[edarm::kMaxJoints];
 volatile uint32_t g_reg_dir_pins;
 const uint32_t kPwmPeriod = 4200;        // 84 MHz / 20 kHz
-const float kAdcAmpsPerCount = 3.3f / 4096.0f / edarm::gains::kShuntOhms;
+const uint32_t kAdcMicroampsPerCount = 1612;   // 3.3 V / 4095 / shunt, as edarm_pins.h
 uint8_t g_in1[edarm::kMaxJoints], g_in2[edarm::kMaxJoints];
 
 void halRead(edarm::BoardInputs &in) {
     for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) {
         in.encoder_count[j] = g_reg_encoder[j];
         in.encoder_illegal[j] = 0;
-        in.current_a[j] = static_cast<float>(g_reg_adc[j] & 0xFFFu) * kAdcAmpsPerCount;
+        in.current_ma[j] = static_cast<int32_t>(((g_reg_adc[j] & 0xFFFu) * kAdcMicroampsPerCount + 500u) / 1000u);
         in.limit_switch[j] = (g_reg_pins >> j) & 1u;
     }
     in.estop_input = (g_reg_pins >> 7) & 1u;
@@ -39,10 +39,10 @@ void halRead(edarm::BoardInputs &in) {
 void halWrite(const edarm::BoardOutputs &out) {
     for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) {
         const edarm::BridgeCommand &c = out.bridge[j];
-        const float d = c.duty();
-        const uint8_t in1 = c.mode() == edarm::BridgeMode::Brake || (c.mode() == edarm::BridgeMode::Drive && d >= 0.0f);
-        const uint8_t in2 = c.mode() == edarm::BridgeMode::Brake || (c.mode() == edarm::BridgeMode::Drive && d < 0.0f);
-        uint32_t duty = static_cast<uint32_t>((d < 0.0f ? -d : d) * static_cast<float>(kPwmPeriod) + 0.5f);
+        const int32_t d = c.dutyQ16();
+        const uint8_t in1 = c.mode() == edarm::BridgeMode::Brake || (c.mode() == edarm::BridgeMode::Drive && d >= 0);
+        const uint8_t in2 = c.mode() == edarm::BridgeMode::Brake || (c.mode() == edarm::BridgeMode::Drive && d < 0);
+        uint32_t duty = (static_cast<uint32_t>(d < 0 ? -d : d) * kPwmPeriod + 32768u) >> 16;
         if (duty > kPwmPeriod) duty = kPwmPeriod;
         if (in1 != g_in1[j] || in2 != g_in2[j]) {
             g_reg_pwm_duty[j] = 0;

@@ -9,7 +9,7 @@
 namespace {
 alignas(edarm::Board) unsigned char g_board_storage[sizeof(edarm::Board)];
 volatile int32_t g_encoder[edarm::kMaxJoints];
-volatile float g_current[edarm::kMaxJoints];
+volatile int32_t g_current[edarm::kMaxJoints];   // mA
 volatile uint8_t g_switches;
 volatile float g_duty_sink;
 }
@@ -22,7 +22,7 @@ extern "C" void edarm_reset(void) {
         for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) {
             in.encoder_count[j] = g_encoder[j];
             in.encoder_illegal[j] = 0;
-            in.current_a[j] = g_current[j];
+            in.current_ma[j] = g_current[j];
             in.limit_switch[j] = (g_switches >> j) & 1u;
         }
         in.estop_input = false;

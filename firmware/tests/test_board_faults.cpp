@@ -147,26 +147,26 @@ TEST(overcurrent_sustained_and_peak) {
     Rig r;
     r.step(5);
     const gains::SupervisorLimits &lim = gains::kJoints[kBase].supervisor;
-    r.in.current_a[kBase] = (lim.overcurrent_a + lim.peak_current_a) * 0.5f;
+    r.in.current_ma[kBase] = milliamps((lim.overcurrent_a + lim.peak_current_a) * 0.5f);
     const int n = ticksToFault(r, kBase, kFaultOvercurrent, BridgeMode::Coast, 1000);
     CHECK_EQ(n, lim.overcurrent_ms);              // bound: overcurrent_ms (1 kHz ticks)
     Rig p;
     p.step(5);
-    p.in.current_a[1] = lim.peak_current_a + 0.1f;
+    p.in.current_ma[1] = milliamps(lim.peak_current_a + 0.1f);
     CHECK_EQ(ticksToFault(p, 1, kFaultOvercurrent, BridgeMode::Coast, 10), lim.peak_ms);   // peak: peak_ms
     // A reversal spike above the peak that lasts less than peak_ms is not a fault.
     Rig s;
     s.step(5);
-    s.in.current_a[1] = lim.peak_current_a + 0.5f;
+    s.in.current_ma[1] = milliamps(lim.peak_current_a + 0.5f);
     s.step(lim.peak_ms - 1);
-    s.in.current_a[1] = 0.0f;
+    s.in.current_ma[1] = milliamps(0.0f);
     s.step(20);
     CHECK_EQ(s.joint(1).faults, 0);
     // A current spike shorter than overcurrent_ms is not a fault.
     Rig q;
-    q.in.current_a[kBase] = lim.overcurrent_a + 0.1f;
+    q.in.current_ma[kBase] = milliamps(lim.overcurrent_a + 0.1f);
     q.step(lim.overcurrent_ms - 1);
-    q.in.current_a[kBase] = 0.0f;
+    q.in.current_ma[kBase] = milliamps(0.0f);
     q.step(200);
     CHECK_EQ(q.joint(kBase).faults, 0);
 }
@@ -184,11 +184,11 @@ TEST(current_limiter_scales_the_drive_and_recovers) {
     r.step(2);
     const float full = r.joint(kBase).drive;
     CHECK(full > 0.9f);
-    r.in.current_a[kBase] = 2.0f * lim.current_limit_a;   // twice the limit: halve the drive
+    r.in.current_ma[kBase] = milliamps(2.0f * lim.current_limit_a);   // twice the limit: halve the drive
     r.step();
     CHECK(r.joint(kBase).drive < 0.55f * full);
     CHECK(r.joint(kBase).flags & kFlagCurrentLimited);
-    r.in.current_a[kBase] = 0.5f * lim.current_limit_a;
+    r.in.current_ma[kBase] = milliamps(0.5f * lim.current_limit_a);
     r.step(60);                                            // 0.02 per tick: back to full in 50 ms
     CHECK(r.joint(kBase).drive > 0.9f);
     CHECK(!(r.joint(kBase).flags & kFlagCurrentLimited));

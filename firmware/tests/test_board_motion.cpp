@@ -80,7 +80,8 @@ TEST(profiled_move_reaches_the_target_within_limits) {
     }, 10000);
     const float expected = 3000.0f / m.max_speed_cps + m.max_speed_cps / m.max_accel_cps2;
     CHECK_NEAR(ticks * gains::kSamplePeriodS, expected, 0.003);
-    CHECK(max_speed <= m.max_speed_cps * 1.001f);
+    // The reference is Q8 (1/256 count): a per-tick difference carries up to one LSB of it.
+    CHECK(max_speed <= m.max_speed_cps * 1.001f + 1.0f / 256.0f / gains::kSamplePeriodS);
     CHECK_EQ(r.joint(0).target, start + 3000);
     r.step(1500);
     CHECK_NEAR(r.joint(0).position, start + 3000, 2.0);

@@ -27,9 +27,14 @@ EVENTS = {"none": 0, "adrc": 1, "pd": 2, "off": 3, "reset": 4}
 JOINT_SLOTS = 2
 
 
+class QPredict(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_int32) for n in ("a01", "a02", "g0", "a12", "g1")] + [("s0", ctypes.c_uint8),
+                                                                                   ("s1", ctypes.c_uint8)]
+
+
 class QEso(ctypes.Structure):
     _fields_ = [("phi", (ctypes.c_int32 * 3) * 3), ("gamma_u", ctypes.c_int32 * 3), ("lc", ctypes.c_int32 * 3),
-                ("shift", ctypes.c_uint8 * 3), ("lc_shift", ctypes.c_uint8 * 3)]
+                ("shift", ctypes.c_uint8 * 3), ("lc_shift", ctypes.c_uint8 * 3), ("predict", QPredict)]
 
 
 class QAdrc(ctypes.Structure):
@@ -73,6 +78,8 @@ def to_struct(g: fp.QGains) -> QJointGains:
             a.eso.phi[i][j] = g.phi[i][j]
         a.eso.gamma_u[i], a.eso.lc[i] = g.gamma_u[i], g.lc[i]
         a.eso.shift[i], a.eso.lc_shift[i] = g.shift[i], g.lc_shift[i]
+    p = a.eso.predict
+    p.a01, p.a02, p.g0, p.a12, p.g1, p.s0, p.s1 = g.predict
     s.pd.kp, s.pd.kd = g.pd_kp, g.pd_kd
     return s
 

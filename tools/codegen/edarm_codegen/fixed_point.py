@@ -22,7 +22,7 @@ must stay within +-MAX_POSITION counts so that r and y fit Q8 in an int32; the d
 
 Per tick, ADRC (the float law of reference.py, in these formats):
   dy = clamp(y - y_base), innov = sat32(dy*2^16 - x0)
-  z_i = sat32(x_i + roundShift(lc_i*innov, lc_shift_i))     (ZOH-current; Tustin: z = x)
+  z_i = sat32(x_i + narrow(lc_i*innov, lc_shift_i))     (ZOH-current; Tustin: z = x)
   ep = sat32(r - y_base*2^8 - roundShift(z0, 8))            Q8
   ev = sat32(r_dot - z1)  Q8,   ea = sat32(r_ddot - z2)  Q4
   law = narrow(kp_u*ep + kd_u*ev + inv_b0_u*ea, law_shift), narrow = sat32(roundShift())
@@ -43,8 +43,12 @@ Per tick, ADRC (the float law of reference.py, in these formats):
        |u_last - load| < HOLD_AGREEMENT with load = narrow(-inv_b0_u*z2, law_shift):
        r_hold = r, u_hold = clamp(sat32(load - motion_sign*hold_friction)); u = u_hold while
        holding, else clamp(law, +-drive_limit)
-  commit: d0 = sat32(x0 - dy*2^16); y_base = y;
-          x_i' = sat32(roundShift(phi_i0*d0 + phi_i1*x1 + phi_i2*x2 + gamma_u_i*u, shift_i))
+  commit, ZOH-current (predictor form: phi = A - A*L*e1', A the integrator chain, checked by
+          quantize): w0 = sat32(z0 - dy*2^16); y_base = y;
+          x0' = sat32(w0 + narrow(a01*z1 + a02*z2 + g0*u, s0)); x1' = sat32(z1 + narrow(a12*z2 + g1*u, s1));
+          x2' = z2   (a01 = phi01, a02 = phi02, a12 = phi12, g = gamma_u, in the row formats)
+  commit, Tustin: d0 = sat32(x0 - dy*2^16); y_base = y;
+          x_i' = narrow(phi_i0*d0 + phi_i1*x1 + phi_i2*x2 + gamma_u_i*u, shift_i)
 fhan_q(x1, v, d) (Han's fhan times T^2, a0 = v): y = x1 + v; a = v + y if |y| < d, else
        m = d + 8|y|, j = (bits(m) - 32) >> 1 if bits(m) > 33 else 0,
        a1 = isqrt(d*(m >> 2j)) << j, a = v +- ((a1 - d) >> 1) (sign of y);
@@ -164,6 +168,7 @@ class QGains:
     shift: tuple
     lc: tuple
     lc_shift: tuple
+    predict: tuple      # ZOH-current: (a01, a02, g0, a12, g1, s0, s1); zeros for Tustin
     pd_kp: int
     pd_kd: int
 
@@ -178,6 +183,7 @@ class QGains:
         out.extend(self.shift)
         out.extend(self.lc)
         out.extend(self.lc_shift)
+        out.extend(self.predict)
         return out + [self.pd_kp, self.pd_kd]
 
 
@@ -205,6 +211,9 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
         q = [_round(v * 2.0**s) for v in row]
         phi_q.append(tuple(q[:3]))
         gu_q.append(q[3])
+    predict = (0, 0, 0, 0, 0, 1, 1)
+    if c.method == 1:
+        predict = _predictor(c, what)
     lc_q, lc_s = [], []
     for i in range(3):
         v = c.lc[i] * 2.0 ** (F[i] - X_Q[0])
@@ -240,7 +249,31 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
                   td_done_velocity=_round(SHAPING_DONE_CPS * c.sample_period_s * 2.0**TD_Q), rate=rate,
                   rate2=rate * rate, inv_rate=_round(2.0**40 / rate),
                   phi=tuple(phi_q), gamma_u=tuple(gu_q), shift=tuple(shifts), lc=tuple(lc_q), lc_shift=tuple(lc_s),
+                  predict=predict,
                   pd_kp=pd_kp, pd_kd=pd_kd)
+
+
+def _predictor(c: ControllerCoefficients, what: str) -> tuple:
+    """The ZOH-current observer's update as x' = A*z + B*u (z = x + L*innov, this tick's
+    estimate): its phi must be A - A*L*e1' with A = [[1, a01, a02], [0, 1, a12], [0, 0, 1]] and
+    gamma_u[2] = 0, which is how the design builds it (A*L = gamma_y)."""
+    phi, gy, gu = c.phi, c.gamma_y, c.gamma_u
+
+    def close(a, b):
+        return abs(a - b) <= 1e-6 * max(1.0, abs(a), abs(b))
+
+    ok = (close(phi[1][1], 1.0) and close(phi[2][2], 1.0) and close(phi[2][1], 0.0) and close(gu[2], 0.0)
+          and close(phi[1][0], -gy[1]) and close(phi[2][0], -gy[2]) and close(phi[0][0], 1.0 - gy[0]))
+    if not ok:
+        raise QuantizationError(f"{what}: ZOH-current observer is not in predictor form (phi != A - A*L*e1')")
+    F = X_Q
+    row0 = [phi[0][1] * 2.0 ** (F[0] - F[1]), phi[0][2] * 2.0 ** (F[0] - F[2]), gu[0] * 2.0 ** (F[0] - U_Q)]
+    s0 = _shift_for_row(row0, f"{what}: observer predictor row 0")
+    row1 = [phi[1][2] * 2.0 ** (F[1] - F[2]), gu[1] * 2.0 ** (F[1] - U_Q)]
+    s1 = _shift_for_row(row1, f"{what}: observer predictor row 1")
+    q0 = [_round(v * 2.0**s0) for v in row0]
+    q1 = [_round(v * 2.0**s1) for v in row1]
+    return (q0[0], q0[1], q0[2], q1[0], q1[1], s0, s1)
 
 
 def fixed_point_problem(joint, d) -> tuple[str, str] | None:
@@ -452,10 +485,17 @@ class QController:
         g, x = self.g, self.x
         y = clamp_position(y)
         dy = max(-MAX_DY, min(MAX_DY, y - self.y_base))
-        d = (sat32(x[0] - (dy << X_Q[0])), x[1], x[2])
         self.y_base = y
-        self.x = [sat32(round_shift(g.phi[i][0] * d[0] + g.phi[i][1] * d[1] + g.phi[i][2] * d[2]
-                                    + g.gamma_u[i] * u, g.shift[i])) for i in range(3)]
+        if g.method == 1:
+            a01, a02, g0, a12, g1, s0, s1 = g.predict
+            z = self.z
+            w0 = sat32(z[0] - (dy << X_Q[0]))
+            self.x = [sat32(w0 + narrow(a01 * z[1] + a02 * z[2] + g0 * u, s0)),
+                      sat32(z[1] + narrow(a12 * z[2] + g1 * u, s1)), z[2]]
+            return
+        d = (sat32(x[0] - (dy << X_Q[0])), x[1], x[2])
+        self.x = [narrow(g.phi[i][0] * d[0] + g.phi[i][1] * d[1] + g.phi[i][2] * d[2] + g.gamma_u[i] * u, g.shift[i])
+                  for i in range(3)]
 
     def estimate(self) -> tuple[float, float, float]:
         """z in float units (counts, counts/s, counts/s^2), absolute position."""
@@ -479,7 +519,8 @@ def render_q_section(designs) -> str:
             f"    // [{d.name}] law shift {q.law_shift}, observer row shifts {q.shift}\n"
             f"    {{ {{ {q.kp_u}, {q.kd_u}, {q.inv_b0_u}, {q.b0}, {q.drive_limit}, {q.hold_band}, {q.hold_release}, "
             f"{q.hold_friction}, {q.td_d}, {q.td_done_velocity}, {q.rate}, {q.rate2}, {q.inv_rate}, "
-            f"{q.hold_settle_ticks}, {q.law_shift}, {q.method},\n      {{ {phi}, {vec(q.gamma_u)}, {vec(q.lc)}, {vec(q.shift)}, {vec(q.lc_shift)} }} }},\n"
+            f"{q.hold_settle_ticks}, {q.law_shift}, {q.method},\n      {{ {phi}, {vec(q.gamma_u)}, {vec(q.lc)}, {vec(q.shift)}, {vec(q.lc_shift)},\n"
+            f"        {{ {', '.join(str(v) for v in q.predict)} }} }} }},\n"
             f"      {{ {q.pd_kp}, {q.pd_kd} }} }}")
     body = ",\n".join(blocks)
     return f"""\
@@ -494,7 +535,10 @@ static const int32_t kQMaxDy = {MAX_DY};   // counts per tick the observer accep
 static const int32_t kQMaxPosition = {MAX_POSITION};   // |count| the formats hold (ADRC clamps beyond)
 static const int32_t kQTdDonePosition = {TD_DONE_POSITION};   // tracking differentiator done within (Q32 counts)
 static const int32_t kQHoldAgreement = {HOLD_AGREEMENT};   // hold latch: |u_last + z3/b0| below (Q16)
-struct QEso {{ int32_t phi[3][3]; int32_t gamma_u[3]; int32_t lc[3]; uint8_t shift[3]; uint8_t lc_shift[3]; }};
+// ZOH-current observer update in predictor form x' = A*z + B*u (fixed_point.py):
+struct QPredict {{ int32_t a01, a02, g0, a12, g1; uint8_t s0, s1; }};
+struct QEso {{ int32_t phi[3][3]; int32_t gamma_u[3]; int32_t lc[3]; uint8_t shift[3]; uint8_t lc_shift[3];
+              QPredict predict; }};
 struct QAdrc {{ int32_t kp_u, kd_u, inv_b0_u, b0, drive_limit, hold_band, hold_release;   // hold bands in Q8
                int32_t hold_friction;                 // Q16
                int32_t td_d, td_done_velocity;        // td_accel*T^2, 50 counts/s*T: Q32 counts (per tick)
