@@ -429,28 +429,19 @@ class Emulator:
         host uses, before any host connects: a board "homed at power-up" for one-shot CLI
         commands (each `edarm` process opens a new in-process board). Raises SimError when
         homing does not finish."""
-        import edarm_protocol as proto
+        from .client import InProcessHost   # (client imports this module)
 
         self.host_open()
         try:
-            self.host_write(proto.encode_frame(1, "hello"))
-            self.host_write(proto.encode_frame(2, "home"))
-            seq, deadline = 3, self.clock() + timeout_s
-            while self.clock() < deadline:
-                self.advance(0.5)
-                self.host_read()                      # drop hello / acks / events
-                self.host_write(proto.encode_frame(seq, "status"))
-                seq += 1
-                line = self.read_until(b"\n", timeout_s=1.0)
-                msg = proto.parse_line(line) if line else None
-                if isinstance(msg, proto.Ok) and msg.joints:
-                    st = msg.status()
-                    if any(j.faults for j in st.joints):
-                        raise SimError("homing at start failed: " + ", ".join(
-                            f"{j.name} {'/'.join(j.fault_names)}" for j in st.joints if j.faults))
-                    if all(j.homed and not j.moving for j in st.joints):
-                        return
-            raise SimError(f"homing at start did not finish within {timeout_s:g} s")
+            host = InProcessHost(self)
+            try:
+                host.request("hello")
+                host.home(timeout_s=timeout_s)   # waits on `event home` lines, not a status poll
+            except SimError as exc:
+                text = str(exc)
+                if text.startswith("homing did not finish"):
+                    raise SimError(f"homing at start did not finish within {timeout_s:g} s ({text})") from None
+                raise SimError(f"homing at start failed: {text}") from None
         finally:
             self.host_read()
             self.host_close()

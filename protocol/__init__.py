@@ -346,24 +346,40 @@ def decode_compact(lines, names=()) -> dict:
     "faults", "flags", "controller", "homing"} (drive and current scaled to -1..1 and A;
     controller / homing as enum indices into CONTROLLERS / HOMING_STATES)."""
     import numpy as np
-    payloads = []
-    for line in lines:
-        if isinstance(line, CompactTelemetry):
-            payloads.append(line.payload)
-            continue
-        body = bytes(line).rstrip(b"\r\n")
-        star = len(body) - 1 - CRC_DIGITS
-        if not body.startswith(b"T ") or star < 2 or body[star:star + 1] != b"*":
-            raise ValueError(f"not a compact telemetry line: {body[:40]!r}")
-        if b"%08X" % crc32(body[:star]) != body[star + 1:]:
-            raise ValueError(f"compact telemetry line with a bad CRC: {body[:40]!r}")
-        payloads.append(body[2:star])
+    lines = list(lines)
+    if lines and not isinstance(lines[0], CompactTelemetry) and all(type(x) is bytes for x in lines):
+        # raw lines: one pass of C-level operations per line (CRC, compare, slice)
+        lines = [x.rstrip(b"\r\n") for x in lines] if any(x.endswith((b"\n", b"\r")) for x in lines) else lines
+        crc = zlib.crc32
+        bad = [x for x in lines if x[:2] != b"T " or x[-9:-8] != b"*" or b"%08X" % crc(x[:-9]) != x[-8:]]
+        if bad:
+            x = bad[0]
+            if x[:2] != b"T " or x[-9:-8] != b"*":
+                raise ValueError(f"not a compact telemetry line: {x[:40]!r}")
+            raise ValueError(f"compact telemetry line with a bad CRC: {x[:40]!r}")
+        payloads = [x[2:-9] for x in lines]
+    else:
+        payloads = []
+        for line in lines:
+            if isinstance(line, CompactTelemetry):
+                payloads.append(line.payload)
+                continue
+            body = bytes(line).rstrip(b"\r\n")
+            star = len(body) - 1 - CRC_DIGITS
+            if not body.startswith(b"T ") or star < 2 or body[star:star + 1] != b"*":
+                raise ValueError(f"not a compact telemetry line: {body[:40]!r}")
+            if b"%08X" % crc32(body[:star]) != body[star + 1:]:
+                raise ValueError(f"compact telemetry line with a bad CRC: {body[:40]!r}")
+            payloads.append(body[2:star])
     if not payloads:
         return {"tick": np.zeros(0, dtype=np.int64)}
     size = len(payloads[0])
     if any(len(p) != size for p in payloads):
         raise ValueError("compact telemetry lines of different lengths (the joint count changed?)")
-    blob = b"".join(binascii.a2b_base64(p) for p in payloads)
+    if size % 4 == 0 and not payloads[0].endswith(b"="):
+        blob = binascii.a2b_base64(b"".join(payloads))    # no padding inside: one call for all
+    else:
+        blob = b"".join(binascii.a2b_base64(p) for p in payloads)
     per = len(blob) // len(payloads)
     n = (per - COMPACT_HEADER_BYTES) // COMPACT_JOINT_BYTES
     if per != COMPACT_HEADER_BYTES + n * COMPACT_JOINT_BYTES or n < 0:

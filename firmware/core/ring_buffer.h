@@ -6,6 +6,7 @@
 
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 #include <atomic>
 
 namespace edarm {
@@ -30,16 +31,23 @@ public:
         head_.store(next, std::memory_order_release);
         return true;
     }
-    // All or nothing: returns false (writes nothing) when the bytes do not fit.
+    // All or nothing: returns false (writes nothing) when the bytes do not fit. Bulk: at
+    // most two copies and one release store of head_ (a line, not a barrier per byte).
     bool pushAll(const uint8_t *data, size_t len) {
         if (len > space()) return false;
-        for (size_t i = 0; i < len; ++i) push(data[i]);
+        pushSome(data, len);
         return true;
     }
     // As many as fit; returns the count written.
     size_t pushSome(const uint8_t *data, size_t len) {
-        size_t n = 0;
-        while (n < len && push(data[n])) ++n;
+        const uint16_t h = head_.load(std::memory_order_relaxed);
+        const uint16_t t = tail_.load(std::memory_order_acquire);
+        const size_t room = (N - 1) - static_cast<uint16_t>((h - t) & (N - 1));
+        const size_t n = len < room ? len : room;
+        const size_t first = n < static_cast<size_t>(N - h) ? n : static_cast<size_t>(N - h);
+        if (first) memcpy(buf_ + h, data, first);
+        if (n > first) memcpy(buf_, data + first, n - first);
+        head_.store(static_cast<uint16_t>((h + n) & (N - 1)), std::memory_order_release);
         return n;
     }
 
@@ -57,8 +65,14 @@ public:
         return true;
     }
     size_t popSome(uint8_t *out, size_t cap) {
-        size_t n = 0;
-        while (n < cap && pop(out[n])) ++n;
+        const uint16_t t = tail_.load(std::memory_order_relaxed);
+        const uint16_t h = head_.load(std::memory_order_acquire);
+        const size_t avail = static_cast<uint16_t>((h - t) & (N - 1));
+        const size_t n = cap < avail ? cap : avail;
+        const size_t first = n < static_cast<size_t>(N - t) ? n : static_cast<size_t>(N - t);
+        if (first) memcpy(out, buf_ + t, first);
+        if (n > first) memcpy(out + first, buf_, n - first);
+        tail_.store(static_cast<uint16_t>((t + n) & (N - 1)), std::memory_order_release);
         return n;
     }
     // Consumer drops everything pending (e.g. the Due while no host has the port open).

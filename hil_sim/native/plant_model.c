@@ -352,12 +352,17 @@ static void step(plant *pl, double h, double *isum) {
     const plant_params *p = &pl->p;
     int n = p->njoints, j, k, it, pass;
     double M[PJ][PJ], bias[PJ], grav[PJ], F[PJ], Fc[PJ], Fs[PJ], acc[PJ], Tm[PJ], Fx[PJ], Jm[PJ];
-    double accm[PJ];
-    int stuck[PJ], dir[PJ], engaged[PJ], side[PJ];
+    double accm[PJ], alone_acc[PJ];
+    int stuck[PJ], dir[PJ], engaged[PJ], side[PJ], coupled[PJ];
     double vbus = pl->in.supply_v - p->bridge_drop_v;
     if (vbus < 0.0) vbus = 0.0;
     if (pl->payload_cached != pl->in.payload_kg) update_arm_constants(pl);
     arm_terms(pl, M, bias, grav);
+    for (j = 0; j < n; ++j) {
+        coupled[j] = 0;
+        for (k = 0; k < n; ++k)
+            if (k != j && (M[j][k] != 0.0 || M[k][j] != 0.0)) coupled[j] = 1;
+    }
     for (j = 0; j < n; ++j) {
         const plant_joint_params *jp = &p->joint[j];
         const plant_joint_faults *f = &pl->in.joint[j];
@@ -415,33 +420,66 @@ static void step(plant *pl, double h, double *isum) {
             }
         }
         /* Stuck joints get zero acceleration; release any whose holding force exceeds
-         * stiction, in the direction the net force pushes, and solve again. */
+         * stiction, in the direction the net force pushes, and solve again.
+         * The mass matrix is block diagonal: the planar arm (shoulder, elbow, wrist pitch) is
+         * coupled, every other joint is alone on its row. Lone joints are solved by one
+         * division and their release needs no new solve; only the coupled block goes through
+         * elimination, and again only when one of its joints was released. Same arithmetic,
+         * in the same order, as eliminating the whole system (zeros skipped there too). */
+        int lone_released[PJ], any_lone_released = 0, solved = 0;
+        for (j = 0; j < n; ++j) lone_released[j] = 0;
         for (it = 0; it <= n; ++it) {
             double A[PJ][PJ], b[PJ];
-            int free_idx[PJ], nf = 0, released = 0, a, c;
-            for (j = 0; j < n; ++j)
-                if (!stuck[j]) free_idx[nf++] = j;
+            int free_idx[PJ], nf = 0, released = 0, a, c, ok = 1;
+            for (j = 0; j < n; ++j) {
+                if (stuck[j]) continue;
+                if (coupled[j]) {
+                    free_idx[nf++] = j;
+                } else {
+                    double d = M[j][j] - (engaged[j] ? 0.0 : Jm[j]);  /* the rotor is not attached */
+                    if (fabs(d) < 1e-300) ok = 0;
+                    else alone_acc[j] = (F[j] - bias[j] - Fc[j] * dir[j]) / d;
+                }
+            }
             for (a = 0; a < nf; ++a) {
                 j = free_idx[a];
                 b[a] = F[j] - bias[j] - Fc[j] * dir[j];
                 for (c = 0; c < nf; ++c) A[a][c] = M[j][free_idx[c]];
-                if (!engaged[j]) A[a][a] -= Jm[j];  /* the rotor is not attached */
+                if (!engaged[j]) A[a][a] -= Jm[j];
             }
             for (j = 0; j < n; ++j) acc[j] = 0.0;
-            if (nf > 0 && solve(nf, A, b) == 0)
+            solved = ok && (nf == 0 || solve(nf, A, b) == 0);
+            if (solved) {
                 for (a = 0; a < nf; ++a) acc[free_idx[a]] = b[a];
+                for (j = 0; j < n; ++j)
+                    if (!stuck[j] && !coupled[j]) acc[j] = alone_acc[j];
+            }
             for (j = 0; j < n; ++j) {
                 double net;
                 if (stuck[j] != 1) continue;
                 net = F[j] - bias[j];
-                for (k = 0; k < n; ++k) net -= M[j][k] * acc[k];
+                if (coupled[j])
+                    for (k = 0; k < n; ++k) net -= M[j][k] * acc[k];
+                else
+                    net -= M[j][j] * acc[j];
                 if (fabs(net) > Fs[j]) {
                     stuck[j] = 0;
                     dir[j] = (int)sgn(net);
-                    released = 1;
+                    if (coupled[j]) released = 1;
+                    else lone_released[j] = any_lone_released = 1;
                 }
             }
             if (!released) break;
+        }
+        if (any_lone_released && solved) {
+            /* a lone joint released above: its acceleration from its own row, with its new
+             * direction (what a new solve would give it; nobody else's row changes) */
+            for (j = 0; j < n; ++j) {
+                double d;
+                if (!lone_released[j] || stuck[j]) continue;
+                d = M[j][j] - (engaged[j] ? 0.0 : Jm[j]);
+                if (fabs(d) >= 1e-300) acc[j] = (F[j] - bias[j] - Fc[j] * dir[j]) / d;
+            }
         }
         /* contact force the joint side needs from the motor: M_joint acc + bias - external */
         for (j = 0; j < n; ++j) {

@@ -34,6 +34,8 @@ from .status import raise_faults, status_dict, telemetry_arrays  # noqa: F401  (
 STATUS_POLL_S = 0.02          # status polling while waiting for a move / homing: also keeps the
                               # board's host watchdog (host_timeout_ms, 1 s) fed, even against an
                               # emulator running 10x faster than real time
+HOMING_KEEPALIVE_S = 0.08     # homing waits on events; a status this often feeds the host watchdog
+                              # (1 s of board time, also from an emulator running 10x real time)
 SETTLE_TOLERANCE_COUNTS = 1   # a move is "there" within this many counts
 SETTLE_QUIET_S = 0.3          # ... or when the position stopped changing for this long
 STEP_PRE_S = 0.05             # telemetry recorded before a step, to find its start
@@ -139,6 +141,7 @@ class Arm:
         self.force = force
         self.warn = warn
         self._telemetry_hz = 0
+        self._compact_telemetry = None   # None: not tried yet; False: the board has only `t` lines
         self._motion_sent = False     # a motion command went out in this session
         self._check_hello(hello)
         remember_boot(link.url, hello, warn)
@@ -435,29 +438,46 @@ class Arm:
             timeout = 4 * max(self._joint(n).homing.timeout_s for n in names) + 5.0
         clock = self.clock
         start = clock()
+        # Wait on the board's `event home <joint> done|failed` and `fault` lines; a status
+        # every HOMING_KEEPALIVE_S feeds the host watchdog and catches what a reconnect may
+        # have lost (the board reports state changes once, docs/protocol.md section 8).
+        pending = set(names)
+        seen = events_at_start
+        last_status = None
         while True:
-            st = self.status_raw()
-            js = {j.name: j for j in st.joints}
-            failed = [n for n in names if js[n].homing == "failed" or js[n].faults]
-            if failed:
-                raise BoardRefused("homing failed: " + ", ".join(
-                    f"{n} ({'/'.join(js[n].fault_names) or js[n].homing})" for n in failed), code="E_FAULT")
-            if st.board_faults & 1:
-                raise BoardRefused("homing aborted: e-stop latched", code="E_ESTOP")
-            done = sum(1 for n in names if js[n].homing == "homed")
-            if progress is not None:
-                progress(done, len(names))
-            if done == len(names) and not any(js[n].moving for n in names):
-                # The park move's profile has ended; let the joints settle onto it.
-                final = self.wait_until_there({n: js[n].target for n in names}, timeout=10.0)
-                return {n: final[n] for n in names}
+            new = self.link.events_since(seen)
+            seen = self.link.event_count
+            failed = [e.args[0] for e in new if isinstance(e, proto.Event) and e.name == "home"
+                      and e.args[1:] == ("failed",) and e.args[0] in names]
+            faulted = any(isinstance(e, proto.Fault) and (e.scope in names or e.scope == "board") for e in new)
+            for e in new:
+                if isinstance(e, proto.Event) and e.name == "home" and e.args[1:] == ("done",):
+                    pending.discard(e.args[0])
+            due = last_status is None or clock() - last_status >= HOMING_KEEPALIVE_S
+            if failed or faulted or not pending or due:
+                st = self.status_raw()
+                last_status = clock()
+                js = {j.name: j for j in st.joints}
+                failed = [n for n in names if js[n].homing == "failed" or js[n].faults]
+                if failed:
+                    raise BoardRefused("homing failed: " + ", ".join(
+                        f"{n} ({'/'.join(js[n].fault_names) or js[n].homing})" for n in failed), code="E_FAULT")
+                if st.board_faults & 1:
+                    raise BoardRefused("homing aborted: e-stop latched", code="E_ESTOP")
+                pending = {n for n in pending if js[n].homing != "homed"}
+                if progress is not None:
+                    progress(len(names) - len(pending), len(names))
+                if not pending and not any(js[n].moving for n in names):
+                    # The park move's profile has ended; let the joints settle onto it.
+                    final = self.wait_until_there({n: js[n].target for n in names}, timeout=10.0)
+                    return {n: final[n] for n in names}
             if clock() - start > timeout:
                 stopped = self.stop_quietly("timeout")
                 raise LinkError("homing did not finish within %g s: %s%s" % (timeout, ", ".join(
                     f"{n} {js[n].homing}" for n in names if js[n].homing != "homed"),
                     "; stop sent" if stopped else ""))
             self._check_watchdog(events_at_start)
-            self.link.wait(STATUS_POLL_S)
+            self.link.pump()      # one read: returns when a line arrives or after one poll interval
 
     def set_controller(self, joint: str, kind: str) -> None:
         self._joint(joint)
@@ -634,6 +654,19 @@ class Arm:
     # ------------------------------------------------------------------ telemetry
 
     def _telemetry(self, hz: int) -> None:
+        """Telemetry at hz (0 = off), compact `T` lines where the board has them (they fit the
+        link at the board's maximum rate, docs/protocol.md section 7); a board without them
+        refuses the format word (E_SYNTAX / E_VALUE arg=2) and gets the readable lines."""
+        if hz and self._compact_telemetry is not False:
+            try:
+                self.link.request("telem", int(hz), "compact")
+                self._compact_telemetry = True
+                self._telemetry_hz = int(hz)
+                return
+            except BoardRefused as exc:
+                if self._compact_telemetry or getattr(exc, "code", None) not in ("E_SYNTAX", "E_VALUE"):
+                    raise
+                self._compact_telemetry = False
         self.link.request("telem", int(hz))
         self._telemetry_hz = int(hz)
 

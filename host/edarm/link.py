@@ -232,6 +232,11 @@ class Link:
         if isinstance(msg, proto.Telemetry):
             self.stats.telemetry_lines += 1
             self.telemetry.append(msg)
+        elif isinstance(msg, proto.CompactTelemetry):
+            # decoded later, in bulk (edarm.status.telemetry_arrays); the record carries no names
+            msg.names = self.hello.joints if self.hello is not None else ()
+            self.stats.telemetry_lines += 1
+            self.telemetry.append(msg)
         elif isinstance(msg, (proto.Ok, proto.Err)):
             if msg.seq is None:
                 # Unframed reply (to an unframed status), or E_CRC for a frame the board could

@@ -69,18 +69,42 @@ def status_dict(st: proto.Status, config, period_s: float, capacity: int | None 
 
 
 def telemetry_arrays(lines: list, period_s: float) -> dict:
-    if not lines:
+    """{"t", "tick", joint: {"pos", "ref", "drive", "current", "flags"}} from telemetry lines:
+    readable `t` lines (Telemetry) or compact `T` lines (CompactTelemetry, decoded all at once,
+    vectorised); a list that holds both (the format changed mid-recording) is merged by tick."""
+    compact = [m for m in lines if isinstance(m, proto.CompactTelemetry)]
+    text = [m for m in lines if not isinstance(m, proto.CompactTelemetry)]
+    parts = []
+    if compact:
+        d = proto.decode_compact(compact, compact[0].names)
+        names = [k for k, v in d.items() if isinstance(v, dict)]
+        parts.append((d["tick"], {n: {"pos": d[n]["position"].astype(float), "ref": d[n]["reference"].astype(float),
+                                      "drive": d[n]["drive"], "current": d[n]["current"], "flags": d[n]["flags"]}
+                                  for n in names}))
+    if text:
+        tick = np.array([m.tick for m in text], dtype=np.int64)
+        joints = {}
+        for idx, j in enumerate(text[0].joints):
+            joints[j.name] = {
+                "pos": np.array([m.joints[idx].position for m in text], dtype=float),
+                "ref": np.array([m.joints[idx].reference for m in text], dtype=float),
+                "drive": np.array([m.joints[idx].drive for m in text], dtype=float),
+                "current": np.array([m.joints[idx].current_a for m in text], dtype=float),
+                "flags": np.array([m.joints[idx].flags for m in text], dtype=np.int64),
+            }
+        parts.append((tick, joints))
+    if not parts:
         return {"t": np.zeros(0), "tick": np.zeros(0, dtype=np.int64)}
-    tick = np.array([m.tick for m in lines], dtype=np.int64)
+    if len(parts) == 1:
+        tick, joints = parts[0]
+    else:
+        tick = np.concatenate([p[0] for p in parts])
+        order = np.argsort(tick, kind="stable")
+        tick = tick[order]
+        common = [n for n in parts[0][1] if all(n in p[1] for p in parts)]
+        joints = {n: {k: np.concatenate([p[1][n][k] for p in parts])[order] for k in parts[0][1][n]} for n in common}
     out: dict = {"tick": tick, "t": (tick - tick[0]) * period_s}
-    for idx, j in enumerate(lines[0].joints):
-        out[j.name] = {
-            "pos": np.array([m.joints[idx].position for m in lines], dtype=float),
-            "ref": np.array([m.joints[idx].reference for m in lines], dtype=float),
-            "drive": np.array([m.joints[idx].drive for m in lines], dtype=float),
-            "current": np.array([m.joints[idx].current_a for m in lines], dtype=float),
-            "flags": np.array([m.joints[idx].flags for m in lines], dtype=np.int64),
-        }
+    out.update(joints)
     return out
 
 

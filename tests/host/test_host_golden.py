@@ -107,7 +107,7 @@ def test_link_replays_golden_vector(vector):
             while port.rx:
                 link.pump()
             kinds = [line.split(b" ")[0] for line in step.expect_lines]
-            assert len(link.telemetry) - n_t == kinds.count(b"t")
+            assert len(link.telemetry) - n_t == kinds.count(b"t") + kinds.count(b"T")
             assert len(link.events) - n_e == kinds.count(b"fault") + kinds.count(b"event")
             continue
         m = FRAME.match(step.data)

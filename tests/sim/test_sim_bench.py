@@ -3,7 +3,7 @@
 import pytest
 
 import edarm_protocol as P
-from hil_sim.bench import QFrameEncoder, decode_telemetry
+from hil_sim.bench import QFrameEncoder, decode_compact_telemetry, decode_telemetry
 from hil_sim.emulator import SimError
 
 
@@ -23,3 +23,18 @@ def test_sim_bench_decodes_telemetry_in_bulk_and_checks_the_crc():
     bad = line[:-1] + (b"0" if line[-1:] != b"0" else b"1")
     with pytest.raises(SimError, match="bad CRC"):
         decode_telemetry([line, bad])
+
+
+def test_sim_bench_decodes_compact_telemetry_in_bulk_and_checks_the_crc():
+    import base64
+    import struct
+    def line(tick, pos, ref, qd, skipped):
+        rec = struct.pack("<IHHHBB", tick, 0, 0, skipped, qd, 2)
+        rec += struct.pack("<iihhHBB", pos, ref, 0, 0, 0, 1, 1 | 5 << 3) + struct.pack("<iihhHBB", 0, 3, 0, 0, 0, 1, 1)
+        return P.with_crc(b"T " + base64.b64encode(rec))
+    lines = [line(5, 100, 97, 4, 0), line(10, 100, 100, 6, 0), line(20, 100, 100, 6, 2)]
+    r = decode_compact_telemetry(lines, ["base", "elbow"])
+    assert r == {"lines": 3, "max_error": 3, "max_waiting": 6, "skipped": 2, "tick_gaps": 1}
+    bad = lines[0][:-1] + (b"0" if lines[0][-1:] != b"0" else b"1")
+    with pytest.raises(SimError, match="bad CRC"):
+        decode_compact_telemetry([lines[1], bad])
