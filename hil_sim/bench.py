@@ -17,6 +17,7 @@ end, vectorised (edarm_protocol.decode_compact), and every line's CRC is checked
 
 from __future__ import annotations
 
+import binascii
 import math
 import re
 import time
@@ -40,6 +41,10 @@ _TELEM_JOINT = re.compile(rb" [a-z_]+:(-?\d+),-?\d+,(-?\d+),")
 _TELEM_QD = re.compile(rb" qd=(\d+)")
 _LINE_T = re.compile(rb"^(T [^\n]*)\n", re.M)       # complete lines only
 _LINE_TEXT_T = re.compile(rb"^(t [^\n]*)\n", re.M)
+COMPACT_HEADER_CHARS = P.COMPACT_HEADER_BYTES // 3 * 4
+_FIELDS = [f for f, *_ in P.COMPACT_HEADER]
+QUEUE_WAITING_AT = sum(int(d[-1]) for _f, d, _s in P.COMPACT_HEADER[:_FIELDS.index("queue_waiting")])   # byte offset
+assert P.COMPACT_HEADER_BYTES % 3 == 0, "the header must be whole base64 quads"
 _LAST_FREE = re.compile(rb"\nok \d+ free=(\d+)")
 
 
@@ -62,7 +67,7 @@ class QFrameEncoder:
                           + b" ".join(n.encode() + b"=%d" for n in self.names))
 
     def __call__(self, seq: int, targets) -> bytes:
-        body = self._template % (seq, *[int(v) for v in targets])
+        body = self._template % (seq, *targets)   # %d refuses a non-integer
         return body + b"*%08X\n" % (zlib.crc32(body) & 0xFFFFFFFF)
 
 
@@ -225,9 +230,8 @@ def _run(emu: Emulator, duration_s: float, telemetry_hz: int, telemetry_format: 
         if last_t > last_ok:
             line = view[last_t + 1:view.index(b"\n", last_t + 1)]
             if compact:
-                msg = P.parse_line(line)
-                if isinstance(msg, P.CompactTelemetry):
-                    queued = msg.record()[0]["queue_waiting"]
+                # the header is the first 12 bytes = 16 base64 characters (CRC checked later)
+                queued = binascii.a2b_base64(line[2:2 + COMPACT_HEADER_CHARS])[QUEUE_WAITING_AT]
             else:
                 queued = _field_int(line, b" qd=")
         elif last_ok >= 0:

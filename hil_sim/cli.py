@@ -72,6 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="real-time factor of the whole arm under ADRC on a demanding trajectory")
     bench.add_argument("--duration", type=float, default=30.0, metavar="S", help="simulated seconds (default 30)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.add_argument("--telemetry-hz", type=int, default=200, metavar="HZ",
+                       help="telemetry rate during the streaming phase (default 200, the board's maximum)")
+    bench.add_argument("--telemetry-format", choices=("compact", "text"), default="compact",
+                       help="T lines (default) or the readable t lines")
+    bench.add_argument("--link", action="store_true",
+                       help="also measure the link at the telemetry rate: q acknowledgement latency with "
+                            "telemetry off / compact / text, lines, skipped lines (virtual time, deterministic)")
     _common(bench)
     bench.set_defaults(func=cmd_bench)
 
@@ -157,7 +164,11 @@ def cmd_serve(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import run_bench
     result = run_bench(args.duration, seed=args.seed, params=args.params, config=args.config,
-                       log_path=args.log, faults=args.fault, fidelity=_fidelity(args))
+                       log_path=args.log, faults=args.fault, fidelity=_fidelity(args),
+                       telemetry_hz=args.telemetry_hz, telemetry_format=args.telemetry_format)
+    if args.link:
+        from .bench import link_figures
+        result["link"] = link_figures(args.telemetry_hz, seed=args.seed, config=args.config, params=args.params)
     if args.json:
         print(json.dumps(result, sort_keys=False))
     else:
@@ -168,8 +179,21 @@ def cmd_bench(args) -> int:
         host_share = 1.0 - result["native_wall_s"] / result["wall_s"] if result["wall_s"] else 0.0
         print(f"limited by: Python (the in-process host's frame encoding and line parsing, and the emulator's byte glue) {host_share:.0%} "
               f"of the wall time, the native runner (SIL tick + plant) {1 - host_share:.0%}")
+        print(f"by CPU time: real-time factor {result['realtime_factor_cpu']:.1f} (this process's CPU "
+              f"{result['cpu_s']:.3f} s: less sensitive to other load on the machine)")
+        print(f"telemetry {result['telemetry_hz']} Hz {result['telemetry_format']}: {result['telemetry_lines']} lines, "
+              f"{result['telemetry_skipped']} skipped, {result['telemetry_tick_gaps']} tick gaps")
         print(f"max tracking error {result['max_tracking_error_counts']} counts, faults: "
               f"{', '.join(result['faults']) or 'none'}, overruns {result['overruns']}")
+        if "link" in result:
+            lk = result["link"]
+            print(f"link at {lk['telemetry_hz']} Hz telemetry (64 B/ms emulated USB, virtual time): "
+                  f"q acknowledgement latency p50 / max")
+            print(f"  telemetry off      {lk['off']['latency']['p50_ms']:5.1f} / {lk['off']['latency']['max_ms']:5.1f} ms")
+            for fmt in ("compact", "text"):
+                f = lk[fmt]
+                print(f"  {fmt:8s} {f['line_bytes']:4d} B  {f['latency']['p50_ms']:5.1f} / {f['latency']['max_ms']:5.1f} ms, "
+                      f"{f['lines']} lines in 2 s, {f['skipped']} skipped, {f['tick_gaps']} tick gaps")
     return EXIT_OK
 
 
