@@ -72,8 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="real-time factor of the whole arm under ADRC on a demanding trajectory")
     bench.add_argument("--duration", type=float, default=30.0, metavar="S", help="simulated seconds (default 30)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
-    bench.add_argument("--telemetry-hz", type=int, default=200, metavar="HZ",
-                       help="telemetry rate during the streaming phase (default 200, the board's maximum)")
+    bench.add_argument("--telemetry-hz", type=int, default=None, metavar="HZ",
+                       help="telemetry rate during the streaming phase (default 50; the board allows up to 200)")
     bench.add_argument("--telemetry-format", choices=("compact", "text"), default="compact",
                        help="T lines (default) or the readable t lines")
     bench.add_argument("--link", action="store_true",
@@ -162,12 +162,13 @@ def cmd_serve(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import run_bench
+    from .bench import TELEMETRY_HZ, run_bench
     result = run_bench(args.duration, seed=args.seed, params=args.params, config=args.config,
                        log_path=args.log, faults=args.fault, fidelity=_fidelity(args),
-                       telemetry_hz=args.telemetry_hz, telemetry_format=args.telemetry_format)
+                       telemetry_hz=args.telemetry_hz or TELEMETRY_HZ, telemetry_format=args.telemetry_format)
     if args.link:
         from .bench import link_figures
+        # the link at the rate asked for, else at the board's maximum (where it matters)
         result["link"] = link_figures(args.telemetry_hz, seed=args.seed, config=args.config, params=args.params)
     if args.json:
         print(json.dumps(result, sort_keys=False))

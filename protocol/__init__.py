@@ -305,7 +305,13 @@ class CompactTelemetry:
     names: tuple = ()
 
     def record(self) -> tuple[dict, list[dict]]:
-        """(header fields, [joint fields]) of this line, wire integers."""
+        """(header fields, [joint fields]) of this line, wire integers (decoded once)."""
+        cached = self.__dict__.get("_record")
+        if cached is None:
+            cached = self.__dict__["_record"] = self._decode()
+        return cached
+
+    def _decode(self) -> tuple[dict, list[dict]]:
         data = binascii.a2b_base64(self.payload)
         if len(data) < COMPACT_HEADER_BYTES or (len(data) - COMPACT_HEADER_BYTES) % COMPACT_JOINT_BYTES:
             raise ValueError(f"compact telemetry record of {len(data)} bytes")

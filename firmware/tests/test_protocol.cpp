@@ -525,6 +525,60 @@ static void testFaultLineWaitsForRoom(const Golden &g) {
     CHECK(tx.takeLines().empty(), "and only once");
 }
 
+// A board that tracks reportEpoch(): the protocol looks at its state only after a command,
+// while a line waits for room, or when the epoch moved, not every tick.
+class EpochBoard : public FakeBoard {
+public:
+    EpochBoard(const std::vector<FakeJoint> &joints, uint16_t queue_capacity)
+        : FakeBoard(joints, queue_capacity), epoch_(1), status_calls_(0) {}
+    uint32_t reportEpoch() const { return epoch_; }
+    void status(BoardStatus &out) const { ++status_calls_; FakeBoard::status(out); }
+    uint32_t epoch_;
+    mutable uint32_t status_calls_;
+};
+
+static void testEventLinesOnlyWhenSomethingChanged(const Golden &g) {
+    EpochBoard board(g.joints, g.info.queue_capacity);
+    TestSink tx;
+    Protocol proto(board, g.info, tx);
+    feed(proto, frame("1 hello"));
+    tx.takeLines();
+    proto.tick(1);                       // the first tick always looks (and the hello ran)
+    board.status_calls_ = 0;
+    for (uint32_t t = 2; t <= 1000; ++t) proto.tick(t);
+    CHECK(board.status_calls_ == 0, "no status snapshot in 999 quiet ticks (%u)", board.status_calls_);
+    board.set("base", "faults", "1");
+    proto.tick(1001);
+    CHECK(tx.takeLines().empty() && board.status_calls_ == 0, "a change the epoch does not announce is not looked for");
+    board.epoch_ = 2;
+    proto.tick(1002);
+    std::vector<std::string> l = tx.takeLines();
+    CHECK(l.size() == 1 && l[0].compare(0, 17, "fault base STALL*") == 0, "the epoch moved: the fault is reported");
+    CHECK(board.status_calls_ == 1, "with one snapshot (%u)", board.status_calls_);
+    proto.tick(1003);
+    CHECK(tx.takeLines().empty() && board.status_calls_ == 1, "and only once");
+    // A command is looked after on the next tick, whatever the epoch says.
+    board.set("shoulder", "faults", "2");
+    feed(proto, frame("2 stop"));
+    tx.takeLines();
+    proto.tick(1004);
+    l = tx.takeLines();
+    CHECK(l.size() == 1 && l[0].compare(0, 25, "fault shoulder FOLLOWING*") == 0, "after a command: reported");
+    // A line that finds no room is tried again on the next ticks without a new epoch.
+    board.set("elbow", "faults", "1");
+    board.epoch_ = 3;
+    tx.cap_ = kMaxBoardLine;
+    proto.tick(1005);
+    CHECK(tx.takeLines().empty(), "no room yet");
+    tx.cap_ = 1u << 20;
+    proto.tick(1006);
+    l = tx.takeLines();
+    CHECK(l.size() == 1 && l[0].compare(0, 18, "fault elbow STALL*") == 0, "sent once there is room");
+    const uint32_t calls = board.status_calls_;
+    for (uint32_t t = 1007; t <= 1100; ++t) proto.tick(t);
+    CHECK(board.status_calls_ == calls, "then quiet again (%u extra)", board.status_calls_ - calls);
+}
+
 // Long seeded random byte stream: the board is never asked to do anything and every line
 // the protocol writes is a well-formed error with a correct CRC.
 static void testRandomBytesNeverReachTheBoard(const Golden &g) {
@@ -651,6 +705,7 @@ int main() {
     testBackPressure(g);
     testTelemetrySkippedWhenTxFull(g);
     testFaultLineWaitsForRoom(g);
+    testEventLinesOnlyWhenSomethingChanged(g);
     testHelloWaitsForRoom(g);
     testRandomBytesNeverReachTheBoard(g);
     testHelloForgetsHistory(g);

@@ -358,11 +358,10 @@ static void step(plant *pl, double h, double *isum) {
     if (vbus < 0.0) vbus = 0.0;
     if (pl->payload_cached != pl->in.payload_kg) update_arm_constants(pl);
     arm_terms(pl, M, bias, grav);
-    for (j = 0; j < n; ++j) {
-        coupled[j] = 0;
-        for (k = 0; k < n; ++k)
-            if (k != j && (M[j][k] != 0.0 || M[k][j] != 0.0)) coupled[j] = 1;
-    }
+    /* the planar arm's joints share mass-matrix rows (arm_terms); every other row is diagonal */
+    for (j = 0; j < n; ++j)
+        coupled[j] = pl->arm_idx[ROLE_SHOULDER] >= 0 &&
+                     (j == pl->arm_idx[ROLE_SHOULDER] || j == pl->arm_idx[ROLE_ELBOW] || j == pl->arm_idx[ROLE_WRIST_PITCH]);
     for (j = 0; j < n; ++j) {
         const plant_joint_params *jp = &p->joint[j];
         const plant_joint_faults *f = &pl->in.joint[j];

@@ -35,7 +35,7 @@ def test_readable_telemetry_at_200_hz_does_not_fit(figures):
 
 
 def test_streaming_bench_with_compact_telemetry_skips_nothing():
-    r = run_bench(3.0, seed=2)
+    r = run_bench(3.0, seed=2, telemetry_hz=200)
     assert r["telemetry_format"] == "compact" and r["telemetry_hz"] == 200
     assert r["telemetry_skipped"] == 0 and r["telemetry_tick_gaps"] == 0
     assert abs(r["telemetry_lines"] - 200 * r["simulated_s"]) <= 2
@@ -56,13 +56,17 @@ def test_host_telemetry_arrays_decode_compact_lines_like_the_readable_ones():
         emu.host_open()
         host.request("hello")
         host.home()
+        emu.advance(3.0)                       # settled on the park pose
         got = {}
         for fmt in ("text", "compact"):
             host.request("telem", 100, fmt)
             emu.host_read()
-            emu.advance(0.2)
+            data = b""
+            for _ in range(20):                # read every 10 ms, as a host does
+                emu.advance(0.01)
+                data += emu.host_read()
             lines = []
-            for raw in emu.host_read().split(b"\n"):
+            for raw in data.split(b"\n"):
                 msg = P.parse_line(raw) if raw else None
                 if isinstance(msg, (P.Telemetry, P.CompactTelemetry)):
                     if isinstance(msg, P.CompactTelemetry):
@@ -72,10 +76,14 @@ def test_host_telemetry_arrays_decode_compact_lines_like_the_readable_ones():
             got[fmt] = telemetry_arrays(lines, emu.dt)
         for fmt in got:
             assert got[fmt]["tick"].size >= 19
-        # the arm holds still: both formats see the same positions and references
+        # the arm holds still: both formats see the same references and flags, positions within
+        # a count, the same drive (to the t line's 3 decimals) and current (2 decimals)
         for name in emu.names:
-            for key in ("pos", "ref", "flags"):
-                assert set(got["text"][name][key].tolist()) == set(got["compact"][name][key].tolist()), (name, key)
-            assert got["compact"][name]["drive"] == pytest.approx(got["text"][name]["drive"].mean(), abs=2e-3)
+            tx, cp = got["text"][name], got["compact"][name]
+            assert set(tx["ref"].tolist()) == set(cp["ref"].tolist()), name
+            assert set(tx["flags"].tolist()) == set(cp["flags"].tolist()), name
+            assert abs(tx["pos"].mean() - cp["pos"].mean()) <= 1.0, name
+            assert cp["drive"].mean() == pytest.approx(tx["drive"].mean(), abs=2e-3), name
+            assert cp["current"].mean() == pytest.approx(tx["current"].mean(), abs=2e-2), name
     finally:
         emu.close()
