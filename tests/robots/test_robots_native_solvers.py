@@ -12,7 +12,7 @@ import shutil
 import numpy as np
 import pytest
 
-from edarm.robots import schunk_lwa
+from edarm.robots import iik6, schunk_lwa
 from edarm.robots.chain import wrap_angle
 
 if not (os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")):
@@ -30,10 +30,16 @@ def assert_same_result(got, ref, context=""):
     assert len(got.solutions) == len(ref.solutions), (context, [s.q for s in got.solutions],
                                                       [s.q for s in ref.solutions])
     for a, b in zip(got.solutions, ref.solutions):
-        assert np.abs(wrap_angle(a.q - b.q)).max() < 1e-9, (context, a.q, b.q)
+        # Joints agree to rounding; where the Jacobian is near singular (a double root, e.g.
+        # θ4 = 0 of the IIK arm) a pose error of ~1e-13 leaves ~1e-13/σmin of play in the
+        # joints, and both solvers' answers are equally exact there.
+        play = 1e-9 + 1e-12 / max(b.sigma_min, 1e-12)
+        assert np.abs(wrap_angle(a.q - b.q)).max() < play, (context, a.q, b.q, b.sigma_min)
         assert a.within_limits == b.within_limits, (context, a.q, b.q)
-        assert a.sigma_min == pytest.approx(b.sigma_min, rel=1e-7, abs=1e-10), context
-        assert a.manipulability == pytest.approx(b.manipulability, rel=1e-7, abs=1e-10), context
+        # σ moves by at most |dJ/dq|·Δq (≲ the arm's length, < 2 m, per radian)
+        assert a.sigma_min == pytest.approx(b.sigma_min, rel=1e-7, abs=1e-10 + 2 * play), context
+        assert a.manipulability == pytest.approx(
+            b.manipulability, rel=1e-7, abs=1e-10 + 2 * play * b.manipulability / max(b.sigma_min, 1e-300)), context
         assert a.position_error == pytest.approx(b.position_error, abs=1e-12), context
         assert a.orientation_error == pytest.approx(b.orientation_error, abs=1e-12), context
 
@@ -128,3 +134,97 @@ def test_lwa_edge_values():
     bad = T.copy()
     bad[0, 3] = np.nan
     assert_same_result(LWA_C.solve_within_limits(bad, q), LWA_NP.solve_within_limits(bad, q), "nan")
+
+
+# ---------------------------------------------------------------------- 6-DOF modular arm (IIK)
+IIK_C = iik6.IIK6Solver(backend="native")
+IIK_NP = iik6.IIK6Solver(backend="numpy")
+IIK_CHAIN = IIK_NP.chain
+
+
+def _iik_cases():
+    rng = np.random.default_rng(41)
+    ch = IIK_CHAIN
+    poses, what = list(ch.fk(ch.random_q(rng, 150))), ["random"] * 150
+    # the singular families: θ3 = 0 (degenerate eq. 1), θ4 = 0 (tangent root), θ5 = 0 (wrist),
+    # exactly on them and just off them
+    for joint in (2, 3, 4):
+        for value in (0.0, 1e-9, 1e-6):
+            for q in ch.random_q(rng, 5):
+                q[joint] = value
+                poses.append(ch.fk(q))
+                what.append(f"q{joint + 1} = {value:g}")
+    # more than eight solutions (documented poses), joints outside the limits, out of reach
+    for q in ([-0.915295, -1.53047773, -0.2773573, 1.23089653, -1.11888092, -2.81473318],
+              [-2.5207, 0.3675, 2.6158, -1.8104, 1.0794, -1.7049]):
+        poses.append(ch.fk(np.array(q)))
+        what.append("many solutions")
+    for q in ch.random_q(rng, 15):
+        q[rng.integers(0, 5)] = rng.choice((-1.0, 1.0)) * 2.9
+        poses.append(ch.fk(q))
+        what.append("outside limits")
+    for q in ch.random_q(rng, 10):
+        T = ch.fk(q)
+        T[:3, 3] *= 4.0
+        poses.append(T)
+        what.append("out of reach")
+    return np.array(poses), what
+
+
+IIK_POSES, IIK_WHAT = _iik_cases()
+IIK_REF = IIK_NP.solve_batch(IIK_POSES)
+
+
+def test_iik_cases_cover_the_paths():
+    counts = [len(r.solutions) for r in IIK_REF]
+    assert 0 in counts and max(counts) >= 12
+    assert any(r.solutions and not r.feasible() for r in IIK_REF)
+    assert any(min(s.sigma_min for s in r.solutions) < 1e-6 for r in IIK_REF if r.solutions)
+
+
+def test_iik_batch_equals_numpy():
+    got = IIK_C.solve_batch(IIK_POSES)
+    assert len(got) == len(IIK_REF)
+    for k, (a, b) in enumerate(zip(got, IIK_REF)):
+        assert_same_result(a, b, f"{k}: {IIK_WHAT[k]}")
+
+
+def test_iik_one_pose_calls_equal_numpy():
+    for k in range(0, len(IIK_POSES), 3):
+        assert_same_result(IIK_C.solve(IIK_POSES[k]), IIK_REF[k], f"{k}: {IIK_WHAT[k]}")
+
+
+def test_iik_free_theta3_comes_from_q_prev_in_both():
+    # θ1 = θ2 = θ4 = θ5 = 0 puts the wrist point on the joint-3 axis (found exactly, by the
+    # degenerate-root branch): θ3 is free and taken from q_prev
+    rng = np.random.default_rng(42)
+    hits = 0
+    for t3, t6 in rng.uniform(-1.5, 1.5, size=(10, 2)):
+        T = IIK_CHAIN.fk(np.array([0.0, 0.0, t3, 0.0, 0.0, t6]))
+        q_prev = IIK_CHAIN.random_q(rng)
+        a, b = IIK_C.solve(T, q_prev), IIK_NP.solve(T, q_prev)
+        assert_same_result(a, b, "free theta3")
+        hits += any(abs(wrap_angle(s.q[2] - q_prev[2])) < 1e-12 for s in b.solutions)
+        qp = np.array([q_prev, -q_prev])
+        for x, y in zip(IIK_C.solve_batch(np.array([T, T]), qp), IIK_NP.solve_batch(np.array([T, T]), qp)):
+            assert_same_result(x, y, "free theta3, batch")
+        assert_same_result(IIK_C.solve(T), IIK_NP.solve(T), "free theta3, no q_prev")
+    assert hits == 10, "θ3 was not taken from q_prev"
+
+
+def test_iik_other_scan_settings_and_non_finite_poses():
+    for scan, iters in ((90, 10), (720, 25)):
+        a = iik6.IIK6Solver(scan_points=scan, bisect_iters=iters, backend="native").solve_batch(IIK_POSES[:40])
+        b = iik6.IIK6Solver(scan_points=scan, bisect_iters=iters, backend="numpy").solve_batch(IIK_POSES[:40])
+        for x, y in zip(a, b):
+            assert_same_result(x, y, f"scan {scan}")
+    bad = IIK_POSES[:2].copy()
+    bad[0, 0, 3] = np.nan
+    bad[1, 2, 2] = np.inf
+    with np.errstate(invalid="ignore"):
+        ref = IIK_NP.solve_batch(bad)
+    for x, y in zip(IIK_C.solve_batch(bad), ref):
+        assert_same_result(x, y, "non-finite")
+        assert not x.solutions
+    with pytest.raises(ValueError, match="scan_points"):
+        iik6.IIK6Solver(scan_points=2)

@@ -11,6 +11,10 @@ Method (paper, with the corrections listed in docs/robots.md):
   eq. 2  ‖E‖(θ1) = |D − C|² − l4² = 0, scanned over θ1 for sign changes, then bisection
   θ4 from the law of cosines in B-C-D, θ3 from the direction of D, θ5, θ6 from the
   remaining rotation. Each (θ1, θ2) root gives two arm configurations (θ4 sign).
+
+Two implementations of the same steps: the vectorised numpy code here, and native/iik6.c
+(compiled at first use, see edarm.robots.native), which the solver uses by default
+(`backend`); tests hold them to the same solutions.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import math
 
 import numpy as np
 
+from . import native
 from .chain import (DHLink, IKResult, IKSolution, SerialChain, evaluate_solutions, newton_ik,
                     pose_error, pose_error_vector, wrap_angle, wrap_into_limits)
 
@@ -67,11 +72,16 @@ class IIK6Solver:
     name = "iik-bisection"
 
     def __init__(self, params: IIK6Params = IIK6Params(), scan_points: int = 360,
-                 bisect_iters: int = 18):
+                 bisect_iters: int = 18, backend: str = "auto"):
+        if not 4 <= scan_points <= 100_000 or not 0 <= bisect_iters <= 200:
+            raise ValueError(f"iik6: scan_points must be in [4, 100000] and bisect_iters in [0, 200], "
+                             f"got {scan_points} and {bisect_iters}")
         self.params = params
         self.chain = make_chain(params)
         self.scan_points = scan_points
         self.bisect_iters = bisect_iters
+        self.backend = native.resolve_backend(backend, "iik6")
+        self._native = _NativeIIK6(self) if self.backend == "native" else None
 
     # ------------------------------------------------------------------ eq. 1 and eq. 2
     def _error_function(self, theta1, D, E, branch):
@@ -274,6 +284,11 @@ class IIK6Solver:
     def solve_batch(self, Ts, q_prev=None, tol=1e-7) -> list[IKResult]:
         """Every solution for each pose in Ts (N, 4, 4); q_prev (N, 6) only supplies θ3 when
         it is free (wrist point on the joint-3 axis)."""
+        if self._native is not None:
+            return self._native.solve_batch(Ts, q_prev, tol)
+        return self._solve_batch_numpy(Ts, q_prev, tol)
+
+    def _solve_batch_numpy(self, Ts, q_prev=None, tol=1e-7) -> list[IKResult]:
         Ts = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
         N = len(Ts)
         E = Ts[:, :3, 3]
@@ -309,8 +324,72 @@ class IIK6Solver:
         return results
 
     def solve(self, T, q_prev=None) -> IKResult:
+        if self._native is not None:
+            return self._native.solve(T, q_prev)
         qp = None if q_prev is None else np.asarray(q_prev, dtype=float)[None]
-        return self.solve_batch(np.asarray(T, dtype=float)[None], qp)[0]
+        return self._solve_batch_numpy(np.asarray(T, dtype=float)[None], qp)[0]
+
+
+_MAX_SOLUTIONS = 32       # rows per pose in the C output; a pose with more goes to numpy
+_STRIDE = 6 + native.SOLUTION_EXTRA
+
+
+class _NativeIIK6:
+    """native/iik6.c behind IIK6Solver.solve / solve_batch (one-pose buffers allocated once)."""
+
+    def __init__(self, solver: IIK6Solver):
+        import ctypes
+
+        lib = native.load("iik6")
+        vp, i = ctypes.c_void_p, ctypes.c_int
+        self._fn = native.bind(lib, "iik6_solve_batch", i, vp, vp, i, i, vp, vp, vp, i, ctypes.c_double, vp, i,
+                               vp, vp)
+        self.solver = solver
+        p = solver.params
+        self._chain = native.kin_chain(solver.chain)
+        self._params = np.array([p.l1, p.l2, p.l3, p.l4, p.l5])
+        grid = np.linspace(-math.pi, math.pi, solver.scan_points + 1)   # the numpy scan's grid, bit for bit
+        self._grid = np.concatenate([grid, np.cos(grid), np.sin(grid)])
+        self._head = (ctypes.addressof(self._chain), native.address(self._params), solver.scan_points,
+                      solver.bisect_iters, native.address(self._grid))
+        self._T = np.zeros((4, 4))
+        self._qp = np.zeros(6)
+        self._out = np.zeros((_MAX_SOLUTIONS, _STRIDE))
+        self._count = np.zeros(1, dtype=np.int32)
+        self._roots = np.zeros(1, dtype=np.int32)
+        self._one = tuple(native.address(a) for a in (self._out,)) + (_MAX_SOLUTIONS,) + tuple(
+            native.address(a) for a in (self._count, self._roots))
+
+    def _result(self, out, count, roots, T, q_prev, tol) -> IKResult:
+        if count < 0:     # more solutions than the C buffer holds (never seen): the numpy code
+            qp = None if q_prev is None else np.asarray(q_prev, dtype=float)[None]
+            return self.solver._solve_batch_numpy(np.asarray(T)[None], qp, tol)[0]
+        return IKResult(native.solutions_from_buffer(out, count, 6), solver=self.solver.name,
+                        info={"roots": roots})
+
+    def solve(self, T, q_prev, tol=1e-7) -> IKResult:
+        self._T[...] = T
+        if q_prev is not None:
+            self._qp[:] = q_prev
+        rc = self._fn(*self._head, native.address(self._T), None if q_prev is None else native.address(self._qp),
+                      1, tol, *self._one)
+        if rc:
+            raise MemoryError("iik6: the compiled solver could not allocate its workspace")
+        return self._result(self._out, int(self._count[0]), int(self._roots[0]), T, q_prev, tol)
+
+    def solve_batch(self, Ts, q_prev, tol) -> list[IKResult]:
+        Ts = np.ascontiguousarray(np.asarray(Ts, dtype=float).reshape(-1, 4, 4))
+        n = len(Ts)
+        qp = None if q_prev is None else np.ascontiguousarray(np.asarray(q_prev, dtype=float).reshape(n, 6))
+        out = np.empty((n, _MAX_SOLUTIONS, _STRIDE))
+        counts = np.empty(n, dtype=np.int32)
+        roots = np.empty(n, dtype=np.int32)
+        rc = self._fn(*self._head, native.address(Ts), None if qp is None else native.address(qp), n, tol,
+                      native.address(out), _MAX_SOLUTIONS, native.address(counts), native.address(roots))
+        if rc:
+            raise MemoryError("iik6: the compiled solver could not allocate its workspace")
+        return [self._result(out[k], int(counts[k]), int(roots[k]), Ts[k], None if qp is None else qp[k], tol)
+                for k in range(n)]
 
 
 class NewtonSolver:
