@@ -169,8 +169,9 @@ def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_s
     ds = ds0
     velocity = np.zeros(5)                        # dq/ds of the last step
 
-    def fault(qq):
-        return "limits" if not kin.within_limits(qq) else "collision" if not kin.clear(qq) else None
+    def fault(qq):   # limits to 1e-6 deg: Newton's own accuracy (a goal may sit on a limit)
+        inside = np.all((qq >= lo_lim - 1e-6) & (qq <= hi_lim + 1e-6))
+        return "limits" if not inside else "collision" if not kin.clear(qq) else None
 
     while s < 1.0:
         s_next = min(1.0, s + ds)

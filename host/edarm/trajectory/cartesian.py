@@ -292,9 +292,17 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
             f"straight line to {goal_text}: the arm's {BRANCHES[labels[i]]} solution cannot follow it "
             f"{where_text(s[i])}: {jumps} in one step ({why}"
             f"{_singularity_note(kin, *plan.poses(s[i])[:2])}); use a joint-space move")
+    # The first thing that goes wrong along the way is reported: a collision before the
+    # followed solution leaves its limits, or the limit exit.
     inside = kin.within_limits(qf)
-    if not inside.all():
-        i = int(np.flatnonzero(~inside)[0])
+    i_out = int(np.flatnonzero(~inside)[0]) if not inside.all() else len(qf)
+    clear = kin.clear(qf[:i_out])
+    if not clear.all():
+        i = int(np.flatnonzero(~clear)[0])
+        raise CollisionError(f"straight line to {goal_text} collides {where_text(s[i])}: "
+                             f"{kin.collision_report(qf[i])}")
+    if i_out < len(qf):
+        i = i_out
         goal_ok = [BRANCHES[k] for k in range(4) if usable[-1, k]]
         whole = [BRANCHES[k] for k in range(4) if usable[:, k].all()]
         advice = (f"the {'/'.join(whole)} solution covers the whole line: get there with a joint-space "
@@ -304,11 +312,6 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
             f"(paper 3.2.3): the arm starts {BRANCHES[labels[0]]} and following it "
             f"{'; '.join(kin.limit_violations(qf[i]))} {where_text(s[i])}; "
             f"the goal is reachable as {'/'.join(goal_ok) or 'nothing'}; {advice}")
-    clear = kin.clear(qf)
-    if not clear.all():
-        i = int(np.flatnonzero(~clear)[0])
-        raise CollisionError(f"straight line to {goal_text} collides {where_text(s[i])}: "
-                             f"{kin.collision_report(qf[i])}")
 
     plan.s, plan.q_deg, plan.labels = s, qf, labels
     plan.branches = tuple(BRANCHES[k] for k in labels)
