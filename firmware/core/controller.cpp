@@ -10,6 +10,12 @@ const float kShapingDoneCounts = 0.05f;
 const float kShapingDoneCps = 50.0f;
 // The hold latch engages only when |u_applied + z3/b0| is below this (the observer has settled).
 const float kHoldAgreementDrive = 0.05f;
+// Load estimate (the drive that holds the joint, for the hold latch): filtered from the
+// observer only while the joint moves slowly (the count changed within kLoadTicks ticks and
+// |z2| < kLoadSpeedCps, so the back-EMF share of z3 is small), first order with this gain.
+const uint16_t kLoadTicks = 2;
+const float kLoadSpeedCps = 300.0f;
+const float kLoadFilter = 0.03f;
 
 float signf(float v) { return v > 0.0f ? 1.0f : (v < 0.0f ? -1.0f : 0.0f); }
 float absf(float v) { return v < 0.0f ? -v : v; }
@@ -33,7 +39,7 @@ float fhan(float x1, float x2, float r, float h) {
 
 JointController::JointController()
     : adrc_(0), pd_kp_(0.0f), pd_kd_(0.0f), kind_(ControllerKind::Off), e_prev_(0.0f),
-      relay_amplitude_(0.0f), relay_hysteresis_(0.0f), relay_sign_(1.0f), u_last_(0.0f), y_base_(0.0f), y_prev_(0.0f), u_hold_(0.0f), r_hold_(0.0f),
+      relay_amplitude_(0.0f), relay_hysteresis_(0.0f), relay_sign_(1.0f), u_last_(0.0f), y_base_(0.0f), y_prev_(0.0f), u_hold_(0.0f), load_(0.0f), r_hold_(0.0f),
       td_target_(0.0f), td_whole_(0.0f), td_frac_(0.0f), td_x2_(0.0f), motion_sign_(0.0f), td_done_(true), still_ticks_(0), holding_(false), saturated_(false) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = 0.0f;
@@ -86,6 +92,7 @@ void JointController::resetObserver(float y) {
     x_[0] = 0.0f;   // relative to y_base_: the estimate starts at the measurement
     x_[1] = 0.0f;
     x_[2] = adrc_ ? -(adrc_->b0 * u_last_) : 0.0f;
+    load_ = u_last_;   // the load the bumpless init assumes (z3 = -b0*u_last)
     holding_ = false;
     still_ticks_ = 0;
     y_prev_ = y;
@@ -151,6 +158,11 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
             motion_sign_ = y > y_prev_ ? 1.0f : -1.0f;
         }
         y_prev_ = y;
+        // Load estimate: -z3/b0 is the drive for zero acceleration; less the kinetic friction
+        // along the motion it is the load the hold must carry (gravity, b0 error). At rest under
+        // stiction z3 only mirrors the drive applied, so it is learnt while the joint moves.
+        if (still_ticks_ <= kLoadTicks && absf(z_[1]) < kLoadSpeedCps)
+            load_ += kLoadFilter * ((-z_[2] * adrc_->inv_b0 - motion_sign_ * adrc_->hold_friction_drive) - load_);
         float r_shift = 0.0f;   // shaped reference - r
         float rv = r_dot;
         float ra = r_ddot;
@@ -187,6 +199,7 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
             }
         } else {
             startShaping(r, r, r_dot);   // follow the profile; shape from it once it rests
+            if (r_dot == 0.0f && r_ddot == 0.0f) td_done_ = true;   // no shaping configured
         }
         // The law: PD on the observer's state with velocity and acceleration feed-forward, and
         // the total disturbance z3 (gravity, friction, back-EMF, b0 error) cancelled.
@@ -194,31 +207,36 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
                           adrc_->inv_b0;
         // Hold latch. Whole-count feedback and stiction make the linear law hunt at rest: the
         // joint sticks within a count, z3 integrates the residual error until the drive breaks
-        // it away, it slips past the target, and again. Once the joint has rested within the
-        // hold band for hold_settle_ticks on a resting (and fully shaped) reference, the drive
-        // is frozen at the load estimate, which holds the load (gravity compensation kept,
-        // unlike a dead band that sets u = 0). Any change of the reference, or an error beyond
-        // the release band, resumes the law; the observer ran on the frozen drive, so that is
-        // bumpless.
-        const bool resting_reference = r_dot == 0.0f && r_ddot == 0.0f && shapingDone();
+        // it away, it slips past the target, and again. On a resting (and fully shaped)
+        // reference the latch engages the tick the count arrives on the reference (or after
+        // hold_settle_ticks at rest within the hold band) and replaces z3 by the load estimate:
+        // u = load + (kp*(r - z1) - kd*z2)/b0, a PD that brakes the arrival and holds the load
+        // (gravity compensation kept, unlike a dead band that sets u = 0) without the integral
+        // action that hunts. A change of the reference, or an error beyond the release band,
+        // resumes the law; the observer ran on the drive applied, so that is bumpless.
+        const bool resting_input = r_dot == 0.0f && r_ddot == 0.0f;
+        const bool resting_reference = resting_input && shapingDone();
         if (holding_ && (!resting_reference || r != r_hold_ || abs_error > adrc_->hold_release_counts))
             holding_ = false;
-        // ... and only once the observer agrees the joint is at rest under the drive applied
-        // (z3 = -b0*u): frozen earlier, -z3/b0 would still carry the braking transient.
+        // Engaging at rest off the reference waits for the observer to agree the joint is at
+        // rest under the drive applied (z3 = -b0*u).
         const float disagreement = u_last_ + z_[2] * adrc_->inv_b0;
-        if (!holding_ && resting_reference && abs_error < adrc_->hold_band_counts &&
-            still_ticks_ >= adrc_->hold_settle_ticks && absf(disagreement) < kHoldAgreementDrive) {
+        // Arrived: the count is on a resting reference, even while the shaping still runs (a
+        // joint that is ahead of it, e.g. on a one-count re-shape): the shaping ends there.
+        const bool arrived = resting_input && r == td_target_ && abs_error < 0.5f;
+        if (!holding_ && abs_error < adrc_->hold_band_counts &&
+            (arrived || (resting_reference && still_ticks_ >= adrc_->hold_settle_ticks &&
+                         absf(disagreement) < kHoldAgreementDrive))) {
             holding_ = true;
             r_hold_ = r;
-            // Freeze the observer's load estimate, less the kinetic friction it learnt along the
-            // last motion (which vanishes at rest: left in, it pushes the joint on past a stiction
-            // it barely exceeds), and without the P and D terms' share of the last count of
-            // error (which would push a joint with little friction off again).
-            u_hold_ = clampDrive(-z_[2] * adrc_->inv_b0 - motion_sign_ * adrc_->hold_friction_drive);
+            u_hold_ = clampDrive(load_);
+            if (!td_done_) {
+                startShaping(r, r, 0.0f);
+                td_done_ = true;
+            }
         }
         if (holding_) {
-            saturated_ = false;
-            return u_hold_;
+            return clampDrive(u_hold_ + (adrc_->kp * error - adrc_->kd * z_[1]) * adrc_->inv_b0);
         }
         return clampDrive(law);
     }

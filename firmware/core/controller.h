@@ -51,10 +51,13 @@ public:
     float observerPosition() const;
     // Tracking differentiator at rest on its target (raw steps are shaped by it).
     bool shapingDone() const { return td_done_; }
-    // Hold latch engaged: the joint rests within the hold band and the drive is frozen at the
-    // value that holds it there (gravity compensation included).
+    // Hold latch engaged: the count is on (or rests within the hold band of) a resting
+    // reference; the drive is the frozen load estimate plus PD on the error and the observer's
+    // speed (gravity compensation included, no integral action).
     bool holding() const { return holding_; }
     float holdDrive() const { return u_hold_; }
+    // Load estimate: the drive that holds the joint, learnt while it moves slowly.
+    float loadEstimate() const { return load_; }
     bool saturated() const { return saturated_; }
     float lastApplied() const { return u_last_; }
     float driveLimit() const { return adrc_ ? adrc_->drive_limit : 0.0f; }
@@ -79,6 +82,7 @@ private:
     float y_base_;    // measurement the position state is relative to
     float y_prev_;    // last tick's measurement (hold latch: is the joint at rest?)
     float u_hold_;    // drive frozen by the hold latch
+    float load_;      // load estimate: the drive that holds the joint (learnt while it moves slowly)
     float r_hold_;    // reference the latch engaged on
     float td_target_; // tracking differentiator: the resting reference it converges to ...
     float td_whole_;  // ... its position, as a whole number of counts (exact in float32) ...

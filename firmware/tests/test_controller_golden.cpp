@@ -226,34 +226,30 @@ TEST(bumpless_enable_starts_from_measurement_and_last_drive) {
     CHECK_NEAR(u, g.td_accel * g.inv_b0 + u_pd, 1e-5);
 }
 
-// The hold latch keeps the load compensation: at rest the drive freezes at what holds the
-// joint (here the observer has learnt a load of 0.3 drive), never at 0 like a dead band.
-TEST(hold_latch_freezes_the_holding_drive_and_releases_on_change) {
+// The hold latch keeps the load compensation: it holds with the load estimate (here 0.3 drive,
+// what the joint was held with), never 0 like a dead band, plus PD on the error and speed.
+TEST(hold_latch_holds_the_load_estimate_and_releases_on_change) {
     static const gains::AdrcGains g = testGains();
     static const gains::PdGains pd = gains::kJoints[0].pd;
     JointController c;
     c.configure(g, pd);
-    // A load the joint is held against with 0.3 drive (bumpless entry: z3 = -b0*0.3).
+    // A load the joint is held against with 0.3 drive (bumpless entry: z3 = -b0*0.3, L = 0.3).
     c.select(ControllerKind::Pd, 100.0f, 100.0f);
     c.commit(0.3f, 100.0f);
     c.select(ControllerKind::Adrc, 100.0f, 100.0f);
-    int ticks = 0;
-    for (; ticks < 2000; ++ticks) {
-        const float u = c.compute(100.0f, 100.0f);
-        if (c.holding()) break;
-        c.commit(u, 100.0f);
-    }
-    CHECK(c.holding());
-    CHECK_EQ(ticks + 1, g.hold_settle_ticks);   // the count unchanged on hold_settle_ticks computes
-    CHECK_NEAR(c.holdDrive(), 0.3, 0.01);
-    c.commit(c.holdDrive(), 100.0f);
-    // Within the band, resting: stays latched with the same drive.
+    const float u0 = c.compute(100.0f, 100.0f);
+    CHECK(c.holding());                      // the count is on the reference: latched at once
+    CHECK_NEAR(c.holdDrive(), 0.3, 1e-6);
+    CHECK_NEAR(u0, 0.3, 1e-6);               // no error, no speed
+    c.commit(u0, 100.0f);
+    // Resting on the reference: stays latched, u = hold + (kp*(r - y) - kd*z2)/b0.
     for (int k = 0; k < 50; ++k) {
-        const float u = c.compute(100.0f, k % 2 ? 101.0f : 100.0f);
+        const float u = c.compute(100.0f, 100.0f);
         CHECK(c.holding());
-        CHECK_EQ(u, c.holdDrive());
+        CHECK_NEAR(u, c.holdDrive() - g.kd * c.estimate()[1] * g.inv_b0, 1e-6);
         c.commit(u, 100.0f);
     }
+    CHECK_NEAR(c.loadEstimate(), 0.3, 0.01);   // nothing to learn at rest
     // A new target (even one count) releases it: the law acts again, bumplessly, on a shaped
     // reference that starts accelerating at td_accel.
     const float u = c.compute(101.0f, 100.0f);
@@ -266,6 +262,27 @@ TEST(hold_latch_freezes_the_holding_drive_and_releases_on_change) {
         CHECK(!c.holding());
         c.commit(v, 101.0f);
     }
+}
+
+// Off the reference but inside the band, the latch waits hold_settle_ticks at rest.
+TEST(hold_latch_off_the_reference_waits_for_rest) {
+    static gains::AdrcGains g = testGains();
+    g.hold_band_counts = 1.5f;                 // a band wider than the count
+    g.hold_release_counts = 1.5f;
+    static const gains::PdGains pd = gains::kJoints[0].pd;
+    JointController c;
+    c.configure(g, pd);
+    c.select(ControllerKind::Adrc, 100.0f, 100.0f);
+    c.commit(c.compute(100.0f, 100.0f), 100.0f);
+    const float r = 101.0f;                    // a count off, inside the band
+    int ticks = 0;
+    for (; ticks < 2000; ++ticks) {
+        const float u = c.compute(r, 100.0f);
+        if (c.holding()) break;
+        c.commit(u, 100.0f);
+    }
+    CHECK(c.holding());
+    CHECK_EQ(ticks + 2, g.hold_settle_ticks);   // the count unchanged on hold_settle_ticks computes
 }
 
 TEST(hold_latch_releases_beyond_the_band_and_saturation_clamps) {

@@ -62,7 +62,7 @@ def test_hash_is_stable_normalised_and_sensitive(tmp_path, cfg):
                                   if line.split("#")[0].strip())
     assert load_config(write(tmp_path, stripped)).config_hash == cfg.config_hash
     # ...any value does.
-    changed = edit_first(text, r"^  hold_band_counts = 1\.5", "  hold_band_counts = 1.4")
+    changed = edit_first(text, r"^  hold_band_counts = 0\.5", "  hold_band_counts = 0.4")
     assert load_config(write(tmp_path, changed, "b.toml")).config_hash != cfg.config_hash
 
 

@@ -4,7 +4,7 @@ import pytest
 
 from edarm_config import load_config
 from edarm_codegen.design import design_joint
-from edarm_codegen.reference import ADRC, OFF, PD, ControllerCoefficients, ReferenceController
+from edarm_codegen.reference import (ADRC, LOAD_FILTER, OFF, PD, ControllerCoefficients, ReferenceController)
 from codegen_helpers import DEFAULT_CONFIG
 
 
@@ -57,6 +57,52 @@ def test_hold_latch_engages_at_rest_and_keeps_the_load(coeffs):
     assert 0.25 < c.u_hold < 0.35               # the load estimate (0.3), not 0 as a dead band gives
     assert c.compute(1.0, 0.0) != c.u_hold and not c.holding                 # new target: released
     c.commit(c.u_last, 0.0)
+
+
+def _latched_at(coeffs, y, load):
+    """A controller holding at y with the load estimate `load` (bumpless enable from it)."""
+    c = ReferenceController(coeffs)
+    c.u_last = load
+    c.enable_adrc(y, y)
+    c.commit(c.compute(y, y), y)     # the count is on the reference: latched at once
+    assert c.holding and c.u_hold == pytest.approx(load)
+    return c
+
+
+def test_hold_latch_engages_the_tick_the_count_arrives_even_while_shaping(coeffs):
+    c = _latched_at(coeffs, 0.0, 0.0)
+    ys = [0.0] * 3 + [1.0] * 4 + [2.0] * 4 + [3.0] * 4 + [4.0] * 4   # ahead of the shaped reference
+    for y in ys:
+        c.commit(c.compute(5.0, y), y)
+        assert not c.holding and not c.td_done
+    u = c.compute(5.0, 5.0)                      # arrives: latched this tick, shaping ends on r
+    assert c.holding and c.td_done and c.r_hold == 5.0
+    # latched: the load estimate plus PD on the error (0 here) and the observer's speed (brakes)
+    assert u == pytest.approx(max(-1.0, c.u_hold - coeffs.kd * c.z[1] * coeffs.inv_b0))
+    assert c.z[1] > 0 and u < c.u_hold                          # moving up: the D term brakes
+    c.commit(u, 5.0)
+
+
+def test_hold_latch_releases_a_count_off_to_the_full_law(coeffs):
+    c = _latched_at(coeffs, 0.0, 0.2)
+    c.commit(c.compute(0.0, 0.0), 0.0)
+    assert c.holding
+    c.compute(0.0, -1.0)                         # pushed a count off: the law takes over
+    assert not c.holding
+
+
+def test_load_estimate_is_learnt_while_moving_not_at_rest(coeffs):
+    c = _latched_at(coeffs, 0.0, 0.2)
+    for _ in range(3):
+        c.commit(c.compute(0.0, 0.0), 0.0)
+    before = c.load
+    for _ in range(50):                          # at rest under stiction z3 mirrors the drive:
+        c.commit(0.5, 0.0)                       # nothing to learn, whatever is applied
+        c.compute(0.0, 0.0)
+    assert c.load == before and abs(before - 0.2) < 0.01
+    c.compute(0.0, 1.0)                          # the count changed, slowly: one filter step
+    sample = -c.z[2] * coeffs.inv_b0 - 1.0 * coeffs.hold_friction_drive
+    assert c.load == pytest.approx(before + LOAD_FILTER * (sample - before))
 
 
 def test_hold_latch_never_engages_on_a_moving_reference(coeffs):

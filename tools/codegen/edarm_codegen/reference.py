@@ -19,21 +19,24 @@ Per tick:
            Otherwise shaping restarts at (r, r_dot): the profile is used as given.
         2. law = (kp*(r_shaped - z1) + kd*(r_dot - z2) + (r_ddot - z3)) * inv_b0
            (r_dot, r_ddot: from a profile or queue, or the shaped ones)
-        3. hold latch (still = ticks the measurement y has not changed, 0 when it changes;
-           counted before step 1b).
-           Resting = r_dot = r_ddot = 0 and the shaping done.
+        3. load estimate (still = ticks the measurement y has not changed, 0 when it changes;
+           counted before step 1b): if still <= 2 and |z2| < 300 counts/s,
+           load += 0.03*((-z3*inv_b0 - motion_sign*hold_friction_drive) - load) (motion_sign = sign
+           of the last change of y, 0 before any).
+           hold latch. Resting = r_dot = r_ddot = 0 and the shaping done.
            Release if holding and (not resting or r != r_hold or |r - y| > release).
-           Engage if not holding, resting, |r - y| < hold_band, still >= settle and the observer
-           has settled, |u_last + z3*inv_b0| < 0.05:
-           r_hold = r, u_hold = clamp(-z3*inv_b0 - motion_sign*hold_friction_drive): the load
-           estimate less the kinetic friction along the last motion (motion_sign = sign of the
-           last change of y, 0 before any).
-           u = u_hold while holding, else clamp(law, ±drive_limit)
+           Engage if not holding, |r - y| < hold_band and either arrived (r_dot = r_ddot = 0,
+           r = the shaping's target and |r - y| < 0.5: the count is on the reference, even while
+           the shaping runs) or resting, still >= settle and |u_last + z3*inv_b0| < 0.05:
+           r_hold = r, u_hold = clamp(load); the shaping, if not done, ends on r (done).
+           Without shaping (td_accel = 0) a resting reference counts as shaped.
+           u = clamp(u_hold + (kp*(r - z1) - kd*z2)*inv_b0) while holding, else clamp(law)
            (the board may override u; pass the applied value)
         4. x = phi*x + gamma_u*u_applied + gamma_y*y
   PD    e = r - y; u0 = kp*e + kd_discrete*(e - e_prev); e_prev = e; u = clamp(u0)
   Off   u = 0; the observer is not updated outside ADRC.
-  Bumpless ADRC enable / observer reset: x = [y, 0, -b0*u_last] (u_last = last applied drive);
+  Bumpless ADRC enable / observer reset: x = [y, 0, -b0*u_last] (u_last = last applied drive),
+  load = u_last;
   the hold latch is released and its still-counter restarts. Enabling ADRC also starts the
   shaping at the measurement: target r, position y, velocity 0 (an observer reset leaves it).
 """
@@ -49,8 +52,13 @@ OFF, ADRC, PD = "off", "adrc", "pd"
 # Reference shaping ends within this of the target, this slow (fhan's last ticks).
 SHAPING_DONE_COUNTS = 0.05
 SHAPING_DONE_CPS = 50.0
-# The hold latch engages only once |u_applied + z3/b0| < this: the observer has settled.
+# The hold latch engages at rest off the reference only once |u_applied + z3/b0| < this.
 HOLD_AGREEMENT_DRIVE = 0.05
+# Load estimate: learnt while the count changed within LOAD_TICKS ticks and |z2| < LOAD_SPEED_CPS,
+# first order with gain LOAD_FILTER (float32 0.03 in the firmware).
+LOAD_TICKS = 2
+LOAD_SPEED_CPS = 300.0
+LOAD_FILTER = 0.03
 
 # Comparison tolerances for float32 firmware vs this float64 reference (open loop replay).
 U_ABS_TOL = 1e-4
@@ -199,6 +207,7 @@ class ReferenceController:
         self.td_x2 = 0.0
         self.td_done = True
         self.motion_sign = 0.0   # direction of the last change of the count
+        self.load = 0.0          # load estimate: the drive that holds the joint
 
     # ---------------------------------------------------------------- mode changes
     def enable_adrc(self, y: float, r: float | None = None) -> None:
@@ -227,6 +236,7 @@ class ReferenceController:
         self._release_hold(y)
         R = self._r
         x3 = R(-R(self.c.b0 * self.u_last))
+        self.load = self.u_last
         if self.offset_form:
             self.y_base = float(y)
             self.x = [0.0, 0.0, x3]
@@ -285,6 +295,9 @@ class ReferenceController:
                 self.still = 0
                 self.motion_sign = 1.0 if y > self.y_prev else -1.0
             self.y_prev = y
+            if self.still <= LOAD_TICKS and abs(z[1]) < LOAD_SPEED_CPS:
+                sample = R(R(-z[2] * c.inv_b0) - R(self.motion_sign * c.hold_friction_drive))
+                self.load = R(self.load + R(R(LOAD_FILTER) * R(sample - self.load)))
             shift, rv, ra = 0.0, r_dot, r_ddot
             if r_dot == 0.0 and r_ddot == 0.0 and c.td_accel > 0.0:
                 if r != self.td_target:
@@ -309,17 +322,27 @@ class ReferenceController:
                         self.td_done = True
             else:
                 self._start_shaping(r, r, r_dot)
+                if r_dot == 0.0 and r_ddot == 0.0:
+                    self.td_done = True   # no shaping configured
             law = R(R(R(R(c.kp * R(r_minus_z0 + shift)) + R(c.kd * R(rv - z[1]))) + R(ra - z[2])) * c.inv_b0)
-            resting = r_dot == 0.0 and r_ddot == 0.0 and self.td_done
+            resting_input = r_dot == 0.0 and r_ddot == 0.0
+            resting = resting_input and self.td_done
             if self.holding and (not resting or r != self.r_hold or abs_err > c.hold_release_counts):
                 self.holding = False
             disagreement = R(self.u_last + R(z[2] * c.inv_b0))
-            if (not self.holding and resting and abs_err < c.hold_band_counts
-                    and self.still >= c.hold_settle_ticks and abs(disagreement) < HOLD_AGREEMENT_DRIVE):
+            arrived = resting_input and r == self.td_target and abs_err < 0.5
+            if (not self.holding and abs_err < c.hold_band_counts
+                    and (arrived or (resting and self.still >= c.hold_settle_ticks
+                                     and abs(disagreement) < HOLD_AGREEMENT_DRIVE))):
                 self.holding = True
                 self.r_hold = r
-                self.u_hold = clamp(R(R(-z[2] * c.inv_b0) - R(self.motion_sign * c.hold_friction_drive)))
-            return self.u_hold if self.holding else clamp(law)
+                self.u_hold = clamp(self.load)
+                if not self.td_done:
+                    self._start_shaping(r, r, 0.0)
+                    self.td_done = True
+            if self.holding:
+                return clamp(R(self.u_hold + R(R(R(c.kp * R(r - y)) - R(c.kd * z[1])) * c.inv_b0)))
+            return clamp(law)
         elif self.mode == PD:
             e = R(r - y)
             u0 = R(R(c.pd_kp * e) + R(c.pd_kd_discrete * R(e - self.e_prev)))
