@@ -27,15 +27,22 @@ EVENTS = {"none": 0, "adrc": 1, "pd": 2, "off": 3, "reset": 4}
 JOINT_SLOTS = 2
 
 
+class QPredict(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_int32) for n in ("a01", "a02", "g0", "a12", "g1")] + [("s0", ctypes.c_uint8),
+                                                                                   ("s1", ctypes.c_uint8)]
+
+
 class QEso(ctypes.Structure):
     _fields_ = [("phi", (ctypes.c_int32 * 3) * 3), ("gamma_u", ctypes.c_int32 * 3), ("lc", ctypes.c_int32 * 3),
-                ("shift", ctypes.c_uint8 * 3), ("lc_shift", ctypes.c_uint8 * 3)]
+                ("shift", ctypes.c_uint8 * 3), ("lc_shift", ctypes.c_uint8 * 3), ("predict", QPredict)]
 
 
 class QAdrc(ctypes.Structure):
     _fields_ = [("kp_u", ctypes.c_int32), ("kd_u", ctypes.c_int32), ("inv_b0_u", ctypes.c_int32),
                 ("b0", ctypes.c_int32), ("drive_limit", ctypes.c_int32), ("hold_band", ctypes.c_int32),
-                ("hold_release", ctypes.c_int32), ("hold_settle_ticks", ctypes.c_uint16),
+                ("hold_release", ctypes.c_int32), ("hold_friction", ctypes.c_int32), ("td_d", ctypes.c_int32),
+                ("td_done_velocity", ctypes.c_int32), ("rate", ctypes.c_int32), ("rate2", ctypes.c_int32),
+                ("inv_rate", ctypes.c_int32), ("hold_settle_ticks", ctypes.c_uint16),
                 ("law_shift", ctypes.c_uint8), ("method", ctypes.c_uint8), ("eso", QEso)]
 
 
@@ -64,11 +71,15 @@ def to_struct(g: fp.QGains) -> QJointGains:
     a.kp_u, a.kd_u, a.inv_b0_u, a.b0 = g.kp_u, g.kd_u, g.inv_b0_u, g.b0
     a.drive_limit, a.law_shift, a.method = g.drive_limit, g.law_shift, g.method
     a.hold_band, a.hold_release, a.hold_settle_ticks = g.hold_band, g.hold_release, g.hold_settle_ticks
+    a.hold_friction, a.td_d, a.td_done_velocity = g.hold_friction, g.td_d, g.td_done_velocity
+    a.rate, a.rate2, a.inv_rate = g.rate, g.rate2, g.inv_rate
     for i in range(3):
         for j in range(3):
             a.eso.phi[i][j] = g.phi[i][j]
         a.eso.gamma_u[i], a.eso.lc[i] = g.gamma_u[i], g.lc[i]
         a.eso.shift[i], a.eso.lc_shift[i] = g.shift[i], g.lc_shift[i]
+    p = a.eso.predict
+    p.a01, p.a02, p.g0, p.a12, p.g1, p.s0, p.s1 = g.predict
     s.pd.kp, s.pd.kd = g.pd_kp, g.pd_kd
     return s
 
@@ -97,7 +108,7 @@ def python_run(qg, ticks) -> list[tuple]:
         c.event(names[event], r, y)
         u = c.compute(r, y, r_dot, r_ddot)
         z, zb = list(c.z), c.z_base
-        flags = (1 if c.saturated else 0) | (2 if c.holding else 0)
+        flags = (1 if c.saturated else 0) | (2 if c.holding else 0) | (4 if c.td_done else 0)
         c.commit(u, y)
         out.append((u, *z, zb, *c.x, flags))
     return out
