@@ -99,7 +99,7 @@ Board::Joints::Joints() {
 Board::Board(uint32_t boot_id, ResetCause reset_cause)
     : tick_(0), overruns_(0), frames_applied_(0), refused_joint_(kNoJoint), last_host_tick_(0),
       host_timeout_ticks_(msToTicks(gains::kHostTimeoutMs)), board_faults_(0),
-      watchdog_armed_(false), estop_latched_(false), estop_input_(false), estop_agree_(0), started_(false),
+      watchdog_armed_(false), estop_latched_(false), estop_input_(false), estop_agree_(0), started_(false), stop_pending_(false),
       host_connected_(false), joints_(all_.j), info_(makeInfo(boot_id, reset_cause))
       , tx_sink_(tx_), protocol_(*this, info_, tx_sink_)
 {
@@ -114,6 +114,7 @@ const char *Board::jointName(uint8_t joint) const {
 
 void Board::tick(const BoardInputs &in, BoardOutputs &out) {
     sense(in);
+    applyPendingStop();
     // Host link: commands act on this tick's positions.
     serviceLink(in.host_connected);
     act(out);
@@ -126,6 +127,10 @@ void Board::controlTick(const BoardInputs &in, BoardOutputs &out) {
 }
 
 void Board::serviceHost(bool host_connected) {
+    {
+        CriticalSection cs;
+        applyPendingStop();
+    }
     serviceLink(host_connected);
     finishLink();
 }
@@ -171,7 +176,7 @@ void Board::act(BoardOutputs &out) {
     //    Armed by a motion command, disarmed once every joint is at rest again.
     if (watchdog_armed_ && !anyMotion()) watchdog_armed_ = false;
     if (watchdog_armed_ && tick_ - last_host_tick_ > host_timeout_ticks_) {
-        stopAll();
+        stop_pending_ = true;   // planned outside the interrupt (applyPendingStop)
         board_faults_ |= kBoardFaultHostTimeout;
         watchdog_armed_ = false;
     }
@@ -362,6 +367,15 @@ bool Board::anyMotion() const {
     return false;
 }
 
+// A stop the control interrupt asked for (host watchdog, a joint's first fault): the six stop
+// profiles are float planning, so the main loop makes them at its next pass (serviceHost; in
+// tick() right after sense). Until then the other joints go on along their references.
+void Board::applyPendingStop() {
+    if (!stop_pending_) return;
+    stop_pending_ = false;
+    stopAll();
+}
+
 void Board::stopAll() {
     player_.clear();
     for (uint8_t i = 0; i < gains::kJointCount; ++i) decelerate(joints_[i]);
@@ -385,12 +399,9 @@ void Board::latch(uint8_t index, uint16_t faults) {
     }
     holdHere(j);
     if (j.fault_hold && !could_hold) enterFaultHold(j);
-    if (first) {
-        // Coordinated motion must not go on with one joint missing.
-        player_.clear();
-        for (uint8_t i = 0; i < gains::kJointCount; ++i)
-            if (i != index && joints_[i].faults == 0) decelerate(joints_[i]);
-    }
+    // Coordinated motion must not go on with one joint missing: every other joint stops
+    // (decelerate() skips the faulted ones, which hold already).
+    if (first) stop_pending_ = true;
 }
 
 // ---------------------------------------------------------------- BoardControl

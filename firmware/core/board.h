@@ -138,6 +138,7 @@ private:
     void decelerate(Joint &j);
     void latch(uint8_t index, uint16_t faults);
     void stopAll();
+    void applyPendingStop();
     bool anyMotion() const;
     void updateMotion(uint8_t index, uint8_t queue_driven);
     int32_t limitCurrent(Joint &j);
@@ -168,6 +169,7 @@ private:
     bool estop_input_;     // debounced like the limit switches
     uint8_t estop_agree_;
     bool started_;
+    bool stop_pending_;    // the tick asked the loop to stop every joint (applyPendingStop)
     bool host_connected_;
     Joints all_;
     Joint *const joints_;

@@ -35,8 +35,11 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 ELF = REPO / "firmware" / "build" / "arm" / "edarm_bench.elf"
 MEM_SIZE = 0x200000
 PERIOD_US = 1000.0
+HOST_TIMEOUT_TICKS = 1000      # host_timeout_ms at 1 kHz (config/ed7220c.toml)
 PARK6 = "move base=7500 shoulder=1000 elbow=1700 wrist_pitch=2250 wrist_roll=3115 gripper=750"
 MOVE6 = "move base=9000 shoulder=2000 elbow=2500 wrist_pitch=3000 wrist_roll=4000 gripper=1000"
+STEP6 = "step base=7600 shoulder=1100 elbow=1800 wrist_pitch=2350 wrist_roll=3215 gripper=850"
+LONG6 = "move base=14000 shoulder=3500 elbow=3200 wrist_pitch=4300 wrist_roll=6000 gripper=1400"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,16 +141,33 @@ def measure() -> list[Row]:
     send(PARK6)
     run(4000)
     worst_isr("hold after a move (homed)", 10)
-    # Accelerating segments (the board refuses a segment whose speed change exceeds max_accel).
-    def ramp(i: int, step: int) -> int:
-        return step * i * (i + 1) // 2
+    # Accelerating segments within each joint's limits (the board refuses a segment faster than
+    # max_speed or whose speed change exceeds max_accel): counts per 20 ms segment grow by
+    # `step` up to `cap` (shoulder / elbow: 170-190 counts/s, 2800-3000 counts/s^2).
+    def pos(i: int, step: int, cap: int) -> int:
+        return sum(min(step * k, cap) for k in range(1, i + 1))
 
-    q = [f"q 20 base={7500 + ramp(i, 3)} shoulder={1000 + ramp(i, 3)} elbow={1700 + ramp(i, 3)} "
-         f"wrist_pitch={2250 + ramp(i, 3)} wrist_roll={3115 + ramp(i, 3)} gripper={750 + ramp(i, 2)}"
+    q = [f"q 20 base={7500 + pos(i, 3, 24)} shoulder={1000 + pos(i, 1, 3)} elbow={1700 + pos(i, 1, 3)} "
+         f"wrist_pitch={2250 + pos(i, 3, 24)} wrist_roll={3115 + pos(i, 3, 24)} gripper={750 + pos(i, 2, 16)}"
          for i in range(1, 9)]
+    loop_cost("step 6 joints (raw, shaped in the tick)", STEP6)
+    worst_isr("raw step, 6 joints tracking differentiator", 40)
+    run(1500)
+    send(PARK6)
+    run(3000)
     loop_cost("q 6 joints", q[0])
     loop_cost("4 q pipelined (up to 4 lines per call)", *q[1:5], periods=2)
     worst_isr("streaming, 6 joints queue-driven", 30)
+    # The host goes silent during a long move: the watchdog fires in the tick, which asks the
+    # loop to plan the six stop profiles (float) at its next pass.
+    send("stop")
+    run(1000)
+    send(LONG6)
+    period()
+    for _ in range(HOST_TIMEOUT_TICKS - 10):   # silence: no frame, no hostActivity
+        for fn in ("bench_between", "bench_tick", "bench_service"):
+            m3.call(fn, count=False)
+    worst_isr("host watchdog fires (the loop plans the 6 stops)", 30)
     w = max(isr_seen, key=lambda r: r.instructions)
     rows.append(dataclasses.replace(w, name="isr: worst over every period above (frames included)"))
     return rows

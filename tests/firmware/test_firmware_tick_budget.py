@@ -82,9 +82,10 @@ def test_control_interrupt_fits_the_1khz_period(rows):
     assert worst.cycles < bench.F_CPU / 1000, f"~{worst.cycles / bench.F_CPU * 1e6:.0f} us"
 
 
-@pytest.mark.xfail(strict=True, reason="the interrupt runs the float controller (the fixed-point one lacks the "
-                                       "tracking differentiator of the current law), and samples references and runs "
-                                       "the supervisor and limiter in soft float")
+@pytest.mark.xfail(strict=True, reason="the interrupt runs the fixed-point law with integer references, supervisor and "
+                                       "limiter, but costs ~4.1-5.4k instructions (hold / moving / streaming / raw "
+                                       "step; saturating 64-bit arithmetic of six observers and laws) and 9.6k while "
+                                       "homing (the homing machine is still float): `make bench`")
 def test_control_interrupt_within_budget_and_10khz(rows):
     bench, r = rows
     worst = r[WORST_ALL]
