@@ -97,7 +97,7 @@ Board::Joints::Joints() {
 }
 
 Board::Board(uint32_t boot_id, ResetCause reset_cause)
-    : tick_(0), overruns_(0), frames_applied_(0), refused_joint_(kNoJoint), last_host_tick_(0),
+    : tick_(0), overruns_(0), frames_applied_(0), refused_joint_(kNoJoint), last_host_tick_(0), report_epoch_(1),
       host_timeout_ticks_(msToTicks(gains::kHostTimeoutMs)), board_faults_(0),
       watchdog_armed_(false), estop_latched_(false), estop_input_(false), estop_agree_(0), started_(false), stop_pending_(false),
       host_connected_(false), joints_(all_.j), info_(makeInfo(boot_id, reset_cause))
@@ -179,6 +179,7 @@ void Board::act(BoardOutputs &out) {
         stop_pending_ = true;   // planned outside the interrupt (applyPendingStop)
         board_faults_ |= kBoardFaultHostTimeout;
         watchdog_armed_ = false;
+        noteReport();
     }
 
     // 5. Streamed setpoints.
@@ -268,6 +269,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         break;
     case Motion::Profile:
         if (j.track.step(j.ref_q8, j.vel_q8, j.acc_q4)) {
+            noteReport();
             j.motion = Motion::Hold;
             j.hold_target_q8 = j.ref_q8;
         }
@@ -275,6 +277,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
     case Motion::Queue:
         j.acc_q4 = 0;   // piecewise-linear segments: no acceleration to feed forward
         if (!(queue_driven & bit(index)) && player_.idle()) {
+            noteReport();
             j.motion = Motion::Hold;
             j.hold_target_q8 = j.ref_q8;
             j.vel_q8 = 0;
@@ -294,6 +297,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         j.vel_q8 = fx::fromFloat(s.velocity, gains::kQPos);
         j.acc_q4 = 0;
         if (j.homing.state() == HomingState::Homed) {
+            noteReport();
             j.homed = true;
             j.motion = Motion::Hold;
             j.hold_target_q8 = j.ref_q8;
@@ -308,6 +312,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
 // ---------------------------------------------------------------- faults and stops
 
 void Board::holdHere(Joint &j) {
+    noteReport();
     j.motion = Motion::Hold;
     j.ref_q8 = countToQ8(j.position);
     j.hold_target_q8 = j.ref_q8;
@@ -383,6 +388,7 @@ void Board::stopAll() {
 
 void Board::latch(uint8_t index, uint16_t faults) {
     Joint &j = joints_[index];
+    noteReport();
     const bool first = j.faults == 0;
     j.faults = static_cast<uint16_t>(j.faults | faults);
     // Overcurrent: take the supply off the motor (coast); everything else brakes, except on a
@@ -611,6 +617,7 @@ void Board::estop() {
 }
 
 void Board::latchEstop() {
+    noteReport();
     estop_latched_ = true;
     board_faults_ |= kBoardFaultEStop;
     player_.clear();
