@@ -174,22 +174,35 @@ void put32(uint8_t *p, uint32_t v) {
     p[3] = static_cast<uint8_t>(v >> 24);
 }
 
-// round(v x scale) saturated to int16 (NaN: 0); one soft-float multiply and compare pair.
-int16_t scaled16(float v, float scale) {
-    const float s = v * scale;
-    if (!(s == s)) return 0;
-    if (s >= 32767.0f) return 32767;
-    if (s <= -32768.0f) return -32768;
-    return static_cast<int16_t>(s >= 0.0f ? s + 0.5f : s - 0.5f);
+// round(v) half away from zero, saturated to [lo, hi], NaN -> 0: from the float's bits with
+// integer operations (on the Cortex-M3 a soft-float compare, add and conversion cost far more).
+int32_t roundSaturated(float v, int32_t lo, int32_t hi) {
+    uint32_t bits;
+    const unsigned char *src = reinterpret_cast<const unsigned char *>(&v);
+    unsigned char *dst = reinterpret_cast<unsigned char *>(&bits);
+    for (unsigned i = 0; i < sizeof bits; ++i) dst[i] = src[i];
+    const uint32_t abs_bits = bits & 0x7FFFFFFFu;
+    if (abs_bits > 0x7F800000u) return 0;                        // NaN
+    const int32_t exp = static_cast<int32_t>(abs_bits >> 23) - 127;
+    uint32_t mag;
+    if (exp < -1) {
+        mag = 0;                                                 // |v| < 0.5
+    } else if (exp >= 31) {
+        mag = 0x80000000u;                                       // beyond every int32 (inf too)
+    } else {
+        const uint32_t m = (abs_bits & 0x7FFFFFu) | 0x800000u;   // |v| = m x 2^(exp - 23)
+        mag = exp >= 23 ? m << (exp - 23) : ((m >> (22 - exp)) + 1u) >> 1;
+    }
+    const bool neg = (bits >> 31) != 0;
+    const int64_t r = neg ? -static_cast<int64_t>(mag) : static_cast<int64_t>(mag);
+    return r < lo ? lo : (r > hi ? hi : static_cast<int32_t>(r));
 }
 
-// A reference in counts, rounded half away from zero, saturated to int32.
-int32_t roundCounts(float v) {
-    if (!(v == v)) return 0;
-    if (v >= 2147483520.0f) return 2147483647;
-    if (v <= -2147483520.0f) return -2147483647 - 1;
-    return static_cast<int32_t>(v >= 0.0f ? v + 0.5f : v - 0.5f);
+int16_t scaled16(float v, float scale) {
+    return static_cast<int16_t>(roundSaturated(v * scale, -32768, 32767));
 }
+
+int32_t roundCounts(float v) { return roundSaturated(v, -2147483647 - 1, 2147483647); }
 
 } // namespace
 

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -579,6 +580,71 @@ static void testEventLinesOnlyWhenSomethingChanged(const Golden &g) {
     CHECK(board.status_calls_ == calls, "then quiet again (%u extra)", board.status_calls_ - calls);
 }
 
+static std::vector<uint8_t> base64Decode(const std::string &s) {
+    std::vector<uint8_t> out;
+    uint32_t acc = 0;
+    int bits = 0;
+    for (size_t i = 0; i < s.size() && s[i] != '='; ++i) {
+        const char c = s[i];
+        int v = c >= 'A' && c <= 'Z' ? c - 'A' : c >= 'a' && c <= 'z' ? c - 'a' + 26 :
+                c >= '0' && c <= '9' ? c - '0' + 52 : c == '+' ? 62 : c == '/' ? 63 : -1;
+        if (v < 0) return std::vector<uint8_t>();
+        acc = (acc << 6) | static_cast<uint32_t>(v);
+        bits += 6;
+        if (bits >= 8) { bits -= 8; out.push_back(static_cast<uint8_t>(acc >> bits)); }
+    }
+    return out;
+}
+
+static int32_t le32(const std::vector<uint8_t> &b, size_t at) {
+    return static_cast<int32_t>(static_cast<uint32_t>(b[at]) | static_cast<uint32_t>(b[at + 1]) << 8 |
+                                static_cast<uint32_t>(b[at + 2]) << 16 | static_cast<uint32_t>(b[at + 3]) << 24);
+}
+
+static int16_t le16(const std::vector<uint8_t> &b, size_t at) {
+    return static_cast<int16_t>(static_cast<uint16_t>(b[at] | b[at + 1] << 8));
+}
+
+// Compact telemetry's values: rounded half away from zero, saturated to the field, NaN as 0.
+static void testCompactTelemetryRoundsAndSaturates(const Golden &g) {
+    FakeBoard board(g.joints, g.info.queue_capacity);
+    TestSink tx;
+    Protocol proto(board, g.info, tx);
+    feed(proto, frame("1 hello") + frame("2 telem 200 compact"));
+    tx.takeLines();
+    struct Case { float drive, current, reference; int16_t d, c; int32_t r; };
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const float inf = std::numeric_limits<float>::infinity();
+    const Case cases[6] = {
+        {0.00005f, 0.0005f, 0.5f, 1, 1, 1},                 // halves away from zero ...
+        {-0.00005f, -0.0005f, -0.5f, -1, -1, -1},           // ... on both sides
+        {0.123449f, 1.23449f, 2.4999f, 1234, 1234, 2},
+        {1.0f, 32.767f, -123456.5f, 10000, 32767, -123457},
+        {-4.0f, 99.0f, 3.0e9f, -32768, 32767, 2147483647},  // saturated to the field
+        {nan, -inf, -inf, 0, -32768, -2147483647 - 1},
+    };
+    for (int j = 0; j < 6; ++j) {
+        board.st_.joint[j].drive = cases[j].drive;
+        board.st_.joint[j].current_a = cases[j].current;
+        board.st_.joint[j].reference = cases[j].reference;
+    }
+    proto.tick(1);
+    std::vector<std::string> l = tx.takeLines();
+    CHECK(l.size() == 1 && l[0].compare(0, 2, "T ") == 0, "one T line");
+    if (l.size() != 1) return;
+    const std::string b64 = l[0].substr(2, l[0].find('*') - 2);
+    std::vector<uint8_t> rec = base64Decode(b64);
+    CHECK(rec.size() == kCompactHeaderBytes + 6u * kCompactJointBytes, "record of %u bytes", static_cast<unsigned>(rec.size()));
+    if (rec.size() != kCompactHeaderBytes + 6u * kCompactJointBytes) return;
+    for (int j = 0; j < 6; ++j) {
+        const size_t at = kCompactHeaderBytes + static_cast<size_t>(j) * kCompactJointBytes;
+        CHECK(le16(rec, at + kCompactJointDrive) == cases[j].d, "joint %d drive %d", j, le16(rec, at + kCompactJointDrive));
+        CHECK(le16(rec, at + kCompactJointCurrent) == cases[j].c, "joint %d current %d", j, le16(rec, at + kCompactJointCurrent));
+        CHECK(le32(rec, at + kCompactJointReference) == cases[j].r, "joint %d reference %d", j,
+              le32(rec, at + kCompactJointReference));
+    }
+}
+
 // Long seeded random byte stream: the board is never asked to do anything and every line
 // the protocol writes is a well-formed error with a correct CRC.
 static void testRandomBytesNeverReachTheBoard(const Golden &g) {
@@ -706,6 +772,7 @@ int main() {
     testTelemetrySkippedWhenTxFull(g);
     testFaultLineWaitsForRoom(g);
     testEventLinesOnlyWhenSomethingChanged(g);
+    testCompactTelemetryRoundsAndSaturates(g);
     testHelloWaitsForRoom(g);
     testRandomBytesNeverReachTheBoard(g);
     testHelloForgetsHistory(g);

@@ -132,6 +132,11 @@ def measure() -> list[Row]:
                                     name="isr: moving, telemetry at 200 Hz"))
     rows.append(dataclasses.replace(max((t[1] for t in tel), key=lambda r: r.instructions),
                                     name="loop: one 6-joint telemetry line"))
+    send("telem 200 compact")
+    period(), period()
+    tel = [period() for _ in range(25)]
+    rows.append(dataclasses.replace(max((t[1] for t in tel), key=lambda r: r.instructions),
+                                    name="loop: one 6-joint compact telemetry line (T)"))
     send("telem 0")
     send("stop")
     run(300)
