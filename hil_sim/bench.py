@@ -35,7 +35,7 @@ TELEMETRY_HZ = 50             # as the bench always streamed; `--telemetry-hz 20
 TELEMETRY_FORMAT = "compact"
 KEEP_QUEUED = 48           # setpoints kept ahead of the board (of the queue's 64)
 REFILL_AT = 16             # top the queue up when this few are left (the board runs the rest meanwhile)
-READ_EVERY_S = 0.05        # the host reads at least this often (its 4 KiB input buffer holds ~130 ms of T lines)
+READ_EVERY_S = 0.1         # the host reads at least this often, and before its input buffer is half full
 
 _TELEM_JOINT = re.compile(rb" [a-z_]+:(-?\d+),-?\d+,(-?\d+),")
 _TELEM_QD = re.compile(rb" qd=(\d+)")
@@ -185,7 +185,11 @@ def _run(emu: Emulator, duration_s: float, telemetry_hz: int, telemetry_format: 
     status = host.request("status").status()
     start = {js.name: js.reference for js in status.joints}
     seg_ticks = emu.ticks_for(SEGMENT_MS / 1000.0)
-    read_ticks = max(1, emu.ticks_for(READ_EVERY_S))
+    # what the board sends per second: telemetry lines plus one acknowledgement per setpoint
+    line_bytes = (4 * -(-(P.COMPACT_HEADER_BYTES + len(names) * P.COMPACT_JOINT_BYTES) // 3) + 12 if compact
+                  else 100 + 60 * len(names))
+    per_s = telemetry_hz * line_bytes + 24 * 1000.0 / SEGMENT_MS
+    read_ticks = max(1, emu.ticks_for(min(READ_EVERY_S, 0.5 * emu.params.host_buffer_bytes / per_s)))
     joint_names, plan = _plan(emu, start, int(math.ceil(duration_s * 1000.0 / SEGMENT_MS)) + keep + 2)
 
     t0_sim = emu.clock()
