@@ -81,6 +81,7 @@ def test_wheel_contents(installed):
         assert f"{pkg}/py.typed" in names
     assert "edarm_config/ed7220c.toml" in names
     assert "hil_sim/firmware/sil/edarm_sil.cpp" in names and "hil_sim/firmware/core/generated/edarm_gains.h" in names
+    assert {"edarm/robots/native/kin_chain.h", "edarm/robots/native/lwa.c", "edarm/robots/native/iik6.c"} <= set(names)
     meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
     text = zipfile.ZipFile(installed["wheel"]).read(meta).decode()
     assert "License-Expression: MIT" in text
@@ -120,6 +121,19 @@ def test_status_on_the_emulator_builds_the_sil_from_shipped_sources(installed):
     assert proc.returncode == 0, proc.stderr
     assert '"homed": true' in proc.stdout
     assert list((installed["home"] / ".cache" / "edarm-sim").glob("libedarm_sil-*.so"))
+
+
+def test_compiled_kinematics_build_from_shipped_sources(installed):
+    code = ("from edarm.robots import iik6, schunk_lwa; import numpy as np; "
+            "s = schunk_lwa.LWASolver(backend='native'); q = np.full(7, 0.3); "
+            "r = s.solve_within_limits(s.chain.fk(q), q); i = iik6.IIK6Solver(backend='native'); "
+            "print(len(r.solutions), len(i.solve(i.chain.fk(np.full(6, 0.3))).solutions))")
+    proc = _run([str(installed["py"]), "-c", code], installed["work"], installed["env"])
+    assert proc.returncode == 0, proc.stderr
+    lwa_count, iik_count = map(int, proc.stdout.split())
+    assert lwa_count == 8 and iik_count >= 2
+    built = {p.name.split("-")[0] for p in (installed["home"] / ".cache" / "edarm" / "kin").glob("*.so")}
+    assert built == {"libedarm_kin_lwa", "libedarm_kin_iik6"}
 
 
 def test_demo_runs_from_the_wheel(installed):

@@ -90,3 +90,29 @@ def test_kin_urdf_writes_the_file_or_stdout(tmp_path, capsys):
     assert cli.main(["kin", "urdf"]) == 0
     assert "<robot name=\"ed7220c\">" in capsys.readouterr().out
     assert cli.main(["kin", "urdf", "--out", str(tmp_path / "no" / "dir.urdf")]) == 2
+
+
+def test_kin_bench_says_rtb_not_installed_and_reports_the_backend(monkeypatch, capsys):
+    from edarm.robots import bench
+
+    monkeypatch.setenv("EDARM_RTB_PYTHON", "/nonexistent/python")
+    assert bench.rtb_interpreter() is None
+    rows, note = bench.bench_rtb([])
+    assert rows == [] and note.startswith("RTB not installed")
+    rc = cli.main(["kin", "bench", "--poses", "5", "--extra-poses", "0", "--robot", "schunk_lwa", "--robot", "iik6"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "rtb: RTB not installed" in out
+    assert "LWA and IIK solvers: compiled C (ctypes)" in out
+    assert "algebraic-theta2 (batched)" in out and "iik-bisection (batched)" in out
+
+
+def test_kin_bench_ratio_is_over_ik_lm_of_the_same_robot():
+    from edarm.robots import bench
+
+    rows = [{"robot": "iik6", "solver": "iik-bisection", "mean_solve_us": 30.0, "max_position_error_m": 0.0},
+            {"robot": "iik6", "solver": "rtb-ik_LM", "mean_solve_us": 120.0, "max_position_error_m": 0.0},
+            {"robot": "schunk_lwa", "solver": "algebraic-theta2", "mean_solve_us": 50.0, "max_position_error_m": 0.0}]
+    out = bench.add_ratios({"robots": rows})
+    assert out["robots"][0]["vs_rtb_ik_LM"] == 0.25
+    assert "vs_rtb_ik_LM" not in out["robots"][1] and "vs_rtb_ik_LM" not in out["robots"][2]

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from . import comau_track, ed7220c, iik6, ruu4, schunk_lwa
+from . import comau_track, ed7220c, iik6, native, ruu4, schunk_lwa
 from .chain import pose_error, pose_error_vector, wrap_angle
 
 TOL = 1e-5
@@ -64,8 +64,27 @@ def bench_lwa(n, rng):
     solver = schunk_lwa.LWASolver()
     ch = solver.chain
     Q, seeds = ch.random_q(rng, n), ch.random_q(rng, n)
-    return [_serial_rows("schunk_lwa", ch, solver.solve_within_limits, Q, seeds, solver.name)], \
-        (ch, Q, seeds)
+    rows = [_serial_rows("schunk_lwa", ch, solver.solve_within_limits, Q, seeds, solver.name)]
+    # The same solver on all poses in one call.
+    poses = ch.fk(Q)
+    t0 = time.perf_counter()
+    batch = solver.solve_batch(poses, seeds)
+    elapsed = time.perf_counter() - t0
+    rows.append(_results_row("schunk_lwa", solver.name + " (batched)", batch, elapsed))
+    for r in rows:
+        r["backend"] = solver.backend
+    return rows, (ch, Q, seeds)
+
+
+def _results_row(robot, label, results, elapsed):
+    """Row for a list of IKResults (as _serial_rows scores them)."""
+    ok = [bool(r.feasible()) and all(s.position_error <= TOL and s.orientation_error <= TOL for s in r.feasible())
+          for r in results]
+    ep = [max((s.position_error for s in r.solutions), default=np.inf) for r in results]
+    eo = [max((s.orientation_error for s in r.solutions), default=np.inf) for r in results]
+    nsol = [len(r.solutions) for r in results]
+    return _row(robot, label, len(results), ok, ep, eo, elapsed, mean_solutions=float(np.mean(nsol)),
+                max_solutions=int(max(nsol)))
 
 
 def bench_iik6(n, rng):
@@ -78,13 +97,9 @@ def bench_iik6(n, rng):
     t0 = time.perf_counter()
     batch = solver.solve_batch(poses)
     elapsed = time.perf_counter() - t0
-    ok = [bool(r.feasible()) and all(s.position_error <= TOL and s.orientation_error <= TOL
-                                     for s in r.solutions) for r in batch]
-    ep = [max((s.position_error for s in r.solutions), default=np.inf) for r in batch]
-    eo = [max((s.orientation_error for s in r.solutions), default=np.inf) for r in batch]
-    nsol = [len(r.solutions) for r in batch]
-    rows.append(_row("iik6", solver.name + " (batched)", n, ok, ep, eo, elapsed,
-                     mean_solutions=float(np.mean(nsol)), max_solutions=int(max(nsol))))
+    rows.append(_results_row("iik6", solver.name + " (batched)", batch, elapsed))
+    for r in rows:
+        r["backend"] = solver.backend
     newton = iik6.NewtonSolver(ch, tol=TOL)
     rows.append(_serial_rows("iik6", ch, newton.solve, Q, seeds, newton.name))
     return rows, (ch, Q, seeds)
@@ -392,18 +407,28 @@ def _chain_json(name, ch, Q, seeds):
 
 
 def rtb_interpreter():
-    """Path of a Python that can import roboticstoolbox, or None."""
-    exe = os.environ.get("EDARM_RTB_PYTHON", RTB_DEFAULT)
+    """Path of a Python that can import roboticstoolbox, or None: EDARM_RTB_PYTHON when set,
+    else this interpreter when it has the package, else /tmp/rtb/bin/python when that has it."""
+    import importlib.util
+
+    override = os.environ.get("EDARM_RTB_PYTHON")
+    if override is None and importlib.util.find_spec("roboticstoolbox") is not None:
+        return sys.executable
+    exe = override or RTB_DEFAULT
     if not pathlib.Path(exe).exists():
         return None
     probe = subprocess.run([exe, "-c", "import roboticstoolbox"], capture_output=True)
     return exe if probe.returncode == 0 else None
 
 
+RTB_MISSING = ("RTB not installed: roboticstoolbox-python is not importable here (pip install "
+               "roboticstoolbox-python, or set EDARM_RTB_PYTHON to a Python that has it)")
+
+
 def bench_rtb(serial_sets):
     exe = rtb_interpreter()
     if exe is None:
-        return [], "roboticstoolbox-python not available (set EDARM_RTB_PYTHON to a Python that has it)"
+        return [], RTB_MISSING
     req = {"tol": TOL, "robots": [_chain_json(*s) for s in serial_sets]}
     script = pathlib.Path(__file__).with_name("rtb_compare.py")
     proc = subprocess.run([exe, str(script)], input=json.dumps(req), capture_output=True,
@@ -444,7 +469,8 @@ def run(poses: int = 10000, seed: int = 1, robots=ROBOTS,
         say("roboticstoolbox-python on the same poses")
         rtb_rows, rtb_note = bench_rtb(serial_sets)
         rows += rtb_rows
-    return add_ratios({"robots": rows, "tolerance": TOL, "seed": seed, "rtb": rtb_note})
+    return add_ratios({"robots": rows, "tolerance": TOL, "seed": seed, "rtb": rtb_note,
+                       "backend": native.backend_note("lwa")})
 
 
 def add_ratios(result):
@@ -474,6 +500,9 @@ def format_table(result) -> str:
         lines.append(f"{r['robot']:<12} {r['solver']:<46} {r['poses']:>6} "
                      f"{100 * r['success_rate']:>7.2f}% {ep} {eo} {us} {ratio}")
     lines.append(f"tolerance {result['tolerance']:g}; seed {result['seed']}; rtb: {result['rtb']}")
+    if "backend" in result:
+        lines.append(f"LWA and IIK solvers: {result['backend']}; /ik_LM = mean us over roboticstoolbox "
+                     "ik_LM's on the same poses in this run")
     return "\n".join(lines)
 
 
