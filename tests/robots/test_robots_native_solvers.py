@@ -228,3 +228,28 @@ def test_iik_other_scan_settings_and_non_finite_poses():
         assert not x.solutions
     with pytest.raises(ValueError, match="scan_points"):
         iik6.IIK6Solver(scan_points=2)
+
+
+def test_batches_are_cut_into_bounded_chunks(monkeypatch):
+    monkeypatch.setattr(iik6, "_CHUNK", 7)
+    monkeypatch.setattr(schunk_lwa, "_CHUNK", 5)
+    for a, b in zip(IIK_C.solve_batch(IIK_POSES[:23]), IIK_REF[:23]):
+        assert_same_result(a, b, "iik chunked")
+    Ts = np.array([c[0] for c in LWA_CASES[:17]])
+    seeds = np.array([c[1] for c in LWA_CASES[:17]])
+    for got, T, seed in zip(LWA_C.solve_batch(Ts, seeds), Ts, seeds):
+        assert_same_result(got, LWA_NP.solve_within_limits(T, seed), "lwa chunked")
+    assert len(LWA_C.solve_batch(Ts, seeds[0])) == 17          # one q_current for all
+
+
+def test_one_solver_shared_by_threads():
+    import concurrent.futures
+
+    poses = IIK_POSES[:40]
+    with concurrent.futures.ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(IIK_C.solve, poses))
+        lwa = list(pool.map(lambda c: LWA_C.solve_within_limits(c[0], c[1]), LWA_CASES[:40]))
+    for a, b in zip(got, IIK_REF[:40]):
+        assert_same_result(a, b, "threads")
+    for r, (T, seed, _) in zip(lwa, LWA_CASES[:40]):
+        assert_same_result(r, LWA_NP.solve_within_limits(T, seed), "threads lwa")

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 
 import numpy as np
 
@@ -331,6 +332,7 @@ class IIK6Solver:
 
 
 _MAX_SOLUTIONS = 32       # rows per pose in the C output; a pose with more goes to numpy
+_CHUNK = 4096             # poses per C call in solve_batch
 _STRIDE = 6 + native.SOLUTION_EXTRA
 
 
@@ -359,6 +361,7 @@ class _NativeIIK6:
         self._roots = np.zeros(1, dtype=np.int32)
         self._one = tuple(native.address(a) for a in (self._out,)) + (_MAX_SOLUTIONS,) + tuple(
             native.address(a) for a in (self._count, self._roots))
+        self._lock = threading.Lock()
 
     def _result(self, out, count, roots, T, q_prev, tol) -> IKResult:
         if count < 0:     # more solutions than the C buffer holds (never seen): the numpy code
@@ -368,28 +371,35 @@ class _NativeIIK6:
                         info={"roots": roots})
 
     def solve(self, T, q_prev, tol=1e-7) -> IKResult:
-        self._T[...] = T
-        if q_prev is not None:
-            self._qp[:] = q_prev
-        rc = self._fn(*self._head, native.address(self._T), None if q_prev is None else native.address(self._qp),
-                      1, tol, *self._one)
-        if rc:
-            raise MemoryError("iik6: the compiled solver could not allocate its workspace")
-        return self._result(self._out, int(self._count[0]), int(self._roots[0]), T, q_prev, tol)
+        with self._lock:            # the one-pose buffers are shared by the solver's callers
+            self._T[...] = T
+            if q_prev is not None:
+                self._qp[:] = q_prev
+            rc = self._fn(*self._head, native.address(self._T),
+                          None if q_prev is None else native.address(self._qp), 1, tol, *self._one)
+            if rc:
+                raise MemoryError("iik6: the compiled solver could not allocate its workspace")
+            return self._result(self._out, int(self._count[0]), int(self._roots[0]), T, q_prev, tol)
 
     def solve_batch(self, Ts, q_prev, tol) -> list[IKResult]:
         Ts = np.ascontiguousarray(np.asarray(Ts, dtype=float).reshape(-1, 4, 4))
         n = len(Ts)
         qp = None if q_prev is None else np.ascontiguousarray(np.asarray(q_prev, dtype=float).reshape(n, 6))
-        out = np.empty((n, _MAX_SOLUTIONS, _STRIDE))
-        counts = np.empty(n, dtype=np.int32)
-        roots = np.empty(n, dtype=np.int32)
-        rc = self._fn(*self._head, native.address(Ts), None if qp is None else native.address(qp), n, tol,
-                      native.address(out), _MAX_SOLUTIONS, native.address(counts), native.address(roots))
-        if rc:
-            raise MemoryError("iik6: the compiled solver could not allocate its workspace")
-        return [self._result(out[k], int(counts[k]), int(roots[k]), Ts[k], None if qp is None else qp[k], tol)
-                for k in range(n)]
+        results: list[IKResult] = []
+        for start in range(0, n, _CHUNK):        # bounded output buffers, whatever n is
+            T = Ts[start:start + _CHUNK]
+            q = None if qp is None else qp[start:start + _CHUNK]
+            m = len(T)
+            out = np.empty((m, _MAX_SOLUTIONS, _STRIDE))
+            counts = np.empty(m, dtype=np.int32)
+            roots = np.empty(m, dtype=np.int32)
+            rc = self._fn(*self._head, native.address(T), None if q is None else native.address(q), m, tol,
+                          native.address(out), _MAX_SOLUTIONS, native.address(counts), native.address(roots))
+            if rc:
+                raise MemoryError("iik6: the compiled solver could not allocate its workspace")
+            results += [self._result(out[k], int(counts[k]), int(roots[k]), T[k], None if q is None else q[k], tol)
+                        for k in range(m)]
+        return results
 
 
 class NewtonSolver:

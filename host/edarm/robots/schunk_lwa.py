@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 
 import numpy as np
 
@@ -303,6 +304,7 @@ _REASONS = {1: "wrist point out of reach", 2: "no solvable theta2", 3: "solvable
 _SINGULAR_NAMES = {2: "theta2", 4: "theta4", 6: "theta6"}
 _ROWS = 8                       # LWA_MAX_CANDIDATES in lwa.c
 _STRIDE = 7 + native.SOLUTION_EXTRA
+_CHUNK = 4096                   # poses per C call in solve_batch
 
 
 class _NativeLWA:
@@ -327,6 +329,7 @@ class _NativeLWA:
         self._args = (ctypes.addressof(self._chain), native.address(self._L), native.address(self._T),
                       native.address(self._qc))
         self._outs = tuple(native.address(a) for a in (self._out, self._info, self._t2))
+        self._lock = threading.Lock()
 
     def _result(self, out, count, info, t2) -> IKResult:
         status = int(info[0])
@@ -339,14 +342,15 @@ class _NativeLWA:
         return IKResult(native.solutions_from_buffer(out, count, 7), solver=self.name, info=meta)
 
     def _call(self, T, q_current, theta2, within, samples) -> IKResult:
-        self._T[...] = T
-        if q_current is None:
-            self._qc[:] = 0.0
-        else:
-            self._qc[:] = q_current
-        count = self._solve(*self._args, math.nan if theta2 is None else float(theta2), within, samples,
-                            *self._outs)
-        return self._result(self._out, count, self._info, self._t2[0])
+        with self._lock:            # the one-pose buffers are shared by the solver's callers
+            self._T[...] = T
+            if q_current is None:
+                self._qc[:] = 0.0
+            else:
+                self._qc[:] = q_current
+            count = self._solve(*self._args, math.nan if theta2 is None else float(theta2), within, samples,
+                                *self._outs)
+            return self._result(self._out, count, self._info, self._t2[0])
 
     def solve(self, T, q_current, theta2) -> IKResult:
         return self._call(T, q_current, theta2, 0, 16)
@@ -355,13 +359,17 @@ class _NativeLWA:
         return self._call(T, q_current, None, 1, samples)
 
     def solve_batch(self, Ts, qc, samples) -> list[IKResult]:
-        n = len(Ts)
         Ts = np.ascontiguousarray(Ts)
         qc = np.ascontiguousarray(qc)
-        out = np.empty((n, _ROWS, _STRIDE))
-        counts = np.empty(n, dtype=np.int32)
-        info = np.empty((n, 11), dtype=np.int32)
-        t2 = np.empty(n)
-        self._batch(self._args[0], self._args[1], native.address(Ts), native.address(qc), n, samples,
-                    *(native.address(a) for a in (out, counts, info, t2)))
-        return [self._result(out[k], int(counts[k]), info[k], t2[k]) for k in range(n)]
+        results: list[IKResult] = []
+        for start in range(0, len(Ts), _CHUNK):     # bounded output buffers, whatever the count
+            T, q = Ts[start:start + _CHUNK], qc[start:start + _CHUNK]
+            n = len(T)
+            out = np.empty((n, _ROWS, _STRIDE))
+            counts = np.empty(n, dtype=np.int32)
+            info = np.empty((n, 11), dtype=np.int32)
+            t2 = np.empty(n)
+            self._batch(self._args[0], self._args[1], native.address(T), native.address(q), n, samples,
+                        *(native.address(a) for a in (out, counts, info, t2)))
+            results += [self._result(out[k], int(counts[k]), info[k], t2[k]) for k in range(n)]
+        return results
