@@ -103,7 +103,7 @@ def test_kin_bench_says_rtb_not_installed_and_reports_the_backend(monkeypatch, c
     assert rc == 0
     out = capsys.readouterr().out
     assert "rtb: RTB not installed" in out
-    assert "LWA and IIK solvers: compiled C (ctypes)" in out
+    assert "LWA, IIK and Newton solvers: compiled C (ctypes)" in out
     assert "algebraic-theta2 (batched)" in out and "iik-bisection (batched)" in out
 
 

@@ -253,3 +253,25 @@ def test_one_solver_shared_by_threads():
         assert_same_result(a, b, "threads")
     for r, (T, seed, _) in zip(lwa, LWA_CASES[:40]):
         assert_same_result(r, LWA_NP.solve_within_limits(T, seed), "threads lwa")
+
+
+def test_newton_baseline_compiled_follows_the_numpy_iteration():
+    # An iteration from a random seed: rounding (LAPACK's SVD vs the Jacobi one) can send a
+    # chaotic start elsewhere, so agreement is counted, and where both converge in the same
+    # number of steps the answers are the same solution.
+    ch = IIK_CHAIN
+    rng = np.random.default_rng(43)
+    Q, seeds = ch.random_q(rng, 150), ch.random_q(rng, 150)
+    c = iik6.NewtonSolver(ch, tol=1e-5, backend="native")
+    p = iik6.NewtonSolver(ch, tol=1e-5, backend="numpy")
+    assert c.backend == "native" and p.backend == "numpy"
+    agree = converged = 0
+    for q, seed in zip(Q, seeds):
+        T = ch.fk(q)
+        a, b = c.solve(T, seed), p.solve(T, seed)
+        if len(a.solutions) == len(b.solutions) and a.iterations == b.iterations:
+            agree += 1
+            if b.solutions:
+                converged += 1
+                assert_same_result(a, b, "newton")
+    assert agree >= 0.95 * len(Q) and converged >= 0.3 * len(Q), (agree, converged)

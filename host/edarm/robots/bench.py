@@ -102,6 +102,7 @@ def bench_iik6(n, rng):
         r["backend"] = solver.backend
     newton = iik6.NewtonSolver(ch, tol=TOL)
     rows.append(_serial_rows("iik6", ch, newton.solve, Q, seeds, newton.name))
+    rows[-1]["backend"] = newton.backend
     return rows, (ch, Q, seeds)
 
 
@@ -502,7 +503,7 @@ def format_table(result) -> str:
                      f"{100 * r['success_rate']:>7.2f}% {ep} {eo} {us} {ratio}")
     lines.append(f"tolerance {result['tolerance']:g}; seed {result['seed']}; rtb: {result['rtb']}")
     if "backend" in result:
-        lines.append(f"LWA and IIK solvers: {result['backend']}; /ik_LM = mean us over roboticstoolbox "
+        lines.append(f"LWA, IIK and Newton solvers: {result['backend']}; /ik_LM = mean us over roboticstoolbox "
                      "ik_LM's on the same poses in this run")
     return "\n".join(lines)
 

@@ -403,16 +403,22 @@ class _NativeIIK6:
 
 
 class NewtonSolver:
-    """Pseudo-inverse Newton-Raphson baseline (one solution per seed)."""
+    """Pseudo-inverse Newton-Raphson baseline (one solution per seed); compiled (native/chain.c's
+    `kin_newton`, the same iteration as chain.newton_ik) unless backend="numpy"."""
 
     name = "newton-pinv"
 
-    def __init__(self, chain: SerialChain, tol: float = 1e-5, max_iter: int = 40):
+    def __init__(self, chain: SerialChain, tol: float = 1e-5, max_iter: int = 40, backend: str = "auto"):
         self.chain = chain
         self.tol = tol
         self.max_iter = max_iter
+        self.backend = native.resolve_backend(backend, "chain")
+        self._native = native.ChainLib(chain) if self.backend == "native" else None
 
     def solve(self, T, q_seed) -> IKResult:
+        if self._native is not None:
+            sols, it = self._native.newton(T, q_seed, tol=self.tol, max_iter=self.max_iter)
+            return IKResult(sols, solver=self.name, iterations=it)
         q, ok, it = newton_ik(self.chain, T, q_seed, tol=self.tol, max_iter=self.max_iter)
         sols = evaluate_solutions(self.chain, [q], T, tol_position=self.tol,
                                   tol_orientation=self.tol) if ok else []

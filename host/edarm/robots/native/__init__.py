@@ -270,6 +270,14 @@ class ChainLib:
         self._sv = bind(lib, "kin_export_singular_values", None, vp, i, i, i, vp)
         self._eval = bind(lib, "kin_export_evaluate", i, vp, vp, i, vp, ctypes.c_double, ctypes.c_double,
                           ctypes.c_double, vp)
+        self._newton = bind(lib, "kin_export_newton", None, vp, vp, vp, i, ctypes.c_double, i, ctypes.c_double,
+                            vp, vp, vp)
+        self._lock = threading.Lock()
+        n = chain.n
+        self._T1, self._q1 = np.zeros((4, 4)), np.zeros(n)
+        self._out1, self._ok1, self._it1 = np.zeros((1, n + SOLUTION_EXTRA)), np.zeros(1, np.int32), np.zeros(1, np.int32)
+        self._one = tuple(address(a) for a in (self._T1, self._q1))
+        self._one_out = tuple(address(a) for a in (self._out1, self._ok1, self._it1))
 
     def fk(self, Q) -> np.ndarray:
         Q = np.ascontiguousarray(Q, dtype=float)
@@ -293,6 +301,16 @@ class ChainLib:
         out = np.empty((len(batch), min(m, n)))
         self._sv(address(batch), len(batch), m, n, address(out))
         return out.reshape(J.shape[:-2] + (min(m, n),))
+
+    def newton(self, T, q_seed, tol=1e-5, max_iter=100, step_limit=0.5):
+        """`chain.newton_ik` (no damping) from one seed, then `evaluate_solutions` of its answer
+        with tol: (solutions (0 or 1), iterations)."""
+        with self._lock:
+            self._T1[...] = T
+            self._q1[:] = q_seed
+            self._newton(self._cp, *self._one, 1, tol, max_iter, step_limit, *self._one_out)
+            sols = solutions_from_buffer(self._out1, int(self._ok1[0]), self.chain.n)
+            return sols, int(self._it1[0])
 
     def evaluate(self, qs, target, tol_position=1e-6, tol_orientation=1e-6, dedupe_tol=1e-6) -> list:
         """`chain.evaluate_solutions` in C: same filter, order, dedupe and figures."""

@@ -35,3 +35,17 @@ int kin_export_evaluate(const kin_chain *c, const double *cands, int count, cons
 void kin_export_wrap(const double *x, int count, double *out) {
     for (int i = 0; i < count; ++i) out[i] = kin_wrap(x[i]);
 }
+
+/* chain.newton_ik (no damping) + evaluate_solutions of its answer, one seed per target:
+ * Ts (count x 16), seeds (count x n); out rows (count x (n + 5)); ok[k] 1 when target k was
+ * reached and its solution row written; iterations[k]. */
+void kin_export_newton(const kin_chain *c, const double *Ts, const double *seeds, int count, double tol,
+                       int max_iter, double step_limit, double *out, int *ok, int *iterations) {
+    const int n = c->n;
+    for (int k = 0; k < count; ++k) {
+        double q[KIN_MAX_JOINTS];
+        memcpy(q, seeds + k * n, n * sizeof(double));
+        const int done = kin_newton(c, q, Ts + 16 * k, tol, max_iter, step_limit, iterations + k);
+        ok[k] = done ? kin_evaluate(c, q, 1, Ts + 16 * k, tol, tol, 1e-6, out + k * (n + KIN_SOLUTION_EXTRA)) : 0;
+    }
+}

@@ -369,4 +369,34 @@ static inline int kin_evaluate(const kin_chain *c, const double *cands, int coun
     return kept;
 }
 
+/* chain.newton_ik without damping: pseudo-inverse Newton-Raphson on the full pose (the step
+ * is numpy.linalg.lstsq's minimum-norm solution: singular values below eps * max(6, n) of the
+ * largest dropped), steps longer than step_limit scaled down.  q (n) in/out; returns 1 when
+ * both errors are <= tol; *iterations as newton_ik reports them. */
+static inline int kin_newton(const kin_chain *c, double *q, const double Tt[16], double tol, int max_iter,
+                             double step_limit, int *iterations) {
+    const int n = c->n;
+    const double rcond = 2.220446049250313e-16 * (n > 6 ? n : 6);
+    double T[16], J[6 * KIN_MAX_JOINTS], e[6], dq[KIN_MAX_JOINTS], ep, eo;
+    for (int it = 0; it < max_iter; ++it) {
+        kin_fk_jacobian(c, q, T, J);
+        kin_pose_error_vector(T, Tt, e);
+        kin_pose_error(T, Tt, &ep, &eo);
+        if (ep <= tol && eo <= tol) {
+            *iterations = it;
+            return 1;
+        }
+        kin_pinv_apply(J, 6, n, rcond, e, dq);
+        double norm = 0.0;
+        for (int j = 0; j < n; ++j) norm += dq[j] * dq[j];
+        norm = sqrt(norm);
+        const double scale = norm > step_limit ? step_limit / norm : 1.0;
+        for (int j = 0; j < n; ++j) q[j] += norm > step_limit ? dq[j] * scale : dq[j];
+    }
+    kin_fk(c, q, T);
+    kin_pose_error(T, Tt, &ep, &eo);
+    *iterations = max_iter;
+    return ep <= tol && eo <= tol;
+}
+
 #endif /* EDARM_KIN_CHAIN_H */
