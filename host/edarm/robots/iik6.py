@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 
 import numpy as np
 
@@ -331,6 +332,7 @@ class IIK6Solver:
 
 
 _MAX_SOLUTIONS = 32       # rows per pose in the C output; a pose with more goes to numpy
+_CHUNK = 4096             # poses per C call in solve_batch
 _STRIDE = 6 + native.SOLUTION_EXTRA
 
 
@@ -359,6 +361,7 @@ class _NativeIIK6:
         self._roots = np.zeros(1, dtype=np.int32)
         self._one = tuple(native.address(a) for a in (self._out,)) + (_MAX_SOLUTIONS,) + tuple(
             native.address(a) for a in (self._count, self._roots))
+        self._lock = threading.Lock()
 
     def _result(self, out, count, roots, T, q_prev, tol) -> IKResult:
         if count < 0:     # more solutions than the C buffer holds (never seen): the numpy code
@@ -368,41 +371,54 @@ class _NativeIIK6:
                         info={"roots": roots})
 
     def solve(self, T, q_prev, tol=1e-7) -> IKResult:
-        self._T[...] = T
-        if q_prev is not None:
-            self._qp[:] = q_prev
-        rc = self._fn(*self._head, native.address(self._T), None if q_prev is None else native.address(self._qp),
-                      1, tol, *self._one)
-        if rc:
-            raise MemoryError("iik6: the compiled solver could not allocate its workspace")
-        return self._result(self._out, int(self._count[0]), int(self._roots[0]), T, q_prev, tol)
+        with self._lock:            # the one-pose buffers are shared by the solver's callers
+            self._T[...] = T
+            if q_prev is not None:
+                self._qp[:] = q_prev
+            rc = self._fn(*self._head, native.address(self._T),
+                          None if q_prev is None else native.address(self._qp), 1, tol, *self._one)
+            if rc:
+                raise MemoryError("iik6: the compiled solver could not allocate its workspace")
+            return self._result(self._out, int(self._count[0]), int(self._roots[0]), T, q_prev, tol)
 
     def solve_batch(self, Ts, q_prev, tol) -> list[IKResult]:
         Ts = np.ascontiguousarray(np.asarray(Ts, dtype=float).reshape(-1, 4, 4))
         n = len(Ts)
         qp = None if q_prev is None else np.ascontiguousarray(np.asarray(q_prev, dtype=float).reshape(n, 6))
-        out = np.empty((n, _MAX_SOLUTIONS, _STRIDE))
-        counts = np.empty(n, dtype=np.int32)
-        roots = np.empty(n, dtype=np.int32)
-        rc = self._fn(*self._head, native.address(Ts), None if qp is None else native.address(qp), n, tol,
-                      native.address(out), _MAX_SOLUTIONS, native.address(counts), native.address(roots))
-        if rc:
-            raise MemoryError("iik6: the compiled solver could not allocate its workspace")
-        return [self._result(out[k], int(counts[k]), int(roots[k]), Ts[k], None if qp is None else qp[k], tol)
-                for k in range(n)]
+        results: list[IKResult] = []
+        for start in range(0, n, _CHUNK):        # bounded output buffers, whatever n is
+            T = Ts[start:start + _CHUNK]
+            q = None if qp is None else qp[start:start + _CHUNK]
+            m = len(T)
+            out = np.empty((m, _MAX_SOLUTIONS, _STRIDE))
+            counts = np.empty(m, dtype=np.int32)
+            roots = np.empty(m, dtype=np.int32)
+            rc = self._fn(*self._head, native.address(T), None if q is None else native.address(q), m, tol,
+                          native.address(out), _MAX_SOLUTIONS, native.address(counts), native.address(roots))
+            if rc:
+                raise MemoryError("iik6: the compiled solver could not allocate its workspace")
+            results += [self._result(out[k], int(counts[k]), int(roots[k]), T[k], None if q is None else q[k], tol)
+                        for k in range(m)]
+        return results
 
 
 class NewtonSolver:
-    """Pseudo-inverse Newton-Raphson baseline (one solution per seed)."""
+    """Pseudo-inverse Newton-Raphson baseline (one solution per seed); compiled (native/chain.c's
+    `kin_newton`, the same iteration as chain.newton_ik) unless backend="numpy"."""
 
     name = "newton-pinv"
 
-    def __init__(self, chain: SerialChain, tol: float = 1e-5, max_iter: int = 40):
+    def __init__(self, chain: SerialChain, tol: float = 1e-5, max_iter: int = 40, backend: str = "auto"):
         self.chain = chain
         self.tol = tol
         self.max_iter = max_iter
+        self.backend = native.resolve_backend(backend, "chain")
+        self._native = native.ChainLib(chain) if self.backend == "native" else None
 
     def solve(self, T, q_seed) -> IKResult:
+        if self._native is not None:
+            sols, it = self._native.newton(T, q_seed, tol=self.tol, max_iter=self.max_iter)
+            return IKResult(sols, solver=self.name, iterations=it)
         q, ok, it = newton_ik(self.chain, T, q_seed, tol=self.tol, max_iter=self.max_iter)
         sols = evaluate_solutions(self.chain, [q], T, tol_position=self.tol,
                                   tol_orientation=self.tol) if ok else []
