@@ -5,8 +5,8 @@ side-by-side tables and the "must show" figures of the control design.
 
 Every experiment goes through the Arm API on an in-process emulator (sim://), so the
 firmware's own controller runs against the native plant. A *variant* is a plant the
-controller was not designed for: payload, inertia, friction, supply, b0 mismatch (docs/design.md,
-"Robustness"). Per variant and joint:
+controller was not designed for: payload, inertia, friction, supply, b0 mismatch, backlash
+(docs/design.md, "Robustness"). T* is the rigid plant's (the play is not in the bound). Per variant and joint:
 
 * steps up and down (the paper's 20.7 deg), small steps of 5, 20 and 50 counts, all joints at
   once, under ADRC, the Ziegler-Nichols PD (relay experiment on the nominal arm) and the
@@ -67,9 +67,13 @@ class Variant:
     friction: float = 1.0       # scales every friction coefficient
     supply: float = 1.0         # fraction of the nominal supply
     b0_design_over_plant: float = 1.0   # realised by the plant's inertia (see plant_text)
+    backlash_counts: float = 0.0        # joint-side play, motor-encoder counts (emulator fidelity option)
 
     def url_faults(self, nominal_v: float) -> list[str]:
         return [f"supply_sag,v={nominal_v * self.supply:g}"] if self.supply != 1.0 else []
+
+    def url_options(self) -> list[str]:
+        return [f"backlash_counts={self.backlash_counts:g}"] if self.backlash_counts else []
 
 
 VARIANTS = (
@@ -83,8 +87,10 @@ VARIANTS = (
     Variant("supply -20%", "bridge supply 19.2 V instead of 24 V", supply=0.8),
     Variant("b0 design x0.5", "design b0 half the plant's (plant inertia x0.5)", b0_design_over_plant=0.5),
     Variant("b0 design x2", "design b0 twice the plant's (plant inertia x2)", b0_design_over_plant=2.0),
+    Variant("backlash", "8 motor counts of play between motor (encoder) and joint (the emulator's "
+            "'realistic' value, docs/emulator.md)", backlash_counts=8.0),
 )
-DEFAULT_VARIANTS = ("nominal", "payload 1 kg", "friction x2", "supply -20%")
+DEFAULT_VARIANTS = ("nominal", "payload 1 kg", "friction x2", "supply -20%", "backlash")
 
 _INERTIA_KEYS = ("rotor_inertia_kg_m2", "upper_arm_inertia_kg_m2", "forearm_inertia_kg_m2", "wrist_inertia_kg_m2",
                  "base_inertia_kg_m2", "joint_inertia")
@@ -157,6 +163,7 @@ class Bench:
         name = f"bench{self._count}"
         query = [f"seed={self.seed}", f"params={self.params_path(variant)}", f"homed={int(homed)}"]
         query += [f"fault={f}" for f in variant.url_faults(self.config.board.supply_voltage_v)]
+        query += variant.url_options()
         url = f"sim://{name}?" + "&".join(query)
         arm = connect(url, config=self.config)
         try:

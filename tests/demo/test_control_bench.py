@@ -21,6 +21,19 @@ def test_variant_params_scale_what_they_name():
         cb.variant_by_name("nope")
 
 
+def test_backlash_variant_reaches_the_emulated_plant():
+    v = cb.variant_by_name("backlash")
+    assert v.url_options() == ["backlash_counts=8"] and cb.variant_by_name("nominal").url_options() == []
+    bench = cb.Bench()
+    try:
+        with bench.arm(v) as arm:
+            plant = cb.emulator(arm).plant
+            play = [plant.joint_params(n).backlash for n in cb.JOINTS]
+            assert all(p > 0 for p in play)    # 8 motor counts of play, in joint radians
+    finally:
+        bench.close()
+
+
 def _rec(**kw):
     base = dict(variant="v", experiment="step", joint="base", controller="adrc", kind="large", mode="single",
                 delta_counts=100, fault=None, settling_time_s=0.1, overshoot_pct=0.0, steady_state_error_counts=0.0,
