@@ -45,7 +45,7 @@ int32_t fhanQ(int64_t x1, int64_t v, int32_t d) {
 
 JointControllerQ::JointControllerQ()
     : g_(0), y_base_(0), z_base_(0), e_prev_(0), u_last_(0), pd_kp_(0), pd_kd_(0), relay_amplitude_(0),
-      relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), td_x1_(0), td_v_(0), td_target_(0), still_ticks_(0),
+      relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), load_q24_(0), td_x1_(0), td_v_(0), td_target_(0), still_ticks_(0),
       motion_sign_(0), td_done_(true), relay_sign_(1), kind_(ControllerKind::Off),
       holding_(false), saturated_(false) {
     for (int i = 0; i < 3; ++i) {
@@ -108,6 +108,7 @@ void JointControllerQ::resetObserver(int32_t y) {
     x_[0] = 0;
     x_[1] = 0;
     x_[2] = g_ ? sat32(-roundShift(mul(g_->adrc.b0, u_last_), gains::kQDrive - gains::kQX2)) : 0;
+    load_q24_ = u_last_ << 8;   // the load the bumpless init assumes (z3 = -b0*u_last)
 }
 
 const float *JointControllerQ::estimate() const {
@@ -169,6 +170,13 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
             motion_sign_ = y > y_prev_ ? 1 : -1;
         }
         y_prev_ = y;
+        // Load estimate (controller.cpp): -z3/b0 less the kinetic friction along the motion,
+        // learnt while the joint moves slowly; Q24, first order with gain kQLoadFilter (Q16).
+        if (still_ticks_ <= gains::kQLoadTicks && fx::abs32(z_[1]) < gains::kQLoadSpeed) {
+            const int32_t sample = fx::subSat(narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift - 8),
+                                              motion_sign_ * (a.hold_friction << 8));
+            load_q24_ = fx::addSat(load_q24_, narrow(mul(gains::kQLoadFilter, fx::subSat(sample, load_q24_)), 16));
+        }
         // Reference shaping: a resting reference (a hold, a raw step) goes through the tracking
         // differentiator; a profile or the queue is used as given.
         int32_t shift_q8 = 0, rv = r_dot_q8, ra = r_ddot_q4;
@@ -196,28 +204,39 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
             }
         } else {
             startShaping(r_q8, 0, fx::roundShift(mul(r_dot_q8, a.inv_rate), 16));
+            if (r_dot_q8 == 0 && r_ddot_q4 == 0) td_done_ = true;   // no shaping configured
         }
         // |r|, |y_base| < 2^21 counts: r - y_base*2^8 - z0/2^8 fits an int32 (fixed_point.py).
         const int32_t ep = fx::addSat(r_q8 - (y_base_ << gains::kQPos) - fx::roundShift8(z_[0]), shift_q8);
         const int32_t ev = fx::subSat(rv, z_[1]);
         const int32_t ea = fx::subSat(ra, z_[2]);
-        // Hold latch (controller.cpp): engage at rest within the band on a resting, shaped
-        // reference once the observer agrees (|u_last + z3/b0| small); release on any reference
-        // change or an error beyond the release band.
-        const bool resting = r_dot_q8 == 0 && r_ddot_q4 == 0 && td_done_;
+        // Hold latch (controller.cpp): engage within the band when the count arrives on a
+        // resting reference (even while the shaping runs: it ends there), or at rest on a
+        // resting, shaped reference once the observer agrees (|u_last + z3/b0| small); release
+        // on any reference change or an error beyond the release band. While it holds:
+        // u = load + (kp*(r - y) - kd*z2)/b0, PD on the frozen load estimate.
+        const bool resting_input = r_dot_q8 == 0 && r_ddot_q4 == 0;
+        const bool resting = resting_input && td_done_;
         if (holding_ && (!resting || r_q8 != r_hold_ || abs_err > a.hold_release)) holding_ = false;
-        if (!holding_ && resting && abs_err < a.hold_band && still_ticks_ >= a.hold_settle_ticks) {
-            const int32_t load = narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift);   // -z3/b0, Q16
-            if (fx::abs64(static_cast<int64_t>(u_last_) - load) < gains::kQHoldAgreement) {
+        if (!holding_ && abs_err < a.hold_band) {
+            bool engage = resting_input && r_q8 == td_target_ && abs_err < gains::kQArrivedBand;
+            if (!engage && resting && still_ticks_ >= a.hold_settle_ticks) {
+                const int32_t load = narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift);   // -z3/b0, Q16
+                engage = fx::abs64(static_cast<int64_t>(u_last_) - load) < gains::kQHoldAgreement;
+            }
+            if (engage) {
                 holding_ = true;
                 r_hold_ = r_q8;
-                u_hold_ = clampDrive(sat32(static_cast<int64_t>(load) - motion_sign_ * a.hold_friction));
+                u_hold_ = fx::clamp(fx::roundShift8(load_q24_), -a.drive_limit, a.drive_limit);
+                if (!td_done_) {
+                    startShaping(r_q8, 0, 0);
+                    td_done_ = true;
+                }
             }
         }
-        if (holding_) {
-            saturated_ = false;
-            return u_hold_;
-        }
+        if (holding_)
+            return clampDrive(fx::addSat(u_hold_, narrow(mul(a.kp_u, r_q8 - (y << gains::kQPos)) - mul(a.kd_u, z_[1]),
+                                                         a.law_shift)));
         return clampDrive(narrow(mul(a.kp_u, ep) + mul(a.kd_u, ev) + mul(a.inv_b0_u, ea), a.law_shift));
     }
     case ControllerKind::Pd: {

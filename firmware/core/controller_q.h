@@ -39,8 +39,10 @@ public:
 
     // The drive (Q16) the law requests, clamped to +-drive_limit. r, r_dot in Q8, r_ddot in Q4.
     // ADRC: u = (kp*(r - z1) + kd*(r_dot - z2) + r_ddot - z3) / b0; a resting reference is
-    // shaped by the tracking differentiator first, and the hold latch freezes the drive at the
-    // load estimate (less the kinetic friction) at rest, exactly as controller.h describes.
+    // shaped by the tracking differentiator first; the hold latch (engaged on arrival, or at
+    // rest within the band) replaces z3 by the load estimate learnt while moving slowly:
+    // u = load + (kp*(r - y) - kd*z2) / b0, exactly as controller.h describes.
+    // commit() advances from the estimate this compute() made (call it first, same y).
     int32_t compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int32_t r_ddot_q4);
     // Advance the observer with the drive (Q16) actually applied this tick.
     void commit(int32_t u_q16, int32_t y);
@@ -55,6 +57,7 @@ public:
     bool holding() const { return holding_; }
     bool shapingDone() const { return td_done_; }
     int32_t holdDrive() const { return u_hold_; }
+    int32_t loadEstimateQ24() const { return load_q24_; }
     bool saturated() const { return saturated_; }
     int32_t lastApplied() const { return u_last_; }
     int32_t driveLimit() const { return g_ ? g_->adrc.drive_limit : 0; }
@@ -84,7 +87,8 @@ private:
     int32_t relay_amplitude_, relay_hysteresis_;
     int32_t y_prev_;      // hold latch: last measurement,
     int32_t r_hold_;      //   the reference it engaged on (Q8),
-    int32_t u_hold_;      //   the frozen drive (Q16),
+    int32_t u_hold_;      //   the frozen load estimate (Q16),
+    int32_t load_q24_;    // load estimate: the drive that holds the joint (Q24)
     int64_t td_x1_;       // tracking differentiator: position - target (Q32 counts),
     int64_t td_v_;        //   velocity (Q32 counts per tick),
     int32_t td_target_;   //   the resting reference it converges to (Q8)

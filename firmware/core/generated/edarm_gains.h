@@ -154,6 +154,10 @@ static const int32_t kQMaxDy = 32767;   // counts per tick the observer accepts
 static const int32_t kQMaxPosition = 2097151;   // |count| the formats hold (ADRC clamps beyond)
 static const int32_t kQTdDonePosition = 214748365;   // tracking differentiator done within (Q32 counts)
 static const int32_t kQHoldAgreement = 3277;   // hold latch: |u_last + z3/b0| below (Q16)
+static const int32_t kQArrivedBand = 128;   // hold latch: arrived within (Q8)
+static const uint16_t kQLoadTicks = 2;   // load estimate: learnt while still <= this,
+static const int32_t kQLoadSpeed = 76800;   //   |z2| < this (Q8),
+static const int32_t kQLoadFilter = 1966;   //   filter gain (Q16); the estimate is Q24
 // ZOH-current observer update in predictor form x' = A*z + B*u (fixed_point.py):
 struct QPredict { int32_t a01, a02, g0, a12, g1; uint8_t s0, s1; };
 struct QEso { int32_t phi[3][3]; int32_t gamma_u[3]; int32_t lc[3]; uint8_t shift[3]; uint8_t lc_shift[3];

@@ -37,12 +37,18 @@ Per tick, ADRC (the float law of reference.py, in these formats):
        (x1 = v = 0) once |x1| < TD_DONE_POSITION and |v| < td_done_velocity.
        Otherwise x1 = 0, v = round_shift(r_dot*inv_rate, 16) (inv_rate = 2^40/rate), not done.
   ep = sat32(r - y_base*2^8 - roundShift(z0, 8) + shift)
+  load estimate (Q24): if still <= LOAD_TICKS and |z1| < LOAD_SPEED:
+       sample = sat32(narrow(-inv_b0_u*z2, law_shift - 8) - motion_sign*(hold_friction << 8)),
+       load = sat32(load + narrow(LOAD_GAIN*sat32(sample - load), 16)); observer reset: load = u_last << 8
+  without shaping (d = 0) a resting reference counts as shaped (done)
   hold latch (reference.py, integer compares): resting = r_dot = r_ddot = 0 and done; release if
-       holding and (not resting or r != r_hold or |r - y*2^8| > hold_release); engage if
-       resting, |r - y*2^8| < hold_band, still >= hold_settle_ticks and
-       |u_last - load| < HOLD_AGREEMENT with load = narrow(-inv_b0_u*z2, law_shift):
-       r_hold = r, u_hold = clamp(sat32(load - motion_sign*hold_friction)); u = u_hold while
-       holding, else clamp(law, +-drive_limit)
+       holding and (not resting or r != r_hold or |r - y*2^8| > hold_release); engage if not
+       holding, |r - y*2^8| < hold_band and either arrived (r_dot = r_ddot = 0, r = td_target,
+       |r - y*2^8| < ARRIVED_BAND) or resting, still >= hold_settle_ticks and
+       |u_last - narrow(-inv_b0_u*z2, law_shift)| < HOLD_AGREEMENT: r_hold = r,
+       u_hold = clamp(roundShift(load, 8)), the shaping (if not done) ends on r (done).
+       While holding u = clamp(sat32(u_hold + narrow(kp_u*(r - y*2^8) - kd_u*z1, law_shift))),
+       else clamp(law, +-drive_limit)
   commit, ZOH-current (predictor form: phi = A - A*L*e1', A the integrator chain, checked by
           quantize): w0 = sat32(z0 - dy*2^16); y_base = y;
           x0' = sat32(w0 + narrow(a01*z1 + a02*z2 + g0*u, s0)); x1' = sat32(z1 + narrow(a12*z2 + g1*u, s1));
@@ -62,7 +68,8 @@ import math
 import struct
 from dataclasses import dataclass
 
-from .reference import ADRC, HOLD_AGREEMENT_DRIVE, OFF, PD, SHAPING_DONE_COUNTS, SHAPING_DONE_CPS, ControllerCoefficients
+from .reference import (ADRC, HOLD_AGREEMENT_DRIVE, LOAD_FILTER, LOAD_SPEED_CPS, LOAD_TICKS, OFF, PD, SHAPING_DONE_COUNTS,
+                        SHAPING_DONE_CPS, ControllerCoefficients)
 
 POS_Q, ACC_Q, U_Q = 8, 4, 16
 X_Q = (16, 8, 4)
@@ -77,6 +84,10 @@ RELAY = "relay"
 TD_Q = 32                     # tracking differentiator: position, velocity per tick in Q32 counts
 TD_DONE_POSITION = int(SHAPING_DONE_COUNTS * 2.0**TD_Q + 0.5)   # the float law's constants in Q
 HOLD_AGREEMENT = int(HOLD_AGREEMENT_DRIVE * 2.0**U_Q + 0.5)
+LOAD_SPEED = int(LOAD_SPEED_CPS * 2.0**POS_Q + 0.5)   # |z2| bound of the load estimate, Q8
+LOAD_GAIN = int(LOAD_FILTER * 2.0**16 + 0.5)           # its filter gain, Q16
+ARRIVED_BAND = 1 << (POS_Q - 1)                        # |r - y| < 0.5 count: arrived (Q8)
+LOAD_Q = 24                                            # the load estimate's format
 MIN_RATE_HZ = 513             # inv_rate = 2^40/rate must fit an int32
 MAX_RATE_HZ = 46340           # rate^2 must fit an int32
 
@@ -223,6 +234,8 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
     law = [c.kp * c.inv_b0 * 2.0 ** (U_Q - POS_Q), c.kd * c.inv_b0 * 2.0 ** (U_Q - POS_Q),
            c.inv_b0 * 2.0 ** (U_Q - ACC_Q)]
     ls = _shift_for(law, f"{what}: control law")
+    if ls <= LOAD_Q - U_Q:
+        raise QuantizationError(f"{what}: control law shift {ls} leaves no room for the Q{LOAD_Q} load estimate")
     if not 0.0 < c.drive_limit <= 1.0:
         raise QuantizationError(f"{what}: drive_limit {c.drive_limit:g} outside (0, 1]")
     b0 = _round(c.b0)
@@ -349,6 +362,7 @@ class QController:
         self.td_target = 0
         self.td_done = True
         self.motion_sign = 0
+        self.load = 0            # load estimate, Q24
 
     def _start_shaping(self, target: int, x1: int, v: int) -> None:
         self.td_target, self.td_x1, self.td_v, self.td_done = target, x1, v, False
@@ -364,6 +378,7 @@ class QController:
         self.y_base = clamp_position(y)
         self.holding, self.still, self.y_prev = False, 0, self.y_base
         self.x = [0, 0, sat32(-round_shift(self.g.b0 * self.u_last, U_Q - X_Q[2]))]
+        self.load = self.u_last << (LOAD_Q - U_Q)
 
     def select(self, mode: str, r: int, y: int) -> None:
         self.mode = mode
@@ -425,6 +440,10 @@ class QController:
                 self.still = 0
                 self.motion_sign = 1 if y > self.y_prev else -1
             self.y_prev = y
+            if self.still <= LOAD_TICKS and abs(z[1]) < LOAD_SPEED:
+                sample = sat32(narrow(-(g.inv_b0_u * z[2]), g.law_shift - (LOAD_Q - U_Q))
+                               - self.motion_sign * (g.hold_friction << (LOAD_Q - U_Q)))
+                self.load = sat32(self.load + narrow(LOAD_GAIN * sat32(sample - self.load), 16))
             shift, rv, ra = 0, r_dot, r_ddot
             if r_dot == 0 and r_ddot == 0 and g.td_d > 0:
                 if r != self.td_target:
@@ -446,21 +465,29 @@ class QController:
                         self.td_done = True
             else:
                 self._start_shaping(r, 0, round_shift(r_dot * g.inv_rate, 16))
+                if r_dot == 0 and r_ddot == 0:
+                    self.td_done = True   # no shaping configured
             ep = sat32(r - (self.y_base << POS_Q) - round_shift(z[0], X_Q[0] - POS_Q) + shift)
             ev = sat32(rv - z[1])
             ea = sat32(ra - z[2])
-            resting = r_dot == 0 and r_ddot == 0 and self.td_done
+            resting_input = r_dot == 0 and r_ddot == 0
+            resting = resting_input and self.td_done
             if self.holding and (not resting or r != self.r_hold or abs_err > g.hold_release):
                 self.holding = False
-            if not self.holding and resting and abs_err < g.hold_band and self.still >= g.hold_settle_ticks:
-                load = narrow(-(g.inv_b0_u * z[2]), g.law_shift)
-                if abs(self.u_last - load) < HOLD_AGREEMENT:
+            if not self.holding and abs_err < g.hold_band:
+                engage = resting_input and r == self.td_target and abs_err < ARRIVED_BAND
+                if not engage and resting and self.still >= g.hold_settle_ticks:
+                    engage = abs(self.u_last - narrow(-(g.inv_b0_u * z[2]), g.law_shift)) < HOLD_AGREEMENT
+                if engage:
                     self.holding = True
                     self.r_hold = r
-                    self.u_hold = self._clamp(sat32(load - self.motion_sign * g.hold_friction))
+                    self.u_hold = clamp(round_shift(self.load, LOAD_Q - U_Q), -g.drive_limit, g.drive_limit)
+                    if not self.td_done:
+                        self._start_shaping(r, 0, 0)
+                        self.td_done = True
             if self.holding:
-                self.saturated = False
-                return self.u_hold
+                return self._clamp(sat32(self.u_hold + narrow(g.kp_u * (r - (y << POS_Q)) - g.kd_u * z[1],
+                                                              g.law_shift)))
             return self._clamp(narrow(g.kp_u * ep + g.kd_u * ev + g.inv_b0_u * ea, g.law_shift))
         self.z = [0, 0, 0]
         if self.mode == PD:
@@ -535,6 +562,10 @@ static const int32_t kQMaxDy = {MAX_DY};   // counts per tick the observer accep
 static const int32_t kQMaxPosition = {MAX_POSITION};   // |count| the formats hold (ADRC clamps beyond)
 static const int32_t kQTdDonePosition = {TD_DONE_POSITION};   // tracking differentiator done within (Q32 counts)
 static const int32_t kQHoldAgreement = {HOLD_AGREEMENT};   // hold latch: |u_last + z3/b0| below (Q16)
+static const int32_t kQArrivedBand = {ARRIVED_BAND};   // hold latch: arrived within (Q8)
+static const uint16_t kQLoadTicks = {LOAD_TICKS};   // load estimate: learnt while still <= this,
+static const int32_t kQLoadSpeed = {LOAD_SPEED};   //   |z2| < this (Q8),
+static const int32_t kQLoadFilter = {LOAD_GAIN};   //   filter gain (Q16); the estimate is Q24
 // ZOH-current observer update in predictor form x' = A*z + B*u (fixed_point.py):
 struct QPredict {{ int32_t a01, a02, g0, a12, g1; uint8_t s0, s1; }};
 struct QEso {{ int32_t phi[3][3]; int32_t gamma_u[3]; int32_t lc[3]; uint8_t shift[3]; uint8_t lc_shift[3];
