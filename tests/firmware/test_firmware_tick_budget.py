@@ -83,8 +83,8 @@ def test_control_interrupt_fits_the_1khz_period(rows):
 
 
 @pytest.mark.xfail(strict=True, reason="the interrupt runs the fixed-point law with integer references, supervisor and "
-                                       "limiter, but costs ~4.1-5.4k instructions (hold / moving / streaming / raw "
-                                       "step; saturating 64-bit arithmetic of six observers and laws) and 9.6k while "
+                                       "limiter, but costs ~4.4-5.8k instructions (hold / moving / streaming / raw "
+                                       "step; saturating 64-bit arithmetic of six observers and laws) and 10.0k while "
                                        "homing (the homing machine is still float): `make bench`")
 def test_control_interrupt_within_budget_and_10khz(rows):
     bench, r = rows
