@@ -352,9 +352,9 @@ def link_figures(telemetry_hz: int | None = None, frames: int = 100, seconds: fl
             while emu.clock() < end:
                 emu.run(emu.ticks_for(0.01))
                 chunks.append(emu.host_read())
+            skipped = int(host.request("status").status().link["tskip"]) - skipped0   # over the window
             latency = reply_latency(emu, host, frames)
             host.request("telem", 0)
-            skipped = int(host.request("status").status().link["tskip"]) - skipped0
             blob = b"\n" + b"".join(chunks)
             lines = (_LINE_T if fmt == "compact" else _LINE_TEXT_T).findall(blob, 1)
             ticks = ([int(d) for d in P.decode_compact(lines)["tick"]] if fmt == "compact" else
