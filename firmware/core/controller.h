@@ -1,9 +1,10 @@
 // Per-joint discrete controller, exactly the control law of docs/design.md#the-control-law-the-firmware-runs:
 // ESO + ADRC with acceleration feed-forward and a hold latch (Tustin or ZOH-current observer
 // from the generated coefficients), the PD baseline of paper eq. 4.12, or off. float only.
-// The board calls compute() for the drive
-// the law requests, applies its supervisor, then commit() with the drive REALLY applied,
-// which is what the observer is fed (windup protection).
+// The readable float form of the law (the golden run replays it); the board runs the same law
+// in fixed point (controller_q.h) with the same calls: compute() for the drive the law
+// requests, its supervisor, then commit() with the drive REALLY applied, which is what the
+// observer is fed (windup protection).
 #ifndef EDARM_CONTROLLER_H
 #define EDARM_CONTROLLER_H
 
