@@ -15,12 +15,13 @@
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
 import pathlib
 import shutil
 import subprocess
-import tempfile
+
+import edarm_native_build as native_build
+from edarm_native_build import NativeBuildError
 
 PACKAGE_DIR = pathlib.Path(__file__).resolve().parent
 REPO_ROOT = PACKAGE_DIR.parent
@@ -40,67 +41,26 @@ SIL_CXXFLAGS = ("-std=c++11", "-fno-exceptions", "-fno-rtti", "-Wall", "-Wextra"
 CFLAGS = ("-std=c99", "-O3", "-g", "-fno-math-errno", "-fPIC", "-shared", "-Wall", "-Wextra")  # warning-free: tests/sim checks -Werror
 
 
-class NativeBuildError(RuntimeError):
-    """A native library could not be built or loaded (message is one line)."""
-
-
-def _compiler() -> str:
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise NativeBuildError("no C compiler found: install gcc (Debian: apt-get install gcc)")
-    return cc
-
-
 def user_cache_dir() -> pathlib.Path:
-    base = os.environ.get("EDARM_SIM_CACHE")
-    if base:
-        return pathlib.Path(base)
-    xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return pathlib.Path(xdg) / "edarm-sim"
+    return native_build.user_cache_dir("EDARM_SIM_CACHE", "edarm-sim")
 
 
 def _build_dir() -> pathlib.Path:
     candidates = (NATIVE_DIR / "build", user_cache_dir()) if IN_CHECKOUT else (user_cache_dir(),)
-    for candidate in candidates:
-        try:
-            candidate.mkdir(parents=True, exist_ok=True)
-            if os.access(candidate, os.W_OK):
-                return candidate
-        except OSError:
-            continue
-    raise NativeBuildError("no writable directory for the emulator's native libraries (tried "
-                           + ", ".join(str(c) for c in candidates) + "; set EDARM_SIM_CACHE)")
+    return native_build.writable_dir(candidates, "the emulator's native libraries", "EDARM_SIM_CACHE")
 
 
 def plant_library_path() -> pathlib.Path:
     """Build the plant library if needed and return its path."""
     header = SIL_HEADER_DIR / "edarm_sil.h"
-    digest = hashlib.sha256()
-    for part in (*(src.read_bytes() for src in PLANT_SOURCES), PLANT_HEADER.read_bytes(), header.read_bytes(),
-                 " ".join(CFLAGS).encode()):
-        digest.update(part)
-        digest.update(b"\0")
-    out_dir = _build_dir()
-    target = out_dir / f"libedarm_plant-{digest.hexdigest()[:12]}.so"
-    if target.exists():
-        return target
-    cc = _compiler()
-    fd, tmp = tempfile.mkstemp(prefix=".plant-", suffix=".so", dir=out_dir)
-    os.close(fd)
-    cmd = [cc, *CFLAGS, f"-I{SIL_HEADER_DIR}", *map(str, PLANT_SOURCES), "-o", tmp, "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        os.unlink(tmp)
-        first = (proc.stderr.strip().splitlines() or ["(no output)"])[0]
-        raise NativeBuildError(f"building the plant library failed: {first}")
-    os.replace(tmp, target)
-    for stale in out_dir.glob("libedarm_plant-*.so"):  # keep the directory small
-        if stale != target:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
-    return target
+    key = native_build.digest((*PLANT_SOURCES, PLANT_HEADER, header), CFLAGS)
+
+    def build(_work: pathlib.Path, output: pathlib.Path) -> None:
+        cc = native_build.find_tool(("cc", "gcc"), "CC", "no C compiler found: install gcc (Debian: apt-get install gcc)")
+        cmd = [cc, *CFLAGS, f"-I{SIL_HEADER_DIR}", *map(str, PLANT_SOURCES), "-o", str(output), "-lm"]
+        native_build.run_step(cmd, "building the plant library failed")
+
+    return native_build.build_library(_build_dir(), "libedarm_plant", key, build)
 
 
 _plant_lib = None
@@ -144,48 +104,25 @@ def _installed_sil_library() -> pathlib.Path:
     sil = FIRMWARE_DIR / "sil" / "edarm_sil.cpp"
     if not core or not sil.exists():
         raise NativeBuildError(f"the firmware sources are missing from {FIRMWARE_DIR}: reinstall edarm")
-    defines: tuple[str, ...] = ()
     headers = sorted((FIRMWARE_DIR / "core").rglob("*.h")) + sorted((FIRMWARE_DIR / "sil").glob("*.h"))
-    digest = hashlib.sha256()
-    for f in (*core, sil, *headers):
-        digest.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    digest.update(" ".join(SIL_CXXFLAGS + defines).encode())
-    out_dir = _build_dir()
-    target = out_dir / f"libedarm_sil-{digest.hexdigest()[:12]}.so"
-    if target.exists():
-        return target
-    cxx = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++") or shutil.which("clang++")
-    if not cxx:
-        raise NativeBuildError("the emulator compiles the firmware core on first use and needs a C++ compiler: "
-                               "install g++ (Debian: apt-get install g++), or point EDARM_SIL_LIB at a built "
-                               "libedarm_sil.so")
-    work = pathlib.Path(tempfile.mkdtemp(prefix=".sil-", dir=out_dir))
-    try:
+    key = native_build.digest((*core, sil, *headers), SIL_CXXFLAGS)
+
+    def build(work: pathlib.Path, output: pathlib.Path) -> None:
+        cxx = native_build.find_tool(
+            ("g++", "c++", "clang++"), "CXX",
+            "the emulator compiles the firmware core on first use and needs a C++ compiler: install g++ "
+            "(Debian: apt-get install g++), or point EDARM_SIL_LIB at a built libedarm_sil.so")
         objects = []
         for src in (*core, sil):
             obj = work / (src.stem + ".o")
             extra = ("-DEDARM_SIL_BUILD",) if src == sil else ("-fvisibility=hidden",)
-            cmd = [cxx, *SIL_CXXFLAGS, *defines, *extra, "-c", str(src), "-o", str(obj)]
-            proc = subprocess.run(cmd, capture_output=True, text=True)
-            if proc.returncode != 0:
-                first = (proc.stderr.strip().splitlines() or ["(no output)"])[0]
-                raise NativeBuildError(f"compiling the firmware core for the emulator failed ({src.name}): {first}")
+            native_build.run_step([cxx, *SIL_CXXFLAGS, *extra, "-c", str(src), "-o", str(obj)],
+                                  f"compiling the firmware core for the emulator failed ({src.name})")
             objects.append(str(obj))
-        tmp = work / "libedarm_sil.so"
-        proc = subprocess.run([cxx, "-shared", "-o", str(tmp), *objects], capture_output=True, text=True)
-        if proc.returncode != 0:
-            first = (proc.stderr.strip().splitlines() or ["(no output)"])[0]
-            raise NativeBuildError(f"linking the emulator's SIL library failed: {first}")
-        os.replace(tmp, target)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
-    for stale in out_dir.glob("libedarm_sil-*.so"):
-        if stale != target:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
-    return target
+        native_build.run_step([cxx, "-shared", "-o", str(output), *objects],
+                              "linking the emulator's SIL library failed")
+
+    return native_build.build_library(_build_dir(), "libedarm_sil", key, build)
 
 
 _sil_lib = None

@@ -14,6 +14,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = {
     "edarm_config": REPO / "config",
     "edarm_protocol": REPO / "protocol",
+    "edarm_native_build": REPO / "tools" / "native_build",
     "edarm_codegen": REPO / "tools" / "codegen" / "edarm_codegen",
     "hil_sim": REPO / "hil_sim",
     "edarm": REPO / "host" / "edarm",
@@ -69,6 +70,13 @@ def test_edarm_protocol_uses_only_edarm_config():
     out = {b: files for (a, b), files in edges.items() if a == "edarm_protocol" and b != "edarm_config"}
     assert not out, f"edarm_protocol (the wire codec) must import only edarm_config: {out}"
     assert ("hil_sim", "edarm_protocol") in edges and ("edarm", "edarm_protocol") in edges
+
+
+def test_native_build_is_a_leaf_shared_by_the_emulator_and_the_kinematics():
+    edges = import_edges()
+    out = {b: files for (a, b), files in edges.items() if a == "edarm_native_build"}
+    assert not out, f"edarm_native_build must import none of the other packages: {out}"
+    assert ("hil_sim", "edarm_native_build") in edges and ("edarm", "edarm_native_build") in edges
 
 
 def test_codegen_depends_only_on_the_leaf():

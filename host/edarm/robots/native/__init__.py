@@ -29,15 +29,14 @@ code when it builds and the numpy code otherwise (``EDARM_KIN_NATIVE=0`` forces 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
 import pathlib
-import shutil
-import subprocess
-import tempfile
 import threading
 
 import numpy as np
+
+import edarm_native_build as native_build
+from edarm_native_build import NativeBuildError
 
 from ..chain import IKSolution
 
@@ -51,39 +50,15 @@ BACKENDS = ("auto", "native", "numpy")
 MAX_JOINTS = 8          # KIN_MAX_JOINTS in kin_chain.h
 
 
-class NativeBuildError(RuntimeError):
-    """A compiled kinematics library could not be built or loaded (message is one line)."""
-
-
-def _compiler() -> str:
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise NativeBuildError("the compiled kinematics need a C compiler: install gcc (Debian: apt-get install gcc), "
-                               "or set EDARM_KIN_NATIVE=0 to use the numpy solvers")
-    return cc
-
-
 def user_cache_dir() -> pathlib.Path:
-    base = os.environ.get("EDARM_KIN_CACHE")
-    if base:
-        return pathlib.Path(base)
-    xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return pathlib.Path(xdg) / "edarm" / "kin"
+    return native_build.user_cache_dir("EDARM_KIN_CACHE", "edarm", "kin")
 
 
 def _build_dir() -> pathlib.Path:
     candidates = [user_cache_dir()]
     if IN_CHECKOUT and not os.environ.get("EDARM_KIN_CACHE"):
         candidates.insert(0, NATIVE_DIR / "build")
-    for candidate in candidates:
-        try:
-            candidate.mkdir(parents=True, exist_ok=True)
-            if os.access(candidate, os.W_OK):
-                return candidate
-        except OSError:
-            continue
-    raise NativeBuildError("no writable directory for the compiled kinematics (tried "
-                           + ", ".join(str(c) for c in candidates) + "; set EDARM_KIN_CACHE)")
+    return native_build.writable_dir(candidates, "the compiled kinematics", "EDARM_KIN_CACHE")
 
 
 def source_path(name: str) -> pathlib.Path:
@@ -96,35 +71,17 @@ def source_path(name: str) -> pathlib.Path:
 def library_path(name: str) -> pathlib.Path:
     """Build `<name>.c` if its library is missing or stale; return the library's path."""
     src = source_path(name)
-    digest = hashlib.sha256()
-    for part in (src, *sorted(NATIVE_DIR.glob("*.h"))):
-        digest.update(part.name.encode() + b"\0" + part.read_bytes() + b"\0")
-    digest.update(" ".join(CFLAGS).encode())
-    out_dir = _build_dir()
-    target = out_dir / f"libedarm_kin_{name}-{digest.hexdigest()[:12]}.so"
-    if target.exists():
-        return target
-    cc = _compiler()
-    fd, tmp = tempfile.mkstemp(prefix=f".kin_{name}-", suffix=".so", dir=out_dir)
-    os.close(fd)
-    cmd = [cc, *CFLAGS, f"-I{NATIVE_DIR}", str(src), "-o", tmp, "-lm"]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-    except OSError as exc:
-        os.unlink(tmp)
-        raise NativeBuildError(f"cannot run the C compiler {cc}: {exc.strerror or exc}") from exc
-    if proc.returncode != 0:
-        os.unlink(tmp)
-        lines = [ln for ln in proc.stderr.strip().splitlines() if "error" in ln] or proc.stderr.strip().splitlines()
-        raise NativeBuildError(f"compiling {src.name} failed: {(lines or ['(no output)'])[0]}")
-    os.replace(tmp, target)
-    for stale in out_dir.glob(f"libedarm_kin_{name}-*.so"):   # keep the directory small
-        if stale != target:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
-    return target
+    key = native_build.digest((src, *sorted(NATIVE_DIR.glob("*.h"))), CFLAGS)
+
+    def build(_work: pathlib.Path, output: pathlib.Path) -> None:
+        cc = native_build.find_tool(
+            ("cc", "gcc"), "CC",
+            "the compiled kinematics need a C compiler: install gcc (Debian: apt-get install gcc), "
+            "or set EDARM_KIN_NATIVE=0 to use the numpy solvers")
+        native_build.run_step([cc, *CFLAGS, f"-I{NATIVE_DIR}", str(src), "-o", str(output), "-lm"],
+                              f"compiling {src.name} failed")
+
+    return native_build.build_library(_build_dir(), f"libedarm_kin_{name}", key, build)
 
 
 _libs: dict[str, ctypes.CDLL] = {}
