@@ -205,6 +205,11 @@ def numeric_search(ch, targets, seeds_per_pose, rng, iters=60, fixed=None):
         step = np.linalg.norm(dq, axis=-1, keepdims=True)
         q = q + dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))   # bounded steps
         q[:, ~pris] = wrap_angle(q[:, ~pris])
+        if fixed is not None:
+            # pinv leaves ~1e-16 in the masked column, which near a small singular value
+            # grows into a real drift: a "solution" for a different θ2 is not one of this
+            # problem's, so hold the joint exactly.
+            q[:, j] = np.repeat(vals, S)
     ep, eo = pose_error(ch.fk(q), tgt)
     good = (ep < 1e-9) & (eo < 1e-9)
     out = []
@@ -285,7 +290,7 @@ def completeness_rows(n, rng):
 def refusal_rows(n, rng):
     """Targets with no answer: out of reach (position pushed 1 m beyond the longest reach),
     and reachable only outside the joint limits (FK of joints with one outside its limits,
-    kept when a many-seed search inside the limits finds nothing).  Success = the solver
+    kept when two many-seed searches, 32 then 128 seeds, find no in-limit solution).  Success = the solver
     returns no in-limit solution."""
     rows = []
     setups = [("ed7220c", ed7220c.ED7220CSolver()), ("schunk_lwa", schunk_lwa.LWASolver()),
@@ -314,15 +319,24 @@ def refusal_rows(n, rng):
         Q, j, lo, hi, span = Q[ok_span], j[ok_span], lo[ok_span], hi[ok_span], span[ok_span]
         Q[np.arange(len(Q)), j] = hi + rng.uniform(0.05, 0.95, len(Q)) * span
         poses = ch.fk(Q)
-        ref = numeric_search(ch, poses, 32, rng)
-        lim_ok = np.array([any(ch.within_limits(wrap_into_limits_batch(ch, np.array([q])))[0] for q in r) for r in ref])
-        poses = poses[~lim_ok][:n]
+        poses = poses[~_in_limit_solution_found(ch, poses, 32, rng)]
+        # 32 seeds can miss the basin of the one in-limit solution; a pose is labelled
+        # "outside limits only" after a second, 128-seed search also finds none.
+        poses = poses[:2 * n]
+        poses = poses[~_in_limit_solution_found(ch, poses, 128, rng)][:n]
         if not len(poses):
             continue
         got = _any_in_limit(name, solver, ch, poses, rng)
         rows.append({"robot": name, "solver": f"{solver.name}: reachable only outside limits refused",
                      "poses": int(len(poses)), "success_rate": float(np.mean(~got))})
     return rows
+
+
+def _in_limit_solution_found(ch, poses, seeds, rng):
+    """Per pose: does a many-seed numerical search find a solution inside the limits?"""
+    ref = numeric_search(ch, poses, seeds, rng) if len(poses) else []
+    return np.array([any(ch.within_limits(wrap_into_limits_batch(ch, np.array([q])))[0] for q in r)
+                     for r in ref], dtype=bool)
 
 
 def _any_in_limit(name, solver, ch, poses, rng):
