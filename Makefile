@@ -6,7 +6,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: demo test lint bench bench-control venv sil header protocol firmware clean
+.PHONY: demo test lint format format-check bench bench-control venv sil header protocol firmware clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -29,9 +29,32 @@ bench-control: $(STAMP) sil
 test: $(STAMP) sil lint
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
-# ruff lint (rules in pyproject.toml); part of `make test`
-lint: $(STAMP)
+# ruff lint (rules in pyproject.toml) and the source layout check; part of `make test`
+lint: $(STAMP) format-check
 	$(BIN)/ruff check .
+
+# Source layout: ruff format (Python, [tool.ruff.format]) and clang-format (C/C++, .clang-format;
+# generated headers excluded by .clang-format-ignore). Both are pinned in the dev extra, so every
+# machine lays the code out alike. `make format` rewrites; `make format-check` fails on a difference.
+CLANG_FORMAT ?= $(BIN)/clang-format
+# C/C++ files in the checkout: tracked and new ones, deleted ones left out (find when not a git clone).
+CXX_SOURCES = { git ls-files -co --exclude-standard -- '*.c' '*.h' '*.cpp' '*.ino' 2>/dev/null \
+                || find firmware hil_sim/native tests -name build -prune -o -type f \( -name '*.c' -o -name '*.h' \
+                   -o -name '*.cpp' -o -name '*.ino' \) -print; } | while read -r f; do [ -f "$$f" ] && echo "$$f"; done
+HAVE_CLANG_FORMAT = command -v "$(CLANG_FORMAT)" >/dev/null 2>&1
+NO_CLANG_FORMAT = echo "skipped: C/C++ layout ($(CLANG_FORMAT) not found; \`pip install -e '.[dev]'\` installs the pinned clang-format, or set CLANG_FORMAT=/path/to/clang-format)"
+
+format: $(STAMP)
+	$(BIN)/ruff format .
+	@if $(HAVE_CLANG_FORMAT); then $(CXX_SOURCES) | xargs "$(CLANG_FORMAT)" -i && echo "clang-format: C/C++ sources laid out"; \
+	else $(NO_CLANG_FORMAT); fi
+
+format-check: $(STAMP)
+	$(BIN)/ruff format --check .
+	@if $(HAVE_CLANG_FORMAT); then $(CXX_SOURCES) | xargs "$(CLANG_FORMAT)" --dry-run -Werror \
+	  && echo "clang-format: C/C++ layout as .clang-format says" \
+	  || { echo "C/C++ layout differs from .clang-format: run \`make format\`" >&2; exit 1; }; \
+	else $(NO_CLANG_FORMAT); fi
 
 # Real-time figures: Cortex-M3 tick cost per scenario, cross-build size, emulator speed.
 bench: $(STAMP) sil

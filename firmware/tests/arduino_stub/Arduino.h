@@ -60,6 +60,7 @@ extern "C" {
 #endif
 
 // ---------------------------------------------------------------- CMSIS core_cm3.h V2.11 (subset)
+// clang-format off: register blocks laid out like the vendor headers they stand in for
 typedef enum IRQn {
     NonMaskableInt_IRQn = -14, MemoryManagement_IRQn = -12, BusFault_IRQn = -11, UsageFault_IRQn = -10,
     SVCall_IRQn = -5, DebugMonitor_IRQn = -4, PendSV_IRQn = -2, SysTick_IRQn = -1,
@@ -164,6 +165,7 @@ typedef struct { WoReg TRNG_CR; RoReg Reserved1[3]; WoReg TRNG_IER; WoReg TRNG_I
 // USB OTG HS controller: only the device endpoint status the glue polls (offset 0x130).
 typedef struct { RoReg Reserved1[76]; RoReg UOTGHS_DEVEPTISR[10]; } Uotghs;
 #define UOTGHS_DEVEPTISR_TXINI (0x1u << 0)   // IN bank free: UDD_Send would not wait
+// clang-format on
 
 #define ID_PIOA 11
 #define ID_PIOB 12

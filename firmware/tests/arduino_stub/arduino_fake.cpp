@@ -268,7 +268,8 @@ extern "C" uint32_t stub_register_read(const StubReg *reg) {
         if (!inside(reg, t == 0 ? stub_tc0 : stub_tc2, off)) continue;
         Qdec &q = g_qdec[t];
         if (off == 0xC4) return q.bmr;
-        if (off == 0xD4) { const uint32_t v = q.qisr; q.qisr = 0; return v; }   // read-clear
+        // TC_QISR is read-clear
+        if (off == 0xD4) { const uint32_t v = q.qisr; q.qisr = 0; return v; }
         if (off == 0x10) return static_cast<uint32_t>(q.cv);                      // channel 0 CV
         return reg->raw;
     }
