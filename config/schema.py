@@ -29,11 +29,12 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 import numpy as np
 
+from .board_limits import MAX_JOINTS  # generated from protocol/protocol.toml (make protocol)
+
 # The default robot description lives beside this module (package data in a wheel).
 DEFAULT_CONFIG = pathlib.Path(__file__).resolve().parent / "ed7220c.toml"
 
 SCHEMA_VERSION = 1
-MAX_JOINTS = 6  # firmware/sil/edarm_sil.h EDARM_SIL_MAX_JOINTS; one L298 bridge each
 
 UNITS = ("deg", "mm")
 CONTROLLERS = ("adrc", "pd", "off")
@@ -336,6 +337,7 @@ def _board(r: _Reader) -> BoardConfig:
     rate = 1.0 / T
     if abs(rate - round(rate)) > 1e-6 * rate or round(rate) > U16:
         r.fail("sample_period_s", f"1/T must be a whole number of Hz up to {U16}, got {rate:.6g} Hz")
+    debounce = r.integer("input_debounce_samples", lo=1, hi=50, optional=True)  # default: BoardConfig's
     b = BoardConfig(
         sample_period_s=T,
         supply_voltage_v=r.number("supply_voltage_v", positive=True, hi=60.0),
@@ -344,7 +346,7 @@ def _board(r: _Reader) -> BoardConfig:
         host_timeout_ms=r.integer("host_timeout_ms", lo=1, hi=U16),
         telemetry_max_hz=r.integer("telemetry_max_hz", lo=1, hi=U16),
         setpoint_queue_depth=r.integer("setpoint_queue_depth", lo=1, hi=U16),
-        input_debounce_samples=r.integer("input_debounce_samples", lo=1, hi=50, optional=True) or 3,
+        input_debounce_samples=BoardConfig.input_debounce_samples if debounce is None else debounce,
     )
     if b.telemetry_max_hz > b.sample_rate_hz:
         r.fail("telemetry_max_hz", f"must not exceed the sample rate {b.sample_rate_hz} Hz, got {b.telemetry_max_hz}")

@@ -161,7 +161,7 @@ $(IMAGE_DIR)/edarm_due.ino.o: edarm_due/edarm_due.ino $(GAINS) Makefile
 $(IMAGE_DIR)/%.o: edarm_due/%.cpp $(GAINS) Makefile
 	@mkdir -p $(dir $@)
 	$(ARM_CXX) $(ARM_FLAGS) $(IMAGE_INC) -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
-$(IMAGE_DIR)/sam_core.o: tests/sam_image/sam_core.cpp $(GAINS) Makefile
+$(IMAGE_DIR)/sam_core.o: tests/sam_image/sam_core.cpp $(STUB_DIR)/wiring_digital.h $(GAINS) Makefile
 	@mkdir -p $(dir $@)
 	$(ARM_CXX) $(ARM_FLAGS) $(IMAGE_INC) -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 

@@ -21,7 +21,8 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 
-EXIT_OK, EXIT_USAGE = 0, 2
+from edarm_config.errors import EXIT_OK, EXIT_USAGE  # noqa: E402  (the exit codes every tool shares)
+
 SUBCOMMANDS = ("serve", "bench", "steps", "info", "faults")
 
 

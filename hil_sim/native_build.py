@@ -72,11 +72,21 @@ def _build_dir() -> pathlib.Path:
                            + ", ".join(str(c) for c in candidates) + "; set EDARM_SIM_CACHE)")
 
 
+def _drop_other_builds(out_dir: pathlib.Path, pattern: str, keep: pathlib.Path) -> None:
+    """Keep the cache small: libraries built from other sources are not used again."""
+    for stale in out_dir.glob(pattern):
+        if stale != keep:
+            try:
+                stale.unlink()
+            except OSError:
+                pass
+
+
 def plant_library_path() -> pathlib.Path:
     """Build the plant library if needed and return its path."""
-    header = SIL_HEADER_DIR / "edarm_sil.h"
+    headers = (PLANT_HEADER, SIL_HEADER_DIR / "edarm_sil.h", FIRMWARE_DIR / "core" / "generated" / "board_limits.h")
     digest = hashlib.sha256()
-    for part in (*(src.read_bytes() for src in PLANT_SOURCES), PLANT_HEADER.read_bytes(), header.read_bytes(),
+    for part in (*(src.read_bytes() for src in (*PLANT_SOURCES, *headers)),
                  " ".join(CFLAGS).encode()):
         digest.update(part)
         digest.update(b"\0")
@@ -94,12 +104,7 @@ def plant_library_path() -> pathlib.Path:
         first = (proc.stderr.strip().splitlines() or ["(no output)"])[0]
         raise NativeBuildError(f"building the plant library failed: {first}")
     os.replace(tmp, target)
-    for stale in out_dir.glob("libedarm_plant-*.so"):  # keep the directory small
-        if stale != target:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
+    _drop_other_builds(out_dir, "libedarm_plant-*.so", target)
     return target
 
 
@@ -179,12 +184,7 @@ def _installed_sil_library() -> pathlib.Path:
         os.replace(tmp, target)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    for stale in out_dir.glob("libedarm_sil-*.so"):
-        if stale != target:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
+    _drop_other_builds(out_dir, "libedarm_sil-*.so", target)
     return target
 
 

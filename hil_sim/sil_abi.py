@@ -20,7 +20,10 @@ import ctypes
 import pathlib
 from ctypes import POINTER, c_char_p, c_double, c_float, c_int, c_int32, c_int64, c_size_t, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p
 
-MAX_JOINTS = 6   # EDARM_SIL_MAX_JOINTS; the array sizes below are checked against the C layout
+# The joint limit of protocol/protocol.toml (the C side's EDARM_SIL_MAX_JOINTS is generated from it
+# too); the array sizes below are checked against the C layout.
+from edarm_protocol import MAX_JOINTS
+
 SIL_ABI_VERSION = 1
 RESET_POWER_ON, RESET_WATCHDOG, RESET_SOFTWARE, RESET_USER = 0, 1, 2, 3
 BRIDGE_COAST, BRIDGE_DRIVE, BRIDGE_BRAKE = 0, 1, 2

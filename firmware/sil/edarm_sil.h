@@ -12,12 +12,14 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "../core/generated/board_limits.h"   /* EDARM_MAX_JOINTS, from protocol/protocol.toml */
+
 #ifdef __cplusplus
 extern "C" {
 #endif
 
 #define EDARM_SIL_ABI_VERSION 1
-#define EDARM_SIL_MAX_JOINTS 6
+#define EDARM_SIL_MAX_JOINTS EDARM_MAX_JOINTS
 
 /* Bridge output state. Shoot-through is not representable: each bridge is either
  * coasting (all switches off), braking (both low sides on) or driven with a signed duty. */

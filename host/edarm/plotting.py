@@ -29,6 +29,17 @@ def atomic_path(path: str, suffix: str = ""):
         raise
 
 
+def telemetry_columns(data: dict, joint_names) -> dict:
+    """CSV columns of recorded telemetry (Arm.record, Scope.arrays): t, tick, then
+    <joint>.pos / .ref / .drive for each recorded joint, in config order."""
+    columns = {"t": data["t"], "tick": data["tick"]}
+    for name in joint_names:
+        if name in data:
+            for key in ("pos", "ref", "drive"):
+                columns[f"{name}.{key}"] = data[name][key]
+    return columns
+
+
 def write_csv(path: str, columns: dict) -> None:
     """columns: name -> 1-D array, all the same length; header row then one row per sample."""
     names = list(columns)

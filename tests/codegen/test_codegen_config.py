@@ -208,3 +208,17 @@ def test_unstable_discrete_loop_refused_by_edarm_design(tmp_path):
     res = run_design("emit", p, "-o", tmp_path / "h.h")
     assert res.returncode == 2 and "closed loop is unstable" in res.stderr
     assert not (tmp_path / "h.h").exists()
+
+
+def test_input_debounce_samples_optional_with_the_dataclass_default(tmp_path):
+    """The default lives in one place (BoardConfig); an explicit value overrides it."""
+    import re
+
+    from edarm_config.schema import BoardConfig
+
+    text = default_text()
+    without = re.sub(r"(?m)^input_debounce_samples\s*=.*\n", "", text)
+    assert without != text
+    assert load_config(write(tmp_path, without)).board.input_debounce_samples == BoardConfig.input_debounce_samples
+    seven = re.sub(r"(?m)^input_debounce_samples\s*=\s*\d+", "input_debounce_samples = 7", text)
+    assert load_config(write(tmp_path, seven, "seven.toml")).board.input_debounce_samples == 7

@@ -1,6 +1,7 @@
 """protocol/protocol.toml is the one source of the protocol's facts: the generated C++ header,
 the generated Python tables and the spec's tables are fresh, agree with each other and with
-the golden vectors, and every other copy of a limit in the repository agrees with it."""
+the golden vectors, and the joint limit reaches the SIL ABI and the config loader only
+through generated files."""
 
 from __future__ import annotations
 
@@ -70,7 +71,7 @@ BAD_SCHEMAS = [
 def test_bad_schema_is_refused_naming_the_problem(tmp_path, edit, message):
     bad = tmp_path / "protocol.toml"
     bad.write_text(edit(G.SCHEMA.read_text(encoding="utf-8")), encoding="utf-8")
-    before = {p: p.read_bytes() for p in (G.HEADER, G.PYTHON, G.DOC)}
+    before = {p: p.read_bytes() for p in G.outputs(G.load(), G.DOC.read_text(encoding="utf-8"))}
     with pytest.raises(G.SchemaError, match=re.escape(message)):
         G.run(schema_path=bad)
     assert {p: p.read_bytes() for p in before} == before, "a bad schema wrote a file"
@@ -157,21 +158,47 @@ def test_error_lines_use_schema_codes_and_board_names(golden):
                     assert parsed.name in table.values(), line
 
 
-# ---- the other copies of schema facts in the repository agree ----------------------------
+# ---- the joint limit has one source: protocol.toml, and every copy is generated ----------
 
-def test_other_copies_of_max_joints_agree():
-    """Files outside the protocol state the joint limit for their own reasons (the SIL ABI's
-    arrays, the config loader's check); they must say the schema's number."""
-    sil = (REPO / "firmware" / "sil" / "edarm_sil.h").read_text()
-    assert int(re.search(r"#define EDARM_SIL_MAX_JOINTS (\d+)", sil).group(1)) == T.MAX_JOINTS
+def test_every_holder_of_the_joint_limit_takes_the_generated_value():
+    """The C ABI, the emulator's ctypes binding and the config loader read the generated
+    number; none states it by hand."""
+    limits_h = G.C_LIMITS.read_text(encoding="utf-8")
+    assert re.search(r"#define EDARM_MAX_JOINTS (\d+)", limits_h).group(1) == str(T.MAX_JOINTS)
+    sil = (REPO / "firmware" / "sil" / "edarm_sil.h").read_text(encoding="utf-8")
+    assert '#include "../core/generated/board_limits.h"' in sil
+    assert "#define EDARM_SIL_MAX_JOINTS EDARM_MAX_JOINTS" in sil
     from edarm_config import schema as config_schema
-    assert config_schema.MAX_JOINTS == T.MAX_JOINTS
-    for rel in ("hil_sim/plant.py", "tests/firmware/conftest.py", "tests/host/host_silport.py"):
-        path = REPO / rel
-        if path.exists():
-            m = re.search(r"^MAX_JOINTS = (\d+)", path.read_text(), re.M)
-            if m:
-                assert int(m.group(1)) == T.MAX_JOINTS, rel
+    from hil_sim import sil_abi
+
+    assert config_schema.MAX_JOINTS == sil_abi.MAX_JOINTS == T.MAX_JOINTS
+
+
+# Where a hand-written joint limit would look like one (a literal, not a generated or derived name).
+_HAND_LIMIT = re.compile(r"^\s*(?:#define\s+\w*MAX_JOINTS\s+\d|\w*MAX_JOINTS\s*(?::[^=]*)?=\s*\d"
+                         r"|static const \w+ kMaxJoints\s*=\s*\d)", re.M)
+_GENERATED = {G.HEADER, G.C_LIMITS, G.PYTHON, G.CONFIG_LIMITS}
+
+
+def _tree_sources():
+    for folder in ("config", "protocol", "firmware", "hil_sim", "host", "tools", "tests", "benchmarks"):
+        for path in (REPO / folder).rglob("*"):
+            if path.suffix in (".py", ".h", ".c", ".cpp", ".ino") and "build" not in path.parts:
+                yield path
+
+
+def test_no_file_states_the_joint_limit_by_hand():
+    hand = [str(p.relative_to(REPO)) for p in _tree_sources()
+            if p not in _GENERATED and _HAND_LIMIT.search(p.read_text(encoding="utf-8", errors="replace"))]
+    assert not hand, f"joint limit written by hand (take it from the generated tables): {hand}"
+
+
+def test_the_hand_limit_scan_can_fail():
+    assert _HAND_LIMIT.search("MAX_JOINTS = 6  # one bridge each")
+    assert _HAND_LIMIT.search("#define EDARM_SIL_MAX_JOINTS 6")
+    assert _HAND_LIMIT.search("static const uint8_t kMaxJoints = 6;")
+    assert not _HAND_LIMIT.search("#define EDARM_SIL_MAX_JOINTS EDARM_MAX_JOINTS")
+    assert any(_HAND_LIMIT.search(p.read_text(encoding="utf-8")) for p in _GENERATED if p.suffix != ".md")
 
 
 def test_sil_reset_causes_number_like_the_schema():

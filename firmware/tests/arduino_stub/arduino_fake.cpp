@@ -526,25 +526,7 @@ void adc_configure_trigger(Adc *, const enum adc_trigger_t, const uint8_t) {}
 void adc_enable_channel(Adc *adc, const enum adc_channel_num_t ch) { adc->ADC_CHER = 1u << ch; }
 void adc_start(Adc *) {}
 
-// wiring_digital.c: pinMode configures the PIO (and so detaches the interrupt);
-// digitalWrite on an input switches its pull-up.
-void pinMode(uint32_t pin, uint32_t mode) {
-    const PinDescription &d = g_APinDescription[pin];
-    if (mode == OUTPUT) PIO_Configure(d.pPort, PIO_OUTPUT_0, d.ulPin, PIO_DEFAULT);
-    else PIO_Configure(d.pPort, PIO_INPUT, d.ulPin, mode == INPUT_PULLUP ? PIO_PULLUP : PIO_DEFAULT);
-}
-void digitalWrite(uint32_t pin, uint32_t val) {
-    const PinDescription &d = g_APinDescription[pin];
-    if (d.pPort->PIO_OSR & d.ulPin) {
-        if (val) d.pPort->PIO_SODR = d.ulPin; else d.pPort->PIO_CODR = d.ulPin;
-    } else {
-        if (val) d.pPort->PIO_PUER = d.ulPin; else d.pPort->PIO_PUDR = d.ulPin;
-    }
-}
-int digitalRead(uint32_t pin) {
-    const PinDescription &d = g_APinDescription[pin];
-    return (d.pPort->PIO_PDSR & d.ulPin) ? HIGH : LOW;
-}
+#include "wiring_digital.h"   // pinMode, digitalWrite, digitalRead
 void attachInterrupt(uint32_t pin, void (*callback)(void), uint32_t) {
     if (!g_pio_irq_initialised) {
         NVIC_SetPriority(PIOA_IRQn, 0);

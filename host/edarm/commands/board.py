@@ -295,7 +295,7 @@ def cmd_step(args) -> int:
 
 def cmd_record(args) -> int:
     from ..arm import joint_config
-    from ..plotting import plot_record, write_csv
+    from ..plotting import plot_record, telemetry_columns, write_csv
     from ..signals import Terminated
 
     cfg = load_local_config(args)
@@ -314,12 +314,7 @@ def cmd_record(args) -> int:
         if interrupted is not None:
             raise interrupted
         raise _no_telemetry()
-    columns = {"t": data["t"], "tick": data["tick"]}
-    for name in cfg.joint_names:
-        if name in data:
-            for key in ("pos", "ref", "drive"):
-                columns[f"{name}.{key}"] = data[name][key]
-    write_csv(args.csv, columns)
+    write_csv(args.csv, telemetry_columns(data, cfg.joint_names))
     if args.plot:
         plot_record(args.plot, data, [j for j in joints if j in data], title=f"recording {args.duration:g} s")
     summary = {"samples": int(data["t"].size), "duration_s": float(data["t"][-1]) if data["t"].size else 0.0,

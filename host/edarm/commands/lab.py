@@ -107,7 +107,7 @@ def cmd_shell(args) -> int:
 
 def cmd_scope(args) -> int:
     from ..arm import joint_config
-    from ..plotting import write_csv
+    from ..plotting import telemetry_columns, write_csv
     from ..scope import Scope
 
     cfg = load_local_config(args)
@@ -125,11 +125,6 @@ def cmd_scope(args) -> int:
             scope.stop()
         data = scope.arrays()
     if args.csv and data["t"].size:
-        columns = {"t": data["t"], "tick": data["tick"]}
-        for name in cfg.joint_names:
-            if name in data:
-                for key in ("pos", "ref", "drive"):
-                    columns[f"{name}.{key}"] = data[name][key]
-        write_csv(args.csv, columns)
+        write_csv(args.csv, telemetry_columns(data, cfg.joint_names))
         print(f"{data['t'].size} samples -> {args.csv}")
     return 0
