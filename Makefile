@@ -6,7 +6,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: demo test lint format format-check bench bench-control venv sil header protocol firmware clean
+.PHONY: demo test test-fast lint format format-check bench bench-control venv sil header protocol firmware clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -28,6 +28,12 @@ bench-control: $(STAMP) sil
 
 test: $(STAMP) sil lint
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+# The inner loop while changing code: every test except those marked `slow` (wheel installs, the
+# 10,000-line property test, long robot / bench runs; docs/development.md). Narrow it further
+# with PYTEST_ARGS, e.g. `make test-fast PYTEST_ARGS=tests/protocol`. `make test` runs them all.
+test-fast: $(STAMP) sil
+	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
 
 # ruff lint (rules in pyproject.toml) and the source layout check; part of `make test`
 lint: $(STAMP) format-check

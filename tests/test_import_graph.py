@@ -7,6 +7,7 @@ import`, at module level or inside a function: a lazy import is still a dependen
 from __future__ import annotations
 
 import ast
+import functools
 import pathlib
 
 
@@ -20,6 +21,7 @@ PACKAGES = {
 }
 
 
+@functools.lru_cache(maxsize=1)  # one scan of the tree for all the tests below (they only read it)
 def import_edges() -> dict:
     """(importer, imported) package pairs -> the files that make them."""
     edges: dict = {}
@@ -87,3 +89,46 @@ def test_no_import_cycle_between_packages():
     found = cycles(edges)
     detail = {f"{a} -> {b}": sorted(edges[(a, b)]) for a, b in found}
     assert not found, f"import cycle between packages: {detail}"
+
+
+# ---- edarm.robots: the other manipulators, a separate subpackage -----------------------------
+# Only the `edarm kin` command module reaches into it (lazily); the robots are kinematics and
+# plots, so they never touch the board side (link, arm, commands, CLI, demo).
+
+ROBOTS = REPO / "host" / "edarm" / "robots"
+ROBOTS_USERS = {"host/edarm/commands/kin.py"}
+BOARD_SIDE = ("edarm.link", "edarm.arm", "edarm.commands", "edarm.cli", "edarm.demo", "edarm.flash", "edarm.scope")
+
+
+def _edarm_imports(path: pathlib.Path) -> set:
+    """Absolute names of the edarm modules a file imports (relative imports resolved)."""
+    package = list(path.relative_to(REPO / "host").parts[:-1])  # the package a relative import starts from
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.split(".")[0] == "edarm"}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            if mod.split(".")[0] == "edarm":
+                found.add(mod)
+                found |= {f"{mod}.{a.name}" for a in node.names}
+    return found
+
+
+def test_only_the_kin_command_imports_the_robots():
+    users = {str(p.relative_to(REPO)) for p in (REPO / "host" / "edarm").rglob("*.py")
+             if ROBOTS not in p.parents and any(m.startswith("edarm.robots") for m in _edarm_imports(p))}
+    assert users <= ROBOTS_USERS, f"edarm.robots imported outside `edarm kin`: {sorted(users - ROBOTS_USERS)}"
+    assert users, "the scan sees the kin command's import of edarm.robots"
+
+
+def test_robots_do_not_import_the_board_side():
+    bad = {str(p.relative_to(REPO)): sorted(m for m in _edarm_imports(p) if m.startswith(BOARD_SIDE))
+           for p in ROBOTS.rglob("*.py")}
+    bad = {k: v for k, v in bad.items() if v}
+    assert not bad, f"edarm.robots reaches the board side: {bad}"
+    assert any("edarm.kinematics" in _edarm_imports(p) for p in ROBOTS.rglob("*.py")), "the scan is not vacuous"
