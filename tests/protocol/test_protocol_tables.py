@@ -174,16 +174,20 @@ def test_every_holder_of_the_joint_limit_takes_the_generated_value():
     assert config_schema.MAX_JOINTS == sil_abi.MAX_JOINTS == T.MAX_JOINTS
 
 
-# Where a hand-written joint limit would look like one (a literal, not a generated or derived name).
-_HAND_LIMIT = re.compile(r"^\s*(?:#define\s+\w*MAX_JOINTS\s+\d|\w*MAX_JOINTS\s*(?::[^=]*)?=\s*\d"
+# Where a hand-written board joint limit would look like one: the names the board's limit goes
+# by (MAX_JOINTS, EDARM_MAX_JOINTS, EDARM_SIL_MAX_JOINTS, kMaxJoints) given a literal number.
+_HAND_LIMIT = re.compile(r"^\s*(?:#define\s+(?:EDARM_(?:SIL_)?)?MAX_JOINTS\s+\d|MAX_JOINTS\s*(?::[^=]*)?=\s*\d"
                          r"|static const \w+ kMaxJoints\s*=\s*\d)", re.M)
 _GENERATED = {G.HEADER, G.C_LIMITS, G.PYTHON, G.CONFIG_LIMITS}
+# edarm.robots (the other manipulators) has chains of its own length: not the board's fact.
+_OTHER_FACTS = (REPO / "host" / "edarm" / "robots",)
 
 
 def _tree_sources():
     for folder in ("config", "protocol", "firmware", "hil_sim", "host", "tools", "tests", "benchmarks"):
         for path in (REPO / folder).rglob("*"):
-            if path.suffix in (".py", ".h", ".c", ".cpp", ".ino") and "build" not in path.parts:
+            if (path.suffix in (".py", ".h", ".c", ".cpp", ".ino") and "build" not in path.parts
+                    and not any(root in path.parents for root in _OTHER_FACTS)):
                 yield path
 
 
@@ -198,6 +202,7 @@ def test_the_hand_limit_scan_can_fail():
     assert _HAND_LIMIT.search("#define EDARM_SIL_MAX_JOINTS 6")
     assert _HAND_LIMIT.search("static const uint8_t kMaxJoints = 6;")
     assert not _HAND_LIMIT.search("#define EDARM_SIL_MAX_JOINTS EDARM_MAX_JOINTS")
+    assert not _HAND_LIMIT.search("#define KIN_MAX_JOINTS 8")
     assert any(_HAND_LIMIT.search(p.read_text(encoding="utf-8")) for p in _GENERATED if p.suffix != ".md")
 
 
