@@ -12,8 +12,21 @@ from ctypes import c_void_p
 
 from .native_build import NativeBuildError
 from .params import PlantParams
-from .sil_abi import (BRIDGE_BRAKE, BRIDGE_COAST, BRIDGE_DRIVE, MAX_JOINTS, AbiError, Board, Inputs,  # noqa: F401
-                      JointParams, Link, Params, State, load_plant, plant_member_offset)
+from .sil_abi import (  # noqa: F401  (re-exported)
+    BRIDGE_BRAKE,
+    BRIDGE_COAST,
+    BRIDGE_DRIVE,
+    MAX_JOINTS,
+    AbiError,
+    Board,
+    Inputs,
+    JointParams,
+    Link,
+    Params,
+    State,
+    load_plant,
+    plant_member_offset,
+)
 from .sil_abi import Actuators as EdarmActuators
 from .sil_abi import Sensors as EdarmSensors
 

@@ -17,11 +17,36 @@ one-line reason.
 """
 
 from .cartesian import MAX_LINE_S, CartesianPlan, cartesian_line  # noqa: F401
-from .errors import (BranchError, CollisionError, JointRateError, LspbInfeasible, PathError,  # noqa: F401
-                     TrajectoryError, WorkspaceError)
+from .errors import (  # noqa: F401  (re-exported)
+    BranchError,
+    CollisionError,
+    JointRateError,
+    LspbInfeasible,
+    PathError,
+    TrajectoryError,
+    WorkspaceError,
+)
 from .joint_path import joint_path  # noqa: F401
 from .points_file import CARTESIAN_COLUMNS, EXTRA_JOINTS, TIME_COLUMNS, PointsFile, read_points_file  # noqa: F401
-from .profiles import (PROFILES, LspbSegment, PolySegment, Segment, Trajectory, cubic, lspb,  # noqa: F401
-                       min_duration, quintic, scalar_profile)
-from .sampling import (SampledPlan, check_clear, concatenate, limits_for, plan_points_file,  # noqa: F401
-                       rate_limits_deg, sample_plan, setpoint_rates)
+from .profiles import (  # noqa: F401  (re-exported)
+    PROFILES,
+    LspbSegment,
+    PolySegment,
+    Segment,
+    Trajectory,
+    cubic,
+    lspb,
+    min_duration,
+    quintic,
+    scalar_profile,
+)
+from .sampling import (  # noqa: F401  (re-exported)
+    SampledPlan,
+    check_clear,
+    concatenate,
+    limits_for,
+    plan_points_file,
+    rate_limits_deg,
+    sample_plan,
+    setpoint_rates,
+)
