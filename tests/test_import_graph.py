@@ -132,3 +132,23 @@ def test_robots_do_not_import_the_board_side():
     bad = {k: v for k, v in bad.items() if v}
     assert not bad, f"edarm.robots reaches the board side: {bad}"
     assert any("edarm.kinematics" in _edarm_imports(p) for p in ROBOTS.rglob("*.py")), "the scan is not vacuous"
+
+
+# ---- benchmarks/: scripts for the developers, not in the wheel ------------------------------
+
+def test_no_package_imports_a_benchmark_script():
+    """benchmarks/ is not installed: a library module that imported one of its scripts would
+    work in a checkout and fail for every user of the wheel."""
+    scripts = {p.stem for p in (REPO / "benchmarks").glob("*.py")}
+    assert scripts, "benchmarks/ holds the benchmark scripts"
+    users = {}
+    for pkg, root in PACKAGES.items():
+        for path in root.rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                         else [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module
+                         else [])
+                hits = [n for n in names if n.split(".")[0] in scripts | {"benchmarks"}]
+                if hits:
+                    users.setdefault(str(path.relative_to(REPO)), []).extend(hits)
+    assert not users, f"library modules import benchmark scripts: {users}"
