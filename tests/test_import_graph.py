@@ -100,23 +100,29 @@ ROBOTS_USERS = {"host/edarm/commands/kin.py"}
 BOARD_SIDE = ("edarm.link", "edarm.arm", "edarm.commands", "edarm.cli", "edarm.demo", "edarm.flash", "edarm.scope")
 
 
-def _edarm_imports(path: pathlib.Path) -> set:
-    """Absolute names of the edarm modules a file imports (relative imports resolved)."""
-    package = list(path.relative_to(REPO / "host").parts[:-1])  # the package a relative import starts from
+def _imports(path: pathlib.Path, top: str = "edarm") -> set:
+    """Absolute names of the `top` modules a file imports (relative imports resolved; for
+    `from a import b` both a and a.b, since b may be a module)."""
+    base_dir = REPO / "host" if top == "edarm" else REPO
+    package = list(path.relative_to(base_dir).parts[:-1])  # the package a relative import starts from
     found = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
         if isinstance(node, ast.Import):
-            found |= {a.name for a in node.names if a.name.split(".")[0] == "edarm"}
+            found |= {a.name for a in node.names if a.name.split(".")[0] == top}
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package[: len(package) - node.level + 1]
                 mod = ".".join(base + ([node.module] if node.module else []))
             else:
                 mod = node.module or ""
-            if mod.split(".")[0] == "edarm":
+            if mod.split(".")[0] == top:
                 found.add(mod)
                 found |= {f"{mod}.{a.name}" for a in node.names}
     return found
+
+
+def _edarm_imports(path: pathlib.Path) -> set:
+    return _imports(path, "edarm")
 
 
 def test_only_the_kin_command_imports_the_robots():
@@ -152,3 +158,19 @@ def test_no_package_imports_a_benchmark_script():
                 if hits:
                     users.setdefault(str(path.relative_to(REPO)), []).extend(hits)
     assert not users, f"library modules import benchmark scripts: {users}"
+
+
+# The measurements a user runs (docs/development.md#benchmarks) stay in the wheel as the
+# engines of their commands: only that command imports each.
+COMMAND_ENGINES = {
+    "edarm.control_bench": ("edarm", {"host/edarm/commands/demo.py"}),
+    "edarm.robots.bench": ("edarm", {"host/edarm/commands/kin.py"}),
+    "hil_sim.bench": ("hil_sim", {"hil_sim/cli.py"}),
+}
+
+
+def test_each_user_benchmark_is_imported_only_by_its_command():
+    for module, (top, allowed) in COMMAND_ENGINES.items():
+        users = {str(p.relative_to(REPO)) for p in PACKAGES[top].rglob("*.py")
+                 if module in _imports(p, top) and not str(p).endswith(module.replace(".", "/") + ".py")}
+        assert users == allowed, f"{module} imported by {sorted(users)}, expected only {sorted(allowed)}"
