@@ -148,7 +148,7 @@ def test_no_package_imports_a_benchmark_script():
     scripts = {p.stem for p in (REPO / "benchmarks").glob("*.py")}
     assert scripts, "benchmarks/ holds the benchmark scripts"
     users = {}
-    for pkg, root in PACKAGES.items():
+    for root in PACKAGES.values():
         for path in root.rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
                 names = ([a.name for a in node.names] if isinstance(node, ast.Import)
