@@ -52,12 +52,12 @@ NO_CLANG_FORMAT = echo "skipped: C/C++ layout ($(CLANG_FORMAT) not found; \`pip 
 
 format: $(STAMP)
 	$(BIN)/ruff format .
-	@if $(HAVE_CLANG_FORMAT); then $(CXX_SOURCES) | xargs "$(CLANG_FORMAT)" -i && echo "clang-format: C/C++ sources laid out"; \
+	@if $(HAVE_CLANG_FORMAT); then $(CXX_SOURCES) | xargs -r "$(CLANG_FORMAT)" -i && echo "clang-format: C/C++ sources laid out"; \
 	else $(NO_CLANG_FORMAT); fi
 
 format-check: $(STAMP)
-	$(BIN)/ruff format --check .
-	@if $(HAVE_CLANG_FORMAT); then $(CXX_SOURCES) | xargs "$(CLANG_FORMAT)" --dry-run -Werror \
+	@$(BIN)/ruff format --check . || { echo "Python layout differs from [tool.ruff.format]: run \`make format\`" >&2; exit 1; }
+	@if $(HAVE_CLANG_FORMAT); then $(CXX_SOURCES) | xargs -r "$(CLANG_FORMAT)" --dry-run -Werror \
 	  && echo "clang-format: C/C++ layout as .clang-format says" \
 	  || { echo "C/C++ layout differs from .clang-format: run \`make format\`" >&2; exit 1; }; \
 	else $(NO_CLANG_FORMAT); fi
