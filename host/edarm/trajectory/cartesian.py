@@ -250,6 +250,15 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
         turn = turn.any(axis=-1) & (np.maximum(np.abs(d[:-1]), np.abs(d[1:])).max(axis=-1) > 1e-7)
         need[:-1] |= turn
         need[1:] |= turn
+        # ... and one whose extremum lies inside a cell (the slope, second-order at the ends,
+        # changes sign across it), e.g. a peak just past the limit in the last cell before a
+        # goal that sits on it.
+        if len(s) > 2:
+            g = np.gradient(qf, s, axis=0, edge_order=2)
+            near = np.minimum(np.minimum(qf[:-1], qf[1:]) - kin.limits_deg[:, 0],
+                              kin.limits_deg[:, 1] - np.maximum(qf[:-1], qf[1:])) < 1.0
+            peak = (g[:-1] * g[1:] < 0) & near & (np.maximum(np.abs(g[:-1]), np.abs(g[1:])) * ds[:, None] > 1e-7)
+            need |= peak.any(axis=-1)
         need &= ds > 2.0 * min_ds
         if not need.any() or len(s) + int(need.sum()) > _MAX_SAMPLES:
             break
@@ -283,9 +292,17 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
             f"straight line to {goal_text}: the arm's {BRANCHES[labels[i]]} solution cannot follow it "
             f"{where_text(s[i])}: {jumps} in one step ({why}"
             f"{_singularity_note(kin, *plan.poses(s[i])[:2])}); use a joint-space move")
+    # The first thing that goes wrong along the way is reported: a collision before the
+    # followed solution leaves its limits, or the limit exit.
     inside = kin.within_limits(qf)
-    if not inside.all():
-        i = int(np.flatnonzero(~inside)[0])
+    i_out = int(np.flatnonzero(~inside)[0]) if not inside.all() else len(qf)
+    clear = kin.clear(qf[:i_out])
+    if not clear.all():
+        i = int(np.flatnonzero(~clear)[0])
+        raise CollisionError(f"straight line to {goal_text} collides {where_text(s[i])}: "
+                             f"{kin.collision_report(qf[i])}")
+    if i_out < len(qf):
+        i = i_out
         goal_ok = [BRANCHES[k] for k in range(4) if usable[-1, k]]
         whole = [BRANCHES[k] for k in range(4) if usable[:, k].all()]
         advice = (f"the {'/'.join(whole)} solution covers the whole line: get there with a joint-space "
@@ -295,11 +312,6 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
             f"(paper 3.2.3): the arm starts {BRANCHES[labels[0]]} and following it "
             f"{'; '.join(kin.limit_violations(qf[i]))} {where_text(s[i])}; "
             f"the goal is reachable as {'/'.join(goal_ok) or 'nothing'}; {advice}")
-    clear = kin.clear(qf)
-    if not clear.all():
-        i = int(np.flatnonzero(~clear)[0])
-        raise CollisionError(f"straight line to {goal_text} collides {where_text(s[i])}: "
-                             f"{kin.collision_report(qf[i])}")
 
     plan.s, plan.q_deg, plan.labels = s, qf, labels
     plan.branches = tuple(BRANCHES[k] for k in labels)
