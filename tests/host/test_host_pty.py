@@ -1,6 +1,7 @@
 """Once as a user would: `edarm-sim --pty` in one process, the `edarm` CLI in others."""
 
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -9,7 +10,8 @@ import pytest
 
 @pytest.fixture(scope="module")
 def pty_board():
-    from edarm.bench_latency import start_pty_emulator
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))  # the benchmark scripts
+    from bench_latency import start_pty_emulator
 
     try:
         proc, path = start_pty_emulator(speed=10)   # 10x: homing takes ~1.6 s of wall time

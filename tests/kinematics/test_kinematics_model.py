@@ -2,7 +2,9 @@
 the 10,000-pose round trip, reachability messages, counts conversion."""
 
 import math
+import pathlib
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -10,9 +12,11 @@ import pytest
 from edarm_config.errors import UsageError
 from edarm.kinematics import (ARM_JOINTS, BRANCHES, Geometry, Kinematics, ReachError, pitch_roll,
                               wrap_deg)
-from edarm.kinematics_bench import roundtrip, throughput
 
 from edarm_config import DEFAULT_CONFIG, load_config
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))  # the benchmark scripts
+from kinematics_bench import roundtrip, throughput  # noqa: E402
 
 
 def dh_product(rows, q_rad):

@@ -1,4 +1,4 @@
-"""Round-trip latency of a `status` request: `python -m edarm.bench_latency [--n N] [--pty PATH] [--json]`.
+"""Round-trip latency of a `status` request: `.venv/bin/python benchmarks/bench_latency.py [--n N] [--pty PATH] [--json]`.
 
 In-process (sim://): virtual time of the emulator (what the board and the modelled USB link
 take) and the host's wall-clock cost per request. Through a pty (`edarm-sim --pty`, or any
@@ -19,7 +19,7 @@ import numpy as np
 
 
 def measure(url: str, n: int) -> dict:
-    from .arm import connect
+    from edarm.arm import connect
 
     with connect(url) as arm:
         clock = arm.link.clock
@@ -64,7 +64,7 @@ def start_pty_emulator(speed: str | None = None):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m edarm.bench_latency", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="benchmarks/bench_latency.py", description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000, help="requests per endpoint (default 1000)")
     ap.add_argument("--pty", metavar="PATH", help="an already running emulator's pty (default: start edarm-sim --pty)")
     ap.add_argument("--no-pty", action="store_true", help="only the in-process emulator")

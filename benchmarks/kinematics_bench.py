@@ -1,6 +1,6 @@
 """FK∘IK round trip and batch IK throughput of edarm.kinematics on the configured ED-7220C.
 
-    python -m edarm.kinematics_bench [--poses 10000] [--batch 1000000] [--seed 1] [--json]
+    .venv/bin/python benchmarks/kinematics_bench.py [--poses 10000] [--batch 1000000] [--seed 1] [--json]
 
 Method (as TRAC-IK's benchmark): random joint vectors uniformly inside the soft limits,
 FK gives a reachable pose (position, pitch, roll), IK solves it.  A pose succeeds when
@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from .kinematics import Kinematics, load_kinematics, wrap_deg
+from edarm.kinematics import Kinematics, load_kinematics, wrap_deg
 
 
 def roundtrip(kin: Kinematics, poses: int = 10000, seed: int = 1, tol_mm: float = 1e-6) -> dict:
@@ -78,7 +78,7 @@ def throughput(kin: Kinematics, batch: int = 1_000_000, seed: int = 2, repeats: 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m edarm.kinematics_bench", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="benchmarks/kinematics_bench.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--poses", type=int, default=10000, help="round-trip poses (default 10000)")
     ap.add_argument("--batch", type=int, default=1_000_000, help="poses per IK call for throughput (default 1e6)")
     ap.add_argument("--seed", type=int, default=1)
