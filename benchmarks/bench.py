@@ -60,15 +60,19 @@ def fixed_point(m3: bool) -> None:
             print(f"golden run: Cortex-M3 == Python model: {got == expected}")
             _, cost = replay.m3_run(replay.m3_runner(replay.build_m3(tmp), qg), ticks[:4000], count=True)
             cost.sort()
-            print(f"M3 instructions per joint-tick (select/compute/commit + the replay loop's copy-out): "
-                  f"median {cost[len(cost) // 2]}, max {cost[-1]}")
+            print(
+                f"M3 instructions per joint-tick (select/compute/commit + the replay loop's copy-out): "
+                f"median {cost[len(cost) // 2]}, max {cost[-1]}"
+            )
     from edarm_codegen import golden
     from edarm_codegen.reference import ADRC
+
     gains = golden.load_gains(REPO / "tests" / "golden" / "controller_run_gains.txt")
     ctl = {j: fp.QController(fp.quantize(c)) for j, c in gains.items()}
     worst = [0.0, 0.0, 0.0]
     for _k, j, event, r, y, u, z1, z2, z3, r_dot, r_ddot in golden.load_run(
-            REPO / "tests" / "golden" / "controller_run.csv"):
+        REPO / "tests" / "golden" / "controller_run.csv"
+    ):
         c = ctl[j]
         rq, yi = fp.to_q(r, fp.POS_Q), int(y)
         c.event(event, rq, yi)
@@ -77,8 +81,10 @@ def fixed_point(m3: bool) -> None:
             for i, (a, b) in enumerate(zip(c.estimate(), (z1, z2, z3))):
                 worst[i] = max(worst[i], abs(a - b))
         c.commit(fp.to_q(u, fp.U_Q), yi)
-    print(f"observer vs float64 along the golden run (its y and applied u): |dz1| <= {worst[0]:.2g} counts, "
-          f"|dz2| <= {worst[1]:.2g} counts/s, |dz3| <= {worst[2]:.3g} counts/s^2")
+    print(
+        f"observer vs float64 along the golden run (its y and applied u): |dz1| <= {worst[0]:.2g} counts, "
+        f"|dz2| <= {worst[1]:.2g} counts/s, |dz3| <= {worst[2]:.3g} counts/s^2"
+    )
 
 
 def emulator_10khz(duration: float) -> None:
@@ -91,21 +97,34 @@ def emulator_10khz(duration: float) -> None:
         lib = control_rate.build_sil(config, tmp)
         env = dict(os.environ, EDARM_SIL_LIB=str(lib))
         section("10 kHz build (sample_period_s = 1e-4, the config's omega_o) on the emulator")
-        step = [str(REPO / ".venv" / "bin" / "edarm"), "--port", f"sim://?config={config}", "--config", str(config),
-                "--json", "step", "base", "1000"]
+        step = [
+            str(REPO / ".venv" / "bin" / "edarm"),
+            "--port",
+            f"sim://?config={config}",
+            "--config",
+            str(config),
+            "--json",
+            "step",
+            "base",
+            "1000",
+        ]
         proc = subprocess.run(step, capture_output=True, text=True, env=env)
         if proc.returncode == 0:
             r = json.loads(proc.stdout)
-            print(f"edarm step base 1000 (ADRC): rise {r['rise_time_s']} s, settling {r['settling_time_s']} s, "
-                  f"overshoot {r['overshoot_pct']} %, steady-state error {r['steady_state_error_counts']} counts")
+            print(
+                f"edarm step base 1000 (ADRC): rise {r['rise_time_s']} s, settling {r['settling_time_s']} s, "
+                f"overshoot {r['overshoot_pct']} %, steady-state error {r['steady_state_error_counts']} counts"
+            )
         else:
             print(f"edarm step failed: {proc.stderr.strip()}")
         cmd = [str(SIM), "bench", "--json", "--duration", str(duration), "--config", str(config)]
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if proc.returncode == 0:
             r = json.loads(proc.stdout.strip().splitlines()[-1])
-            print(f"edarm-sim bench: ticks {r['ticks']}, faults {r['faults']}, overruns {r['overruns']}, max tracking "
-                  f"error {r['max_tracking_error_counts']} counts, real-time factor {r['realtime_factor']}x")
+            print(
+                f"edarm-sim bench: ticks {r['ticks']}, faults {r['faults']}, overruns {r['overruns']}, max tracking "
+                f"error {r['max_tracking_error_counts']} counts, real-time factor {r['realtime_factor']}x"
+            )
         else:
             print(f"edarm-sim bench failed: {proc.stderr.strip()}")
 
@@ -124,8 +143,10 @@ def emulator_rtf(runs: int, duration: float) -> None:
         vals = [r[key] for r in results]
         print(f"{key:28s} median {statistics.median(vals):8.1f}x  range {min(vals):.1f}..{max(vals):.1f}x")
     last = results[-1]
-    print(f"{'telemetry lines':28s} {last['telemetry_lines']}  overruns {last['overruns']}  "
-          f"sample period {last['sample_period_s'] * 1e3:g} ms, {last['joints']} joints")
+    print(
+        f"{'telemetry lines':28s} {last['telemetry_lines']}  overruns {last['overruns']}  "
+        f"sample period {last['sample_period_s'] * 1e3:g} ms, {last['joints']} joints"
+    )
 
 
 def main() -> int:
@@ -139,8 +160,12 @@ def main() -> int:
         section("Cortex-M3 control tick and host frames (issued instructions, Unicorn model)")
         print(tick_bench.table(tick_bench.measure()))
         section("cross-build size: make -C firmware arm")
-        out = subprocess.run(["make", "--no-print-directory", "-s", "-C", str(REPO / "firmware"), "arm"],
-                             capture_output=True, text=True, check=True).stdout
+        out = subprocess.run(
+            ["make", "--no-print-directory", "-s", "-C", str(REPO / "firmware"), "arm"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
         print(out.strip())
     fixed_point(m3=not missing)
     emulator_rtf(1 if args.quick else 5, 5.0 if args.quick else 20.0)

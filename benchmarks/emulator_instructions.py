@@ -58,10 +58,22 @@ def main(argv=None) -> int:
         child = pathlib.Path(tmp) / "child.py"
         child.write_text(CHILD)
         proc = subprocess.run(
-            ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
-             str(PY if PY.exists() else sys.executable), str(child), str(args.duration), str(args.telemetry_hz),
-             args.telemetry_format],
-            cwd=REPO, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+            [
+                "valgrind",
+                "--tool=callgrind",
+                "--instr-atstart=no",
+                f"--callgrind-out-file={out}",
+                str(PY if PY.exists() else sys.executable),
+                str(child),
+                str(args.duration),
+                str(args.telemetry_hz),
+                args.telemetry_format,
+            ],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+        )
         m = re.search(r"TICKS (\d+) LINES (\d+) SKIPPED (\S+)", proc.stdout)
         total = re.search(r"I\s+refs:\s+([\d,]+)", proc.stderr)
         if proc.returncode != 0 or not m or not total:
@@ -71,15 +83,25 @@ def main(argv=None) -> int:
         instructions = int(total.group(1).replace(",", ""))
         native = 0
         if shutil.which("callgrind_annotate"):
-            ann = subprocess.run(["callgrind_annotate", "--inclusive=yes", str(out)], capture_output=True, text=True).stdout
+            ann = subprocess.run(
+                ["callgrind_annotate", "--inclusive=yes", str(out)], capture_output=True, text=True
+            ).stdout
             for line in ann.splitlines():
                 if "plant_runner.c:" in line and "run_loop" in line or re.search(r"plant_runner\.c:0x", line):
                     native = max(native, int(line.split()[0].replace(",", "")))
-    print(f"edarm-sim bench timed phase, {args.duration:g} s simulated, telemetry {args.telemetry_hz} Hz "
-          f"{args.telemetry_format}: {ticks} ticks, {m.group(2)} lines, {m.group(3)} skipped")
-    print(f"x86 instructions per control tick: {instructions / ticks:,.0f} in all"
-          + (f", {native / ticks:,.0f} native (firmware core + plant + link), "
-             f"{(instructions - native) / ticks:,.0f} Python host and glue" if native else ""))
+    print(
+        f"edarm-sim bench timed phase, {args.duration:g} s simulated, telemetry {args.telemetry_hz} Hz "
+        f"{args.telemetry_format}: {ticks} ticks, {m.group(2)} lines, {m.group(3)} skipped"
+    )
+    print(
+        f"x86 instructions per control tick: {instructions / ticks:,.0f} in all"
+        + (
+            f", {native / ticks:,.0f} native (firmware core + plant + link), "
+            f"{(instructions - native) / ticks:,.0f} Python host and glue"
+            if native
+            else ""
+        )
+    )
     return 0
 
 

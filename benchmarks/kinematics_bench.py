@@ -31,7 +31,7 @@ def roundtrip(kin: Kinematics, poses: int = 10000, seed: int = 1, tol_mm: float 
     q = rng.uniform(lo, hi, size=(poses, 5))
     pose = kin.fk_pose(q)
     sol = kin.ik(pose.position, pose.pitch_deg, pose.roll_deg, base_hint_deg=q[:, 0])
-    T = kin.fk(sol.joints_deg)                                       # (N, 4, 4, 4)
+    T = kin.fk(sol.joints_deg)  # (N, 4, 4, 4)
     pos_err = np.linalg.norm(T[..., :3, 3] - pose.position[:, None, :], axis=-1)
     rot_err = np.abs(T[..., :3, :3] - pose.rotation[:, None]).max(axis=(-1, -2))
     pos_err = np.where(sol.reachable, pos_err, 0.0)
@@ -39,7 +39,7 @@ def roundtrip(kin: Kinematics, poses: int = 10000, seed: int = 1, tol_mm: float 
     dq = np.abs(wrap_deg(sol.joints_deg - q[:, None, :])).max(axis=-1)  # (N, 4)
     found = dq.min(axis=-1) < 1e-6
     which = dq.argmin(axis=-1)
-    partner = which ^ 1                                   # same base side, other elbow
+    partner = which ^ 1  # same base side, other elbow
     rows = np.arange(poses)
     both = sol.reachable[rows, which] & sol.reachable[rows, partner]
     exact = (pos_err.max(axis=-1) <= tol_mm) & (rot_err.max(axis=-1) <= 1e-9)
@@ -101,13 +101,19 @@ def main(argv=None) -> int:
         print(f"  max position error      {rt['max_position_error_mm']:.3e} mm")
         print(f"  max rotation error      {rt['max_rotation_error']:.3e}")
         print(f"  original joints found   {100 * rt['original_found_rate']:.2f} %")
-        print(f"  both elbow branches     {100 * rt['both_elbow_branches_rate']:.2f} % "
-              f"(other branch inside limits: {100 * rt['partner_within_limits_rate']:.2f} %)")
-        print(f"batch IK throughput       {tp['poses_per_s']:.3e} poses/s "
-              f"({tp['batch']} poses in {tp['seconds'] * 1e3:.1f} ms, 4 solutions each)")
+        print(
+            f"  both elbow branches     {100 * rt['both_elbow_branches_rate']:.2f} % "
+            f"(other branch inside limits: {100 * rt['partner_within_limits_rate']:.2f} %)"
+        )
+        print(
+            f"batch IK throughput       {tp['poses_per_s']:.3e} poses/s "
+            f"({tp['batch']} poses in {tp['seconds'] * 1e3:.1f} ms, 4 solutions each)"
+        )
         if "with_collisions_poses_per_s" in tp:
-            print(f"  with collision flags    {tp['with_collisions_poses_per_s']:.3e} poses/s "
-                  f"(table, base column, link capsules for all 4 solutions)")
+            print(
+                f"  with collision flags    {tp['with_collisions_poses_per_s']:.3e} poses/s "
+                f"(table, base column, link capsules for all 4 solutions)"
+            )
     return 0 if rt["success_rate"] == 1.0 else 1
 
 

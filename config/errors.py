@@ -1,9 +1,9 @@
 """Exceptions shared by the library and the CLI, each mapped to one documented exit code."""
 
 EXIT_OK = 0
-EXIT_REFUSED = 1   # the board refused a command or reported a fault
-EXIT_USAGE = 2     # bad usage or bad input (nothing was sent or moved)
-EXIT_LINK = 3      # link failure or timeout
+EXIT_REFUSED = 1  # the board refused a command or reported a fault
+EXIT_USAGE = 2  # bad usage or bad input (nothing was sent or moved)
+EXIT_LINK = 3  # link failure or timeout
 
 
 class EdarmError(Exception):

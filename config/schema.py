@@ -99,22 +99,22 @@ class WorkspaceConfig:
 
 @dataclass(frozen=True)
 class AdrcConfig:
-    omega_o: float          # observer bandwidth ω0, rad/s
-    omega_c: float          # closed-loop bandwidth ωc, rad/s
-    b0: float               # input gain, counts/s² per unit drive
-    hold_band_counts: float     # hold latch engages while |r - y| < this (at rest) ...
+    omega_o: float  # observer bandwidth ω0, rad/s
+    omega_c: float  # closed-loop bandwidth ωc, rad/s
+    b0: float  # input gain, counts/s² per unit drive
+    hold_band_counts: float  # hold latch engages while |r - y| < this (at rest) ...
     hold_release_counts: float  # ... and releases once |r - y| > this (or r moves)
-    hold_settle_ms: int         # the count must be unchanged this long before the latch engages
+    hold_settle_ms: int  # the count must be unchanged this long before the latch engages
     hold_friction_drive: float  # kinetic friction (drive) the latch takes off the load estimate
-    td_accel_cps2: float        # tracking differentiator for resting references: |r_ddot| <= this (0: off)
-    drive_limit: float      # |u| ≤ drive_limit (1 = full supply)
-    method: str             # "tustin" | "zoh_current"
+    td_accel_cps2: float  # tracking differentiator for resting references: |r_ddot| <= this (0: off)
+    drive_limit: float  # |u| ≤ drive_limit (1 = full supply)
+    method: str  # "tustin" | "zoh_current"
 
 
 @dataclass(frozen=True)
 class PdConfig:
-    kp: float               # drive per count
-    td: float               # derivative time, s
+    kp: float  # drive per count
+    td: float  # derivative time, s
     ku: float | None = None  # Ziegler–Nichols ultimate gain, when kp/td are derived
     tu: float | None = None  # Ziegler–Nichols ultimate period, s
 
@@ -137,8 +137,8 @@ class SupervisorConfig:
     peak_current_a: float
     peak_ms: int
     current_limit_a: float
-    stall_error_counts: int     # stall only while |r - y| exceeds this (a hold is not a stall)
-    fault_hold_drive: float     # > 0: gravity axis, a fault holds position with |u| <= this; 0: brake
+    stall_error_counts: int  # stall only while |r - y| exceeds this (a hold is not a stall)
+    fault_hold_drive: float  # > 0: gravity axis, a fault holds position with |u| <= this; 0: brake
 
 
 @dataclass(frozen=True)
@@ -201,7 +201,7 @@ class Config:
     joints: tuple[JointConfig, ...]
     config_hash: str
     warnings: tuple[str, ...] = ()
-    workspace: WorkspaceConfig | None = None   # optional table; host planning only
+    workspace: WorkspaceConfig | None = None  # optional table; host planning only
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -386,8 +386,10 @@ def _adrc(r: _Reader, T: float, warn: Callable[[str, str], None]) -> AdrcConfig:
         method=r.string("method", METHODS),
     )
     if a.hold_release_counts < a.hold_band_counts:
-        r.fail("hold_release_counts", f"must be >= hold_band_counts ({a.hold_band_counts:g}), "
-                                      f"got {a.hold_release_counts:g}")
+        r.fail(
+            "hold_release_counts",
+            f"must be >= hold_band_counts ({a.hold_band_counts:g}), got {a.hold_release_counts:g}",
+        )
     if not a.omega_o > a.omega_c:
         r.fail("omega_o", f"observer bandwidth must be above omega_c ({a.omega_c:g}), got {a.omega_o:g}")
     w0T = a.omega_o * T
@@ -402,7 +404,10 @@ def _adrc(r: _Reader, T: float, warn: Callable[[str, str], None]) -> AdrcConfig:
     if w0T > WARN_OMEGA_O_T:
         warn("omega_o", f"omega_o*T = {w0T:g} > {WARN_OMEGA_O_T}: discrete observer departs from the continuous design")
     if a.omega_o / a.omega_c < WARN_OMEGA_RATIO:
-        warn("omega_o", f"omega_o/omega_c = {a.omega_o / a.omega_c:g} < {WARN_OMEGA_RATIO:g}: observer barely faster than the loop")
+        warn(
+            "omega_o",
+            f"omega_o/omega_c = {a.omega_o / a.omega_c:g} < {WARN_OMEGA_RATIO:g}: observer barely faster than the loop",
+        )
     return a
 
 
@@ -425,8 +430,9 @@ def ziegler_nichols_pd(ku: float, tu: float) -> tuple[float, float]:
 
 
 def _motion(r: _Reader) -> MotionConfig:
-    return MotionConfig(max_speed_cps=r.number("max_speed_cps", positive=True),
-                        max_accel_cps2=r.number("max_accel_cps2", positive=True))
+    return MotionConfig(
+        max_speed_cps=r.number("max_speed_cps", positive=True), max_accel_cps2=r.number("max_accel_cps2", positive=True)
+    )
 
 
 def _supervisor(r: _Reader) -> SupervisorConfig:
@@ -504,14 +510,29 @@ def _joint(r: _Reader, T: float, warn_at: Callable[[str, str], None]) -> tuple[J
     motion = sub("motion", _motion)
     supervisor = sub("supervisor", _supervisor)
     if supervisor.stall_drive > adrc.drive_limit:
-        raise ConfigError(r.path, f"{r.where}.supervisor.stall_drive",
-                          f"{supervisor.stall_drive:g} can never be reached: drive_limit is {adrc.drive_limit:g}")
+        raise ConfigError(
+            r.path,
+            f"{r.where}.supervisor.stall_drive",
+            f"{supervisor.stall_drive:g} can never be reached: drive_limit is {adrc.drive_limit:g}",
+        )
     homing = sub("homing", _homing, soft)
     normalized = r.finish()
     normalized.update(subs)
-    j = JointConfig(name=name, motor=motor, unit=unit, encoder_range=enc, motion_range=mot,
-                    soft_limits=soft, drive_polarity=pol, controller=ctl, adrc=adrc, pd=pd,
-                    motion=motion, supervisor=supervisor, homing=homing)
+    j = JointConfig(
+        name=name,
+        motor=motor,
+        unit=unit,
+        encoder_range=enc,
+        motion_range=mot,
+        soft_limits=soft,
+        drive_polarity=pol,
+        controller=ctl,
+        adrc=adrc,
+        pd=pd,
+        motion=motion,
+        supervisor=supervisor,
+        homing=homing,
+    )
     return j, normalized
 
 
@@ -543,7 +564,7 @@ def parse_config(data: Mapping[str, Any], path="<config>") -> Config:
     if top._get("workspace", True) is not None:
         wr = top.table_at("workspace")
         workspace = _workspace(wr)
-        wr.finish()   # host-side planning only: not part of the config hash (no firmware rebuild)
+        wr.finish()  # host-side planning only: not part of the config hash (no firmware rebuild)
 
     raw_joints = top._get("joint", False)
     if not isinstance(raw_joints, list) or not raw_joints:
@@ -563,11 +584,24 @@ def parse_config(data: Mapping[str, Any], path="<config>") -> Config:
         norm_joints.append(norm)
     top.finish()
 
-    normalized = {"schema": schema, "robot": robot, "board": norm_board,
-                  "geometry": norm_geometry, "joint": norm_joints}
-    cfg = Config(path=pathlib.Path(path), schema=schema, robot=robot, board=board, geometry=geometry,
-                 joints=tuple(joints), config_hash=config_hash_of(normalized), warnings=tuple(warnings),
-                 workspace=workspace)
+    normalized = {
+        "schema": schema,
+        "robot": robot,
+        "board": norm_board,
+        "geometry": norm_geometry,
+        "joint": norm_joints,
+    }
+    cfg = Config(
+        path=pathlib.Path(path),
+        schema=schema,
+        robot=robot,
+        board=board,
+        geometry=geometry,
+        joints=tuple(joints),
+        config_hash=config_hash_of(normalized),
+        warnings=tuple(warnings),
+        workspace=workspace,
+    )
     return cfg
 
 

@@ -1,4 +1,5 @@
 """`python -m hil_sim` = `edarm-sim`."""
+
 import sys
 
 from .cli import main

@@ -31,19 +31,19 @@ from .emulator import Emulator, SimError
 SEGMENT_MS = 20
 SPEED_FRACTION = 0.7
 AMPLITUDE_FRACTION = 0.3
-TELEMETRY_HZ = 50             # as the bench always streamed; `--telemetry-hz 200` for the board maximum
+TELEMETRY_HZ = 50  # as the bench always streamed; `--telemetry-hz 200` for the board maximum
 TELEMETRY_FORMAT = "compact"
-KEEP_QUEUED = 48           # setpoints kept ahead of the board (of the queue's 64)
-REFILL_AT = 16             # top the queue up when this few are left (the board runs the rest meanwhile)
-READ_EVERY_S = 0.1         # the host reads at least this often, and before its input buffer is half full
+KEEP_QUEUED = 48  # setpoints kept ahead of the board (of the queue's 64)
+REFILL_AT = 16  # top the queue up when this few are left (the board runs the rest meanwhile)
+READ_EVERY_S = 0.1  # the host reads at least this often, and before its input buffer is half full
 
 _TELEM_JOINT = re.compile(rb" [a-z_]+:(-?\d+),-?\d+,(-?\d+),")
 _TELEM_QD = re.compile(rb" qd=(\d+)")
-_LINE_T = re.compile(rb"^(T [^\n]*)\n", re.M)       # complete lines only
+_LINE_T = re.compile(rb"^(T [^\n]*)\n", re.M)  # complete lines only
 _LINE_TEXT_T = re.compile(rb"^(t [^\n]*)\n", re.M)
 COMPACT_HEADER_CHARS = P.COMPACT_HEADER_BYTES // 3 * 4
 _FIELDS = [f for f, *_ in P.COMPACT_HEADER]
-QUEUE_WAITING_AT = sum(int(d[-1]) for _f, d, _s in P.COMPACT_HEADER[:_FIELDS.index("queue_waiting")])   # byte offset
+QUEUE_WAITING_AT = sum(int(d[-1]) for _f, d, _s in P.COMPACT_HEADER[: _FIELDS.index("queue_waiting")])  # byte offset
 assert P.COMPACT_HEADER_BYTES % 3 == 0, "the header must be whole base64 quads"
 _LAST_FREE = re.compile(rb"\nok \d+ free=(\d+)")
 
@@ -63,11 +63,10 @@ class QFrameEncoder:
 
     def __init__(self, names):
         self.names = list(names)
-        self._template = (b"%d q " + str(SEGMENT_MS).encode() + b" "
-                          + b" ".join(n.encode() + b"=%d" for n in self.names))
+        self._template = b"%d q " + str(SEGMENT_MS).encode() + b" " + b" ".join(n.encode() + b"=%d" for n in self.names)
 
     def __call__(self, seq: int, targets) -> bytes:
-        body = self._template % (seq, *targets)   # %d refuses a non-integer
+        body = self._template % (seq, *targets)  # %d refuses a non-integer
         return body + b"*%08X\n" % (zlib.crc32(body) & 0xFFFFFFFF)
 
 
@@ -79,7 +78,7 @@ def decode_telemetry(lines) -> tuple[int, int]:
     max_error = max_waiting = 0
     for line in lines:
         star = line.rfind(b"*")
-        if star < 0 or b"%08X" % (zlib.crc32(line[:star]) & 0xFFFFFFFF) != line[star + 1:star + 9]:
+        if star < 0 or b"%08X" % (zlib.crc32(line[:star]) & 0xFFFFFFFF) != line[star + 1 : star + 9]:
             raise SimError(f"bench: telemetry line with a bad CRC: {line[:60]!r}")
     blob = b"\n".join(lines)
     for pos, ref in _TELEM_JOINT.findall(blob):
@@ -102,6 +101,7 @@ def decode_compact_telemetry(lines, names=()) -> dict:
     if tick.size == 0:
         return out
     import numpy as np
+
     joints = [v for k, v in data.items() if isinstance(v, dict)]
     out["max_error"] = int(max(np.abs(j["position"] - j["reference"]).max() for j in joints)) if joints else 0
     out["max_waiting"] = int(data["queue_waiting"].max())
@@ -111,14 +111,26 @@ def decode_compact_telemetry(lines, names=()) -> dict:
     return out
 
 
-def run_bench(duration_s: float, *, seed: int = 0, params=None, config=None, log_path=None, faults=(), fidelity=None,
-              telemetry_hz: int = TELEMETRY_HZ, telemetry_format: str = TELEMETRY_FORMAT) -> dict:
+def run_bench(
+    duration_s: float,
+    *,
+    seed: int = 0,
+    params=None,
+    config=None,
+    log_path=None,
+    faults=(),
+    fidelity=None,
+    telemetry_hz: int = TELEMETRY_HZ,
+    telemetry_format: str = TELEMETRY_FORMAT,
+) -> dict:
     if not duration_s > 0:
         raise SimError(f"bench --duration must be > 0, got {duration_s:g}")
     if telemetry_format not in ("compact", "text"):
         raise SimError(f"bench --telemetry-format must be compact or text, got {telemetry_format!r}")
     if not 0 < int(telemetry_hz) <= 1_000_000:
-        raise SimError(f"bench --telemetry-hz must be > 0 (the host follows the queue by telemetry), got {telemetry_hz}")
+        raise SimError(
+            f"bench --telemetry-hz must be > 0 (the host follows the queue by telemetry), got {telemetry_hz}"
+        )
     emu = Emulator(config, params, seed=seed, log_path=log_path, faults=faults, fidelity=fidelity)
     try:
         return _run(emu, duration_s, int(telemetry_hz), telemetry_format)
@@ -139,7 +151,7 @@ def _plan(emu: Emulator, start: dict, count: int) -> list:
         plan.append((j.name, 0.5 * (lo + hi), amp, omega, 2 * math.pi * k / len(cfg.joints)))
     seg = SEGMENT_MS / 1000.0
     last = dict(start)
-    speed = {j.name: 0.0 for j in cfg.joints}      # of the last segment sent, counts/s
+    speed = {j.name: 0.0 for j in cfg.joints}  # of the last segment sent, counts/s
     vmax = {j.name: 0.95 * j.motion.max_speed_cps for j in cfg.joints}
     dv_max = {j.name: 0.9 * j.motion.max_accel_cps2 * seg for j in cfg.joints}
 
@@ -186,8 +198,11 @@ def _run(emu: Emulator, duration_s: float, telemetry_hz: int, telemetry_format: 
     start = {js.name: js.reference for js in status.joints}
     seg_ticks = emu.ticks_for(SEGMENT_MS / 1000.0)
     # what the board sends per second: telemetry lines plus one acknowledgement per setpoint
-    line_bytes = (4 * -(-(P.COMPACT_HEADER_BYTES + len(names) * P.COMPACT_JOINT_BYTES) // 3) + 12 if compact
-                  else 100 + 60 * len(names))
+    line_bytes = (
+        4 * -(-(P.COMPACT_HEADER_BYTES + len(names) * P.COMPACT_JOINT_BYTES) // 3) + 12
+        if compact
+        else 100 + 60 * len(names)
+    )
     per_s = telemetry_hz * line_bytes + 24 * 1000.0 / SEGMENT_MS
     read_ticks = max(1, emu.ticks_for(min(READ_EVERY_S, 0.5 * emu.params.host_buffer_bytes / per_s)))
     joint_names, plan = _plan(emu, start, int(math.ceil(duration_s * 1000.0 / SEGMENT_MS)) + keep + 2)
@@ -200,8 +215,8 @@ def _run(emu: Emulator, duration_s: float, telemetry_hz: int, telemetry_format: 
     queued = 0
     sent = 0
     acked = 0
-    chunks = []        # every byte the board sent, kept raw (lazy: decoded after the run)
-    partial = b""      # the start of a line whose end has not arrived yet
+    chunks = []  # every byte the board sent, kept raw (lazy: decoded after the run)
+    partial = b""  # the start of a line whose end has not arrived yet
     while emu.clock() - t0_sim < duration_s:
         in_flight = sent - acked
         if queued + in_flight <= refill:
@@ -232,10 +247,10 @@ def _run(emu: Emulator, duration_s: float, telemetry_hz: int, telemetry_format: 
         last_ok = view.rfind(b"\nok ") if n_ok else -1
         last_t = view.rfind(b"\nT " if compact else b"\nt ")
         if last_t > last_ok:
-            line = view[last_t + 1:view.index(b"\n", last_t + 1)]
+            line = view[last_t + 1 : view.index(b"\n", last_t + 1)]
             if compact:
                 # the header is the first 12 bytes = 16 base64 characters (CRC checked later)
-                queued = binascii.a2b_base64(line[2:2 + COMPACT_HEADER_CHARS])[QUEUE_WAITING_AT]
+                queued = binascii.a2b_base64(line[2 : 2 + COMPACT_HEADER_CHARS])[QUEUE_WAITING_AT]
             else:
                 queued = _field_int(line, b" qd=")
         elif last_ok >= 0:
@@ -256,7 +271,13 @@ def _run(emu: Emulator, duration_s: float, telemetry_hz: int, telemetry_format: 
     else:
         lines = _LINE_TEXT_T.findall(blob, 1)
         max_error, max_waiting = decode_telemetry(lines)
-        tel = {"lines": len(lines), "max_error": max_error, "max_waiting": max_waiting, "skipped": None, "tick_gaps": None}
+        tel = {
+            "lines": len(lines),
+            "max_error": max_error,
+            "max_waiting": max_waiting,
+            "skipped": None,
+            "tick_gaps": None,
+        }
     cpu_s = time.process_time() - cpu
     wall_s = time.perf_counter() - wall
     host.telemetry += tel["lines"]
@@ -309,7 +330,7 @@ def reply_latency(emu: Emulator, host: InProcessHost, frames: int = 100) -> dict
     seg_ticks = emu.ticks_for(SEGMENT_MS / 1000.0)
     waits = []
     for _ in range(frames):
-        emu.host_read()                       # drained: the reply is the frame's own
+        emu.host_read()  # drained: the reply is the frame's own
         host.seq = P.next_seq(host.seq)
         want = b"ok %d " % host.seq
         t0 = emu.tick
@@ -329,8 +350,9 @@ def reply_latency(emu: Emulator, host: InProcessHost, frames: int = 100) -> dict
     return {"p50_ms": round(waits[len(waits) // 2] * ms, 3), "max_ms": round(waits[-1] * ms, 3), "frames": frames}
 
 
-def link_figures(telemetry_hz: int | None = None, frames: int = 100, seconds: float = 2.0, seed: int = 0,
-                 config=None, params=None) -> dict:
+def link_figures(
+    telemetry_hz: int | None = None, frames: int = 100, seconds: float = 2.0, seed: int = 0, config=None, params=None
+) -> dict:
     """The link at `telemetry_hz` (default: the board's maximum, hello's tmax) for each
     telemetry format, on a homed board at rest: `q`
     acknowledgement latency (telemetry off, compact, text), and the telemetry lines, the
@@ -352,16 +374,24 @@ def link_figures(telemetry_hz: int | None = None, frames: int = 100, seconds: fl
             while emu.clock() < end:
                 emu.run(emu.ticks_for(0.01))
                 chunks.append(emu.host_read())
-            skipped = int(host.request("status").status().link["tskip"]) - skipped0   # over the window
+            skipped = int(host.request("status").status().link["tskip"]) - skipped0  # over the window
             latency = reply_latency(emu, host, frames)
             host.request("telem", 0)
             blob = b"\n" + b"".join(chunks)
             lines = (_LINE_T if fmt == "compact" else _LINE_TEXT_T).findall(blob, 1)
-            ticks = ([int(d) for d in P.decode_compact(lines)["tick"]] if fmt == "compact" else
-                     [P.parse_line(line).tick for line in lines])
+            ticks = (
+                [int(d) for d in P.decode_compact(lines)["tick"]]
+                if fmt == "compact"
+                else [P.parse_line(line).tick for line in lines]
+            )
             gaps = sum(1 for a, b in zip(ticks, ticks[1:]) if b - a > round(1.0 / (telemetry_hz * emu.dt)))
-            out[fmt] = {"lines": len(lines), "line_bytes": len(lines[0]) + 1 if lines else 0,
-                        "skipped": skipped, "tick_gaps": gaps, "latency": latency}
+            out[fmt] = {
+                "lines": len(lines),
+                "line_bytes": len(lines[0]) + 1 if lines else 0,
+                "skipped": skipped,
+                "tick_gaps": gaps,
+                "latency": latency,
+            }
         return out
     finally:
         emu.close()

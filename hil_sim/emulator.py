@@ -29,12 +29,35 @@ from .native_build import NativeBuildError
 from .params import DEFAULT_PARAMS, ParamsError, PlantParams, load_params
 from .sil_abi import RESET_POWER_ON, RESET_SOFTWARE, RESET_USER, RESET_WATCHDOG, SIL_ABI_VERSION  # noqa: F401
 
-PROBE_FIELDS = ("position", "reference", "drive", "z1", "z2", "z3", "faults", "controller", "flags",
-                "homing", "board_faults")
-LOG_JOINT_COLUMNS = ("pos_counts", "encoder", "speed_cps", "switch", "current_a", "mode", "duty", "jammed",
-                     "fw_reference", "fw_drive", "fw_z3", "fw_faults")
+PROBE_FIELDS = (
+    "position",
+    "reference",
+    "drive",
+    "z1",
+    "z2",
+    "z3",
+    "faults",
+    "controller",
+    "flags",
+    "homing",
+    "board_faults",
+)
+LOG_JOINT_COLUMNS = (
+    "pos_counts",
+    "encoder",
+    "speed_cps",
+    "switch",
+    "current_a",
+    "mode",
+    "duty",
+    "jammed",
+    "fw_reference",
+    "fw_drive",
+    "fw_z3",
+    "fw_faults",
+)
 NEVER = 1 << 62
-BLOCKED_WRITE_LIMIT_S = 60.0   # a blocking write gives up after the board took nothing this long
+BLOCKED_WRITE_LIMIT_S = 60.0  # a blocking write gives up after the board took nothing this long
 
 
 class SimError(Exception):
@@ -60,8 +83,17 @@ class _Event:
 
 
 class Emulator:
-    def __init__(self, config=None, params: PlantParams | str | pathlib.Path | None = None, *,
-                 seed: int | None = None, faults=(), log_path=None, on_event=None, fidelity=None):
+    def __init__(
+        self,
+        config=None,
+        params: PlantParams | str | pathlib.Path | None = None,
+        *,
+        seed: int | None = None,
+        faults=(),
+        log_path=None,
+        on_event=None,
+        fidelity=None,
+    ):
         """seed: every random choice (plant noise, serial faults, boot ids) follows it. None:
         the plant and fault streams use seed 0, but each boot draws a fresh boot id from the
         OS (two emulators started one after the other are told apart, like two power-ups of
@@ -72,6 +104,7 @@ class Emulator:
         or a mapping (PlantParams.with_fidelity; docs/emulator.md "Fidelity options")."""
         if config is None or isinstance(config, (str, pathlib.Path)):
             from edarm_config import ConfigError, DEFAULT_CONFIG, load_config
+
             try:
                 config = load_config(config or DEFAULT_CONFIG)
             except ConfigError as exc:
@@ -94,8 +127,10 @@ class Emulator:
         self.on_event = on_event  # callable(str) for human-readable events (CLI: stderr)
         vbus = config.board.supply_voltage_v - params.bridge_drop_v
         if vbus <= 0:
-            raise SimError(f"{params.path}: drive.bridge_drop_v: {params.bridge_drop_v:g} V leaves no voltage "
-                           f"from the {config.board.supply_voltage_v:g} V supply")
+            raise SimError(
+                f"{params.path}: drive.bridge_drop_v: {params.bridge_drop_v:g} V leaves no voltage "
+                f"from the {config.board.supply_voltage_v:g} V supply"
+            )
         try:
             fault_list = parse_faults(faults, self.names)
         except FaultSpecError as exc:
@@ -106,13 +141,17 @@ class Emulator:
             raise SimError(f"firmware SIL library: {exc}") from None
         period = float(self._lib.edarm_sil_sample_period())
         if not math.isclose(period, self.dt, rel_tol=1e-6):
-            raise SimError(f"firmware sample period {period:g} s differs from the config's {self.dt:g} s "
-                           "(rebuild the firmware from this config)")
+            raise SimError(
+                f"firmware sample period {period:g} s differs from the config's {self.dt:g} s "
+                "(rebuild the firmware from this config)"
+            )
         self.firmware_config_hash = self._lib.edarm_sil_config_hash().decode()
         self.warnings = []
         if self.firmware_config_hash != config.config_hash:
-            self.warnings.append(f"firmware was built from config hash {self.firmware_config_hash}, "
-                                 f"the emulator loaded {config.config_hash}")
+            self.warnings.append(
+                f"firmware was built from config hash {self.firmware_config_hash}, "
+                f"the emulator loaded {config.config_hash}"
+            )
         try:
             self.plant = plant_mod.Plant(config, params, seed=self.seed)
         except (NativeBuildError, ParamsError) as exc:
@@ -135,7 +174,7 @@ class Emulator:
         self._serial_rng = random.Random(f"edarm-sim serial {self.seed}")
         self._boot_rng = random.Random(f"edarm-sim boot {self.seed}" if seed is not None else os.urandom(16))
 
-        self.native_wall_s = 0.0   # wall time spent inside the native runner (firmware + plant)
+        self.native_wall_s = 0.0  # wall time spent inside the native runner (firmware + plant)
         self._events: list[_Event] = []
         self._order = 0
         self.active_faults: list[Fault] = []
@@ -212,8 +251,11 @@ class Emulator:
         self._rx.clear()
         self.link.tx_len = 0
         self._note(f"1200-baud touch: boot loader for {self.params.bootloader_dwell_s:g} s")
-        self._schedule(self.tick + max(1, self.ticks_for(self.params.bootloader_dwell_s)),
-                       lambda: self._boot(RESET_SOFTWARE), "reboot")
+        self._schedule(
+            self.tick + max(1, self.ticks_for(self.params.bootloader_dwell_s)),
+            lambda: self._boot(RESET_SOFTWARE),
+            "reboot",
+        )
 
     def reset(self, cause: int = RESET_USER) -> None:
         """Press the reset button (or a power cycle with cause power_on)."""
@@ -253,8 +295,8 @@ class Emulator:
         if self._host_open:
             self._host_open = False
             self._closed_at_tick = self.tick
-            self._rx.clear()          # the OS drops what the host had not yet sent ...
-            self.link.tx_len = 0      # ... and what it had not yet read
+            self._rx.clear()  # the OS drops what the host had not yet sent ...
+            self.link.tx_len = 0  # ... and what it had not yet read
             self._sync_connected()
         if baudrate == 1200:
             self.enter_bootloader()
@@ -320,7 +362,7 @@ class Emulator:
             return b""
         data = bytes(self._tx[:n])
         rest = int(self.link.tx_len) - n
-        self._tx[0:rest] = self._tx[n:n + rest]
+        self._tx[0:rest] = self._tx[n : n + rest]
         self.link.tx_len = rest
         if self._serial_faults:
             data = self._apply_serial_faults(data, "tx")
@@ -405,10 +447,12 @@ class Emulator:
         timeout_s; return those bytes (everything if the timeout expires)."""
         # a positive timeout waits at least one period: a caller looping until clock() >= end
         # with a float remainder below one period still makes progress
-        deadline = NEVER if timeout_s is None else self.tick + (max(1, self.ticks_for(timeout_s)) if timeout_s > 0 else 0)
+        deadline = (
+            NEVER if timeout_s is None else self.tick + (max(1, self.ticks_for(timeout_s)) if timeout_s > 0 else 0)
+        )
         term = terminator[-1] if terminator else -1
         while True:
-            buf = self._tx[:self.link.tx_len]
+            buf = self._tx[: self.link.tx_len]
             if terminator:
                 idx = buf.find(terminator)
                 if idx >= 0 and (size is None or idx + len(terminator) <= size):
@@ -429,14 +473,14 @@ class Emulator:
         host uses, before any host connects: a board "homed at power-up" for one-shot CLI
         commands (each `edarm` process opens a new in-process board). Raises SimError when
         homing does not finish."""
-        from .client import InProcessHost   # (client imports this module)
+        from .client import InProcessHost  # (client imports this module)
 
         self.host_open()
         try:
             host = InProcessHost(self)
             try:
                 host.request("hello")
-                host.home(timeout_s=timeout_s)   # waits on `event home` lines, not a status poll
+                host.home(timeout_s=timeout_s)  # waits on `event home` lines, not a status poll
             except SimError as exc:
                 text = str(exc)
                 if text.startswith("homing did not finish"):
@@ -458,8 +502,9 @@ class Emulator:
         start = max(start, self.tick)
         self._schedule(start, lambda f=fault: self._activate(f), f"fault {fault}")
         if fault.duration_s is not None:
-            self._schedule(start + max(1, self.ticks_for(fault.duration_s)),
-                           lambda f=fault: self._deactivate(f), f"end {fault}")
+            self._schedule(
+                start + max(1, self.ticks_for(fault.duration_s)), lambda f=fault: self._deactivate(f), f"end {fault}"
+            )
 
     def clear_faults(self) -> None:
         for f in list(self.active_faults):
@@ -545,7 +590,7 @@ class Emulator:
         j = self.plant.index(joint)
         buf = (c_float * len(PROBE_FIELDS))()
         n = self._lib.edarm_sil_probe(self._sil, j, buf, len(PROBE_FIELDS))
-        return {name: float(buf[i]) for i, name in enumerate(PROBE_FIELDS[:max(n, 0)])}
+        return {name: float(buf[i]) for i, name in enumerate(PROBE_FIELDS[: max(n, 0)])}
 
     # ------------------------------------------------------------------ log
     def open_log(self, path) -> None:

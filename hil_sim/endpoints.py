@@ -22,13 +22,13 @@ import tty
 
 from .emulator import Emulator, SimError
 
-CHUNK_S = 0.002          # real-time pacing granularity (wall seconds)
+CHUNK_S = 0.002  # real-time pacing granularity (wall seconds)
 FREE_RUN_CHUNK_S = 0.01  # virtual seconds per loop turn when running as fast as possible
 MAX_CATCH_UP_TICKS = 50  # periods run in one turn when behind the wall clock
 
 
-REOPEN_GRACE_S = 0.05   # an open's own input flush arrives within this (wall) time of the open
-BACKLOG_LIMIT = 4096     # bytes waiting for the host before the board's output is held back
+REOPEN_GRACE_S = 0.05  # an open's own input flush arrives within this (wall) time of the open
+BACKLOG_LIMIT = 4096  # bytes waiting for the host before the board's output is held back
 
 
 class Endpoint:
@@ -95,7 +95,7 @@ class PtyEndpoint(Endpoint):
         self._poller.register(self.master, select.POLLIN | select.POLLHUP)
         self._open = False
         self._opened_at = 0.0
-        self._fresh = False   # the open's own flush may still be pending
+        self._fresh = False  # the open's own flush may still be pending
 
     def fds(self):
         # a hung-up master is always "readable": only wait on it while a host has it open
@@ -128,7 +128,7 @@ class PtyEndpoint(Endpoint):
                 if self._packet:
                     if data[0] != termios.TIOCPKT_DATA:
                         if data[0] & termios.TIOCPKT_FLUSHREAD:
-                            if not self._fresh:   # a new host opened the port since the last poll
+                            if not self._fresh:  # a new host opened the port since the last poll
                                 self.backlog.clear()
                                 emu.host_close()
                                 emu.host_open()

@@ -25,7 +25,9 @@ import tempfile
 PACKAGE_DIR = pathlib.Path(__file__).resolve().parent
 REPO_ROOT = PACKAGE_DIR.parent
 NATIVE_DIR = PACKAGE_DIR / "native"
-PLANT_SOURCES = tuple(NATIVE_DIR / name for name in ("plant_model.c", "plant_link.c", "plant_runner.c", "plant_layout.c"))
+PLANT_SOURCES = tuple(
+    NATIVE_DIR / name for name in ("plant_model.c", "plant_link.c", "plant_runner.c", "plant_layout.c")
+)
 PLANT_HEADER = NATIVE_DIR / "plant.h"
 # A checkout has firmware/Makefile next to hil_sim/; an installed wheel has the sources inside.
 IN_CHECKOUT = (REPO_ROOT / "firmware" / "Makefile").exists()
@@ -34,10 +36,29 @@ SIL_HEADER_DIR = FIRMWARE_DIR / "sil"
 SIL_LIBRARY = FIRMWARE_DIR / "build" / "libedarm_sil.so"
 # firmware/Makefile's SIL objects: HOST_STD + WARN (less -Werror: a user's compiler may warn
 # where ours does not) -O2 -fPIC; core with hidden visibility, the SIL ABI file exporting.
-SIL_CXXFLAGS = ("-std=c++11", "-fno-exceptions", "-fno-rtti", "-Wall", "-Wextra", "-Wdouble-promotion",
-                "-O3", "-g", "-fno-math-errno", "-fPIC")
+SIL_CXXFLAGS = (
+    "-std=c++11",
+    "-fno-exceptions",
+    "-fno-rtti",
+    "-Wall",
+    "-Wextra",
+    "-Wdouble-promotion",
+    "-O3",
+    "-g",
+    "-fno-math-errno",
+    "-fPIC",
+)
 
-CFLAGS = ("-std=c99", "-O3", "-g", "-fno-math-errno", "-fPIC", "-shared", "-Wall", "-Wextra")  # warning-free: tests/sim checks -Werror
+CFLAGS = (
+    "-std=c99",
+    "-O3",
+    "-g",
+    "-fno-math-errno",
+    "-fPIC",
+    "-shared",
+    "-Wall",
+    "-Wextra",
+)  # warning-free: tests/sim checks -Werror
 
 
 class NativeBuildError(RuntimeError):
@@ -68,8 +89,11 @@ def _build_dir() -> pathlib.Path:
                 return candidate
         except OSError:
             continue
-    raise NativeBuildError("no writable directory for the emulator's native libraries (tried "
-                           + ", ".join(str(c) for c in candidates) + "; set EDARM_SIM_CACHE)")
+    raise NativeBuildError(
+        "no writable directory for the emulator's native libraries (tried "
+        + ", ".join(str(c) for c in candidates)
+        + "; set EDARM_SIM_CACHE)"
+    )
 
 
 def _drop_other_builds(out_dir: pathlib.Path, pattern: str, keep: pathlib.Path) -> None:
@@ -86,8 +110,7 @@ def plant_library_path() -> pathlib.Path:
     """Build the plant library if needed and return its path."""
     headers = (PLANT_HEADER, SIL_HEADER_DIR / "edarm_sil.h", FIRMWARE_DIR / "core" / "generated" / "board_limits.h")
     digest = hashlib.sha256()
-    for part in (*(src.read_bytes() for src in (*PLANT_SOURCES, *headers)),
-                 " ".join(CFLAGS).encode()):
+    for part in (*(src.read_bytes() for src in (*PLANT_SOURCES, *headers)), " ".join(CFLAGS).encode()):
         digest.update(part)
         digest.update(b"\0")
     out_dir = _build_dir()
@@ -161,9 +184,11 @@ def _installed_sil_library() -> pathlib.Path:
         return target
     cxx = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++") or shutil.which("clang++")
     if not cxx:
-        raise NativeBuildError("the emulator compiles the firmware core on first use and needs a C++ compiler: "
-                               "install g++ (Debian: apt-get install g++), or point EDARM_SIL_LIB at a built "
-                               "libedarm_sil.so")
+        raise NativeBuildError(
+            "the emulator compiles the firmware core on first use and needs a C++ compiler: "
+            "install g++ (Debian: apt-get install g++), or point EDARM_SIL_LIB at a built "
+            "libedarm_sil.so"
+        )
     work = pathlib.Path(tempfile.mkdtemp(prefix=".sil-", dir=out_dir))
     try:
         objects = []

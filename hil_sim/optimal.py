@@ -32,10 +32,19 @@ def _plant(config, params, supply_v, payload_kg, fidelity, start) -> Plant:
     return plant
 
 
-def time_optimal_rest_to_rest(config, joint: str, delta: float, *, drive_limit: float = 1.0,
-                              start: Mapping[str, float] | None = None, params: PlantParams | None = None,
-                              supply_v: float | None = None, payload_kg: float | None = None,
-                              fidelity=None, max_s: float = 10.0) -> float:
+def time_optimal_rest_to_rest(
+    config,
+    joint: str,
+    delta: float,
+    *,
+    drive_limit: float = 1.0,
+    start: Mapping[str, float] | None = None,
+    params: PlantParams | None = None,
+    supply_v: float | None = None,
+    payload_kg: float | None = None,
+    fidelity=None,
+    max_s: float = 10.0,
+) -> float:
     """T*: the shortest rest-to-rest time (s) for `delta` counts on `joint` with
     |u| <= drive_limit: bang-bang (full drive, then full reverse until the joint stops), the
     switching tick found by bisection, on the emulated plant with friction, gravity and
@@ -62,7 +71,7 @@ def time_optimal_rest_to_rest(config, joint: str, delta: float, *, drive_limit: 
     travelled = ctypes.c_double()
 
     def travel(switch_ticks: int) -> tuple[float, int]:
-        ctypes.memmove(trial._mem, template._mem, size)   # a fresh copy of the start state
+        ctypes.memmove(trial._mem, template._mem, size)  # a fresh copy of the start state
         ticks = lib.plant_bang_bang(trial.handle, j, duty, sign, switch_ticks, limit_ticks, ctypes.byref(travelled))
         return travelled.value, ticks
 
@@ -80,8 +89,15 @@ def time_optimal_rest_to_rest(config, joint: str, delta: float, *, drive_limit: 
     return travel(hi)[1] * template.dt
 
 
-def joint_facts(config, joint: str, *, params: PlantParams | None = None, supply_v: float | None = None,
-                payload_kg: float | None = None, start: Mapping[str, float] | None = None) -> dict:
+def joint_facts(
+    config,
+    joint: str,
+    *,
+    params: PlantParams | None = None,
+    supply_v: float | None = None,
+    payload_kg: float | None = None,
+    start: Mapping[str, float] | None = None,
+) -> dict:
     """What the plant model says about one joint at a pose (default: the power-up pose):
     gear ratio, input gain b (counts/s^2 per unit drive, at rest), gravity torque (N*m at the
     joint), stall torque at full drive (N*m at the joint), the drive whose torque equals
@@ -93,11 +109,21 @@ def joint_facts(config, joint: str, *, params: PlantParams | None = None, supply
     stall_a = max(0.0, volts) / mp.resistance_ohm
     stall_nm = jp.gear_ratio * mp.kt_nm_per_a * stall_a
     gravity = plant.gravity_torque(joint)
-    no_load = ((mp.kt_nm_per_a * stall_a - mp.coulomb_nm) / (mp.kt_nm_per_a ** 2 / mp.resistance_ohm + mp.viscous_nm_s_per_rad)
-               * mp.encoder_counts_per_rev / (2 * math.pi))
+    no_load = (
+        (mp.kt_nm_per_a * stall_a - mp.coulomb_nm)
+        / (mp.kt_nm_per_a**2 / mp.resistance_ohm + mp.viscous_nm_s_per_rad)
+        * mp.encoder_counts_per_rev
+        / (2 * math.pi)
+    )
     return {
-        "joint": joint, "gear_ratio": jp.gear_ratio, "input_gain_cps2": plant.input_gain(joint),
-        "gravity_nm": gravity, "stall_torque_nm": stall_nm, "stall_current_a": stall_a,
+        "joint": joint,
+        "gear_ratio": jp.gear_ratio,
+        "input_gain_cps2": plant.input_gain(joint),
+        "gravity_nm": gravity,
+        "stall_torque_nm": stall_nm,
+        "stall_current_a": stall_a,
         "hold_drive": abs(gravity) / stall_nm if stall_nm else math.inf,
-        "no_load_cps": no_load, "position_counts": plant.counts(joint), "hard_stops": plant.stops(joint),
+        "no_load_cps": no_load,
+        "position_counts": plant.counts(joint),
+        "hard_stops": plant.stops(joint),
     }

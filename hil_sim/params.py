@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # Python 3.10: the same parser, packaged as tomli
@@ -19,16 +20,30 @@ DEFAULT_PARAMS = pathlib.Path(__file__).resolve().parent / "params" / "ed7220c.t
 SCHEMA_VERSION = 1
 ROLES = ("base", "shoulder", "elbow", "wrist_pitch")
 MOTOR_KEYS = (
-    "resistance_ohm", "inductance_h", "kt_nm_per_a", "rotor_inertia_kg_m2", "encoder_counts_per_rev",
-    "coulomb_nm", "stiction_nm", "viscous_nm_s_per_rad", "load_coulomb_coeff", "load_stiction_coeff",
+    "resistance_ohm",
+    "inductance_h",
+    "kt_nm_per_a",
+    "rotor_inertia_kg_m2",
+    "encoder_counts_per_rev",
+    "coulomb_nm",
+    "stiction_nm",
+    "viscous_nm_s_per_rad",
+    "load_coulomb_coeff",
+    "load_stiction_coeff",
 )
 # (key, must be > 0). Everything else must be >= 0.
 _POSITIVE = {"resistance_ohm", "inductance_h", "kt_nm_per_a", "rotor_inertia_kg_m2", "encoder_counts_per_rev"}
 # Fidelity options: effects of the real hardware the ideal model leaves out. Each defaults to
 # 0 = off (the ideal model every figure in docs/emulator.md was made with); FIDELITY_PRESETS
 # ["realistic"] holds the values docs/emulator.md gives with their sources.
-JOINT_FIDELITY_KEYS = ("backlash_counts", "encoder_edge_error_counts", "encoder_noise_counts",
-                       "current_noise_a", "current_lsb_a", "stribeck_speed_cps")
+JOINT_FIDELITY_KEYS = (
+    "backlash_counts",
+    "encoder_edge_error_counts",
+    "encoder_noise_counts",
+    "current_noise_a",
+    "current_lsb_a",
+    "stribeck_speed_cps",
+)
 FIDELITY_KEYS = JOINT_FIDELITY_KEYS + ("tick_jitter_us",)
 # (upper bound, why): values past these are not a fidelity effect any more
 FIDELITY_LIMITS = {
@@ -46,13 +61,14 @@ JOINT_KEYS = MOTOR_KEYS + ("joint_inertia",) + JOINT_FIDELITY_KEYS
 @dataclass(frozen=True)
 class Fidelity:
     """Fidelity options of one joint (tick_jitter_us is board-wide). 0 = off."""
-    backlash_counts: float = 0.0             # total play motor <-> joint, in motor-encoder counts
-    encoder_edge_error_counts: float = 0.0   # static edge placement error, +- counts, per motor revolution
-    encoder_noise_counts: float = 0.0        # position noise at each read (sigma, counts): edge chatter
-    current_noise_a: float = 0.0             # shunt ADC noise (sigma, A)
-    current_lsb_a: float = 0.0               # shunt ADC quantum (A); 0 = not quantized
-    stribeck_speed_cps: float = 0.0          # Stribeck velocity (counts/s); 0 = friction steps from stiction to Coulomb
-    tick_jitter_us: float = 0.0              # control tick latency, uniform 0..this (us)
+
+    backlash_counts: float = 0.0  # total play motor <-> joint, in motor-encoder counts
+    encoder_edge_error_counts: float = 0.0  # static edge placement error, +- counts, per motor revolution
+    encoder_noise_counts: float = 0.0  # position noise at each read (sigma, counts): edge chatter
+    current_noise_a: float = 0.0  # shunt ADC noise (sigma, A)
+    current_lsb_a: float = 0.0  # shunt ADC quantum (A); 0 = not quantized
+    stribeck_speed_cps: float = 0.0  # Stribeck velocity (counts/s); 0 = friction steps from stiction to Coulomb
+    tick_jitter_us: float = 0.0  # control tick latency, uniform 0..this (us)
 
     def active(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name)}
@@ -61,9 +77,15 @@ class Fidelity:
 FIDELITY_PRESETS = {
     "ideal": Fidelity(),
     # the "on" values of docs/emulator.md (each with its source there)
-    "realistic": Fidelity(backlash_counts=8.0, encoder_edge_error_counts=0.15, encoder_noise_counts=0.02,
-                          current_noise_a=0.03, current_lsb_a=0.0016, stribeck_speed_cps=20.0,
-                          tick_jitter_us=20.0),
+    "realistic": Fidelity(
+        backlash_counts=8.0,
+        encoder_edge_error_counts=0.15,
+        encoder_noise_counts=0.02,
+        current_noise_a=0.03,
+        current_lsb_a=0.0016,
+        stribeck_speed_cps=20.0,
+        tick_jitter_us=20.0,
+    ),
 }
 
 
@@ -94,7 +116,7 @@ class PlantParams:
     gravity_m_s2: float
     bridge_drop_v: float
     arm: Mapping[str, float]
-    roles: Mapping[str, str]          # role -> config joint name
+    roles: Mapping[str, str]  # role -> config joint name
     joints: Mapping[str, JointPlant]  # config joint name -> values (defaults filled in)
     hard_stop_margin_counts: float
     switch_hysteresis_counts: float
@@ -105,7 +127,7 @@ class PlantParams:
     host_buffer_bytes: int
     bootloader_dwell_s: float
     host_write_buffer_bytes: int = 4096
-    fidelity: Fidelity = Fidelity()                       # [fidelity]: every joint (+ tick jitter)
+    fidelity: Fidelity = Fidelity()  # [fidelity]: every joint (+ tick jitter)
     joint_fidelity: Mapping[str, Fidelity] = field(default_factory=dict)  # joint name -> resolved values
     raw: Mapping[str, Any] = field(repr=False, default_factory=dict)
 
@@ -126,7 +148,7 @@ class PlantParams:
         per_joint = {name: dict(vars(f)) for name, f in self.joint_fidelity.items()}  # resolved values
         if "preset" in given:
             base, per_joint = FIDELITY_PRESETS[given.pop("preset")], {}
-        every, single = {}, []                     # {KEY: value}, [(KEY, JOINT, value)]
+        every, single = {}, []  # {KEY: value}, [(KEY, JOINT, value)]
         for key, value in given.items():
             key, _, joint = key.partition(".")
             if key not in FIDELITY_KEYS:
@@ -146,7 +168,8 @@ class PlantParams:
             if joint not in self.joints:
                 raise ParamsError(self.path, f"fidelity.{key}.{joint}", "no joint of that name")
             per_joint.setdefault(joint, dict(vars(base)))[key] = _fidelity_value(
-                self.path, f"fidelity.{key}.{joint}", key, value)
+                self.path, f"fidelity.{key}.{joint}", key, value
+            )
         return replace(self, fidelity=base, joint_fidelity={n: Fidelity(**d) for n, d in per_joint.items()})
 
 
@@ -159,7 +182,7 @@ def _fidelity_value(path, name: str, key: str, value) -> float:
 
 
 def parse_fidelity_spec(spec: str) -> dict:
-    """"realistic,backlash_counts=4,backlash_counts.elbow=0" -> {"preset": "realistic",
+    """ "realistic,backlash_counts=4,backlash_counts.elbow=0" -> {"preset": "realistic",
     "backlash_counts": 4.0, ...}. Raises ValueError naming the bad item."""
     out: dict = {}
     for item in (spec or "").split(","):
@@ -168,8 +191,7 @@ def parse_fidelity_spec(spec: str) -> dict:
             continue
         if "=" not in item:
             if item not in FIDELITY_PRESETS:
-                raise ValueError(f"fidelity {item!r}: not a preset ({', '.join(FIDELITY_PRESETS)}) "
-                                 "or KEY=VALUE")
+                raise ValueError(f"fidelity {item!r}: not a preset ({', '.join(FIDELITY_PRESETS)}) or KEY=VALUE")
             out = {"preset": item}
             continue
         key, _, text = item.partition("=")
@@ -185,10 +207,17 @@ def parse_fidelity_spec(spec: str) -> dict:
 
 
 ARM_KEYS = (
-    "upper_arm_mass_kg", "upper_arm_com_m", "upper_arm_inertia_kg_m2",
-    "forearm_mass_kg", "forearm_com_m", "forearm_inertia_kg_m2",
-    "wrist_mass_kg", "wrist_com_m", "wrist_inertia_kg_m2",
-    "base_inertia_kg_m2", "payload_kg",
+    "upper_arm_mass_kg",
+    "upper_arm_com_m",
+    "upper_arm_inertia_kg_m2",
+    "forearm_mass_kg",
+    "forearm_com_m",
+    "forearm_inertia_kg_m2",
+    "wrist_mass_kg",
+    "wrist_com_m",
+    "wrist_inertia_kg_m2",
+    "base_inertia_kg_m2",
+    "payload_kg",
 )
 _ARM_POSITIVE = {"upper_arm_mass_kg", "forearm_mass_kg", "wrist_mass_kg", "base_inertia_kg_m2"}
 
@@ -246,7 +275,9 @@ def parse_params(data: Mapping[str, Any], path="<params>", joint_names=None) -> 
     motor = _table(path, data, "motor")
     defaults = {}
     for key in MOTOR_KEYS:
-        defaults[key] = _number(path, motor, "motor", key, positive=key in _POSITIVE, lo=None if key in _POSITIVE else 0.0)
+        defaults[key] = _number(
+            path, motor, "motor", key, positive=key in _POSITIVE, lo=None if key in _POSITIVE else 0.0
+        )
     for key in ("load_coulomb_coeff", "load_stiction_coeff"):
         if defaults[key] > 5.0:
             raise ParamsError(path, f"motor.{key}", f"must be <= 5, got {defaults[key]:g}")
@@ -311,10 +342,16 @@ def parse_params(data: Mapping[str, Any], path="<params>", joint_names=None) -> 
         for key in over:
             if key in JOINT_FIDELITY_KEYS:
                 continue
-            vals[key] = _number(path, over, f"joint.{name}", key, positive=key in _POSITIVE, lo=None if key in _POSITIVE else 0.0)
+            vals[key] = _number(
+                path, over, f"joint.{name}", key, positive=key in _POSITIVE, lo=None if key in _POSITIVE else 0.0
+            )
         vals.setdefault("joint_inertia", 0.0)
         if vals["stiction_nm"] < vals["coulomb_nm"]:
-            raise ParamsError(path, f"joint.{name}.stiction_nm", f"must be >= coulomb_nm ({vals['coulomb_nm']:g}), got {vals['stiction_nm']:g}")
+            raise ParamsError(
+                path,
+                f"joint.{name}.stiction_nm",
+                f"must be >= coulomb_nm ({vals['coulomb_nm']:g}), got {vals['stiction_nm']:g}",
+            )
         if vals["load_stiction_coeff"] < vals["load_coulomb_coeff"]:
             raise ParamsError(path, f"joint.{name}.load_stiction_coeff", "must be >= load_coulomb_coeff")
         joints[name] = JointPlant(**vals)
@@ -332,14 +369,28 @@ def parse_params(data: Mapping[str, Any], path="<params>", joint_names=None) -> 
     usb = _number(path, link, "link", "usb_bytes_per_frame", positive=True, hi=1 << 16)
     hostbuf = _number(path, link, "link", "host_buffer_bytes", positive=True, hi=1 << 24)
     # optional (older parameter files): the host's output buffer towards the board
-    hostwrite = _number(path, {"host_write_buffer_bytes": 4096, **link}, "link", "host_write_buffer_bytes",
-                        positive=True, hi=1 << 24)
+    hostwrite = _number(
+        path, {"host_write_buffer_bytes": 4096, **link}, "link", "host_write_buffer_bytes", positive=True, hi=1 << 24
+    )
     boot = _table(path, data, "boot")
     dwell = _number(path, boot, "boot", "bootloader_dwell_s", lo=0.0, hi=60.0)
     return PlantParams(
-        path=pathlib.Path(path), gravity_m_s2=gravity, bridge_drop_v=drop, arm=arm, roles=roles, joints=joints,
-        hard_stop_margin_counts=margin, switch_hysteresis_counts=hyst, start_fraction=start,
-        substeps=int(substeps), stuck_speed_cps=stuck, usb_bytes_per_frame=int(usb),
-        host_buffer_bytes=int(hostbuf), bootloader_dwell_s=dwell, host_write_buffer_bytes=int(hostwrite),
-        fidelity=fidelity, joint_fidelity=joint_fidelity, raw=data,
+        path=pathlib.Path(path),
+        gravity_m_s2=gravity,
+        bridge_drop_v=drop,
+        arm=arm,
+        roles=roles,
+        joints=joints,
+        hard_stop_margin_counts=margin,
+        switch_hysteresis_counts=hyst,
+        start_fraction=start,
+        substeps=int(substeps),
+        stuck_speed_cps=stuck,
+        usb_bytes_per_frame=int(usb),
+        host_buffer_bytes=int(hostbuf),
+        bootloader_dwell_s=dwell,
+        host_write_buffer_bytes=int(hostwrite),
+        fidelity=fidelity,
+        joint_fidelity=joint_fidelity,
+        raw=data,
     )

@@ -117,8 +117,12 @@ def build_params(config, params: PlantParams, seed: int = 0) -> Params:
     P.tick_jitter_s = params.fidelity.tick_jitter_us * 1e-6
     if P.tick_jitter_s >= 0.5 * P.dt:
         from .params import ParamsError
-        raise ParamsError(params.path, "fidelity.tick_jitter_us",
-                          f"{params.fidelity.tick_jitter_us:g} us must stay below half the {P.dt * 1e6:g} us period")
+
+        raise ParamsError(
+            params.path,
+            "fidelity.tick_jitter_us",
+            f"{params.fidelity.tick_jitter_us:g} us must stay below half the {P.dt * 1e6:g} us period",
+        )
     return P
 
 
@@ -139,7 +143,9 @@ class Plant:
         self.inputs = Inputs.from_address(base + plant_member_offset(lib, "in"))
         self.state = State.from_address(base + plant_member_offset(lib, "s"))
         self.manual = EdarmActuators.from_address(base + plant_member_offset(lib, "manual"))
-        self.sensed = EdarmSensors.from_address(base + plant_member_offset(lib, "sensed"))  # last reading given to the board
+        self.sensed = EdarmSensors.from_address(
+            base + plant_member_offset(lib, "sensed")
+        )  # last reading given to the board
         self.inputs.payload_kg = params.arm["payload_kg"]
         self.nominal_supply_v = self._params_struct.supply_v
 
@@ -213,7 +219,9 @@ class Plant:
     def run(self, ticks: int, board: Board | None = None, link: Link | None = None) -> int:
         """Run `ticks` periods. Without a board the manual actuator command applies."""
         b = board if board is not None else Board()
-        return self._lib.plant_run(self.handle, ctypes.byref(b), ctypes.byref(link) if link is not None else None, int(ticks))
+        return self._lib.plant_run(
+            self.handle, ctypes.byref(b), ctypes.byref(link) if link is not None else None, int(ticks)
+        )
 
     def log_open(self, path: str, header: str) -> None:
         if self._lib.plant_log_open(self.handle, str(path).encode(), header.encode()) != 0:

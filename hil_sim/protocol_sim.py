@@ -31,7 +31,8 @@ if "hil_sim" not in serial.protocol_handler_packages:
 # A read with timeout=None waits at most this long in virtual time (a board that never
 # answers must not hang the host forever).
 BLOCKING_READ_LIMIT_S = 60.0
-MAX_IDLE_BOARDS = 4          # closed boards kept for reconnects before the oldest is dropped
+MAX_IDLE_BOARDS = 4  # closed boards kept for reconnects before the oldest is dropped
+
 
 class SimUrlError(SerialException, ValueError):
     """A malformed sim:// URL or option (a ValueError, so hosts can tell bad usage from a
@@ -68,8 +69,7 @@ def _parse_url(url: str):
     name = (parts.netloc + parts.path).strip("/")
     # The unnamed board (plain `sim://`) is homed at start, so that one-shot commands such as
     # `edarm --port sim:// move base=1000 --wait` work; a named board boots un-homed, like the Due.
-    opts = {"seed": None, "faults": [], "params": None, "config": None, "log": None, "homed": not name,
-            "fidelity": {}}
+    opts = {"seed": None, "faults": [], "params": None, "config": None, "log": None, "homed": not name, "fidelity": {}}
     name = name or "default"
     for key, value in urllib.parse.parse_qsl(parts.query, keep_blank_values=True):
         if key == "seed":
@@ -96,8 +96,10 @@ def _parse_url(url: str):
                 raise SimUrlError(f"{url}: homed={value!r} must be 0 or 1")
             opts["homed"] = value == "1"
         else:
-            raise SimUrlError(f"{url}: unknown option {key!r} (options: seed, fault, params, config, log, homed, "
-                              f"fidelity, or a fidelity option: {', '.join(FIDELITY_KEYS)})")
+            raise SimUrlError(
+                f"{url}: unknown option {key!r} (options: seed, fault, params, config, log, homed, "
+                f"fidelity, or a fidelity option: {', '.join(FIDELITY_KEYS)})"
+            )
     return name, opts
 
 
@@ -110,8 +112,14 @@ def _get_or_create(name: str, opts) -> Emulator:
         while len(idle) >= MAX_IDLE_BOARDS:
             discard(idle.pop(0))
         try:
-            emu = Emulator(opts["config"], opts["params"], seed=opts["seed"], faults=opts["faults"], log_path=opts["log"],
-                           fidelity=opts["fidelity"])
+            emu = Emulator(
+                opts["config"],
+                opts["params"],
+                seed=opts["seed"],
+                faults=opts["faults"],
+                log_path=opts["log"],
+                fidelity=opts["fidelity"],
+            )
             if opts["homed"]:
                 emu.home_at_start()
         except SimError as exc:

@@ -18,7 +18,21 @@ from __future__ import annotations
 
 import ctypes
 import pathlib
-from ctypes import POINTER, c_char_p, c_double, c_float, c_int, c_int32, c_int64, c_size_t, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p
+from ctypes import (
+    POINTER,
+    c_char_p,
+    c_double,
+    c_float,
+    c_int,
+    c_int32,
+    c_int64,
+    c_size_t,
+    c_uint8,
+    c_uint16,
+    c_uint32,
+    c_uint64,
+    c_void_p,
+)
 
 # The joint limit of protocol/protocol.toml (the C side's EDARM_SIL_MAX_JOINTS is generated from it
 # too); the array sizes below are checked against the C layout.
@@ -35,8 +49,10 @@ class AbiError(RuntimeError):
 
 # ------------------------------------------------------------------ firmware/sil/edarm_sil.h
 
+
 class Sensors(ctypes.Structure):
     """edarm_sensors"""
+
     _fields_ = [
         ("encoder_count", c_int32 * MAX_JOINTS),
         ("encoder_illegal", c_uint16 * MAX_JOINTS),
@@ -49,94 +65,179 @@ class Sensors(ctypes.Structure):
 
 class Actuators(ctypes.Structure):
     """edarm_actuators"""
+
     _fields_ = [("duty", c_float * MAX_JOINTS), ("mode", c_uint8 * MAX_JOINTS)]
 
 
 # ------------------------------------------------------------------ hil_sim/native/plant.h
 
+
 class JointParams(ctypes.Structure):
     """plant_joint_params"""
+
     _fields_ = [
-        ("role", c_int32), ("linear", c_int32),
-        ("counts_per_unit", c_double), ("unit_at_count0", c_double), ("wiring_sign", c_double),
-        ("gear_ratio", c_double), ("resistance_ohm", c_double), ("kt_nm_per_a", c_double),
-        ("rotor_inertia", c_double), ("coulomb_nm", c_double), ("stiction_nm", c_double),
-        ("viscous_nm_s", c_double), ("load_coulomb", c_double), ("load_stiction", c_double),
-        ("joint_inertia", c_double), ("stop_lo_counts", c_double), ("stop_hi_counts", c_double),
-        ("switch_counts", c_double), ("switch_dir", c_int32), ("switch_hysteresis_counts", c_double),
+        ("role", c_int32),
+        ("linear", c_int32),
+        ("counts_per_unit", c_double),
+        ("unit_at_count0", c_double),
+        ("wiring_sign", c_double),
+        ("gear_ratio", c_double),
+        ("resistance_ohm", c_double),
+        ("kt_nm_per_a", c_double),
+        ("rotor_inertia", c_double),
+        ("coulomb_nm", c_double),
+        ("stiction_nm", c_double),
+        ("viscous_nm_s", c_double),
+        ("load_coulomb", c_double),
+        ("load_stiction", c_double),
+        ("joint_inertia", c_double),
+        ("stop_lo_counts", c_double),
+        ("stop_hi_counts", c_double),
+        ("switch_counts", c_double),
+        ("switch_dir", c_int32),
+        ("switch_hysteresis_counts", c_double),
         ("start_counts", c_double),
-        ("counts_per_rev", c_double), ("backlash", c_double), ("edge_error_counts", c_double),
-        ("encoder_noise_counts", c_double), ("current_noise_a", c_double), ("current_lsb_a", c_double),
+        ("counts_per_rev", c_double),
+        ("backlash", c_double),
+        ("edge_error_counts", c_double),
+        ("encoder_noise_counts", c_double),
+        ("current_noise_a", c_double),
+        ("current_lsb_a", c_double),
         ("stribeck_speed", c_double),
     ]
 
 
 class Params(ctypes.Structure):
     """plant_params"""
+
     _fields_ = [
-        ("njoints", c_int32), ("substeps", c_int32), ("dt", c_double), ("supply_v", c_double),
-        ("bridge_drop_v", c_double), ("gravity", c_double), ("a2", c_double), ("a3", c_double), ("d5", c_double),
-        ("link_mass", c_double * 3), ("link_com", c_double * 3), ("link_inertia", c_double * 3),
-        ("base_inertia", c_double), ("stuck_speed_cps", c_double), ("tick_jitter_s", c_double), ("seed", c_uint64),
+        ("njoints", c_int32),
+        ("substeps", c_int32),
+        ("dt", c_double),
+        ("supply_v", c_double),
+        ("bridge_drop_v", c_double),
+        ("gravity", c_double),
+        ("a2", c_double),
+        ("a3", c_double),
+        ("d5", c_double),
+        ("link_mass", c_double * 3),
+        ("link_com", c_double * 3),
+        ("link_inertia", c_double * 3),
+        ("base_inertia", c_double),
+        ("stuck_speed_cps", c_double),
+        ("tick_jitter_s", c_double),
+        ("seed", c_uint64),
         ("joint", JointParams * MAX_JOINTS),
     ]
 
 
 class JointFaults(ctypes.Structure):
     """plant_joint_faults"""
+
     _fields_ = [
-        ("open_circuit", c_int32), ("jammed", c_int32), ("encoder_stuck", c_int32), ("encoder_reversed", c_int32),
-        ("glitch_rate_hz", c_double), ("glitch_max_counts", c_int32), ("pad_", c_int32),
-        ("ext_torque", c_double), ("ext_sine_amp", c_double), ("ext_sine_hz", c_double), ("ext_sine_t0", c_double),
+        ("open_circuit", c_int32),
+        ("jammed", c_int32),
+        ("encoder_stuck", c_int32),
+        ("encoder_reversed", c_int32),
+        ("glitch_rate_hz", c_double),
+        ("glitch_max_counts", c_int32),
+        ("pad_", c_int32),
+        ("ext_torque", c_double),
+        ("ext_sine_amp", c_double),
+        ("ext_sine_hz", c_double),
+        ("ext_sine_t0", c_double),
     ]
 
 
 class Inputs(ctypes.Structure):
     """plant_inputs"""
+
     _fields_ = [
-        ("supply_v", c_double), ("payload_kg", c_double), ("estop_input", c_int32), ("pad_", c_int32),
+        ("supply_v", c_double),
+        ("payload_kg", c_double),
+        ("estop_input", c_int32),
+        ("pad_", c_int32),
         ("joint", JointFaults * MAX_JOINTS),
     ]
 
 
 class State(ctypes.Structure):
     """plant_state"""
+
     _fields_ = [
-        ("t", c_double), ("tick", c_uint64), ("q", c_double * MAX_JOINTS), ("qd", c_double * MAX_JOINTS),
-        ("current_a", c_double * MAX_JOINTS), ("counts", c_double * MAX_JOINTS), ("encoder", c_int32 * MAX_JOINTS),
-        ("illegal", c_uint16 * MAX_JOINTS), ("limit_switch", c_uint8 * MAX_JOINTS), ("mode", c_uint8 * MAX_JOINTS),
-        ("duty", c_double * MAX_JOINTS), ("raw_last", c_int64 * MAX_JOINTS), ("rng", c_uint64),
-        ("qm", c_double * MAX_JOINTS), ("qmd", c_double * MAX_JOINTS), ("noise_rng", c_uint64),
+        ("t", c_double),
+        ("tick", c_uint64),
+        ("q", c_double * MAX_JOINTS),
+        ("qd", c_double * MAX_JOINTS),
+        ("current_a", c_double * MAX_JOINTS),
+        ("counts", c_double * MAX_JOINTS),
+        ("encoder", c_int32 * MAX_JOINTS),
+        ("illegal", c_uint16 * MAX_JOINTS),
+        ("limit_switch", c_uint8 * MAX_JOINTS),
+        ("mode", c_uint8 * MAX_JOINTS),
+        ("duty", c_double * MAX_JOINTS),
+        ("raw_last", c_int64 * MAX_JOINTS),
+        ("rng", c_uint64),
+        ("qm", c_double * MAX_JOINTS),
+        ("qmd", c_double * MAX_JOINTS),
+        ("noise_rng", c_uint64),
         ("tick_delay_s", c_double),
     ]
 
 
 class Board(ctypes.Structure):
     """plant_board: the SIL instance and its entry points, called by the native runner."""
-    _fields_ = [("sil", c_void_p), ("tick", c_void_p), ("receive", c_void_p), ("transmit", c_void_p), ("probe", c_void_p)]
+
+    _fields_ = [
+        ("sil", c_void_p),
+        ("tick", c_void_p),
+        ("receive", c_void_p),
+        ("transmit", c_void_p),
+        ("probe", c_void_p),
+    ]
 
 
 class Link(ctypes.Structure):
     """plant_link: the USB byte pacing between the host buffers and the board."""
+
     _fields_ = [
-        ("rx_buf", c_void_p), ("rx_len", c_uint64), ("rx_pos", c_uint64),
-        ("tx_buf", c_void_p), ("tx_cap", c_uint64), ("tx_len", c_uint64),
-        ("rx_per_tick", c_double), ("tx_per_tick", c_double), ("rx_credit", c_double), ("tx_credit", c_double),
-        ("host_connected", c_int32), ("stop_byte", c_int32), ("stop_len", c_uint64), ("tx_discarded", c_uint64),
+        ("rx_buf", c_void_p),
+        ("rx_len", c_uint64),
+        ("rx_pos", c_uint64),
+        ("tx_buf", c_void_p),
+        ("tx_cap", c_uint64),
+        ("tx_len", c_uint64),
+        ("rx_per_tick", c_double),
+        ("tx_per_tick", c_double),
+        ("rx_credit", c_double),
+        ("tx_credit", c_double),
+        ("host_connected", c_int32),
+        ("stop_byte", c_int32),
+        ("stop_len", c_uint64),
+        ("tx_discarded", c_uint64),
     ]
 
 
 class PlantMembers(ctypes.Structure):
     """The members of `plant` Python reaches into (by offset: the rest is private to C)."""
+
     _fields_ = [("in", Inputs), ("s", State), ("manual", Actuators), ("sensed", Sensors)]
 
 
 # struct index in the library's layout table -> (C name, binding)
 SIL_STRUCTS = {0: ("edarm_sensors", Sensors), 1: ("edarm_actuators", Actuators)}
-PLANT_STRUCTS = {0: ("plant_params", Params), 1: ("plant_inputs", Inputs), 2: ("plant_state", State),
-                 3: ("plant_link", Link), 4: ("plant_board", Board), 5: ("plant", PlantMembers),
-                 6: ("edarm_sensors", Sensors), 7: ("edarm_actuators", Actuators),
-                 8: ("plant_joint_params", JointParams), 9: ("plant_joint_faults", JointFaults)}
+PLANT_STRUCTS = {
+    0: ("plant_params", Params),
+    1: ("plant_inputs", Inputs),
+    2: ("plant_state", State),
+    3: ("plant_link", Link),
+    4: ("plant_board", Board),
+    5: ("plant", PlantMembers),
+    6: ("edarm_sensors", Sensors),
+    7: ("edarm_actuators", Actuators),
+    8: ("plant_joint_params", JointParams),
+    9: ("plant_joint_faults", JointFaults),
+}
 
 
 def _c_layout(fn, which: int) -> list[tuple[str, int, int]]:
@@ -162,13 +263,18 @@ def check_layout(fn, structs: dict, library: str) -> None:
                     raise AbiError(f"{library}: {cname}.{n}: C layout {c_map.get(n)}, binding (offset {o}, size {s})")
             continue
         if sizes.get(cname) != ctypes.sizeof(cls):
-            raise AbiError(f"{library}: sizeof({cname}) is {sizes.get(cname)} B in C, {ctypes.sizeof(cls)} B in the binding")
+            raise AbiError(
+                f"{library}: sizeof({cname}) is {sizes.get(cname)} B in C, {ctypes.sizeof(cls)} B in the binding"
+            )
         if [f[0] for f in c_fields] != [f[0] for f in py_fields]:
-            raise AbiError(f"{library}: {cname} fields differ: C {[f[0] for f in c_fields]}, "
-                           f"binding {[f[0] for f in py_fields]}")
+            raise AbiError(
+                f"{library}: {cname} fields differ: C {[f[0] for f in c_fields]}, binding {[f[0] for f in py_fields]}"
+            )
         for (n, co, cs), (_, po, ps) in zip(c_fields, py_fields):
             if (co, cs) != (po, ps):
-                raise AbiError(f"{library}: {cname}.{n}: offset {co} size {cs} in C, offset {po} size {ps} in the binding")
+                raise AbiError(
+                    f"{library}: {cname}.{n}: offset {co} size {cs} in C, offset {po} size {ps} in the binding"
+                )
 
 
 def plant_member_offset(lib, member: str) -> int:
@@ -241,6 +347,7 @@ def load_sil(path: str | pathlib.Path | None = None) -> ctypes.CDLL:
     """The firmware SIL library, typed and checked. path None: `make -C firmware sil` (a
     no-op when up to date) or $EDARM_SIL_LIB; a path: that file, loaded as it is."""
     from .native_build import load_sil_library
+
     lib = ctypes.CDLL(str(path)) if path is not None else load_sil_library()
     return bind_sil(lib)
 
@@ -248,4 +355,5 @@ def load_sil(path: str | pathlib.Path | None = None) -> ctypes.CDLL:
 def load_plant() -> ctypes.CDLL:
     """The plant library (compiled on first use), typed and checked."""
     from .native_build import load_plant_library
+
     return bind_plant(load_plant_library())

@@ -50,7 +50,9 @@ def _step(host: InProcessHost, joints, delta: int, controller: str) -> dict:
     return out
 
 
-def run_steps(delta: int = 400, *, seed: int = 0, params=None, config=None, faults=(), log_path=None, fidelity=None) -> dict:
+def run_steps(
+    delta: int = 400, *, seed: int = 0, params=None, config=None, faults=(), log_path=None, fidelity=None
+) -> dict:
     emu = Emulator(config, params, seed=seed, faults=faults, log_path=log_path, fidelity=fidelity)
     try:
         host = InProcessHost(emu)

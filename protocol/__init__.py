@@ -68,7 +68,6 @@ from .tables import (  # noqa: F401  (re-exported: the codec's public tables)
 )
 
 
-
 class ProtocolError(ValueError):
     """An argument that cannot be put on the wire (the frame would be refused)."""
 
@@ -109,8 +108,7 @@ def _arg_text(value) -> str:
         return format(value, ".7g")
     text = str(value)
     if not text or any(not "!" <= c <= "~" or c == "*" for c in text):
-        raise ProtocolError(f"argument {text!r} must be non-empty printable ASCII without spaces, "
-                            "control bytes or '*'")
+        raise ProtocolError(f"argument {text!r} must be non-empty printable ASCII without spaces, control bytes or '*'")
     return text
 
 
@@ -201,15 +199,15 @@ def bit_names(bits: int, table: dict[int, str]) -> list[str]:
 @dataclass(frozen=True)
 class JointState:
     name: str
-    position: int          # counts
-    target: int            # final target of the current move (counts)
-    reference: int         # reference this tick (counts, rounded)
-    drive: float           # applied drive -1..1
+    position: int  # counts
+    target: int  # final target of the current move (counts)
+    reference: int  # reference this tick (counts, rounded)
+    drive: float  # applied drive -1..1
     current_a: float
-    controller: str        # off | adrc | pd | relay
-    homing: str            # one of HOMING_STATES
-    faults: int            # JOINT_FAULTS bits
-    flags: int             # JOINT_FLAGS bits
+    controller: str  # off | adrc | pd | relay
+    homing: str  # one of HOMING_STATES
+    faults: int  # JOINT_FAULTS bits
+    flags: int  # JOINT_FLAGS bits
 
     @property
     def homed(self) -> bool:
@@ -233,8 +231,8 @@ class Status:
     queue_waiting: int
     queue_applied: int
     frames_applied: int
-    link: dict             # crc, seqe, dup, long, rdrop, tskip (board-side link counters)
-    joints: tuple          # JointState, in board order
+    link: dict  # crc, seqe, dup, long, rdrop, tskip (board-side link counters)
+    joints: tuple  # JointState, in board order
     raw: bytes = b""
 
     def joint(self, name: str) -> JointState:
@@ -262,19 +260,33 @@ def _status_from(fields: dict[str, str], joints: dict[str, str], raw: bytes, cls
         v = text.split(",")
         if len(v) != 9:
             raise ValueError(f"joint {name} has {len(v)} values, expected 9")
-        js.append(JointState(name, _int(v[0]), _int(v[1]), _int(v[2]), _dec(v[3]), _dec(v[4]),
-                             v[5], v[6], _hex(v[7]), _hex(v[8])))
+        js.append(
+            JointState(
+                name, _int(v[0]), _int(v[1]), _int(v[2]), _dec(v[3]), _dec(v[4]), v[5], v[6], _hex(v[7]), _hex(v[8])
+            )
+        )
     return cls(
-        tick=_int(fields["tick"]), board_faults=_hex(fields["bf"]), overruns=_int(fields["ovr"]),
-        queue_free=_int(fields["qf"]), queue_waiting=_int(fields["qd"]), queue_applied=_int(fields["qa"]),
-        frames_applied=_int(fields["fa"]), link={k: _int(fields[k]) for k in LINK_KEYS},
-        joints=tuple(js), raw=raw)
+        tick=_int(fields["tick"]),
+        board_faults=_hex(fields["bf"]),
+        overruns=_int(fields["ovr"]),
+        queue_free=_int(fields["qf"]),
+        queue_waiting=_int(fields["qd"]),
+        queue_applied=_int(fields["qa"]),
+        frames_applied=_int(fields["fa"]),
+        link={k: _int(fields[k]) for k in LINK_KEYS},
+        joints=tuple(js),
+        raw=raw,
+    )
 
 
 def _compact_layout(njoints: int):
     """struct format of a compact record with njoints joint groups."""
     code = {"u1": "B", "<u2": "H", "<u4": "I", "<i2": "h", "<i4": "i"}
-    fmt = "<" + "".join(code[d] for _n, d, _s in COMPACT_HEADER) + "".join(code[d] for _n, d, _s in COMPACT_JOINT) * njoints
+    fmt = (
+        "<"
+        + "".join(code[d] for _n, d, _s in COMPACT_HEADER)
+        + "".join(code[d] for _n, d, _s in COMPACT_JOINT) * njoints
+    )
     return fmt
 
 
@@ -285,11 +297,18 @@ COMPACT_JOINT_BYTES = sum(int(d[-1]) for _n, d, _s in COMPACT_JOINT)
 def _compact_joint_state(rec: dict, name: str) -> JointState:
     state = rec["state"]
     ctl, homing = state & 7, state >> 3
-    return JointState(name, rec["position"], None, rec["reference"], rec["drive"] / _SCALE["drive"],
-                      rec["current"] / _SCALE["current"],
-                      CONTROLLERS[ctl] if ctl < len(CONTROLLERS) else f"?{ctl}",
-                      HOMING_STATES[homing] if homing < len(HOMING_STATES) else f"?{homing}",
-                      rec["faults"], rec["flags"])
+    return JointState(
+        name,
+        rec["position"],
+        None,
+        rec["reference"],
+        rec["drive"] / _SCALE["drive"],
+        rec["current"] / _SCALE["current"],
+        CONTROLLERS[ctl] if ctl < len(CONTROLLERS) else f"?{ctl}",
+        HOMING_STATES[homing] if homing < len(HOMING_STATES) else f"?{homing}",
+        rec["faults"],
+        rec["flags"],
+    )
 
 
 _SCALE = {n: s for n, _d, s in COMPACT_JOINT}
@@ -300,7 +319,8 @@ class CompactTelemetry:
     """A compact `T` line (docs/protocol.md section 7, "Compact telemetry"), CRC checked,
     not yet decoded: decode_compact() turns many of them into arrays at once; tick / joints
     decode this one (joint names from `names`, which the link fills in from hello)."""
-    payload: bytes                      # the base64 text
+
+    payload: bytes  # the base64 text
     raw: bytes = b""
     names: tuple = ()
 
@@ -322,7 +342,7 @@ class CompactTelemetry:
         if header["joints"] != n:
             raise ValueError(f"compact telemetry says {header['joints']} joints, carries {n}")
         nj = len(COMPACT_JOINT)
-        joints = [dict(zip((f for f, *_ in COMPACT_JOINT), values[nh + k * nj:nh + (k + 1) * nj])) for k in range(n)]
+        joints = [dict(zip((f for f, *_ in COMPACT_JOINT), values[nh + k * nj : nh + (k + 1) * nj])) for k in range(n)]
         return header, joints
 
     @property
@@ -333,13 +353,16 @@ class CompactTelemetry:
     def joints(self) -> tuple:
         """JointState per joint (target None: a compact line does not carry it)."""
         _h, joints = self.record()
-        return tuple(_compact_joint_state(rec, self.names[k] if k < len(self.names) else f"joint{k}")
-                     for k, rec in enumerate(joints))
+        return tuple(
+            _compact_joint_state(rec, self.names[k] if k < len(self.names) else f"joint{k}")
+            for k, rec in enumerate(joints)
+        )
 
 
 def compact_dtype(njoints: int):
     """numpy dtype of one compact record with njoints groups (packed, little-endian)."""
     import numpy as np
+
     joint = np.dtype([(n, d) for n, d, _s in COMPACT_JOINT])
     return np.dtype([(n, d) for n, d, _s in COMPACT_HEADER] + [("joint", joint, (njoints,))])
 
@@ -352,6 +375,7 @@ def decode_compact(lines, names=()) -> dict:
     "faults", "flags", "controller", "homing"} (drive and current scaled to -1..1 and A;
     controller / homing as enum indices into CONTROLLERS / HOMING_STATES)."""
     import numpy as np
+
     lines = list(lines)
     if lines and not isinstance(lines[0], CompactTelemetry) and all(type(x) is bytes for x in lines):
         # raw lines: one pass of C-level operations per line (CRC, compare, slice)
@@ -372,9 +396,9 @@ def decode_compact(lines, names=()) -> dict:
                 continue
             body = bytes(line).rstrip(b"\r\n")
             star = len(body) - 1 - CRC_DIGITS
-            if not body.startswith(b"T ") or star < 2 or body[star:star + 1] != b"*":
+            if not body.startswith(b"T ") or star < 2 or body[star : star + 1] != b"*":
                 raise ValueError(f"not a compact telemetry line: {body[:40]!r}")
-            if b"%08X" % crc32(body[:star]) != body[star + 1:]:
+            if b"%08X" % crc32(body[:star]) != body[star + 1 :]:
                 raise ValueError(f"compact telemetry line with a bad CRC: {body[:40]!r}")
             payloads.append(body[2:star])
     if not payloads:
@@ -383,7 +407,7 @@ def decode_compact(lines, names=()) -> dict:
     if any(len(p) != size for p in payloads):
         raise ValueError("compact telemetry lines of different lengths (the joint count changed?)")
     if size % 4 == 0 and not payloads[0].endswith(b"="):
-        blob = binascii.a2b_base64(b"".join(payloads))    # no padding inside: one call for all
+        blob = binascii.a2b_base64(b"".join(payloads))  # no padding inside: one call for all
     else:
         blob = b"".join(binascii.a2b_base64(p) for p in payloads)
     per = len(blob) // len(payloads)
@@ -397,18 +421,24 @@ def decode_compact(lines, names=()) -> dict:
     for k in range(n):
         g = rec["joint"][:, k]
         name = names[k] if k < len(names) else f"joint{k}"
-        out[name] = {"position": g["position"].astype(np.int64), "reference": g["reference"].astype(np.int64),
-                     "drive": g["drive"] / float(_SCALE["drive"]), "current": g["current"] / float(_SCALE["current"]),
-                     "faults": g["faults"].astype(np.int64), "flags": g["flags"].astype(np.int64),
-                     "controller": (g["state"] & 7).astype(np.int64), "homing": (g["state"] >> 3).astype(np.int64)}
+        out[name] = {
+            "position": g["position"].astype(np.int64),
+            "reference": g["reference"].astype(np.int64),
+            "drive": g["drive"] / float(_SCALE["drive"]),
+            "current": g["current"] / float(_SCALE["current"]),
+            "faults": g["faults"].astype(np.int64),
+            "flags": g["flags"].astype(np.int64),
+            "controller": (g["state"] & 7).astype(np.int64),
+            "homing": (g["state"] >> 3).astype(np.int64),
+        }
     return out
 
 
 @dataclass(frozen=True)
 class Ok:
-    seq: int | None                    # None for a reply to an unframed command
+    seq: int | None  # None for a reply to an unframed command
     fields: dict = field(default_factory=dict)
-    joints: dict = field(default_factory=dict)   # raw joint groups (status reply only)
+    joints: dict = field(default_factory=dict)  # raw joint groups (status reply only)
     raw: bytes = b""
 
     def status(self) -> Status:
@@ -417,7 +447,7 @@ class Ok:
 
 @dataclass(frozen=True)
 class Err:
-    seq: int | None                    # None when the board could not trust the seq (E_CRC, E_TOO_LONG, ...)
+    seq: int | None  # None when the board could not trust the seq (E_CRC, E_TOO_LONG, ...)
     code: str
     detail: dict = field(default_factory=dict)
     raw: bytes = b""
@@ -433,7 +463,7 @@ class Err:
 
 @dataclass(frozen=True)
 class Hello:
-    seq: int | None                    # None for a spontaneous hello (boot, port opened)
+    seq: int | None  # None for a spontaneous hello (boot, port opened)
     firmware: str
     protocol: int
     boot_id: int
@@ -442,21 +472,21 @@ class Hello:
     sample_period_s: float
     telemetry_max_hz: int
     queue_capacity: int
-    joints: tuple                      # joint names, board order
+    joints: tuple  # joint names, board order
     fields: dict = field(default_factory=dict)
     raw: bytes = b""
 
 
 @dataclass(frozen=True)
 class Fault:
-    scope: str                         # joint name or "board"
-    name: str                          # JOINT_FAULTS / BOARD_FAULTS name
+    scope: str  # joint name or "board"
+    name: str  # JOINT_FAULTS / BOARD_FAULTS name
     raw: bytes = b""
 
 
 @dataclass(frozen=True)
 class Event:
-    name: str                          # home | idle | watchdog | cleared
+    name: str  # home | idle | watchdog | cleared
     args: tuple = ()
     raw: bytes = b""
 
@@ -464,6 +494,7 @@ class Event:
 @dataclass(frozen=True)
 class Unframed:
     """A line without a CRC suffix, or with a CRC but an unknown first word."""
+
     text: str
     reason: str = "no CRC"
     raw: bytes = b""
@@ -472,6 +503,7 @@ class Unframed:
 @dataclass(frozen=True)
 class Corrupt:
     """A line whose CRC does not match: discard it (the host retransmits on its own timeout)."""
+
     reason: str
     raw: bytes = b""
 
@@ -484,7 +516,7 @@ def split_crc(line: bytes) -> tuple[bytes, int | None]:
     star = line.rfind(b"*")
     if star < 0 or len(line) - star != 1 + CRC_DIGITS:
         return line, None
-    digits = line[star + 1:]
+    digits = line[star + 1 :]
     if not all(c in b"0123456789ABCDEFabcdef" for c in digits):
         return line, None
     return line[:star], int(digits, 16)
@@ -495,7 +527,7 @@ def parse_line(line: bytes | str) -> Parsed:
     if isinstance(line, str):
         try:
             raw = line.encode("latin-1")
-        except UnicodeEncodeError:   # not a board line ("€"): no byte of it can carry a CRC
+        except UnicodeEncodeError:  # not a board line ("€"): no byte of it can carry a CRC
             raw = line.encode("utf-8", "replace")
     else:
         raw = bytes(line)
@@ -521,9 +553,20 @@ def parse_line(line: bytes | str) -> Parsed:
             names = tuple(f["names"].split(",")) if f.get("names") else ()
             if _int(f["joints"]) != len(names):
                 raise ValueError("hello joints= does not match names=")
-            return Hello(_seq(tok[1]), f["fw"], _int(f["proto"]), _hex(f["boot"]), f["reset"],
-                         f["config"], _int(f["period_us"]) * 1e-6, _int(f["tmax"]), _int(f["queue"]),
-                         names, f, raw)
+            return Hello(
+                _seq(tok[1]),
+                f["fw"],
+                _int(f["proto"]),
+                _hex(f["boot"]),
+                f["reset"],
+                f["config"],
+                _int(f["period_us"]) * 1e-6,
+                _int(f["tmax"]),
+                _int(f["queue"]),
+                names,
+                f,
+                raw,
+            )
         if kind == "T":
             if len(tok) != 2 or not tok[1]:
                 raise ValueError("compact telemetry needs one base64 word")
@@ -548,18 +591,18 @@ def parse_line(line: bytes | str) -> Parsed:
 
 @dataclass(frozen=True)
 class Step:
-    kind: str        # "send" | "tick" | "set" | "connect" | "disconnect"
-    data: bytes = b""          # send: bytes fed to the board
-    args: tuple = ()           # tick: (n,); set: (scope, field, value)
-    expect_lines: tuple = ()   # board lines (bytes, no terminator) expected after this step, in order
-    expect_calls: tuple = ()   # BoardControl calls expected after this step, in order
+    kind: str  # "send" | "tick" | "set" | "connect" | "disconnect"
+    data: bytes = b""  # send: bytes fed to the board
+    args: tuple = ()  # tick: (n,); set: (scope, field, value)
+    expect_lines: tuple = ()  # board lines (bytes, no terminator) expected after this step, in order
+    expect_calls: tuple = ()  # BoardControl calls expected after this step, in order
 
 
 @dataclass(frozen=True)
 class GoldenVector:
     name: str
     tags: tuple
-    boot_lines: tuple          # expected lines right after construction (empty = not checked)
+    boot_lines: tuple  # expected lines right after construction (empty = not checked)
     steps: tuple
     fixture: GoldenFixture
 
@@ -574,8 +617,8 @@ class GoldenJoint:
 
 @dataclass(frozen=True)
 class GoldenFixture:
-    fields: dict               # fw, config, boot, reset, period_us, tmax, queue
-    joints: tuple              # GoldenJoint
+    fields: dict  # fw, config, boot, reset, period_us, tmax, queue
+    joints: tuple  # GoldenJoint
 
 
 @dataclass(frozen=True)
@@ -589,7 +632,7 @@ def load_golden_file(path: str | pathlib.Path) -> GoldenFile:
     fixture_fields: dict = {}
     joints: list = []
     vectors: list = []
-    cur = None   # [name, tags, boot_lines, steps]
+    cur = None  # [name, tags, boot_lines, steps]
 
     def close():
         if cur is not None:
@@ -642,9 +685,15 @@ def load_golden_file(path: str | pathlib.Path) -> GoldenFile:
     fixture = GoldenFixture(fixture_fields, tuple(joints))
     out = []
     for name, tags, boot, steps in vectors:
-        out.append(GoldenVector(name, tags, tuple(boot),
-                                tuple(Step(k, d, a, tuple(el), tuple(ec)) for k, d, a, el, ec in steps),
-                                fixture))
+        out.append(
+            GoldenVector(
+                name,
+                tags,
+                tuple(boot),
+                tuple(Step(k, d, a, tuple(el), tuple(ec)) for k, d, a, el, ec in steps),
+                fixture,
+            )
+        )
     return GoldenFile(fixture, tuple(out))
 
 
@@ -656,8 +705,7 @@ def main(argv: list[str] | None = None) -> int:
     """python -m edarm_protocol SEQ COMMAND [ARGS...]  -> prints the frame to paste."""
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) < 2 or not re.fullmatch(r"[0-9]+", argv[0]):
-        print("usage: python -m edarm_protocol SEQ COMMAND [ARG...]   e.g. 2 move base=1000",
-              file=sys.stderr)
+        print("usage: python -m edarm_protocol SEQ COMMAND [ARG...]   e.g. 2 move base=1000", file=sys.stderr)
         return 2
     try:
         sys.stdout.write(encode_frame(int(argv[0]), argv[1], *argv[2:]).decode("ascii"))

@@ -25,10 +25,10 @@ import subprocess
 import zlib
 
 CPI, F_CPU = 1.5, 84e6
-FLASH_WAIT_STATES = 4          # SAM3X8E datasheet: FWS = 4 for 84 MHz at 3.3 V
+FLASH_WAIT_STATES = 4  # SAM3X8E datasheet: FWS = 4 for 84 MHz at 3.3 V
 CPI_BASE, CPI_EXTRA = 1.0, 0.3  # model: 1 cycle each, +30 % for loads/stores/multiplies
-RETURN_OFFSET = 0x100          # below the top of memory: the runner stops when a call returns here
-STACK_OFFSET = 0x1000          # stack top, below the return pad
+RETURN_OFFSET = 0x100  # below the top of memory: the runner stops when a call returns here
+STACK_OFFSET = 0x1000  # stack top, below the return pad
 
 
 def frame(body: str) -> bytes:
@@ -48,9 +48,11 @@ def cycles(instructions: int, blocks: int) -> float:
 
 
 def cycle_model() -> str:
-    return (f"cycles = {CPI_BASE + CPI_EXTRA:g} x instructions + {FLASH_WAIT_STATES + 1} x blocks "
-            f"(SAM3X flash {FLASH_WAIT_STATES} wait states at 84 MHz, one prefetch refill per branch target; "
-            f"a model, not a measurement)")
+    return (
+        f"cycles = {CPI_BASE + CPI_EXTRA:g} x instructions + {FLASH_WAIT_STATES + 1} x blocks "
+        f"(SAM3X flash {FLASH_WAIT_STATES} wait states at 84 MHz, one prefetch refill per branch target; "
+        f"a model, not a measurement)"
+    )
 
 
 def missing_tool() -> str | None:
@@ -66,12 +68,12 @@ def missing_tool() -> str | None:
 
 def _load(uc, elf: pathlib.Path) -> dict:
     data = elf.read_bytes()
-    e_phoff, = struct.unpack_from("<I", data, 28)
+    (e_phoff,) = struct.unpack_from("<I", data, 28)
     e_phentsize, e_phnum = struct.unpack_from("<HH", data, 42)
     for i in range(e_phnum):
         p_type, p_offset, p_vaddr, _, p_filesz, _, _, _ = struct.unpack_from("<8I", data, e_phoff + i * e_phentsize)
-        if p_type == 1 and p_filesz:   # PT_LOAD; .bss stays zero (fresh mapping)
-            uc.mem_write(p_vaddr, data[p_offset:p_offset + p_filesz])
+        if p_type == 1 and p_filesz:  # PT_LOAD; .bss stays zero (fresh mapping)
+            uc.mem_write(p_vaddr, data[p_offset : p_offset + p_filesz])
     nm = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True, check=True).stdout
     return {parts[2]: int(parts[0], 16) for parts in (line.split() for line in nm.splitlines()) if len(parts) == 3}
 
@@ -101,9 +103,9 @@ class M3Runner:
         self.sym = _load(self.uc, pathlib.Path(elf))
         self.return_addr = mem_size - RETURN_OFFSET
         self.stack_top = mem_size - STACK_OFFSET
-        self.uc.mem_write(self.return_addr, b"\x00\xbf" * 8)   # nops where the runner stops
+        self.uc.mem_write(self.return_addr, b"\x00\xbf" * 8)  # nops where the runner stops
         self._count = 0
-        self.blocks = 0          # blocks of the last call (for cycles())
+        self.blocks = 0  # blocks of the last call (for cycles())
         self._sizes: dict[tuple[int, int], int] = {}
 
         def block_hook(uc, address, size, _user):

@@ -126,21 +126,27 @@ def _edarm_imports(path: pathlib.Path) -> set:
 
 
 def test_only_the_kin_command_imports_the_robots():
-    users = {str(p.relative_to(REPO)) for p in (REPO / "host" / "edarm").rglob("*.py")
-             if ROBOTS not in p.parents and any(m.startswith("edarm.robots") for m in _edarm_imports(p))}
+    users = {
+        str(p.relative_to(REPO))
+        for p in (REPO / "host" / "edarm").rglob("*.py")
+        if ROBOTS not in p.parents and any(m.startswith("edarm.robots") for m in _edarm_imports(p))
+    }
     assert users <= ROBOTS_USERS, f"edarm.robots imported outside `edarm kin`: {sorted(users - ROBOTS_USERS)}"
     assert users, "the scan sees the kin command's import of edarm.robots"
 
 
 def test_robots_do_not_import_the_board_side():
-    bad = {str(p.relative_to(REPO)): sorted(m for m in _edarm_imports(p) if m.startswith(BOARD_SIDE))
-           for p in ROBOTS.rglob("*.py")}
+    bad = {
+        str(p.relative_to(REPO)): sorted(m for m in _edarm_imports(p) if m.startswith(BOARD_SIDE))
+        for p in ROBOTS.rglob("*.py")
+    }
     bad = {k: v for k, v in bad.items() if v}
     assert not bad, f"edarm.robots reaches the board side: {bad}"
     assert any("edarm.kinematics" in _edarm_imports(p) for p in ROBOTS.rglob("*.py")), "the scan is not vacuous"
 
 
 # ---- benchmarks/: scripts for the developers, not in the wheel ------------------------------
+
 
 def test_no_package_imports_a_benchmark_script():
     """benchmarks/ is not installed: a library module that imported one of its scripts would
@@ -151,9 +157,13 @@ def test_no_package_imports_a_benchmark_script():
     for root in PACKAGES.values():
         for path in root.rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
-                names = ([a.name for a in node.names] if isinstance(node, ast.Import)
-                         else [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module
-                         else [])
+                names = (
+                    [a.name for a in node.names]
+                    if isinstance(node, ast.Import)
+                    else [node.module]
+                    if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module
+                    else []
+                )
                 hits = [n for n in names if n.split(".")[0] in scripts | {"benchmarks"}]
                 if hits:
                     users.setdefault(str(path.relative_to(REPO)), []).extend(hits)
@@ -171,6 +181,9 @@ COMMAND_ENGINES = {
 
 def test_each_user_benchmark_is_imported_only_by_its_command():
     for module, (top, allowed) in COMMAND_ENGINES.items():
-        users = {str(p.relative_to(REPO)) for p in PACKAGES[top].rglob("*.py")
-                 if module in _imports(p, top) and not str(p).endswith(module.replace(".", "/") + ".py")}
+        users = {
+            str(p.relative_to(REPO))
+            for p in PACKAGES[top].rglob("*.py")
+            if module in _imports(p, top) and not str(p).endswith(module.replace(".", "/") + ".py")
+        }
         assert users == allowed, f"{module} imported by {sorted(users)}, expected only {sorted(allowed)}"

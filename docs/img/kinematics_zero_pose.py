@@ -29,8 +29,15 @@ def joint_points(kin, q):
     pts.append((pts[-1][0] + g.a2 * np.cos(t2), pts[-1][1] + g.a2 * np.sin(t2)))
     pts.append((pts[-1][0] + g.a3 * np.cos(t23), pts[-1][1] + g.a3 * np.sin(t23)))
     pts.append((pts[-1][0] + g.d5 * np.cos(t234), pts[-1][1] + g.d5 * np.sin(t234)))
-    tool = kin.fk(q)[:3, 3]   # the drawing must agree with FK
-    assert abs(np.hypot(tool[0], tool[1]) * np.sign(np.cos(np.radians(q[0])) * tool[0] + np.sin(np.radians(q[0])) * tool[1]) - pts[-1][0]) < 1e-6
+    tool = kin.fk(q)[:3, 3]  # the drawing must agree with FK
+    assert (
+        abs(
+            np.hypot(tool[0], tool[1])
+            * np.sign(np.cos(np.radians(q[0])) * tool[0] + np.sin(np.radians(q[0])) * tool[1])
+            - pts[-1][0]
+        )
+        < 1e-6
+    )
     assert abs(tool[2] - pts[-1][1]) < 1e-6
     return np.array(pts)
 
@@ -40,8 +47,9 @@ def arc(ax, centre, radius, a0, a1, colour="tab:red", lw=1.5):
     t = np.radians(np.linspace(a0, a1, 50))
     x, y = centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t)
     ax.plot(x[:-2], y[:-2], color=colour, lw=lw)
-    ax.annotate("", (x[-1], y[-1]), (x[-4], y[-4]),
-                arrowprops=dict(arrowstyle="-|>", color=colour, lw=lw, mutation_scale=12))
+    ax.annotate(
+        "", (x[-1], y[-1]), (x[-4], y[-4]), arrowprops=dict(arrowstyle="-|>", color=colour, lw=lw, mutation_scale=12)
+    )
 
 
 def arrow(ax, start, end, colour):
@@ -64,12 +72,21 @@ def main() -> int:
     draw_arm(side, zero, "tab:blue", "zero pose q = (0, 0, 0, 0, 0)")
     side.plot([-70, 70], [0, 0], "k-", lw=6)
     shoulder, elbow, wrist, tool = zero[1], zero[2], zero[3], zero[4]
-    for centre, r, text, dy in ((shoulder, 70, "+θ2 shoulder", 95), (elbow, 60, "+θ3 elbow", 95),
-                                (wrist, 55, "+θ4 wrist pitch", 95)):
+    for centre, r, text, dy in (
+        (shoulder, 70, "+θ2 shoulder", 95),
+        (elbow, 60, "+θ3 elbow", 95),
+        (wrist, 55, "+θ4 wrist pitch", 95),
+    ):
         arc(side, centre, r, 8, 70)
         side.text(centre[0] + 10, centre[1] + dy, text, color=red, fontsize=9, ha="center")
-    side.text(tool[0] - 110, tool[1] - 190, "+θ5 wrist roll:\nright-handed about\nthe gripper axis (z tool)",
-              color=red, fontsize=9, ha="center")
+    side.text(
+        tool[0] - 110,
+        tool[1] - 190,
+        "+θ5 wrist roll:\nright-handed about\nthe gripper axis (z tool)",
+        color=red,
+        fontsize=9,
+        ha="center",
+    )
     # tool frame at zero: z forward, x down, y into the page (view from -y)
     arrow(side, tool, tool + [70, 0], green)
     arrow(side, tool, tool + [0, -70], green)
@@ -79,11 +96,15 @@ def main() -> int:
     side.text(tool[0] + 6, tool[1] - 82, "x", color=green, fontsize=10)
     side.text(tool[0] - 8, tool[1] + 25, "y (into page)", color=green, fontsize=8, ha="center")
     side.text((-110), g.d1 / 2, f"d1 = {g.d1:g}", fontsize=9, rotation=90, va="center")
-    for (a, b), name in zip(((shoulder, elbow), (elbow, wrist), (wrist, tool)),
-                            (f"a2 = {g.a2:g}", f"a3 = {g.a3:g}", f"d5 = {g.d5:g}")):
+    for (a, b), name in zip(
+        ((shoulder, elbow), (elbow, wrist), (wrist, tool)), (f"a2 = {g.a2:g}", f"a3 = {g.a3:g}", f"d5 = {g.d5:g}")
+    ):
         side.text((a[0] + b[0]) / 2, a[1] - 35, name, ha="center", fontsize=9)
-    side.set_title("(a) side view from -y: x forward, z up, y into the page.\n"
-                   "Arm stretched along +x; shoulder, elbow, wrist pitch lift when positive", fontsize=9)
+    side.set_title(
+        "(a) side view from -y: x forward, z up, y into the page.\n"
+        "Arm stretched along +x; shoulder, elbow, wrist pitch lift when positive",
+        fontsize=9,
+    )
     side.set_xlabel("x [mm]")
     side.set_ylabel("z [mm]")
     side.set_aspect("equal")
@@ -101,8 +122,15 @@ def main() -> int:
     top.plot(rr * np.cos(a), rr * np.sin(a), "-", color="0.6", lw=1)
     for ang in (lo, hi):
         top.plot([0, rr * np.cos(np.radians(ang))], [0, rr * np.sin(np.radians(ang))], ":", color="0.6")
-        top.text(1.2 * rr * np.cos(np.radians(ang)), 1.2 * rr * np.sin(np.radians(ang)), f"{ang:+g}°",
-                 fontsize=8, color="0.35", ha="center", va="center")
+        top.text(
+            1.2 * rr * np.cos(np.radians(ang)),
+            1.2 * rr * np.sin(np.radians(ang)),
+            f"{ang:+g}°",
+            fontsize=8,
+            color="0.35",
+            ha="center",
+            va="center",
+        )
     top.text(-1.55 * rr, 0, "base limits\n(config)", fontsize=8, color="0.35", va="center", ha="center")
     arc(top, (0, 0), 130, 8, 75)
     top.text(150, 150, "+θ1 base\n(counter-clockwise\nseen from above)", color=red, fontsize=9)
@@ -145,8 +173,10 @@ def main() -> int:
     arc(ex, w, 95, 0, float(pose.pitch_deg), colour=red, lw=1)
     ex.text(w[0] + 100, w[1] - 75, f"pitch ψ = θ2+θ3+θ4\n= {float(pose.pitch_deg):.0f}°", color=red, fontsize=8)
     ex.plot(*t, "k*", ms=10)
-    ex.set_title("(c) one pose, both elbow solutions (ik returns both;\n"
-                 "up: θ3 ≤ 0).  Pitch is measured from the horizontal", fontsize=9)
+    ex.set_title(
+        "(c) one pose, both elbow solutions (ik returns both;\nup: θ3 ≤ 0).  Pitch is measured from the horizontal",
+        fontsize=9,
+    )
     ex.set_aspect("equal")
     ex.grid(True, alpha=0.3)
     ex.legend(loc="upper right", fontsize=7)
@@ -159,7 +189,7 @@ def main() -> int:
     fig.tight_layout()
     tmp = OUT.with_name("." + OUT.name + ".tmp")
     fig.savefig(tmp, dpi=100, format="png")
-    tmp.replace(OUT)   # whole file or nothing
+    tmp.replace(OUT)  # whole file or nothing
     print(OUT)
     return 0
 

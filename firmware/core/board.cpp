@@ -55,7 +55,7 @@ BoardInfo makeInfo(uint32_t boot_id, ResetCause cause) {
     return info;
 }
 
-} // namespace
+}   // namespace
 
 Board::Joints::Joints() {
     for (uint8_t i = 0; i < kMaxJoints; ++i) {
@@ -98,12 +98,10 @@ Board::Joints::Joints() {
 
 Board::Board(uint32_t boot_id, ResetCause reset_cause)
     : tick_(0), overruns_(0), frames_applied_(0), refused_joint_(kNoJoint), last_host_tick_(0), report_epoch_(1),
-      host_timeout_ticks_(msToTicks(gains::kHostTimeoutMs)), board_faults_(0),
-      watchdog_armed_(false), estop_latched_(false), estop_input_(false), estop_agree_(0), started_(false), stop_pending_(false),
-      host_connected_(false), joints_(all_.j), info_(makeInfo(boot_id, reset_cause))
-      , tx_sink_(tx_), protocol_(*this, info_, tx_sink_)
-{
-}
+      host_timeout_ticks_(msToTicks(gains::kHostTimeoutMs)), board_faults_(0), watchdog_armed_(false),
+      estop_latched_(false), estop_input_(false), estop_agree_(0), started_(false), stop_pending_(false),
+      host_connected_(false), joints_(all_.j), info_(makeInfo(boot_id, reset_cause)), tx_sink_(tx_),
+      protocol_(*this, info_, tx_sink_) {}
 
 const char *Board::jointName(uint8_t joint) const {
     // From the config table, not joints_: the protocol may ask while the board is constructed.
@@ -167,7 +165,6 @@ void Board::sense(const BoardInputs &in) {
     // 2. Hardware e-stop (latched; clear() refuses while the input is still active).
     debounced(in.estop_input, estop_input_, estop_agree_, tick_ == 1);
     if (estop_input_ && !estop_latched_) latchEstop();
-
 }
 
 void Board::act(BoardOutputs &out) {
@@ -248,9 +245,9 @@ int32_t Board::limitCurrent(Joint &j) {
     // in 2-3 ticks) and recovers by 0.02 of full scale per tick. The observer is fed the scaled
     // drive, exactly like saturation. Q16; the one division is the M3's hardware UDIV.
     if (j.current_ma > j.current_limit_ma) {
-        j.current_scale_q16 = static_cast<int32_t>(static_cast<uint32_t>(j.current_scale_q16) *
-                                                   static_cast<uint32_t>(j.current_limit_ma) /
-                                                   static_cast<uint32_t>(j.current_ma));
+        j.current_scale_q16 =
+            static_cast<int32_t>(static_cast<uint32_t>(j.current_scale_q16) *
+                                 static_cast<uint32_t>(j.current_limit_ma) / static_cast<uint32_t>(j.current_ma));
     } else {
         j.current_scale_q16 += kCurrentScaleRecoveryQ16;
         if (j.current_scale_q16 > kFullScaleQ16) j.current_scale_q16 = kFullScaleQ16;
@@ -396,8 +393,7 @@ void Board::latch(uint8_t index, uint16_t faults) {
     // current can no longer be trusted (encoder, overcurrent).
     j.safe_mode = (j.faults & kFaultOvercurrent) ? BridgeMode::Coast : BridgeMode::Brake;
     const bool could_hold = j.fault_hold;
-    j.fault_hold = j.fault_hold_drive_q16 > 0 &&
-                   !(j.faults & (kFaultEncoder | kFaultOvercurrent));
+    j.fault_hold = j.fault_hold_drive_q16 > 0 && !(j.faults & (kFaultEncoder | kFaultOvercurrent));
     if (faults & kFaultEncoder) j.homed = false;   // the count can no longer be trusted
     if (j.homing.active() || j.homing.state() == HomingState::Failed) {
         j.homing.fail();
@@ -447,8 +443,8 @@ ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
     for (uint8_t i = 0; i < gains::kJointCount; ++i) {
         if (!(mask & bit(i))) continue;
         Joint &j = joints_[i];
-        j.profile.plan(refFloat(j), velFloat(j), static_cast<float>(targets[i]),
-                       j.cfg->motion.max_speed_cps, j.cfg->motion.max_accel_cps2);
+        j.profile.plan(refFloat(j), velFloat(j), static_cast<float>(targets[i]), j.cfg->motion.max_speed_cps,
+                       j.cfg->motion.max_accel_cps2);
         startProfile(j);
     }
     armWatchdog();
@@ -508,8 +504,7 @@ ErrorCode Board::setRelay(uint8_t joint, float amplitude, float hysteresis_count
     if (estop_latched_) return ErrorCode::EStop;
     if (j.faults) return ErrorCode::Faulted;
     if (!j.homed) return ErrorCode::NotHomed;
-    if (j.homing.active() || j.motion != Motion::Hold || (player_.streamingMask() & bit(joint)))
-        return ErrorCode::Busy;
+    if (j.homing.active() || j.motion != Motion::Hold || (player_.streamingMask() & bit(joint))) return ErrorCode::Busy;
     if (j.ctl.kind() == ControllerKind::Off) holdHere(j);
     j.ctl.setRelay(fx::fromFloat(amplitude, gains::kQDrive), fx::fromFloat(hysteresis_counts, gains::kQPos));
     j.ctl.select(ControllerKind::Relay, j.ref_q8, j.position);
@@ -705,8 +700,6 @@ void Board::serviceLink(bool host_connected) {
     protocol_.service(rx_, kRxBytesPerTick, kLinesPerService);
 }
 
-void Board::finishLink() {
-    protocol_.tick(tick_);
-}
+void Board::finishLink() { protocol_.tick(tick_); }
 
-} // namespace edarm
+}   // namespace edarm

@@ -29,16 +29,16 @@ static_assert(gains::kJointCount <= kMaxJoints, "generated header has more joint
 
 // Sensor readings for one tick (filled by the Due HAL or the SIL).
 struct BoardInputs {
-    int32_t encoder_count[kMaxJoints];     // raw quadrature count
-    uint16_t encoder_illegal[kMaxJoints];  // illegal transitions since the previous tick
-    int32_t current_ma[kMaxJoints];        // shunt current magnitude, mA
-    bool limit_switch[kMaxJoints];         // true = closed
-    bool estop_input;                      // true = hardware e-stop pressed (or its wire broken)
-    bool host_connected;                   // host has the port open (DTR)
+    int32_t encoder_count[kMaxJoints];      // raw quadrature count
+    uint16_t encoder_illegal[kMaxJoints];   // illegal transitions since the previous tick
+    int32_t current_ma[kMaxJoints];         // shunt current magnitude, mA
+    bool limit_switch[kMaxJoints];          // true = closed
+    bool estop_input;                       // true = hardware e-stop pressed (or its wire broken)
+    bool host_connected;                    // host has the port open (DTR)
 };
 
 struct BoardOutputs {
-    BridgeCommand bridge[kMaxJoints];      // drive_polarity already applied
+    BridgeCommand bridge[kMaxJoints];   // drive_polarity already applied
 };
 
 static const uint16_t kRxRingSize = 512;   // like the Due's SerialUSB RX buffer
@@ -64,9 +64,9 @@ public:
     void controlTick(const BoardInputs &in, BoardOutputs &out);
     void serviceHost(bool host_connected);
 
-    RxRing &rxRing() { return rx_; }     // producer: glue / SIL receive
-    TxRing &txRing() { return tx_; }     // consumer: glue / SIL transmit
-    void noteOverrun() { ++overruns_; }  // the glue measured a tick longer than the period
+    RxRing &rxRing() { return rx_; }      // producer: glue / SIL receive
+    TxRing &txRing() { return tx_; }      // consumer: glue / SIL transmit
+    void noteOverrun() { ++overruns_; }   // the glue measured a tick longer than the period
 
     // BoardControl
     ErrorCode moveTo(uint8_t mask, const int32_t targets[kMaxJoints]);
@@ -110,29 +110,32 @@ private:
         ProfileTrack track;    // ... and what the tick plays of it
         Motion motion;
         int32_t raw_prev;
-        int32_t offset;        // position = raw + offset (set by homing)
+        int32_t offset;   // position = raw + offset (set by homing)
         int32_t position;
         int32_t raw_delta;
         uint16_t illegal;
         int32_t current_ma;
-        bool switch_closed;    // debounced (gains::kInputDebounceSamples equal samples)
-        uint8_t switch_agree;  // consecutive samples that disagree with switch_closed
+        bool switch_closed;     // debounced (gains::kInputDebounceSamples equal samples)
+        uint8_t switch_agree;   // consecutive samples that disagree with switch_closed
         int32_t ref_q8;
         int32_t vel_q8;
-        int32_t acc_q4;        // reference acceleration (profile), feed-forward r_ddot
-        int32_t drive_q16;     // applied this tick, joint count direction
+        int32_t acc_q4;              // reference acceleration (profile), feed-forward r_ddot
+        int32_t drive_q16;           // applied this tick, joint count direction
         int32_t current_scale_q16;   // current limiter: drive multiplier, 0..65536
         int32_t hold_target_q8;
-        int32_t current_limit_ma;    // supervisor.current_limit_a, converted once
+        int32_t current_limit_ma;   // supervisor.current_limit_a, converted once
         int32_t fault_hold_drive_q16;
         bool homed;
         uint16_t faults;
-        BridgeMode safe_mode;  // what the bridge does while faults are latched ...
-        bool fault_hold;       // ... unless this gravity axis holds position (|u| <= fault_hold_drive)
+        BridgeMode safe_mode;   // what the bridge does while faults are latched ...
+        bool fault_hold;        // ... unless this gravity axis holds position (|u| <= fault_hold_drive)
     };
 
     ErrorCode checkMotion(uint8_t mask, const int32_t *targets, bool queued) const;
-    ErrorCode refuse(uint8_t joint, ErrorCode code) const { refused_joint_ = joint; return code; }
+    ErrorCode refuse(uint8_t joint, ErrorCode code) const {
+        refused_joint_ = joint;
+        return code;
+    }
     void latchEstop();
     void holdHere(Joint &j);
     void enterFaultHold(Joint &j);
@@ -170,10 +173,10 @@ private:
     uint16_t board_faults_;
     bool watchdog_armed_;
     bool estop_latched_;
-    bool estop_input_;     // debounced like the limit switches
+    bool estop_input_;   // debounced like the limit switches
     uint8_t estop_agree_;
     bool started_;
-    bool stop_pending_;    // the tick asked the loop to stop every joint (applyPendingStop)
+    bool stop_pending_;   // the tick asked the loop to stop every joint (applyPendingStop)
     bool host_connected_;
     Joints all_;
     Joint *const joints_;
@@ -185,5 +188,5 @@ private:
     Protocol protocol_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

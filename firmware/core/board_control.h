@@ -22,25 +22,25 @@ namespace edarm {
 static const uint8_t kNoJoint = 0xFF;
 
 struct JointStatus {
-    int32_t position;      // counts
-    int32_t target;        // final target of the current move (counts)
-    float reference;       // reference this tick (counts; profile output)
-    float drive;           // applied drive, -1..1, in the joint's count direction (before drive_polarity)
+    int32_t position;   // counts
+    int32_t target;     // final target of the current move (counts)
+    float reference;    // reference this tick (counts; profile output)
+    float drive;        // applied drive, -1..1, in the joint's count direction (before drive_polarity)
     float current_a;
-    uint16_t faults;       // JointFault bits (latched)
-    uint16_t flags;        // JointFlag bits
+    uint16_t faults;   // JointFault bits (latched)
+    uint16_t flags;    // JointFlag bits
     ControllerKind controller;
     HomingState homing;
 };
 
 struct BoardStatus {
-    uint32_t tick;               // control ticks since boot
-    uint16_t faults;             // BoardFault bits
-    uint32_t overruns;           // control ticks that overran their period
-    uint16_t queue_free;         // free slots in the timed setpoint queue
-    uint16_t queue_waiting;      // setpoints waiting in the queue (capacity: hello's queue=)
-    uint32_t queue_applied;      // setpoints taken from the queue since boot
-    uint32_t frames_applied;     // host frames applied since boot (each exactly once)
+    uint32_t tick;             // control ticks since boot
+    uint16_t faults;           // BoardFault bits
+    uint32_t overruns;         // control ticks that overran their period
+    uint16_t queue_free;       // free slots in the timed setpoint queue
+    uint16_t queue_waiting;    // setpoints waiting in the queue (capacity: hello's queue=)
+    uint32_t queue_applied;    // setpoints taken from the queue since boot
+    uint32_t frames_applied;   // host frames applied since boot (each exactly once)
     JointStatus joint[kMaxJoints];
 };
 
@@ -56,17 +56,19 @@ public:
     // Switch the joint into relay mode about its current reference (0 < amplitude <=
     // drive_limit, hysteresis >= 0 counts). Leave it with setController().
     virtual ErrorCode setRelay(uint8_t joint, float amplitude, float hysteresis_counts) {
-        (void)joint; (void)amplitude; (void)hysteresis_counts;
+        (void)joint;
+        (void)amplitude;
+        (void)hysteresis_counts;
         return ErrorCode::UnknownCommand;
     }
     virtual ErrorCode home(uint8_t mask) = 0;
     // Timed setpoint: reached `duration_ms` after the previous one (linear in between).
     virtual ErrorCode queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint16_t duration_ms) = 0;
     virtual ErrorCode queueClear() = 0;
-    virtual ErrorCode stop() = 0;        // decelerate every joint and hold
-    virtual void estop() = 0;            // all bridges brake, latched until clear()
-    virtual ErrorCode clear() = 0;       // clear latched faults and e-stop
-    virtual void hostActivity() = 0;     // a valid frame arrived: feed the host watchdog
+    virtual ErrorCode stop() = 0;      // decelerate every joint and hold
+    virtual void estop() = 0;          // all bridges brake, latched until clear()
+    virtual ErrorCode clear() = 0;     // clear latched faults and e-stop
+    virtual void hostActivity() = 0;   // a valid frame arrived: feed the host watchdog
     // The joint (board order) the last call that returned an error was refused for, or
     // kNoJoint when the refusal is not about one joint (or the board does not say). The
     // protocol names it in the reply (`joint=`); without it the protocol works it out from
@@ -82,9 +84,10 @@ public:
     virtual uint32_t reportEpoch() const { return 0; }
     virtual uint8_t jointCount() const = 0;
     virtual const char *jointName(uint8_t joint) const = 0;
+
 protected:
     ~BoardControl() {}
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

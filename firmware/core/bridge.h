@@ -11,7 +11,7 @@
 
 namespace edarm {
 
-enum class BridgeMode : uint8_t { Coast = 0, Drive = 1, Brake = 2 };  // == edarm_bridge_mode
+enum class BridgeMode : uint8_t { Coast = 0, Drive = 1, Brake = 2 };   // == edarm_bridge_mode
 
 // Full duty in Q16 (the control path's drive format, gains::kQDrive).
 static const int32_t kDutyFullQ16 = 65536;
@@ -29,7 +29,7 @@ public:
     }
     // duty in -1..1 (clamped; NaN coasts), rounded to Q16.
     static BridgeCommand drive(float duty) {
-        if (!(duty == duty)) return coast();  // NaN never reaches a pin
+        if (!(duty == duty)) return coast();   // NaN never reaches a pin
         if (duty > 1.0f) duty = 1.0f;
         if (duty < -1.0f) duty = -1.0f;
         const float scaled = duty * static_cast<float>(kDutyFullQ16);
@@ -39,6 +39,7 @@ public:
     BridgeMode mode() const { return mode_; }
     int32_t dutyQ16() const { return duty_q16_; }   // 0 unless mode() == Drive
     float duty() const { return static_cast<float>(duty_q16_) * (1.0f / static_cast<float>(kDutyFullQ16)); }
+
 private:
     BridgeCommand(BridgeMode m, int32_t d) : mode_(m), duty_q16_(d) {}
     BridgeMode mode_;
@@ -51,8 +52,8 @@ private:
 struct L298Pins {
     bool in1;
     bool in2;
-    float enable_duty;         // 0..1
-    uint32_t enable_duty_q16;  // the same, 0..65536 (what the glue scales to PWM counts)
+    float enable_duty;          // 0..1
+    uint32_t enable_duty_q16;   // the same, 0..65536 (what the glue scales to PWM counts)
 };
 
 inline L298Pins l298Pins(const BridgeCommand &cmd) {
@@ -65,7 +66,7 @@ inline L298Pins l298Pins(const BridgeCommand &cmd) {
         p.enable_duty = static_cast<float>(p.enable_duty_q16) * (1.0f / static_cast<float>(kDutyFullQ16));
         break;
     case BridgeMode::Brake:
-        p.in1 = false;  // both low-side switches on
+        p.in1 = false;   // both low-side switches on
         p.in2 = false;
         p.enable_duty = 1.0f;
         p.enable_duty_q16 = kDutyFullQ16;
@@ -81,5 +82,5 @@ inline L298Pins l298Pins(const BridgeCommand &cmd) {
     return p;
 }
 
-} // namespace edarm
+}   // namespace edarm
 #endif

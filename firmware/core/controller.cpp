@@ -35,12 +35,13 @@ float fhan(float x1, float x2, float r, float h) {
     const float sa = (signf(a + d) - signf(a - d)) * 0.5f;
     return -r * (a / d - signf(a)) * sa - r * signf(a);
 }
-} // namespace
+}   // namespace
 
 JointController::JointController()
-    : adrc_(0), pd_kp_(0.0f), pd_kd_(0.0f), kind_(ControllerKind::Off), e_prev_(0.0f),
-      relay_amplitude_(0.0f), relay_hysteresis_(0.0f), relay_sign_(1.0f), u_last_(0.0f), y_base_(0.0f), y_prev_(0.0f), u_hold_(0.0f), load_(0.0f), r_hold_(0.0f),
-      td_target_(0.0f), td_whole_(0.0f), td_frac_(0.0f), td_x2_(0.0f), motion_sign_(0.0f), td_done_(true), still_ticks_(0), holding_(false), saturated_(false) {
+    : adrc_(0), pd_kp_(0.0f), pd_kd_(0.0f), kind_(ControllerKind::Off), e_prev_(0.0f), relay_amplitude_(0.0f),
+      relay_hysteresis_(0.0f), relay_sign_(1.0f), u_last_(0.0f), y_base_(0.0f), y_prev_(0.0f), u_hold_(0.0f),
+      load_(0.0f), r_hold_(0.0f), td_target_(0.0f), td_whole_(0.0f), td_frac_(0.0f), td_x2_(0.0f), motion_sign_(0.0f),
+      td_done_(true), still_ticks_(0), holding_(false), saturated_(false) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = 0.0f;
         z_[i] = 0.0f;
@@ -75,15 +76,10 @@ void JointController::select(ControllerKind kind, float r, float y) {
         // moves the joint there along the tracking differentiator, not as a jump.
         startShaping(r, y, 0.0f);
         break;
-    case ControllerKind::Pd:
-        e_prev_ = r - y;
-        break;
-    case ControllerKind::Relay:
-        relay_sign_ = (r - y) < 0.0f ? -1.0f : 1.0f;
-        break;
+    case ControllerKind::Pd: e_prev_ = r - y; break;
+    case ControllerKind::Relay: relay_sign_ = (r - y) < 0.0f ? -1.0f : 1.0f; break;
     case ControllerKind::Off:
-    default:
-        break;
+    default: break;
     }
 }
 
@@ -112,7 +108,7 @@ void JointController::shiftPosition(float delta) {
     y_prev_ += delta;
     r_hold_ += delta;
     td_target_ += delta;
-    td_whole_ += delta;    // delta is a whole number of counts
+    td_whole_ += delta;   // delta is a whole number of counts
 }
 
 float JointController::observerPosition() const { return y_base_ + x_[0]; }
@@ -175,9 +171,9 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
             // past it by friction): shape a fresh move from where the joint IS. Its acceleration
             // feed-forward breaks the joint away at once, where the linear law on a two-count
             // error would crawl until z3 had integrated the stiction.
-            const bool stuck_off = still_ticks_ >= adrc_->hold_settle_ticks &&
-                                   (holding_ ? abs_error > adrc_->hold_release_counts
-                                             : abs_error >= adrc_->hold_band_counts);
+            const bool stuck_off =
+                still_ticks_ >= adrc_->hold_settle_ticks &&
+                (holding_ ? abs_error > adrc_->hold_release_counts : abs_error >= adrc_->hold_band_counts);
             if (td_done_ && stuck_off) startShaping(r, y, 0.0f);
             if (!td_done_) {
                 const float x1 = (td_whole_ - td_target_) + td_frac_;
@@ -198,13 +194,13 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
                 }
             }
         } else {
-            startShaping(r, r, r_dot);   // follow the profile; shape from it once it rests
+            startShaping(r, r, r_dot);                              // follow the profile; shape from it once it rests
             if (r_dot == 0.0f && r_ddot == 0.0f) td_done_ = true;   // no shaping configured
         }
         // The law: PD on the observer's state with velocity and acceleration feed-forward, and
         // the total disturbance z3 (gravity, friction, back-EMF, b0 error) cancelled.
-        const float law = ((adrc_->kp * (r_minus_z0 + r_shift) + adrc_->kd * (rv - z_[1])) + (ra - z_[2])) *
-                          adrc_->inv_b0;
+        const float law =
+            ((adrc_->kp * (r_minus_z0 + r_shift) + adrc_->kd * (rv - z_[1])) + (ra - z_[2])) * adrc_->inv_b0;
         // Hold latch. Whole-count feedback and stiction make the linear law hunt at rest: the
         // joint sticks within a count, z3 integrates the residual error until the drive breaks
         // it away, it slips past the target, and again. On a resting (and fully shaped)
@@ -235,9 +231,7 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
                 td_done_ = true;
             }
         }
-        if (holding_) {
-            return clampDrive(u_hold_ + (adrc_->kp * error - adrc_->kd * z_[1]) * adrc_->inv_b0);
-        }
+        if (holding_) { return clampDrive(u_hold_ + (adrc_->kp * error - adrc_->kd * z_[1]) * adrc_->inv_b0); }
         return clampDrive(law);
     }
     case ControllerKind::Pd: {
@@ -255,8 +249,7 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
         return clampDrive(relay_sign_ * relay_amplitude_);
     }
     case ControllerKind::Off:
-    default:
-        return 0.0f;
+    default: return 0.0f;
     }
 }
 
@@ -288,4 +281,4 @@ void JointController::commit(float u_applied, float y) {
     for (int i = 0; i < 3; ++i) x_[i] = (next[i] > -kTiny && next[i] < kTiny) ? 0.0f : next[i];
 }
 
-} // namespace edarm
+}   // namespace edarm

@@ -31,7 +31,10 @@ public:
     // Herbst bumpless init: x = [y, 0, -b0*u_last].
     void resetObserver(float y);
     // Forget the last applied drive and restart the observer at y with no load assumed.
-    void forgetDrive(float y) { u_last_ = 0.0f; resetObserver(y); }
+    void forgetDrive(float y) {
+        u_last_ = 0.0f;
+        resetObserver(y);
+    }
     // Shift the position state by delta (homing re-zeroes the count; the law sees no jump).
     void shiftPosition(float delta);
 
@@ -72,28 +75,28 @@ private:
     float pd_kp_;
     float pd_kd_;
     ControllerKind kind_;
-    float x_[3];      // observer state; x_[0] relative to y_base_ (offset form, see commit())
-    float z_[3];      // estimate used by the law this tick
-    float e_prev_;    // PD
+    float x_[3];     // observer state; x_[0] relative to y_base_ (offset form, see commit())
+    float z_[3];     // estimate used by the law this tick
+    float e_prev_;   // PD
     float relay_amplitude_;
     float relay_hysteresis_;
-    float relay_sign_;  // +1 / -1: the relay's current side
-    float u_last_;    // last applied drive
-    float y_base_;    // measurement the position state is relative to
-    float y_prev_;    // last tick's measurement (hold latch: is the joint at rest?)
-    float u_hold_;    // drive frozen by the hold latch
-    float load_;      // load estimate: the drive that holds the joint (learnt while it moves slowly)
-    float r_hold_;    // reference the latch engaged on
-    float td_target_; // tracking differentiator: the resting reference it converges to ...
-    float td_whole_;  // ... its position, as a whole number of counts (exact in float32) ...
-    float td_frac_;   // ... plus a fraction in [0, 1) (so the integration keeps its precision)
-    float td_x2_;     // ... and its velocity
-    float motion_sign_;  // direction of the last change of the count (+1 / -1; 0 before any)
-    bool td_done_;    // at rest on the target
-    uint16_t still_ticks_;  // consecutive ticks with an unchanged measurement
+    float relay_sign_;       // +1 / -1: the relay's current side
+    float u_last_;           // last applied drive
+    float y_base_;           // measurement the position state is relative to
+    float y_prev_;           // last tick's measurement (hold latch: is the joint at rest?)
+    float u_hold_;           // drive frozen by the hold latch
+    float load_;             // load estimate: the drive that holds the joint (learnt while it moves slowly)
+    float r_hold_;           // reference the latch engaged on
+    float td_target_;        // tracking differentiator: the resting reference it converges to ...
+    float td_whole_;         // ... its position, as a whole number of counts (exact in float32) ...
+    float td_frac_;          // ... plus a fraction in [0, 1) (so the integration keeps its precision)
+    float td_x2_;            // ... and its velocity
+    float motion_sign_;      // direction of the last change of the count (+1 / -1; 0 before any)
+    bool td_done_;           // at rest on the target
+    uint16_t still_ticks_;   // consecutive ticks with an unchanged measurement
     bool holding_;
     bool saturated_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

@@ -5,8 +5,8 @@
 namespace edarm {
 
 using fx::mul;
-using fx::roundShift;
 using fx::narrow;
+using fx::roundShift;
 using fx::sat32;
 
 namespace {
@@ -41,13 +41,13 @@ int32_t fhanQ(int64_t x1, int64_t v, int32_t d) {
     if (fx::abs64(a) < d) return static_cast<int32_t>(-a);
     return a > 0 ? -d : d;
 }
-}  // namespace
+}   // namespace
 
 JointControllerQ::JointControllerQ()
     : g_(0), y_base_(0), z_base_(0), e_prev_(0), u_last_(0), pd_kp_(0), pd_kd_(0), relay_amplitude_(0),
-      relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), load_q24_(0), td_x1_(0), td_v_(0), td_target_(0), still_ticks_(0),
-      motion_sign_(0), td_done_(true), relay_sign_(1), kind_(ControllerKind::Off),
-      holding_(false), saturated_(false) {
+      relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), load_q24_(0), td_x1_(0), td_v_(0), td_target_(0),
+      still_ticks_(0), motion_sign_(0), td_done_(true), relay_sign_(1), kind_(ControllerKind::Off), holding_(false),
+      saturated_(false) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = z_[i] = 0;
         z_float_[i] = 0.0f;
@@ -84,7 +84,8 @@ void JointControllerQ::select(ControllerKind kind, int32_t r_q8, int32_t y) {
     case ControllerKind::Adrc: {
         resetObserver(y);
         // The shaped reference starts at the measurement, at rest (controller.cpp).
-        const int32_t r = fx::clamp(r_q8, -(gains::kQMaxPosition << gains::kQPos), gains::kQMaxPosition << gains::kQPos);
+        const int32_t r =
+            fx::clamp(r_q8, -(gains::kQMaxPosition << gains::kQPos), gains::kQMaxPosition << gains::kQPos);
         startShaping(r, (static_cast<int64_t>(y_base_) << 32) - (static_cast<int64_t>(r) << 24), 0);
         break;
     }
@@ -95,8 +96,7 @@ void JointControllerQ::select(ControllerKind kind, int32_t r_q8, int32_t y) {
         relay_sign_ = (static_cast<int64_t>(r_q8) - (static_cast<int64_t>(y) << gains::kQPos)) < 0 ? -1 : 1;
         break;
     case ControllerKind::Off:
-    default:
-        break;
+    default: break;
     }
 }
 
@@ -173,8 +173,8 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
         // Load estimate (controller.cpp): -z3/b0 less the kinetic friction along the motion,
         // learnt while the joint moves slowly; Q24, first order with gain kQLoadFilter (Q16).
         if (still_ticks_ <= gains::kQLoadTicks && fx::abs32(z_[1]) < gains::kQLoadSpeed) {
-            const int32_t sample = fx::subSat(narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift - 8),
-                                              motion_sign_ * (a.hold_friction << 8));
+            const int32_t sample =
+                fx::subSat(narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift - 8), motion_sign_ * (a.hold_friction << 8));
             load_q24_ = fx::addSat(load_q24_, narrow(mul(gains::kQLoadFilter, fx::subSat(sample, load_q24_)), 16));
         }
         // Reference shaping: a resting reference (a hold, a raw step) goes through the tracking
@@ -186,8 +186,8 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
                 td_target_ = r_q8;
                 td_done_ = false;
             }
-            const bool stuck_off = still_ticks_ >= a.hold_settle_ticks &&
-                                   (holding_ ? abs_err > a.hold_release : abs_err >= a.hold_band);
+            const bool stuck_off =
+                still_ticks_ >= a.hold_settle_ticks && (holding_ ? abs_err > a.hold_release : abs_err >= a.hold_band);
             if (td_done_ && stuck_off)
                 startShaping(r_q8, (static_cast<int64_t>(y) << 32) - (static_cast<int64_t>(r_q8) << 24), 0);
             if (!td_done_) {
@@ -235,15 +235,15 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
             }
         }
         if (holding_)
-            return clampDrive(fx::addSat(u_hold_, narrow(mul(a.kp_u, r_q8 - (y << gains::kQPos)) - mul(a.kd_u, z_[1]),
-                                                         a.law_shift)));
+            return clampDrive(
+                fx::addSat(u_hold_, narrow(mul(a.kp_u, r_q8 - (y << gains::kQPos)) - mul(a.kd_u, z_[1]), a.law_shift)));
         return clampDrive(narrow(mul(a.kp_u, ep) + mul(a.kd_u, ev) + mul(a.inv_b0_u, ea), a.law_shift));
     }
     case ControllerKind::Pd: {
         for (int i = 0; i < 3; ++i) z_[i] = 0;
         const int32_t e = sat32(static_cast<int64_t>(r_q8) - (static_cast<int64_t>(y) << gains::kQPos));
-        const int32_t u0 = narrow(mul(pd_kp_, e) + mul(pd_kd_, sat32(static_cast<int64_t>(e) - e_prev_)),
-                                  gains::kQPdShift);
+        const int32_t u0 =
+            narrow(mul(pd_kp_, e) + mul(pd_kd_, sat32(static_cast<int64_t>(e) - e_prev_)), gains::kQPdShift);
         e_prev_ = e;
         return clampDrive(u0);
     }
@@ -287,9 +287,10 @@ void JointControllerQ::commit(int32_t u_q16, int32_t y) {
     const int32_t d0 = fx::subSat(x_[0], dy_q16);
     const int32_t d1 = x_[1], d2 = x_[2];
     for (int i = 0; i < 3; ++i) {
-        const int64_t acc = mul(e.phi[i][0], d0) + mul(e.phi[i][1], d1) + mul(e.phi[i][2], d2) + mul(e.gamma_u[i], u_q16);
+        const int64_t acc =
+            mul(e.phi[i][0], d0) + mul(e.phi[i][1], d1) + mul(e.phi[i][2], d2) + mul(e.gamma_u[i], u_q16);
         x_[i] = narrow(acc, e.shift[i]);
     }
 }
 
-} // namespace edarm
+}   // namespace edarm

@@ -85,21 +85,21 @@ private:
     int32_t u_last_;
     int32_t pd_kp_, pd_kd_;
     int32_t relay_amplitude_, relay_hysteresis_;
-    int32_t y_prev_;      // hold latch: last measurement,
-    int32_t r_hold_;      //   the reference it engaged on (Q8),
-    int32_t u_hold_;      //   the frozen load estimate (Q16),
-    int32_t load_q24_;    // load estimate: the drive that holds the joint (Q24)
-    int64_t td_x1_;       // tracking differentiator: position - target (Q32 counts),
-    int64_t td_v_;        //   velocity (Q32 counts per tick),
-    int32_t td_target_;   //   the resting reference it converges to (Q8)
-    uint16_t still_ticks_;  // ticks with an unchanged measurement
-    int8_t motion_sign_;  // direction of the last change of the count (+1 / -1; 0 before any)
-    bool td_done_;        // tracking differentiator at rest on its target
+    int32_t y_prev_;         // hold latch: last measurement,
+    int32_t r_hold_;         //   the reference it engaged on (Q8),
+    int32_t u_hold_;         //   the frozen load estimate (Q16),
+    int32_t load_q24_;       // load estimate: the drive that holds the joint (Q24)
+    int64_t td_x1_;          // tracking differentiator: position - target (Q32 counts),
+    int64_t td_v_;           //   velocity (Q32 counts per tick),
+    int32_t td_target_;      //   the resting reference it converges to (Q8)
+    uint16_t still_ticks_;   // ticks with an unchanged measurement
+    int8_t motion_sign_;     // direction of the last change of the count (+1 / -1; 0 before any)
+    bool td_done_;           // tracking differentiator at rest on its target
     int8_t relay_sign_;
     ControllerKind kind_;
     bool holding_;
     bool saturated_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

@@ -22,9 +22,7 @@ static const uint32_t kCrc32Init = 0xFFFFFFFFu;
 // there is one copy in flash (firmware/tests/test_protocol.cpp checks it bit by bit).
 extern const uint32_t kCrc32Table[256];
 
-inline uint32_t crc32Update(uint32_t reg, uint8_t byte) {
-    return (reg >> 8) ^ kCrc32Table[(reg ^ byte) & 0xFFu];
-}
+inline uint32_t crc32Update(uint32_t reg, uint8_t byte) { return (reg >> 8) ^ kCrc32Table[(reg ^ byte) & 0xFFu]; }
 
 inline uint32_t crc32Final(uint32_t reg) { return reg ^ 0xFFFFFFFFu; }
 
@@ -34,5 +32,5 @@ inline uint32_t crc32(const uint8_t *data, size_t len) {
     return crc32Final(reg);
 }
 
-} // namespace edarm
+}   // namespace edarm
 #endif

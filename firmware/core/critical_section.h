@@ -15,6 +15,7 @@ public:
 #if defined(__arm__) && defined(__thumb2__)
     CriticalSection() { __asm__ volatile("mrs %0, primask\n\tcpsid i" : "=r"(primask_) : : "memory"); }
     ~CriticalSection() { __asm__ volatile("msr primask, %0" : : "r"(primask_) : "memory"); }
+
 private:
     uint32_t primask_;
 #else
@@ -25,5 +26,5 @@ private:
     CriticalSection &operator=(const CriticalSection &);
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

@@ -32,7 +32,8 @@ EDARM_FX_INLINE int32_t addSat(int32_t a, int32_t b) {
 }
 EDARM_FX_INLINE int32_t subSat(int32_t a, int32_t b) {
     const uint32_t r = static_cast<uint32_t>(a) - static_cast<uint32_t>(b);
-    if (static_cast<int32_t>((static_cast<uint32_t>(a) ^ static_cast<uint32_t>(b)) & (static_cast<uint32_t>(a) ^ r)) < 0)
+    if (static_cast<int32_t>((static_cast<uint32_t>(a) ^ static_cast<uint32_t>(b)) & (static_cast<uint32_t>(a) ^ r)) <
+        0)
         return a < 0 ? INT32_MIN : INT32_MAX;
     return static_cast<int32_t>(r);
 }
@@ -81,19 +82,20 @@ inline uint32_t isqrtNormalized32(uint32_t x) {
 inline uint32_t isqrt64(uint64_t n) {
     if (n == 0) return 0;
     const uint32_t hi0 = static_cast<uint32_t>(n >> 32);
-    uint32_t k = hi0 ? static_cast<uint32_t>(__builtin_clz(hi0)) : 32u + static_cast<uint32_t>(__builtin_clz(static_cast<uint32_t>(n)));
+    uint32_t k = hi0 ? static_cast<uint32_t>(__builtin_clz(hi0))
+                     : 32u + static_cast<uint32_t>(__builtin_clz(static_cast<uint32_t>(n)));
     k &= ~1u;
     const uint64_t m = n << k;
     const uint32_t hi = static_cast<uint32_t>(m >> 32), lo = static_cast<uint32_t>(m);
-    const uint32_t s = isqrtNormalized32(hi);                 // 2^15 <= s < 2^16
-    const uint32_t rem = hi - s * s;                          // <= 2s < 2^17
+    const uint32_t s = isqrtNormalized32(hi);   // 2^15 <= s < 2^16
+    const uint32_t rem = hi - s * s;            // <= 2s < 2^17
     uint64_t t = (static_cast<uint64_t>(s) << 16) + ((rem << 15) | (lo >> 17)) / s;
-    if (t > 0xFFFFFFFFu) t = 0xFFFFFFFFu;                     // t*t below cannot wrap
+    if (t > 0xFFFFFFFFu) t = 0xFFFFFFFFu;   // t*t below cannot wrap
     while (t * t > m) --t;
     while (t < 0xFFFFFFFFu && (t + 1) * (t + 1) <= m) ++t;
     return static_cast<uint32_t>(t >> (k >> 1));
 }
 
-}  // namespace fx
-}  // namespace edarm
+}   // namespace fx
+}   // namespace edarm
 #endif

@@ -3,8 +3,8 @@
 namespace edarm {
 
 HomingMachine::HomingMachine()
-    : p_(0), limits_(0), period_(0.001f), timeout_ticks_(0), state_(HomingState::NotHomed),
-      state_ticks_(0), profile_start_(0), reference_(0.0f), velocity_(0.0f) {}
+    : p_(0), limits_(0), period_(0.001f), timeout_ticks_(0), state_(HomingState::NotHomed), state_ticks_(0),
+      profile_start_(0), reference_(0.0f), velocity_(0.0f) {}
 
 void HomingMachine::configure(const gains::HomingParams &params, const gains::MotionLimits &limits,
                               float sample_period_s) {
@@ -100,8 +100,8 @@ HomingMachine::Step HomingMachine::step(float position, bool switch_closed) {
             out.rezero_delta = static_cast<float>(p_->switch_counts) - position;
             reference_ = static_cast<float>(p_->switch_counts);
             velocity_ = 0.0f;
-            profile_.plan(reference_, 0.0f, static_cast<float>(p_->park_counts),
-                          limits_->max_speed_cps, limits_->max_accel_cps2);
+            profile_.plan(reference_, 0.0f, static_cast<float>(p_->park_counts), limits_->max_speed_cps,
+                          limits_->max_accel_cps2);
             enter(HomingState::Parking);
             profile_start_ = 0;
         } else {
@@ -117,12 +117,11 @@ HomingMachine::Step HomingMachine::step(float position, bool switch_closed) {
         }
         break;
     }
-    default:
-        break;
+    default: break;
     }
     out.reference = reference_;
     out.velocity = velocity_;
     return out;
 }
 
-} // namespace edarm
+}   // namespace edarm

@@ -20,8 +20,7 @@ namespace edarm {
 class HomingMachine {
 public:
     HomingMachine();
-    void configure(const gains::HomingParams &params, const gains::MotionLimits &limits,
-                   float sample_period_s);
+    void configure(const gains::HomingParams &params, const gains::MotionLimits &limits, float sample_period_s);
 
     // Begin from the current reference / position; switch_closed = switch state now.
     void start(float reference, bool switch_closed);
@@ -29,10 +28,10 @@ public:
     void fail() { state_ = HomingState::Failed; }
 
     struct Step {
-        float reference;       // reference for this tick (counts, after any re-zeroing)
+        float reference;   // reference for this tick (counts, after any re-zeroing)
         float velocity;
-        bool rezero;           // the switch edge was seen this tick:
-        float rezero_delta;    //   add this to the encoder offset, reference and observer
+        bool rezero;          // the switch edge was seen this tick:
+        float rezero_delta;   //   add this to the encoder offset, reference and observer
     };
     // One control tick. position = measured count (before this tick's re-zeroing).
     Step step(float position, bool switch_closed);
@@ -61,5 +60,5 @@ private:
     LspbProfile profile_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

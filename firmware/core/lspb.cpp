@@ -6,7 +6,7 @@ namespace edarm {
 
 namespace {
 float absf(float v) { return v < 0.0f ? -v : v; }
-}
+}   // namespace
 
 LspbProfile::LspbProfile() : count_(0), duration_(0.0f), final_(0.0f) {}
 
@@ -26,7 +26,7 @@ void LspbProfile::plan(float p0, float v0, float target, float vmax, float amax)
     final_ = target;
     const float d = target - p0;
     const float dir = d >= 0.0f ? 1.0f : -1.0f;
-    const float along = v0 * dir;                      // speed towards the target
+    const float along = v0 * dir;   // speed towards the target
     const float brake_distance = (v0 * v0) / (2.0f * amax);
     if (along < 0.0f || brake_distance > absf(d)) {
         // Moving away, or too fast to stop in time: come to rest first, then go.
@@ -50,14 +50,14 @@ void LspbProfile::planRestless(float p0, float v0, float target, float vmax, flo
     const float u0 = absf(v0);
     float vp = sqrtf(amax * dist + 0.5f * u0 * u0);   // triangular peak
     if (vp > vmax) vp = vmax;
-    if (vp < u0 && u0 <= vmax) vp = u0;               // rounding guard
+    if (vp < u0 && u0 <= vmax) vp = u0;   // rounding guard
     const float t1 = absf(vp - u0) / amax;
     const float a1 = vp >= u0 ? amax : -amax;
     const float d1 = 0.5f * (u0 + vp) * t1;
     const float t3 = vp / amax;
     const float d3 = 0.5f * vp * t3;
     float d2 = dist - d1 - d3;
-    if (d2 < 0.0f) d2 = 0.0f;                         // float rounding of the triangular case
+    if (d2 < 0.0f) d2 = 0.0f;   // float rounding of the triangular case
     const float t2 = vp > 0.0f ? d2 / vp : 0.0f;
     add(t1, p0, dir * u0, dir * a1);
     add(t2, p0 + dir * d1, dir * vp, 0.0f);
@@ -94,4 +94,4 @@ void LspbProfile::sample(float t, float &position, float &velocity, float &accel
     acceleration = s.a;
 }
 
-} // namespace edarm
+}   // namespace edarm

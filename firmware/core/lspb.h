@@ -31,10 +31,10 @@ public:
 
 private:
     struct Segment {
-        float t0;    // start time
-        float p0;    // start position
-        float v0;    // start velocity
-        float a;     // constant acceleration
+        float t0;   // start time
+        float p0;   // start position
+        float v0;   // start velocity
+        float a;    // constant acceleration
     };
     void add(float duration, float p0, float v0, float a);
     void planRestless(float p0, float v0, float target, float vmax, float amax);
@@ -45,5 +45,5 @@ private:
     float final_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

@@ -87,8 +87,8 @@ private:
     // double-based helper); |v| < 2^31.
     static int64_t toQ32(float v) {
         int32_t whole = static_cast<int32_t>(v);
-        if (static_cast<float>(whole) > v) --whole;              // floor
-        const float frac = v - static_cast<float>(whole);        // exact, in [0, 1)
+        if (static_cast<float>(whole) > v) --whole;         // floor
+        const float frac = v - static_cast<float>(whole);   // exact, in [0, 1)
         return static_cast<int64_t>(whole) * 4294967296LL + static_cast<uint32_t>(frac * 4294967296.0f);
     }
     // The first tick k >= 1 with k*T >= t in float32, exactly the plan's own test.
@@ -112,5 +112,5 @@ private:
     int32_t rate_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

@@ -63,17 +63,18 @@ class ByteSink {
 public:
     virtual size_t space() const = 0;
     virtual bool write(const uint8_t *data, size_t len) = 0;
+
 protected:
     ~ByteSink() {}
 };
 
 // Adapts any ring with space() and pushAll(data, len) (e.g. SpscRing<N>) to a ByteSink.
-template <class Ring>
-class RingSink : public ByteSink {
+template <class Ring> class RingSink : public ByteSink {
 public:
     explicit RingSink(Ring &ring) : ring_(ring) {}
     size_t space() const { return ring_.space(); }
     bool write(const uint8_t *data, size_t len) { return ring_.pushAll(data, len); }
+
 private:
     Ring &ring_;
 };
@@ -96,13 +97,13 @@ struct BoardInfo {
 
 // Link statistics (reported in status / telemetry, see docs/protocol.md).
 struct ProtocolCounters {
-    uint32_t lines;               // host lines received (empty lines not counted)
-    uint32_t frames_accepted;     // intact frames with the expected seq (applied once)
-    uint32_t crc_errors;          // E_CRC
-    uint32_t seq_errors;          // E_SEQ
-    uint32_t duplicates;          // retransmissions answered from the history
-    uint32_t too_long;            // E_TOO_LONG
-    uint32_t reply_drops;         // replies that did not fit the TX ring (see TX policy)
+    uint32_t lines;             // host lines received (empty lines not counted)
+    uint32_t frames_accepted;   // intact frames with the expected seq (applied once)
+    uint32_t crc_errors;        // E_CRC
+    uint32_t seq_errors;        // E_SEQ
+    uint32_t duplicates;        // retransmissions answered from the history
+    uint32_t too_long;          // E_TOO_LONG
+    uint32_t reply_drops;       // replies that did not fit the TX ring (see TX policy)
     uint32_t telemetry_sent;
     uint32_t telemetry_skipped;   // telemetry lines skipped because TX was full
 };
@@ -123,8 +124,7 @@ public:
     // complete lines, while the TX side can take a full reply; returns the number of bytes
     // consumed. What is left stays for the next tick. A status line costs ~13 k Cortex-M3
     // instructions (tests/protocol/bench_protocol_m3.py): max_lines bounds the tick's cost.
-    template <class Ring>
-    uint16_t service(Ring &rx, uint16_t max_bytes, uint8_t max_lines = 0xFF) {
+    template <class Ring> uint16_t service(Ring &rx, uint16_t max_bytes, uint8_t max_lines = 0xFF) {
         uint16_t n = 0;
         uint8_t lines = 0;
         uint8_t b;
@@ -152,20 +152,20 @@ public:
 private:
     typedef wire::LineWriter LineWriter;
     struct HistoryEntry {
-        uint32_t frame_crc;            // CRC of the frame, to tell a retransmission from a reused seq
-        uint16_t seq;                  // 0 = empty slot
-        uint8_t replay;                // 1 = read-only command: run it again instead of replaying text
-        uint8_t len;                   // 0 = reply was too long to keep: rebuilt from `code`
+        uint32_t frame_crc;   // CRC of the frame, to tell a retransmission from a reused seq
+        uint16_t seq;         // 0 = empty slot
+        uint8_t replay;       // 1 = read-only command: run it again instead of replaying text
+        uint8_t len;          // 0 = reply was too long to keep: rebuilt from `code`
         ErrorCode code;
         char reply[kMaxStoredReply];
     };
     // One command being executed: its words and what the board was asked (for the reply).
     struct Request {
-        uint16_t seq;                  // 0 = unframed ("-" in the reply)
+        uint16_t seq;   // 0 = unframed ("-" in the reply)
         Command command;
-        char **arg;                    // the words after the command
+        char **arg;   // the words after the command
         uint8_t nargs;
-        uint8_t mask;                  // joints the command names (for refusal details)
+        uint8_t mask;   // joints the command names (for refusal details)
         int32_t targets[kMaxJoints];
     };
     typedef void (Protocol::*Handler)(Request &rq, LineWriter &w);
@@ -214,7 +214,7 @@ private:
     HistoryEntry history_[kSeqHistory];
     uint8_t history_next_;
     uint16_t telemetry_hz_;
-    bool telemetry_compact_;      // `telem <hz> compact`: T lines instead of t lines
+    bool telemetry_compact_;   // `telem <hz> compact`: T lines instead of t lines
     uint32_t telemetry_acc_;
     uint32_t last_tick_;
     bool ticked_;
@@ -224,11 +224,11 @@ private:
     uint16_t reported_joint_faults_[kMaxJoints];
     uint8_t reported_homing_[kMaxJoints];
     uint8_t reported_moving_;
-    bool async_synced_;           // first tick seen: homing / moving state snapshotted
-    bool async_due_;              // compare status with what was reported at the next tick
-    uint32_t seen_epoch_;         // board_.reportEpoch() at the last comparison
-    ErrorCode last_code_;         // code of the reply being built (for the history)
-    BoardStatus status_;   // scratch, filled by board_.status()
+    bool async_synced_;     // first tick seen: homing / moving state snapshotted
+    bool async_due_;        // compare status with what was reported at the next tick
+    uint32_t seen_epoch_;   // board_.reportEpoch() at the last comparison
+    ErrorCode last_code_;   // code of the reply being built (for the history)
+    BoardStatus status_;    // scratch, filled by board_.status()
     ProtocolCounters counters_;
 };
 
@@ -238,5 +238,5 @@ const char *controllerName(ControllerKind kind);
 const char *homingStateName(HomingState state);
 const char *resetCauseName(ResetCause cause);
 
-} // namespace edarm
+}   // namespace edarm
 #endif

@@ -90,8 +90,8 @@ void Protocol::replyBoard(Request &rq, ErrorCode r, LineWriter &w) {
         w.str(" free=0");
         return;
     }
-    if (r != ErrorCode::OutOfRange && r != ErrorCode::NotHomed && r != ErrorCode::Faulted &&
-        r != ErrorCode::Busy && r != ErrorCode::BadValue)
+    if (r != ErrorCode::OutOfRange && r != ErrorCode::NotHomed && r != ErrorCode::Faulted && r != ErrorCode::Busy &&
+        r != ErrorCode::BadValue)
         return;
     uint8_t n = board_.jointCount();
     if (n > kMaxJoints) n = kMaxJoints;
@@ -137,8 +137,8 @@ void Protocol::replyBoard(Request &rq, ErrorCode r, LineWriter &w) {
         w.str(" max=");
         w.i32(info_.soft_max[joint]);
     } else if (r == ErrorCode::Busy) {
-        bool homing = js.homing != HomingState::Homed && js.homing != HomingState::NotHomed &&
-                      js.homing != HomingState::Failed;
+        bool homing =
+            js.homing != HomingState::Homed && js.homing != HomingState::NotHomed && js.homing != HomingState::Failed;
         bool absolute = rq.command == Command::Move || rq.command == Command::Step;
         w.str(homing ? " reason=homing" : absolute ? " reason=streaming" : " reason=moving");
     } else if (r == ErrorCode::BadValue) {
@@ -270,7 +270,7 @@ bool twoGains(char **arg, float gain[2], uint8_t &bad_arg, ErrorCode &code) {
     }
     return true;
 }
-} // namespace
+}   // namespace
 
 bool Protocol::parseJointAndTwoGains(Request &rq, int8_t &joint, float gain[2], LineWriter &w) {
     if (!parseJointArg(rq, 1, joint, w)) return false;
@@ -374,4 +374,4 @@ void Protocol::cmdQ(Request &rq, LineWriter &w) {
 
 void Protocol::cmdQclear(Request &rq, LineWriter &w) { replyBoard(rq, board_.queueClear(), w); }
 
-} // namespace edarm
+}   // namespace edarm

@@ -8,11 +8,14 @@
 namespace edarm {
 
 Protocol::Protocol(BoardControl &board, const BoardInfo &info, ByteSink &tx)
-    : board_(board), info_(info), tx_(tx), line_len_(0), line_overflow_(false), expected_seq_(1),
-      history_next_(0), telemetry_hz_(0), telemetry_compact_(false), telemetry_acc_(0), last_tick_(0),
-      ticked_(false), hello_pending_(true), reported_board_faults_(0), reported_moving_(0),
-      async_synced_(false), async_due_(true), seen_epoch_(0), last_code_(ErrorCode::Ok) {
-    for (uint8_t i = 0; i < kSeqHistory; ++i) { history_[i].seq = 0; history_[i].len = 0; }
+    : board_(board), info_(info), tx_(tx), line_len_(0), line_overflow_(false), expected_seq_(1), history_next_(0),
+      telemetry_hz_(0), telemetry_compact_(false), telemetry_acc_(0), last_tick_(0), ticked_(false),
+      hello_pending_(true), reported_board_faults_(0), reported_moving_(0), async_synced_(false), async_due_(true),
+      seen_epoch_(0), last_code_(ErrorCode::Ok) {
+    for (uint8_t i = 0; i < kSeqHistory; ++i) {
+        history_[i].seq = 0;
+        history_[i].len = 0;
+    }
     for (uint8_t j = 0; j < kMaxJoints; ++j) {
         reported_joint_faults_[j] = 0;
         reported_homing_[j] = static_cast<uint8_t>(HomingState::NotHomed);
@@ -83,7 +86,10 @@ void Protocol::handleLine(char *line, uint16_t len) {
     // Framed iff it ends in '*' + 8 hex digits; any other '*' means a damaged frame.
     int32_t star = -1;
     for (int32_t i = static_cast<int32_t>(len) - 1; i >= 0; --i)
-        if (line[i] == '*') { star = i; break; }
+        if (line[i] == '*') {
+            star = i;
+            break;
+        }
     if (star >= 0) {
         uint16_t body_len = static_cast<uint16_t>(star);
         uint32_t want = crc32(reinterpret_cast<const uint8_t *>(line), body_len);
@@ -98,8 +104,10 @@ void Protocol::handleLine(char *line, uint16_t len) {
             ++counters_.crc_errors;
             LineWriter w;
             errorLine(0, ErrorCode::Crc, w);
-            if (well_formed) { w.str(" reason=mismatch want="); w.hex(want, 8); }
-            else w.str(" reason=malformed");
+            if (well_formed) {
+                w.str(" reason=mismatch want=");
+                w.hex(want, 8);
+            } else w.str(" reason=malformed");
             sendLine(w, true, 0);
             return;
         }
@@ -228,4 +236,4 @@ bool Protocol::sendLine(LineWriter &w, bool is_reply, uint16_t reserve) {
     return false;
 }
 
-} // namespace edarm
+}   // namespace edarm

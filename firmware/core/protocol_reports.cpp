@@ -24,8 +24,10 @@ static_assert(kWorstStatus <= kMaxBoardLine, "kMaxBoardLine must hold the longes
 // " min=-2147483648 max=-2147483648" + CRC suffix, is kept whole for a retransmission.
 static_assert(24 + kMaxJointName + 32 + kCrcSuffix <= kMaxStoredReply,
               "kMaxStoredReply must hold the longest E_RANGE reply");
-static_assert(12 + 4 + 64 + 8 + 14 + 15 + 8 + 64 + 21 + 11 + 12 + 9 + 7 + kMaxJoints * (kMaxJointName + 1) + 15 + kCrcSuffix
-                  <= kMaxBoardLine, "kMaxBoardLine must hold the longest hello");
+static_assert(12 + 4 + 64 + 8 + 14 + 15 + 8 + 64 + 21 + 11 + 12 + 9 + 7 + kMaxJoints * (kMaxJointName + 1) + 15 +
+                      kCrcSuffix <=
+                  kMaxBoardLine,
+              "kMaxBoardLine must hold the longest hello");
 
 // A fault bit's wire name, BIT<n> for a bit the schema does not name.
 void faultName(const char *const names[16], uint8_t bit, wire::LineWriter &w) {
@@ -37,7 +39,7 @@ void faultName(const char *const names[16], uint8_t bit, wire::LineWriter &w) {
     }
 }
 
-} // namespace
+}   // namespace
 
 void Protocol::writeHello(uint16_t seq, LineWriter &w, const char *nonce) {
     uint8_t n = board_.jointCount();
@@ -110,9 +112,9 @@ void Protocol::writeStatusBody(LineWriter &w) {
         w.ch(',');
         w.fixed(js.reference, 0);
         w.ch(',');
-        w.fixed(js.drive, 3, 9999u);         // -1..1 by construction; clamped at 9.999
+        w.fixed(js.drive, 3, 9999u);   // -1..1 by construction; clamped at 9.999
         w.ch(',');
-        w.fixed(js.current_a, 2, 9999u);     // clamped at 99.99 A (an L298 trips far below)
+        w.fixed(js.current_a, 2, 9999u);   // clamped at 99.99 A (an L298 trips far below)
         w.ch(',');
         w.str(controllerName(js.controller));
         w.ch(',');
@@ -124,9 +126,7 @@ void Protocol::writeStatusBody(LineWriter &w) {
     }
 }
 
-uint32_t Protocol::ticksPerSecond() const {
-    return info_.sample_period_us ? 1000000u / info_.sample_period_us : 1000u;
-}
+uint32_t Protocol::ticksPerSecond() const { return info_.sample_period_us ? 1000000u / info_.sample_period_us : 1000u; }
 
 void Protocol::tick(uint32_t now_tick) {
     uint32_t elapsed = ticked_ ? now_tick - last_tick_ : 1u;
@@ -182,13 +182,13 @@ int32_t roundSaturated(float v, int32_t lo, int32_t hi) {
     unsigned char *dst = reinterpret_cast<unsigned char *>(&bits);
     for (unsigned i = 0; i < sizeof bits; ++i) dst[i] = src[i];
     const uint32_t abs_bits = bits & 0x7FFFFFFFu;
-    if (abs_bits > 0x7F800000u) return 0;                        // NaN
+    if (abs_bits > 0x7F800000u) return 0;   // NaN
     const int32_t exp = static_cast<int32_t>(abs_bits >> 23) - 127;
     uint32_t mag;
     if (exp < -1) {
-        mag = 0;                                                 // |v| < 0.5
+        mag = 0;   // |v| < 0.5
     } else if (exp >= 31) {
-        mag = 0x80000000u;                                       // beyond every int32 (inf too)
+        mag = 0x80000000u;   // beyond every int32 (inf too)
     } else {
         const uint32_t m = (abs_bits & 0x7FFFFFu) | 0x800000u;   // |v| = m x 2^(exp - 23)
         mag = exp >= 23 ? m << (exp - 23) : ((m >> (22 - exp)) + 1u) >> 1;
@@ -198,13 +198,11 @@ int32_t roundSaturated(float v, int32_t lo, int32_t hi) {
     return r < lo ? lo : (r > hi ? hi : static_cast<int32_t>(r));
 }
 
-int16_t scaled16(float v, float scale) {
-    return static_cast<int16_t>(roundSaturated(v * scale, -32768, 32767));
-}
+int16_t scaled16(float v, float scale) { return static_cast<int16_t>(roundSaturated(v * scale, -32768, 32767)); }
 
 int32_t roundCounts(float v) { return roundSaturated(v, -2147483647 - 1, 2147483647); }
 
-} // namespace
+}   // namespace
 
 // A `T` line (docs/protocol.md section 7, "Compact telemetry"): the schema's record, packed
 // little-endian, base64. No number formatting: integer stores, then 4 characters per 3 bytes.
@@ -231,8 +229,8 @@ void Protocol::writeCompactTelemetry(LineWriter &w) {
         put16(g + kCompactJointCurrent, static_cast<uint16_t>(scaled16(js.current_a, kCompactJointCurrentScale)));
         put16(g + kCompactJointFaults, js.faults);
         g[kCompactJointFlags] = static_cast<uint8_t>(js.flags);
-        g[kCompactJointState] = static_cast<uint8_t>(static_cast<uint8_t>(js.controller) |
-                                                     (static_cast<uint8_t>(js.homing) << 3));
+        g[kCompactJointState] =
+            static_cast<uint8_t>(static_cast<uint8_t>(js.controller) | (static_cast<uint8_t>(js.homing) << 3));
     }
     w.str("T ");
     w.base64(rec, static_cast<uint16_t>(kCompactHeaderBytes + n * kCompactJointBytes));
@@ -271,7 +269,8 @@ bool Protocol::emitAsync() {
             continue;
         }
         if (!sendLine(w, false, kMaxBoardLine)) return false;
-        reported_board_faults_ = static_cast<uint16_t>(now ? (reported_board_faults_ | m) : (reported_board_faults_ & ~m));
+        reported_board_faults_ =
+            static_cast<uint16_t>(now ? (reported_board_faults_ | m) : (reported_board_faults_ & ~m));
     }
     for (uint8_t j = 0; j < n; ++j) {
         const JointStatus &js = s.joint[j];
@@ -313,4 +312,4 @@ bool Protocol::emitAsync() {
     return true;
 }
 
-} // namespace edarm
+}   // namespace edarm

@@ -56,7 +56,10 @@ bool isNonce(const char *s) {
 }
 
 bool streq(const char *a, const char *b) {
-    while (*a && *a == *b) { ++a; ++b; }
+    while (*a && *a == *b) {
+        ++a;
+        ++b;
+    }
     return *a == *b;
 }
 
@@ -87,7 +90,10 @@ Num parseU32(const char *s, uint32_t max, uint32_t &out) {
 
 Num parseI32(const char *s, int32_t &out) {
     bool neg = false;
-    if (*s == '-' || *s == '+') { neg = (*s == '-'); ++s; }
+    if (*s == '-' || *s == '+') {
+        neg = (*s == '-');
+        ++s;
+    }
     uint32_t mag = 0;
     Num r = parseU32(s, neg ? 2147483648u : 2147483647u, mag);
     if (r != Num::Ok) return r;
@@ -99,27 +105,39 @@ Num parseI32(const char *s, int32_t &out) {
 // digits are kept (float holds ~7); |value| must stay below ~1e30.
 Num parseFloat(const char *s, float &out) {
     bool neg = false;
-    if (*s == '-' || *s == '+') { neg = (*s == '-'); ++s; }
+    if (*s == '-' || *s == '+') {
+        neg = (*s == '-');
+        ++s;
+    }
     uint32_t mant = 0;
     int digits = 0, exp10 = 0;
     bool any = false;
     for (; *s >= '0' && *s <= '9'; ++s) {
         any = true;
-        if (digits < 9) { mant = mant * 10u + static_cast<uint32_t>(*s - '0'); if (mant) ++digits; }
-        else ++exp10;
+        if (digits < 9) {
+            mant = mant * 10u + static_cast<uint32_t>(*s - '0');
+            if (mant) ++digits;
+        } else ++exp10;
     }
     if (*s == '.') {
         ++s;
         for (; *s >= '0' && *s <= '9'; ++s) {
             any = true;
-            if (digits < 9) { mant = mant * 10u + static_cast<uint32_t>(*s - '0'); if (mant) ++digits; --exp10; }
+            if (digits < 9) {
+                mant = mant * 10u + static_cast<uint32_t>(*s - '0');
+                if (mant) ++digits;
+                --exp10;
+            }
         }
     }
     if (!any) return Num::NotANumber;
     if (*s == 'e' || *s == 'E') {
         ++s;
         bool eneg = false;
-        if (*s == '-' || *s == '+') { eneg = (*s == '-'); ++s; }
+        if (*s == '-' || *s == '+') {
+            eneg = (*s == '-');
+            ++s;
+        }
         // Any number of exponent digits; the value saturates (a huge exponent on a zero
         // mantissa is still 0, on anything else it overflows or underflows below).
         if (*s < '0' || *s > '9') return Num::NotANumber;
@@ -161,15 +179,14 @@ uint8_t tokenize(char *s, char **tok, uint8_t max_tokens) {
     }
     return n;
 }
-} // namespace wire
+}   // namespace wire
 
 namespace {
-template <class Enum>
-const char *nameOf(const char *const *names, unsigned count, Enum value) {
+template <class Enum> const char *nameOf(const char *const *names, unsigned count, Enum value) {
     unsigned i = static_cast<unsigned>(value);
     return i < count ? names[i] : "?";
 }
-} // namespace
+}   // namespace
 
 const char *errorCodeName(ErrorCode code) {
     return nameOf(tables::kErrorNames, static_cast<unsigned>(ErrorCode::Count_), code);
@@ -177,11 +194,7 @@ const char *errorCodeName(ErrorCode code) {
 const char *controllerName(ControllerKind kind) {
     return nameOf(tables::kControllerKindNames, kControllerKindCount, kind);
 }
-const char *homingStateName(HomingState state) {
-    return nameOf(tables::kHomingStateNames, kHomingStateCount, state);
-}
-const char *resetCauseName(ResetCause cause) {
-    return nameOf(tables::kResetCauseNames, kResetCauseCount, cause);
-}
+const char *homingStateName(HomingState state) { return nameOf(tables::kHomingStateNames, kHomingStateCount, state); }
+const char *resetCauseName(ResetCause cause) { return nameOf(tables::kResetCauseNames, kResetCauseCount, cause); }
 
-} // namespace edarm
+}   // namespace edarm

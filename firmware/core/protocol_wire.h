@@ -48,7 +48,10 @@ public:
     // line at finish(), and no memcpy call for a 1-6 byte field).
     void put(const char *s, uint16_t n) {
         uint16_t len = len_;
-        if (n > kBody - len) { n = static_cast<uint16_t>(kBody - len); cut_ = true; }
+        if (n > kBody - len) {
+            n = static_cast<uint16_t>(kBody - len);
+            cut_ = true;
+        }
         char *out = buf_ + len;
         uint32_t crc = crc_;
         for (uint16_t i = 0; i < n; ++i) {
@@ -68,7 +71,10 @@ public:
         uint32_t crc = crc_;
         uint16_t i = 0;
         for (; i < max && s[i]; ++i) {
-            if (i == room) { cut_ = true; break; }
+            if (i == room) {
+                cut_ = true;
+                break;
+            }
             uint8_t c = static_cast<uint8_t>(s[i]);
             out[i] = static_cast<char>(c);
             crc = crc32Update(crc, c);
@@ -79,18 +85,26 @@ public:
     void u32(uint32_t v) {
         char tmp[10];
         int n = 10;
-        do { tmp[--n] = static_cast<char>('0' + v % 10u); v /= 10u; } while (v);
+        do {
+            tmp[--n] = static_cast<char>('0' + v % 10u);
+            v /= 10u;
+        } while (v);
         put(tmp + n, static_cast<uint16_t>(10 - n));
     }
     void i32(int32_t v) {
-        if (v < 0) { ch('-'); u32(0u - static_cast<uint32_t>(v)); }
-        else u32(static_cast<uint32_t>(v));
+        if (v < 0) {
+            ch('-');
+            u32(0u - static_cast<uint32_t>(v));
+        } else u32(static_cast<uint32_t>(v));
     }
     void hex(uint32_t v, int min_digits) {
         static const char kHex[] = "0123456789ABCDEF";
         char tmp[8];
         int n = 8;
-        do { tmp[--n] = kHex[v & 0xFu]; v >>= 4; } while (v || 8 - n < min_digits);
+        do {
+            tmp[--n] = kHex[v & 0xFu];
+            v >>= 4;
+        } while (v || 8 - n < min_digits);
         put(tmp + n, static_cast<uint16_t>(8 - n));
     }
     // `n` bytes as base64 (RFC 4648, '=' padding): 4 characters per 3 bytes, no terminator,
@@ -99,7 +113,10 @@ public:
         static const char kB64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
         uint16_t len = len_;
         const uint16_t need = static_cast<uint16_t>((n + 2u) / 3u * 4u);
-        if (need > kBody - len) { cut_ = true; return; }   // whole or nothing
+        if (need > kBody - len) {
+            cut_ = true;
+            return;
+        }   // whole or nothing
         char *out = buf_ + len;
         uint32_t crc = crc_;
         uint16_t o = 0;
@@ -108,8 +125,8 @@ public:
             const uint32_t v = (static_cast<uint32_t>(data[i]) << 16) |
                                (left > 1 ? static_cast<uint32_t>(data[i + 1]) << 8 : 0u) |
                                (left > 2 ? static_cast<uint32_t>(data[i + 2]) : 0u);
-            char c[4] = {kB64[(v >> 18) & 63u], kB64[(v >> 12) & 63u],
-                         left > 1 ? kB64[(v >> 6) & 63u] : '=', left > 2 ? kB64[v & 63u] : '='};
+            char c[4] = {kB64[(v >> 18) & 63u], kB64[(v >> 12) & 63u], left > 1 ? kB64[(v >> 6) & 63u] : '=',
+                         left > 2 ? kB64[v & 63u] : '='};
             for (int k = 0; k < 4; ++k) {
                 out[o++] = c[k];
                 crc = crc32Update(crc, static_cast<uint8_t>(c[k]));
@@ -131,7 +148,10 @@ public:
         uint32_t bits;
         memcpyFloat(bits, v);
         uint32_t abs_bits = bits & 0x7FFFFFFFu;
-        if (abs_bits > 0x7F800000u) { put("nan", 3); return; }
+        if (abs_bits > 0x7F800000u) {
+            put("nan", 3);
+            return;
+        }
         bool neg = (bits >> 31) != 0 && abs_bits != 0;
         // 2 x 10^d: |v| * 2 x 10^d rounded down, +1, halved = |v| x 10^d rounded half up,
         // with one soft-float multiply and no add.
@@ -151,11 +171,17 @@ public:
         int n = 16;
         if (decimals) {
             uint32_t frac = mag % static_cast<uint32_t>(scale);
-            for (int d = 0; d < decimals; ++d) { tmp[--n] = static_cast<char>('0' + frac % 10u); frac /= 10u; }
+            for (int d = 0; d < decimals; ++d) {
+                tmp[--n] = static_cast<char>('0' + frac % 10u);
+                frac /= 10u;
+            }
             tmp[--n] = '.';
         }
         uint32_t whole = mag / static_cast<uint32_t>(scale);
-        do { tmp[--n] = static_cast<char>('0' + whole % 10u); whole /= 10u; } while (whole);
+        do {
+            tmp[--n] = static_cast<char>('0' + whole % 10u);
+            whole /= 10u;
+        } while (whole);
         if (neg) tmp[--n] = '-';
         put(tmp + n, static_cast<uint16_t>(16 - n));
     }
@@ -166,11 +192,19 @@ public:
         uint32_t crc = crc32Final(crc_);   // == crc32(buf_, len_)
         char *out = buf_ + len_;
         out[0] = '*';
-        for (int i = 8; i >= 1; --i) { out[i] = kHex[crc & 0xFu]; crc >>= 4; }
+        for (int i = 8; i >= 1; --i) {
+            out[i] = kHex[crc & 0xFu];
+            crc >>= 4;
+        }
         out[9] = '\n';
         len_ = static_cast<uint16_t>(len_ + kCrcSuffix);
     }
-    void reset() { len_ = 0; crc_ = kCrc32Init; cut_ = false; finished_ = false; }
+    void reset() {
+        len_ = 0;
+        crc_ = kCrc32Init;
+        cut_ = false;
+        finished_ = false;
+    }
     const uint8_t *data() const { return reinterpret_cast<const uint8_t *>(buf_); }
     uint16_t size() const { return len_; }
     bool cut() const { return cut_; }
@@ -194,7 +228,6 @@ private:
     bool finished_;
 };
 
-
-} // namespace wire
-} // namespace edarm
+}   // namespace wire
+}   // namespace edarm
 #endif

@@ -40,10 +40,10 @@ private:
     // Index = previous state * 4 + next state, states ordered 00, 01, 10, 11.
     static int8_t transition(uint8_t index) {
         static const int8_t kTable[16] = {
-            /* from 00 */ 0, +1, -1, kIllegal,
-            /* from 01 */ -1, 0, kIllegal, +1,
-            /* from 10 */ +1, kIllegal, 0, -1,
-            /* from 11 */ kIllegal, -1, +1, 0,
+            /* from 00 */ 0,        +1,       -1,       kIllegal,
+            /* from 01 */ -1,       0,        kIllegal, +1,
+            /* from 10 */ +1,       kIllegal, 0,        -1,
+            /* from 11 */ kIllegal, -1,       +1,       0,
         };
         return kTable[index & 15u];
     }
@@ -53,6 +53,5 @@ private:
     uint8_t state_;
 };
 
-
-} // namespace edarm
+}   // namespace edarm
 #endif

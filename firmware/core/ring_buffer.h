@@ -11,9 +11,9 @@
 
 namespace edarm {
 
-template <uint16_t N>
-class SpscRing {
+template <uint16_t N> class SpscRing {
     static_assert(N >= 2 && (N & (N - 1)) == 0, "ring size must be a power of two");
+
 public:
     SpscRing() : head_(0), tail_(0) {}
 
@@ -82,9 +82,9 @@ public:
 
 private:
     uint8_t buf_[N];
-    std::atomic<uint16_t> head_;  // written by the producer only
-    std::atomic<uint16_t> tail_;  // written by the consumer only
+    std::atomic<uint16_t> head_;   // written by the producer only
+    std::atomic<uint16_t> tail_;   // written by the consumer only
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

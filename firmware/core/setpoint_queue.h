@@ -21,8 +21,7 @@ struct TimedSetpoint {
     int32_t step_q24[kMaxJoints];   // set by SetpointPlayer::push: counts per tick, Q24
 };
 
-template <uint16_t Depth>
-class SetpointRing {
+template <uint16_t Depth> class SetpointRing {
 public:
     SetpointRing() : head_(0), count_(0) {}
     bool push(const TimedSetpoint &s) {
@@ -38,10 +37,14 @@ public:
         --count_;
         return true;
     }
-    void clear() { head_ = 0; count_ = 0; }
+    void clear() {
+        head_ = 0;
+        count_ = 0;
+    }
     uint16_t size() const { return count_; }
     uint16_t freeSlots() const { return static_cast<uint16_t>(Depth - count_); }
     static uint16_t depth() { return Depth; }
+
 private:
     TimedSetpoint items_[Depth];
     uint16_t head_;
@@ -51,8 +54,7 @@ private:
 // Plays the queue: one segment at a time, the next one starting the tick after the
 // previous one reached its target (no sample is repeated). When the queue runs dry the
 // joints stay at their last target.
-template <uint16_t Depth>
-class SetpointPlayer {
+template <uint16_t Depth> class SetpointPlayer {
 public:
     SetpointPlayer() : active_(false), elapsed_(0), streaming_mask_(0), applied_(0) {
         for (uint8_t j = 0; j < kMaxJoints; ++j) {
@@ -159,5 +161,5 @@ private:
     float tail_seconds_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

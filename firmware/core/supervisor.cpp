@@ -9,12 +9,11 @@ uint32_t msToTicks(uint32_t ms, float period) {
     uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / period + 0.5f);
     return t < 1 ? 1 : t;
 }
-} // namespace
+}   // namespace
 
 JointSupervisor::JointSupervisor()
-    : lim_(0), stall_limit_ticks_(1), window_ticks_(1), overcurrent_limit_ticks_(1),
-      peak_limit_ticks_(1), stall_ticks_(0), window_elapsed_(0), window_motion_(0), overcurrent_ticks_(0),
-      peak_ticks_(0), against_drive_(0),
+    : lim_(0), stall_limit_ticks_(1), window_ticks_(1), overcurrent_limit_ticks_(1), peak_limit_ticks_(1),
+      stall_ticks_(0), window_elapsed_(0), window_motion_(0), overcurrent_ticks_(0), peak_ticks_(0), against_drive_(0),
       switch_prev_(false) {}
 
 void JointSupervisor::configure(const gains::SupervisorLimits &limits, float sample_period_s) {
@@ -90,8 +89,7 @@ uint16_t JointSupervisor::check(const SupervisorInput &in) {
     // stall_error_counts. Motion in a window restarts the timer. The error condition tells
     // "stuck" from "holding": a gravity axis at rated payload may hold at rest with a drive
     // above stall_drive (the hold latch freezes it there), which is not a fault.
-    if (absf(in.drive) > lim_->stall_drive &&
-        absf(in.following_error) > static_cast<float>(lim_->stall_error_counts)) {
+    if (absf(in.drive) > lim_->stall_drive && absf(in.following_error) > static_cast<float>(lim_->stall_error_counts)) {
         ++stall_ticks_;
         window_motion_ += in.raw_delta;
         if (++window_elapsed_ >= window_ticks_) {
@@ -108,4 +106,4 @@ uint16_t JointSupervisor::check(const SupervisorInput &in) {
     return faults;
 }
 
-} // namespace edarm
+}   // namespace edarm

@@ -12,14 +12,14 @@
 namespace edarm {
 
 struct SupervisorInput {
-    int32_t raw_delta;          // encoder counts moved since the previous tick (raw, no offset)
-    uint16_t illegal;           // illegal quadrature transitions since the previous tick
-    float current_a;            // shunt current magnitude
+    int32_t raw_delta;   // encoder counts moved since the previous tick (raw, no offset)
+    uint16_t illegal;    // illegal quadrature transitions since the previous tick
+    float current_a;     // shunt current magnitude
     bool switch_closed;
-    bool homing;                // limit switch expected (no kFaultLimitSwitch)
-    bool following_applies;     // profiled or queued motion
-    float following_error;      // reference - position (counts), every tick (stall uses it too)
-    float drive;                // drive applied last tick (-1..1)
+    bool homing;              // limit switch expected (no kFaultLimitSwitch)
+    bool following_applies;   // profiled or queued motion
+    float following_error;    // reference - position (counts), every tick (stall uses it too)
+    float drive;              // drive applied last tick (-1..1)
 };
 
 class JointSupervisor {
@@ -45,7 +45,7 @@ public:
 private:
     const gains::SupervisorLimits *lim_;
     uint32_t stall_limit_ticks_;
-    uint32_t window_ticks_;          // motion window for stall (100 ms, or stall_ms if shorter)
+    uint32_t window_ticks_;   // motion window for stall (100 ms, or stall_ms if shorter)
     uint32_t overcurrent_limit_ticks_;
     uint32_t peak_limit_ticks_;
     uint32_t stall_ticks_;
@@ -53,9 +53,9 @@ private:
     int32_t window_motion_;
     uint32_t overcurrent_ticks_;
     uint32_t peak_ticks_;
-    int32_t against_drive_;          // counts moved against a strong drive, since it last agreed
+    int32_t against_drive_;   // counts moved against a strong drive, since it last agreed
     bool switch_prev_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

@@ -10,7 +10,7 @@ uint32_t msToTicks(uint32_t ms, float period) {
     uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / period + 0.5f);
     return t < 1 ? 1 : t;
 }
-} // namespace
+}   // namespace
 
 JointSupervisorQ::JointSupervisorQ()
     : configured_(false), following_q8_(0), stall_error_q8_(0), stall_drive_q16_(0), stall_min_counts_(0),
@@ -111,4 +111,4 @@ uint16_t JointSupervisorQ::check(const SupervisorInputQ &in) {
     return faults;
 }
 
-} // namespace edarm
+}   // namespace edarm

@@ -13,14 +13,14 @@
 namespace edarm {
 
 struct SupervisorInputQ {
-    int32_t raw_delta;          // encoder counts moved since the previous tick (raw, no offset)
-    uint16_t illegal;           // illegal quadrature transitions since the previous tick
-    int32_t current_ma;         // shunt current magnitude, mA
+    int32_t raw_delta;    // encoder counts moved since the previous tick (raw, no offset)
+    uint16_t illegal;     // illegal quadrature transitions since the previous tick
+    int32_t current_ma;   // shunt current magnitude, mA
     bool switch_closed;
-    bool homing;                // limit switch expected (no kFaultLimitSwitch)
-    bool following_applies;     // profiled or queued motion
-    int32_t following_error_q8; // reference - position (Q8 counts), every tick (stall uses it too)
-    int32_t drive_q16;          // drive applied last tick (Q16, 65536 = full)
+    bool homing;                  // limit switch expected (no kFaultLimitSwitch)
+    bool following_applies;       // profiled or queued motion
+    int32_t following_error_q8;   // reference - position (Q8 counts), every tick (stall uses it too)
+    int32_t drive_q16;            // drive applied last tick (Q16, 65536 = full)
 };
 
 class JointSupervisorQ {
@@ -53,7 +53,7 @@ private:
     int32_t peak_ma_;
     int32_t runaway_counts_;
     uint32_t stall_limit_ticks_;
-    uint32_t window_ticks_;          // motion window for stall (100 ms, or stall_ms if shorter)
+    uint32_t window_ticks_;   // motion window for stall (100 ms, or stall_ms if shorter)
     uint32_t overcurrent_limit_ticks_;
     uint32_t peak_limit_ticks_;
     uint32_t stall_ticks_;
@@ -61,7 +61,7 @@ private:
     int32_t window_motion_;
     uint32_t overcurrent_ticks_;
     uint32_t peak_ticks_;
-    int32_t against_drive_;          // counts moved against a strong drive, since it last agreed
+    int32_t against_drive_;   // counts moved against a strong drive, since it last agreed
     bool switch_prev_;
 };
 
@@ -73,5 +73,5 @@ inline int32_t milliamps(float amps) {
     return static_cast<int32_t>(ma >= 0.0f ? ma + 0.5f : ma - 0.5f);
 }
 
-} // namespace edarm
+}   // namespace edarm
 #endif

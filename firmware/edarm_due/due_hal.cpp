@@ -38,13 +38,12 @@ uint32_t enableMask() {
 }
 
 // One ISR per joint (attachInterrupt takes a plain function): both edges of A and B.
-template <uint8_t J>
-void encoderIsr() {
+template <uint8_t J> void encoderIsr() {
     g_decoder[J].update(fastRead(pins::kEncoder[J].a), fastRead(pins::kEncoder[J].b));
 }
 typedef void (*Isr)();
 const Isr kEncoderIsr[pins::kJoints] = {encoderIsr<0>, encoderIsr<1>, encoderIsr<2>,
-                                       encoderIsr<3>, encoderIsr<4>, encoderIsr<5>};
+                                        encoderIsr<3>, encoderIsr<4>, encoderIsr<5>};
 
 void setupQdec(Tc *tc, uint32_t peripheral_id, uint8_t pin_a, uint8_t pin_b) {
     pmc_enable_periph_clk(peripheral_id);
@@ -72,7 +71,7 @@ void debouncedSwitchInput(uint8_t pin) {
     d.pPort->PIO_IFER = d.ulPin;
 }
 
-} // namespace
+}   // namespace
 
 void DueHal::secureOutputs() {
     for (uint8_t j = 0; j < pins::kJoints; ++j) {
@@ -150,7 +149,8 @@ void DueHal::begin() {
     adc_configure_timing(ADC, 0, ADC_SETTLING_TIME_3, 1);
     adc_configure_trigger(ADC, ADC_TRIG_SW, 1);
     for (uint8_t j = 0; j < pins::kJoints; ++j)
-        adc_enable_channel(ADC, static_cast<adc_channel_num_t>(g_APinDescription[pins::kShuntPin[j]].ulADCChannelNumber));
+        adc_enable_channel(ADC,
+                           static_cast<adc_channel_num_t>(g_APinDescription[pins::kShuntPin[j]].ulADCChannelNumber));
     adc_start(ADC);
 
     // Priorities after attachInterrupt(): its first call sets PIOA..D to 0 itself; the core
@@ -170,7 +170,7 @@ namespace {
 // (computed once at start-up; the tick only multiplies and divides integers).
 const uint32_t kAdcMicroampsPerCount =
     static_cast<uint32_t>(pins::kAdcReferenceV / pins::kAdcFullScale / gains::kShuntOhms * 1.0e6f + 0.5f);
-}  // namespace
+}   // namespace
 
 void DueHal::read(BoardInputs &in, bool host_connected) {
     for (uint8_t j = 0; j < pins::kJoints; ++j) {
@@ -187,7 +187,8 @@ void DueHal::read(BoardInputs &in, bool host_connected) {
             in.encoder_illegal[j] = (tc->TC_QISR & TC_QISR_QERR) ? 1 : 0;
         }
         const uint32_t raw = ADC->ADC_CDR[g_APinDescription[pins::kShuntPin[j]].ulADCChannelNumber] & 0xFFFu;
-        in.current_ma[j] = static_cast<int32_t>((raw * kAdcMicroampsPerCount + 500u) / 1000u);   // integer: no float in the tick
+        in.current_ma[j] =
+            static_cast<int32_t>((raw * kAdcMicroampsPerCount + 500u) / 1000u);   // integer: no float in the tick
         const bool level = fastRead(pins::kLimitSwitch[j]);
         in.limit_switch[j] = pins::kLimitClosedIsLow ? !level : level;
     }
@@ -265,4 +266,4 @@ void DueHal::startCycleCounter() {
 
 uint32_t DueHal::cycles() { return EDARM_CORE_REGISTER(kDwtCyccnt); }
 
-} // namespace edarm
+}   // namespace edarm

@@ -27,9 +27,9 @@ public:
     // Touches only registers and constant tables, so it works with a corrupted stack or RAM.
     static void emergencyStop();
 
-    static uint32_t bootId();            // 32 bits from the TRNG, new at every boot
-    static ResetCause resetCause();      // from RSTC_SR.RSTTYP
-    static void startCycleCounter();     // DWT by address (CMSIS V2.11 has no DWT definitions)
+    static uint32_t bootId();          // 32 bits from the TRNG, new at every boot
+    static ResetCause resetCause();    // from RSTC_SR.RSTTYP
+    static void startCycleCounter();   // DWT by address (CMSIS V2.11 has no DWT definitions)
     static uint32_t cycles();
 
 private:
@@ -40,5 +40,5 @@ private:
     uint32_t pwm_period_;
 };
 
-} // namespace edarm
+}   // namespace edarm
 #endif

@@ -37,12 +37,12 @@ struct EncoderPins {
     EncoderKind kind;
 };
 static const EncoderPins kEncoder[kJoints] = {
-    {2, 13, kQdecTc0},    // base: TIOA0 PB25 / TIOB0 PB27 (D13 also drives the "L" LED buffer)
-    {5, 4, kQdecTc2},     // shoulder: TIOA6 PC25 / TIOB6 PC26 (D4 is tied to PA29: keep it an input)
-    {46, 47, kPinChange}, // elbow
-    {48, 49, kPinChange}, // wrist pitch
-    {50, 51, kPinChange}, // wrist roll
-    {52, 53, kPinChange}, // gripper
+    {2, 13, kQdecTc0},      // base: TIOA0 PB25 / TIOB0 PB27 (D13 also drives the "L" LED buffer)
+    {5, 4, kQdecTc2},       // shoulder: TIOA6 PC25 / TIOB6 PC26 (D4 is tied to PA29: keep it an input)
+    {46, 47, kPinChange},   // elbow
+    {48, 49, kPinChange},   // wrist pitch
+    {50, 51, kPinChange},   // wrist roll
+    {52, 53, kPinChange},   // gripper
 };
 
 // Limit switches: contact to GND, internal pull-up (3.3 V, no level shifting needed).
@@ -93,6 +93,6 @@ static const uint32_t kQdecMaxFilt = 63;
 // 1.0 .. 2.2 ms. Board::tick() then requires board.input_debounce_samples equal samples.
 static const uint32_t kSwitchDebounceDiv = 21;
 
-} // namespace pins
-} // namespace edarm
+}   // namespace pins
+}   // namespace edarm
 #endif

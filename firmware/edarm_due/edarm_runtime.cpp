@@ -27,7 +27,7 @@ volatile bool g_ready = false;
 volatile bool g_host_connected = false;
 uint32_t g_cycles_per_tick = 84000000u / edarm::gains::kSampleRateHz;   // set from SystemCoreClock in setup()
 
-} // namespace
+}   // namespace
 
 // main() calls this before init(); the core's default would disable the watchdog for good.
 void watchdogSetup(void) { watchdogEnable(edarm::pins::kHardwareWatchdogMs); }
@@ -42,8 +42,7 @@ void initVariant() { edarm::DueHal::secureOutputs(); }
 extern "C" {
 static void stopAndWaitForWatchdog() {
     edarm::DueHal::emergencyStop();
-    for (;;) {
-    }
+    for (;;) {}
 }
 void HardFault_Handler(void) { stopAndWaitForWatchdog(); }
 void MemManage_Handler(void) { stopAndWaitForWatchdog(); }

@@ -5,5 +5,5 @@
 namespace edarm {
 void runtimeSetup();   // hardware, board, then the 1 kHz tick starts
 void runtimeLoop();    // moves bytes between SerialUSB and the board's rings
-} // namespace edarm
+}   // namespace edarm
 #endif

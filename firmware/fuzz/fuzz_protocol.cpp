@@ -31,7 +31,8 @@ using namespace edarm;
 namespace {
 
 [[noreturn]] void violation(const char *what, uint32_t a = 0, uint32_t b = 0) {
-    fprintf(stderr, "ORACLE VIOLATION: %s (%lu, %lu)\n", what, static_cast<unsigned long>(a), static_cast<unsigned long>(b));
+    fprintf(stderr, "ORACLE VIOLATION: %s (%lu, %lu)\n", what, static_cast<unsigned long>(a),
+            static_cast<unsigned long>(b));
     abort();
 }
 
@@ -59,24 +60,60 @@ uint32_t crcBitwise(const uint8_t *p, size_t n) {
 class OracleBoard : public BoardControl {
 public:
     explicit OracleBoard(Board &real) : real_(real), calls_(0), may_apply_(false) {}
-    void beginLine(bool may_apply) { calls_ = 0; may_apply_ = may_apply; }
-    void outsideLines() { calls_ = 0; may_apply_ = false; }
+    void beginLine(bool may_apply) {
+        calls_ = 0;
+        may_apply_ = may_apply;
+    }
+    void outsideLines() {
+        calls_ = 0;
+        may_apply_ = false;
+    }
     int calls() const { return calls_; }
 
-    ErrorCode moveTo(uint8_t mask, const int32_t t[kMaxJoints]) { note(); return real_.moveTo(mask, t); }
-    ErrorCode stepTo(uint8_t mask, const int32_t t[kMaxJoints]) { note(); return real_.stepTo(mask, t); }
-    ErrorCode setController(uint8_t joint, ControllerKind kind) { note(); return real_.setController(joint, kind); }
-    ErrorCode setPdGains(uint8_t joint, float kp, float td) { note(); return real_.setPdGains(joint, kp, td); }
-    ErrorCode setRelay(uint8_t joint, float a, float h) { note(); return real_.setRelay(joint, a, h); }
-    ErrorCode home(uint8_t mask) { note(); return real_.home(mask); }
+    ErrorCode moveTo(uint8_t mask, const int32_t t[kMaxJoints]) {
+        note();
+        return real_.moveTo(mask, t);
+    }
+    ErrorCode stepTo(uint8_t mask, const int32_t t[kMaxJoints]) {
+        note();
+        return real_.stepTo(mask, t);
+    }
+    ErrorCode setController(uint8_t joint, ControllerKind kind) {
+        note();
+        return real_.setController(joint, kind);
+    }
+    ErrorCode setPdGains(uint8_t joint, float kp, float td) {
+        note();
+        return real_.setPdGains(joint, kp, td);
+    }
+    ErrorCode setRelay(uint8_t joint, float a, float h) {
+        note();
+        return real_.setRelay(joint, a, h);
+    }
+    ErrorCode home(uint8_t mask) {
+        note();
+        return real_.home(mask);
+    }
     ErrorCode queuePush(uint8_t mask, const int32_t t[kMaxJoints], uint16_t ms) {
         note();
         return real_.queuePush(mask, t, ms);
     }
-    ErrorCode queueClear() { note(); return real_.queueClear(); }
-    ErrorCode stop() { note(); return real_.stop(); }
-    void estop() { note(); real_.estop(); }
-    ErrorCode clear() { note(); return real_.clear(); }
+    ErrorCode queueClear() {
+        note();
+        return real_.queueClear();
+    }
+    ErrorCode stop() {
+        note();
+        return real_.stop();
+    }
+    void estop() {
+        note();
+        real_.estop();
+    }
+    ErrorCode clear() {
+        note();
+        return real_.clear();
+    }
     void hostActivity() { real_.hostActivity(); }
     void status(BoardStatus &out) const { real_.status(out); }
     uint8_t jointCount() const { return real_.jointCount(); }
@@ -105,6 +142,7 @@ public:
         return true;
     }
     void drain() { used_ = 0; }
+
 private:
     size_t capacity_, used_;
 };
@@ -113,13 +151,22 @@ private:
 class LinkModel {
 public:
     LinkModel() : len_(0), overflow_(false), expected_(1), hist_n_(0), hist_next_(0) {}
-    void reset() { len_ = 0; overflow_ = false; }
+    void reset() {
+        len_ = 0;
+        overflow_ = false;
+    }
     // Before the byte is fed to the protocol: true if it ends a line the protocol handles.
     bool endsLine(uint8_t b) const { return (b == '\n' || b == '\r') && !overflow_ && len_ > 0; }
     void push(uint8_t b) {
-        if (b == '\n' || b == '\r') { reset(); return; }
+        if (b == '\n' || b == '\r') {
+            reset();
+            return;
+        }
         if (overflow_) return;
-        if (len_ >= kMaxHostLine) { overflow_ = true; return; }
+        if (len_ >= kMaxHostLine) {
+            overflow_ = true;
+            return;
+        }
         line_[len_++] = b;
     }
     // Classifies the pending line (call before the terminator is pushed) and updates the
@@ -128,8 +175,11 @@ public:
     bool acceptLine() {
         int star = -1;
         for (int i = static_cast<int>(len_) - 1; i >= 0; --i)
-            if (line_[i] == '*') { star = i; break; }
-        if (star < 0) return false;                              // unframed: read-only only
+            if (line_[i] == '*') {
+                star = i;
+                break;
+            }
+        if (star < 0) return false;   // unframed: read-only only
         if (len_ - static_cast<uint16_t>(star) != 1 + kCrcDigits) return false;
         uint32_t got = 0;
         for (uint16_t i = static_cast<uint16_t>(star + 1); i < len_; ++i) {
@@ -151,7 +201,10 @@ public:
         for (char *p = body; *p;) {
             while (*p == ' ') *p++ = '\0';
             if (!*p) break;
-            if (nword == kMaxTokens) { ++nword; break; }   // more than the protocol takes
+            if (nword == kMaxTokens) {
+                ++nword;
+                break;
+            }   // more than the protocol takes
             word[nword++] = p;
             while (*p && *p != ' ') ++p;
         }
@@ -162,13 +215,12 @@ public:
             seq = seq * 10u + static_cast<uint32_t>(*p - '0');
         }
         if (!*word[0] || seq < 1 || seq > 65535u) return false;
-        bool hello = nword >= 2 && strcmp(word[1], "hello") == 0 &&
-                     (nword == 2 || (nword == 3 && isNonce(word[2])));
+        bool hello = nword >= 2 && strcmp(word[1], "hello") == 0 && (nword == 2 || (nword == 3 && isNonce(word[2])));
         if (hello && !(nword == 3 && inHistory(static_cast<uint16_t>(seq), crc))) {
-            hist_n_ = 0;                                           // a new session
+            hist_n_ = 0;   // a new session
             expected_ = static_cast<uint16_t>(seq);
         }
-        if (seq != expected_) return false;                        // retransmission or E_SEQ
+        if (seq != expected_) return false;   // retransmission or E_SEQ
         expected_ = static_cast<uint16_t>(seq == 65535u ? 1u : seq + 1u);
         hist_seq_[hist_next_] = static_cast<uint16_t>(seq);
         hist_crc_[hist_next_] = crc;
@@ -236,15 +288,15 @@ struct Harness {
     BoardInputs in;
     BoardOutputs out;
     uint32_t tick;
-    uint16_t next_seq;          // the seq a well-behaved host would use next
+    uint16_t next_seq;   // the seq a well-behaved host would use next
     char sent[8][kMaxHostLine + 2];
     uint16_t sent_len[8];
     uint8_t sent_next;
     bool connected;
 
     explicit Harness(size_t tx_capacity)
-        : board(0xF00Du, ResetCause::PowerOn), oracle(board), sink(tx_capacity),
-          protocol(oracle, board.info(), sink), tick(0), next_seq(1), sent_next(0), connected(true) {
+        : board(0xF00Du, ResetCause::PowerOn), oracle(board), sink(tx_capacity), protocol(oracle, board.info(), sink),
+          tick(0), next_seq(1), sent_next(0), connected(true) {
         memset(&in, 0, sizeof in);
         memset(sent_len, 0, sizeof sent_len);
         in.host_connected = false;   // the board's own protocol stays idle; ours is in front
@@ -299,8 +351,12 @@ struct Harness {
             case 1: len += static_cast<size_t>(snprintf(buf + len, room - len, " %s", name)); break;
             case 2: len += static_cast<size_t>(snprintf(buf + len, room - len, " %d", v / 100)); break;
             case 3: len += static_cast<size_t>(snprintf(buf + len, room - len, " 0.%03d", v & 0x3FF)); break;
-            case 4: len += static_cast<size_t>(snprintf(buf + len, room - len, " %s", (kind & 1) ? "pd" : "adrc")); break;
-            default: len += static_cast<size_t>(snprintf(buf + len, room - len, " %de%d", v % 10, (kind & 7) - 3)); break;
+            case 4:
+                len += static_cast<size_t>(snprintf(buf + len, room - len, " %s", (kind & 1) ? "pd" : "adrc"));
+                break;
+            default:
+                len += static_cast<size_t>(snprintf(buf + len, room - len, " %de%d", v % 10, (kind & 7) - 3));
+                break;
             }
         }
         return len < room ? len : room - 1;
@@ -315,7 +371,7 @@ struct Harness {
                 for (uint8_t i = 0; i < n && d.more(); ++i) feed(d.byte());
                 break;
             }
-            case 1:     // a frame with the right (or a wrong) CRC around any bytes
+            case 1:   // a frame with the right (or a wrong) CRC around any bytes
             case 2: {
                 char body[kMaxHostLine];
                 uint8_t n = static_cast<uint8_t>(d.byte() % 100);
@@ -324,7 +380,7 @@ struct Harness {
                 frame(body, len, op % 9 == 2 && (op & 0x80));
                 break;
             }
-            case 3:     // a well-formed command with the seq a host would use
+            case 3:   // a well-formed command with the seq a host would use
             case 4: {
                 char body[kMaxHostLine];
                 size_t len = command(d, body, sizeof body);
@@ -345,16 +401,18 @@ struct Harness {
                 char body[48];
                 uint16_t seq = static_cast<uint16_t>(1 + ((d.byte() << 8 | d.byte()) % 65535));
                 uint32_t nonce = static_cast<uint32_t>(d.byte()) * 0x01010101u;
-                size_t len = (op & 0x80) ? static_cast<size_t>(snprintf(body, sizeof body, "%lu hello", static_cast<unsigned long>(seq)))
-                                         : static_cast<size_t>(snprintf(body, sizeof body, "%lu hello %08lX", static_cast<unsigned long>(seq), static_cast<unsigned long>(nonce)));
+                size_t len =
+                    (op & 0x80)
+                        ? static_cast<size_t>(snprintf(body, sizeof body, "%lu hello", static_cast<unsigned long>(seq)))
+                        : static_cast<size_t>(snprintf(body, sizeof body, "%lu hello %08lX",
+                                                       static_cast<unsigned long>(seq),
+                                                       static_cast<unsigned long>(nonce)));
                 frame(body, len, false);
                 next_seq = static_cast<uint16_t>(seq == 65535u ? 1u : seq + 1u);
                 break;
             }
-            case 7:
-                tickBoard(1 + d.byte() % 4);
-                break;
-            default:    // the host closes or opens the port
+            case 7: tickBoard(1 + d.byte() % 4); break;
+            default:   // the host closes or opens the port
                 oracle.outsideLines();
                 connected = !connected;
                 protocol.hostConnected(connected);
@@ -366,7 +424,7 @@ struct Harness {
     }
 };
 
-} // namespace
+}   // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     if (size == 0) return 0;

@@ -26,13 +26,12 @@ std::atomic_flag g_slots_lock = ATOMIC_FLAG_INIT;   // create/destroy may come f
 
 struct SlotsLock {
     SlotsLock() {
-        while (g_slots_lock.test_and_set(std::memory_order_acquire)) {
-        }
+        while (g_slots_lock.test_and_set(std::memory_order_acquire)) {}
     }
     ~SlotsLock() { g_slots_lock.clear(std::memory_order_release); }
 };
 
-} // namespace
+}   // namespace
 
 extern "C" {
 
@@ -113,7 +112,9 @@ int edarm_sil_probe(const edarm_sil *sil, int joint, float *fields, int nfields)
         static_cast<float>(b.position(j)),
         b.reference(j),
         b.appliedDrive(j),
-        z[0], z[1], z[2],
+        z[0],
+        z[1],
+        z[2],
         static_cast<float>(st.joint[j].faults),
         static_cast<float>(static_cast<uint8_t>(b.controller(j).kind())),
         static_cast<float>(st.joint[j].flags),
@@ -126,7 +127,7 @@ int edarm_sil_probe(const edarm_sil *sil, int joint, float *fields, int nfields)
     return n;
 }
 
-} // extern "C"
+}   // extern "C"
 
 namespace {
 
@@ -143,7 +144,8 @@ const FieldInfo kSensorFields[] = {
     EDARM_SIL_FIELD(edarm_sensors, estop_input),   EDARM_SIL_FIELD(edarm_sensors, host_connected),
 };
 const FieldInfo kActuatorFields[] = {
-    EDARM_SIL_FIELD(edarm_actuators, duty), EDARM_SIL_FIELD(edarm_actuators, mode),
+    EDARM_SIL_FIELD(edarm_actuators, duty),
+    EDARM_SIL_FIELD(edarm_actuators, mode),
 };
 #undef EDARM_SIL_FIELD
 const FieldInfo kStructs[] = {
@@ -160,7 +162,7 @@ int describe(const FieldInfo (&table)[N], int index, const char **name, size_t *
     return 0;
 }
 
-} // namespace
+}   // namespace
 
 extern "C" {
 
@@ -173,4 +175,4 @@ int edarm_sil_layout(int which, int index, const char **name, size_t *offset, si
     }
 }
 
-} // extern "C"
+}   // extern "C"

@@ -12,7 +12,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "../core/generated/board_limits.h"   /* EDARM_MAX_JOINTS, from protocol/protocol.toml */
+#include "../core/generated/board_limits.h" /* EDARM_MAX_JOINTS, from protocol/protocol.toml */
 
 #ifdef __cplusplus
 extern "C" {
@@ -35,21 +35,26 @@ typedef struct {
 } edarm_sensors;
 
 typedef struct {
-    float duty[EDARM_SIL_MAX_JOINTS];               /* -1..1, sign = direction (DRIVE only) */
-    uint8_t mode[EDARM_SIL_MAX_JOINTS];             /* enum edarm_bridge_mode */
+    float duty[EDARM_SIL_MAX_JOINTS];   /* -1..1, sign = direction (DRIVE only) */
+    uint8_t mode[EDARM_SIL_MAX_JOINTS]; /* enum edarm_bridge_mode */
 } edarm_actuators;
 
 typedef struct edarm_sil edarm_sil;
 
 /* Reset cause codes, as reported in hello. */
-enum edarm_reset_cause { EDARM_RESET_POWER_ON = 0, EDARM_RESET_WATCHDOG = 1, EDARM_RESET_SOFTWARE = 2, EDARM_RESET_USER = 3 };
+enum edarm_reset_cause {
+    EDARM_RESET_POWER_ON = 0,
+    EDARM_RESET_WATCHDOG = 1,
+    EDARM_RESET_SOFTWARE = 2,
+    EDARM_RESET_USER = 3
+};
 
 int edarm_sil_abi_version(void);
 edarm_sil *edarm_sil_create(uint32_t boot_id, uint8_t reset_cause); /* static storage, at most a few instances */
 void edarm_sil_destroy(edarm_sil *sil);
 void edarm_sil_tick(edarm_sil *sil, const edarm_sensors *in, edarm_actuators *out);
 size_t edarm_sil_receive(edarm_sil *sil, const uint8_t *data, size_t len); /* returns bytes accepted (RX ring space) */
-size_t edarm_sil_transmit(edarm_sil *sil, uint8_t *buf, size_t cap);      /* returns bytes written */
+size_t edarm_sil_transmit(edarm_sil *sil, uint8_t *buf, size_t cap);       /* returns bytes written */
 float edarm_sil_sample_period(void);
 const char *edarm_sil_config_hash(void);
 /* Debug / test visibility (not part of the board's protocol): a flat snapshot of one joint.

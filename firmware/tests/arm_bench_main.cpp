@@ -18,10 +18,10 @@ edarm::LspbProfile g_profile;
 // HAL model: what due_hal.cpp reads and writes each tick, as volatile words.
 volatile int32_t g_reg_encoder[edarm::kMaxJoints];
 volatile uint32_t g_reg_adc[edarm::kMaxJoints];
-volatile uint32_t g_reg_pins;            // bit j = limit switch j level, bit 7 = e-stop
+volatile uint32_t g_reg_pins;   // bit j = limit switch j level, bit 7 = e-stop
 volatile uint32_t g_reg_pwm_duty[edarm::kMaxJoints];
 volatile uint32_t g_reg_dir_pins;
-const uint32_t kPwmPeriod = 4200;        // 84 MHz / 20 kHz
+const uint32_t kPwmPeriod = 4200;              // 84 MHz / 20 kHz
 const uint32_t kAdcMicroampsPerCount = 1612;   // 3.3 V / 4095 / shunt, as edarm_pins.h
 uint8_t g_in1[edarm::kMaxJoints], g_in2[edarm::kMaxJoints];
 
@@ -68,14 +68,14 @@ void plant() {
         g_reg_pins = (g_reg_pins & ~(1u << j)) | (g_raw[j] < 200 ? 1u << j : 0u);
     }
 }
-}  // namespace
+}   // namespace
 
 extern "C" {
 uint8_t bench_line[1024];
 uint32_t bench_line_len;
-uint8_t bench_tx[2048];        // what the last bench_between took out of the TX ring
+uint8_t bench_tx[2048];   // what the last bench_between took out of the TX ring
 uint32_t bench_tx_bytes;
-uint32_t bench_homed_ticks;    // ticks bench_home_complete ran
+uint32_t bench_homed_ticks;   // ticks bench_home_complete ran
 volatile float bench_sink;
 
 void bench_setup(void) {

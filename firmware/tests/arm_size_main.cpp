@@ -12,7 +12,7 @@ volatile int32_t g_encoder[edarm::kMaxJoints];
 volatile int32_t g_current[edarm::kMaxJoints];   // mA
 volatile uint8_t g_switches;
 volatile float g_duty_sink;
-}
+}   // namespace
 
 extern "C" void edarm_reset(void) {
     edarm::Board *board = new (g_board_storage) edarm::Board(0x12345678u, edarm::ResetCause::PowerOn);
@@ -28,8 +28,7 @@ extern "C" void edarm_reset(void) {
         in.estop_input = false;
         in.host_connected = true;
         uint8_t b;
-        while (board->txRing().pop(b)) {
-        }
+        while (board->txRing().pop(b)) {}
         board->tick(in, out);
         for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) g_duty_sink = out.bridge[j].duty();
     }

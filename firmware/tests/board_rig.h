@@ -34,7 +34,8 @@ struct Rig {
     char tx[65536];
     size_t tx_len;
 
-    explicit Rig(uint32_t boot_id = 1) : board(boot_id, ResetCause::PowerOn), plant_drives_switches(true), host_polls(true), tx_len(0) {
+    explicit Rig(uint32_t boot_id = 1)
+        : board(boot_id, ResetCause::PowerOn), plant_drives_switches(true), host_polls(true), tx_len(0) {
         memset(&in, 0, sizeof in);
         in.host_connected = true;
         for (int j = 0; j < kMaxJoints; ++j) {
@@ -101,8 +102,7 @@ struct Rig {
     }
 
     // Tick until pred() holds or max ticks pass; returns ticks taken (-1 = never).
-    template <class Pred>
-    int stepUntil(Pred pred, int max_ticks) {
+    template <class Pred> int stepUntil(Pred pred, int max_ticks) {
         for (int i = 1; i <= max_ticks; ++i) {
             step();
             if (pred()) return i;
@@ -143,5 +143,5 @@ struct Rig {
 
 inline uint8_t maskOf(int j) { return static_cast<uint8_t>(1u << j); }
 
-} // namespace rig
+}   // namespace rig
 #endif

@@ -14,11 +14,16 @@ const int kJoints = 2;
 const int kBatch = 256;
 alignas(JointControllerQ) unsigned char g_storage[kJoints][sizeof(JointControllerQ)];
 JointControllerQ *g_ctl[kJoints];
-}
+}   // namespace
 
 extern "C" {
-struct QTickIn { int32_t joint, event, r, y, r_dot, r_ddot; };   // event: 0 none 1 adrc 2 pd 3 off 4 reset
-struct QTickOut { int32_t u, z0, z1, z2, z_base, x0, x1, x2; uint32_t flags; };  // flags: 1 saturated, 2 holding, 4 shaping done
+struct QTickIn {
+    int32_t joint, event, r, y, r_dot, r_ddot;
+};   // event: 0 none 1 adrc 2 pd 3 off 4 reset
+struct QTickOut {
+    int32_t u, z0, z1, z2, z_base, x0, x1, x2;
+    uint32_t flags;
+};   // flags: 1 saturated, 2 holding, 4 shaping done
 
 __attribute__((visibility("default"))) gains::QJointGains q_gains[kJoints];
 __attribute__((visibility("default"))) QTickIn q_in[kBatch];

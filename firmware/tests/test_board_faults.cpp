@@ -5,8 +5,8 @@
 #include "tiny_test.h"
 
 using namespace edarm;
-using rig::Rig;
 using rig::maskOf;
+using rig::Rig;
 
 namespace {
 
@@ -37,11 +37,9 @@ int ticksToFault(Rig &r, int j, uint16_t fault, BridgeMode safe, int max_ticks) 
     return -1;
 }
 
-bool homeJoint(Rig &r, int j) {
-    return r.homeAll(maskOf(j));
-}
+bool homeJoint(Rig &r, int j) { return r.homeAll(maskOf(j)); }
 
-} // namespace
+}   // namespace
 
 TEST(following_error_trips_on_the_tick_it_exceeds_the_limit) {
     Rig r;
@@ -67,8 +65,8 @@ TEST(following_error_trips_on_the_tick_it_exceeds_the_limit) {
         }
     }
     CHECK(latched_at > 0);
-    CHECK(last_healthy_error <= limit);                                     // not early
-    CHECK(last_healthy_error > limit - gains::kJoints[kBase].motion.max_speed_cps * 0.002f - 2.0f);  // not late
+    CHECK(last_healthy_error <= limit);                                                               // not early
+    CHECK(last_healthy_error > limit - gains::kJoints[kBase].motion.max_speed_cps * 0.002f - 2.0f);   // not late
     // The move is cancelled: refused until clear, then it holds where it is.
     CHECK(r.board.moveTo(maskOf(kBase), t) == ErrorCode::Faulted);
     CHECK(r.board.clear() == ErrorCode::Ok);
@@ -113,7 +111,7 @@ TEST(moving_joint_with_high_drive_is_not_a_stall) {
         r.step();
         if (fabs(r.board.appliedDrive(kBase)) > 0.5f) ++high;
     }
-    CHECK(high > 400);                            // the test really ran with high drive
+    CHECK(high > 400);   // the test really ran with high drive
     CHECK_EQ(r.joint(kBase).faults & kFaultStall, 0);
 }
 
@@ -127,7 +125,7 @@ TEST(illegal_quadrature_transition_is_an_encoder_fault_at_once) {
     const JointStatus s = r.joint(kElbow);
     CHECK(s.faults & kFaultEncoder);
     CHECK(r.out.bridge[kElbow].mode() == BridgeMode::Brake);
-    CHECK((s.flags & kFlagHomed) == 0);           // position no longer trusted
+    CHECK((s.flags & kFlagHomed) == 0);   // position no longer trusted
     int32_t t[kMaxJoints];
     targetsOf(t, kElbow, 1000);
     CHECK(r.board.clear() == ErrorCode::Ok);
@@ -149,7 +147,7 @@ TEST(overcurrent_sustained_and_peak) {
     const gains::SupervisorLimits &lim = gains::kJoints[kBase].supervisor;
     r.in.current_ma[kBase] = milliamps((lim.overcurrent_a + lim.peak_current_a) * 0.5f);
     const int n = ticksToFault(r, kBase, kFaultOvercurrent, BridgeMode::Coast, 1000);
-    CHECK_EQ(n, lim.overcurrent_ms);              // bound: overcurrent_ms (1 kHz ticks)
+    CHECK_EQ(n, lim.overcurrent_ms);   // bound: overcurrent_ms (1 kHz ticks)
     Rig p;
     p.step(5);
     p.in.current_ma[1] = milliamps(lim.peak_current_a + 0.1f);
@@ -189,7 +187,7 @@ TEST(current_limiter_scales_the_drive_and_recovers) {
     CHECK(r.joint(kBase).drive < 0.55f * full);
     CHECK(r.joint(kBase).flags & kFlagCurrentLimited);
     r.in.current_ma[kBase] = milliamps(0.5f * lim.current_limit_a);
-    r.step(60);                                            // 0.02 per tick: back to full in 50 ms
+    r.step(60);   // 0.02 per tick: back to full in 50 ms
     CHECK(r.joint(kBase).drive > 0.9f);
     CHECK(!(r.joint(kBase).flags & kFlagCurrentLimited));
     CHECK_EQ(r.joint(kBase).faults, 0);
@@ -198,7 +196,7 @@ TEST(current_limiter_scales_the_drive_and_recovers) {
 TEST(reversed_encoder_runaway_is_an_encoder_fault_before_the_hard_stop) {
     Rig r;
     CHECK(homeJoint(r, kElbow));
-    r.plant[kElbow].b0 = -r.plant[kElbow].b0;        // motor (or encoder) wired the wrong way round
+    r.plant[kElbow].b0 = -r.plant[kElbow].b0;   // motor (or encoder) wired the wrong way round
     const float start = static_cast<float>(r.joint(kElbow).position);
     int32_t t[kMaxJoints];
     targetsOf(t, kElbow, static_cast<int32_t>(start) + 600);
@@ -232,12 +230,12 @@ TEST(hard_braking_against_the_motion_is_not_a_runaway) {
 TEST(limit_switch_closing_outside_homing) {
     Rig r;
     r.plant_drives_switches = false;
-    r.in.limit_switch[kElbow] = true;             // closed at power-up: not a closing edge
+    r.in.limit_switch[kElbow] = true;   // closed at power-up: not a closing edge
     r.step(20);
     CHECK_EQ(r.joint(kElbow).faults, 0);
     CHECK(r.joint(kElbow).flags & kFlagAtLimit);
-    r.in.limit_switch[1] = true;                  // closes while holding
-    r.step(gains::kInputDebounceSamples);         // counts once it read closed that many ticks
+    r.in.limit_switch[1] = true;            // closes while holding
+    r.step(gains::kInputDebounceSamples);   // counts once it read closed that many ticks
     CHECK(r.joint(1).faults & kFaultLimitSwitch);
     CHECK(r.out.bridge[1].mode() == holdOrBrake(1));
 }
@@ -267,7 +265,7 @@ TEST(host_watchdog_holds_position_after_silence) {
     r.board.hostActivity();
     CHECK(r.board.moveTo(maskOf(kBase), t) == ErrorCode::Ok);
     const int n = r.stepUntil([&] { return (r.status().faults & kBoardFaultHostTimeout) != 0; }, 5000);
-    CHECK_EQ(n, gains::kHostTimeoutMs + 1);       // bound: host_timeout_ms + 1 tick
+    CHECK_EQ(n, gains::kHostTimeoutMs + 1);   // bound: host_timeout_ms + 1 tick
     // Decelerates at max_accel and holds (1200 cps / 20000 cps^2 = 60 ms).
     const int stopped = r.stepUntil([&] { return (r.joint(kBase).flags & kFlagMoving) == 0; }, 1000);
     CHECK(stopped > 0 && stopped <= 61);
@@ -275,7 +273,7 @@ TEST(host_watchdog_holds_position_after_silence) {
     r.step(500);
     CHECK_EQ(r.joint(kBase).reference, held);
     CHECK(r.joint(kBase).target != 14000);
-    r.board.hostActivity();                       // the next valid frame clears the bit
+    r.board.hostActivity();   // the next valid frame clears the bit
     CHECK_EQ(r.status().faults & kBoardFaultHostTimeout, 0);
 }
 
@@ -324,7 +322,7 @@ TEST(a_fault_stops_the_other_joints_and_the_queue) {
     targetsOf(t, kBase, 12000);
     CHECK(r.board.moveTo(maskOf(kBase), t) == ErrorCode::Ok);
     int32_t q[kMaxJoints];
-    targetsOf(q, 1, r.joint(1).position + 50);    // within the shoulder's speed limit
+    targetsOf(q, 1, r.joint(1).position + 50);   // within the shoulder's speed limit
     CHECK(r.board.queuePush(maskOf(1), q, 500) == ErrorCode::Ok);
     r.step(100);
     r.in.encoder_illegal[1] = 1;
@@ -336,7 +334,7 @@ TEST(a_fault_stops_the_other_joints_and_the_queue) {
     const int stopped = r.stepUntil([&] { return (r.joint(kBase).flags & kFlagMoving) == 0; }, 200);
     CHECK(stopped > 0 && stopped <= 61);
     CHECK(r.joint(kBase).target != 12000);
-    CHECK_EQ(r.joint(kBase).faults, 0);           // the other joint is healthy, just stopped
+    CHECK_EQ(r.joint(kBase).faults, 0);   // the other joint is healthy, just stopped
 }
 
 TEST(refusals_range_not_homed_and_busy) {

@@ -4,15 +4,15 @@
 #include "tiny_test.h"
 
 using namespace edarm;
-using rig::Rig;
 using rig::maskOf;
+using rig::Rig;
 
 namespace {
 void only(int32_t t[kMaxJoints], int j, int32_t v) {
     for (int i = 0; i < kMaxJoints; ++i) t[i] = 0;
     t[j] = v;
 }
-} // namespace
+}   // namespace
 
 TEST(homing_sets_the_count_at_the_switch_edge_and_parks) {
     Rig r;
@@ -71,13 +71,15 @@ TEST(profiled_move_reaches_the_target_within_limits) {
     const gains::MotionLimits &m = gains::kJoints[0].motion;
     float prev = r.joint(0).reference;
     float max_speed = 0.0f;
-    const int ticks = r.stepUntil([&] {
-        const float ref = r.joint(0).reference;
-        const float v = (ref - prev) / gains::kSamplePeriodS;
-        prev = ref;
-        if (fabsf(v) > max_speed) max_speed = fabsf(v);
-        return (r.joint(0).flags & kFlagMoving) == 0;
-    }, 10000);
+    const int ticks = r.stepUntil(
+        [&] {
+            const float ref = r.joint(0).reference;
+            const float v = (ref - prev) / gains::kSamplePeriodS;
+            prev = ref;
+            if (fabsf(v) > max_speed) max_speed = fabsf(v);
+            return (r.joint(0).flags & kFlagMoving) == 0;
+        },
+        10000);
     const float expected = 3000.0f / m.max_speed_cps + m.max_speed_cps / m.max_accel_cps2;
     CHECK_NEAR(ticks * gains::kSamplePeriodS, expected, 0.003);
     // The reference is Q8 (1/256 count): a per-tick difference carries up to one LSB of it.
@@ -99,15 +101,17 @@ TEST(adrc_follows_a_profile_without_the_ramp_lag) {
     only(t, 0, start + 4000);
     CHECK(r.board.moveTo(maskOf(0), t) == ErrorCode::Ok);
     float worst = 0.0f;
-    r.stepUntil([&] {
-        const float e = fabsf(r.joint(0).reference - static_cast<float>(r.joint(0).position));
-        if (e > worst) worst = e;
-        return (r.joint(0).flags & kFlagMoving) == 0;
-    }, 10000);
+    r.stepUntil(
+        [&] {
+            const float e = fabsf(r.joint(0).reference - static_cast<float>(r.joint(0).position));
+            if (e > worst) worst = e;
+            return (r.joint(0).flags & kFlagMoving) == 0;
+        },
+        10000);
     const gains::AdrcGains &g = gains::kJoints[0].adrc;
     const float lag_without = g.kd / g.kp * gains::kJoints[0].motion.max_speed_cps;
-    printf("profile tracking: worst |r - y| %.1f counts (ramp lag without r_dot: %.0f)\n",
-           static_cast<double>(worst), static_cast<double>(lag_without));
+    printf("profile tracking: worst |r - y| %.1f counts (ramp lag without r_dot: %.0f)\n", static_cast<double>(worst),
+           static_cast<double>(lag_without));
     CHECK(worst < 0.25f * lag_without);
     CHECK_EQ(r.joint(0).faults, 0);
 }
@@ -175,7 +179,7 @@ TEST(queue_refuses_segments_beyond_the_acceleration_limit) {
     CHECK(r.homeAll(maskOf(3)));
     r.step(1000);
     const float a = gains::kJoints[3].motion.max_accel_cps2;
-    const float dt = 0.02f;                       // 20 ms segments
+    const float dt = 0.02f;   // 20 ms segments
     const int32_t p0 = static_cast<int32_t>(r.joint(3).reference);
     int32_t t[kMaxJoints];
     // From rest: |v| <= a * dt/2 + 2/dt.

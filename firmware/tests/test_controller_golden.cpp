@@ -67,7 +67,8 @@ bool loadGains(GoldenJoint joints[kMaxJoints]) {
         g.adrc.hold_friction_drive = static_cast<float>(v[9]);
         g.adrc.td_accel = static_cast<float>(v[10]);
         if (fabs(v[11] - static_cast<double>(gains::kSamplePeriodS)) > 1e-9) {
-            printf("golden run sampled at %g s, the firmware at %g s\n", v[11], static_cast<double>(gains::kSamplePeriodS));
+            printf("golden run sampled at %g s, the firmware at %g s\n", v[11],
+                   static_cast<double>(gains::kSamplePeriodS));
             fclose(f);
             return false;
         }
@@ -88,7 +89,7 @@ bool loadGains(GoldenJoint joints[kMaxJoints]) {
     return loaded > 0;
 }
 
-} // namespace
+}   // namespace
 
 TEST(golden_run_matches_python_reference) {
     GoldenJoint joints[kMaxJoints];
@@ -117,8 +118,8 @@ TEST(golden_run_matches_python_reference) {
         int j;
         char event[16];
         double r, y, u_ref, z1, z2, z3, r_dot, r_ddot;
-        if (sscanf(line, "%ld,%d,%15[^,],%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", &k, &j, event, &r, &y, &u_ref, &z1, &z2,
-                   &z3, &r_dot, &r_ddot) != 11 ||
+        if (sscanf(line, "%ld,%d,%15[^,],%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", &k, &j, event, &r, &y, &u_ref, &z1, &z2, &z3,
+                   &r_dot, &r_ddot) != 11 ||
             j < 0 || j >= kMaxJoints || !joints[j].used) {
             ++bad;
             continue;
@@ -159,7 +160,8 @@ TEST(golden_run_matches_python_reference) {
             for (int i = 0; i < 3; ++i) {
                 const double tol = 1e-4 * fabs(ref[i]) + joints[j].adrc.b0 * 1e-4 / scale[i];
                 if (!(fabs(c.estimate()[i] - ref[i]) <= tol)) {
-                    if (bad < 10) printf("k=%ld joint %d: z%d %.9g vs reference %.9g\n", k, j, i + 1, c.estimate()[i], ref[i]);
+                    if (bad < 10)
+                        printf("k=%ld joint %d: z%d %.9g vs reference %.9g\n", k, j, i + 1, c.estimate()[i], ref[i]);
                     ++bad;
                 }
             }
@@ -176,8 +178,9 @@ TEST(golden_run_matches_python_reference) {
     }
     fclose(f);
     printf("golden: %ld rows, %ld ADRC, %ld saturated, %ld holding (%ld latches), %ld with r_ddot, worst |du| %.3g, "
-           "events adrc=%d pd=%d off=%d reset=%d\n", rows, adrc_rows, saturated, holding, engages, feed_forward, worst_u,
-           events[0], events[1], events[2], events[3]);
+           "events adrc=%d pd=%d off=%d reset=%d\n",
+           rows, adrc_rows, saturated, holding, engages, feed_forward, worst_u, events[0], events[1], events[2],
+           events[3]);
     CHECK_EQ(bad, 0);
     // The run must exercise every step of the control law (else this test proves little).
     CHECK(saturated > 0);
@@ -204,7 +207,7 @@ TEST(generated_coefficients_satisfy_offset_form) {
 
 namespace {
 gains::AdrcGains testGains() { return gains::kJoints[0].adrc; }
-} // namespace
+}   // namespace
 
 TEST(bumpless_enable_starts_from_measurement_and_last_drive) {
     static const gains::AdrcGains g = testGains();
@@ -238,9 +241,9 @@ TEST(hold_latch_holds_the_load_estimate_and_releases_on_change) {
     c.commit(0.3f, 100.0f);
     c.select(ControllerKind::Adrc, 100.0f, 100.0f);
     const float u0 = c.compute(100.0f, 100.0f);
-    CHECK(c.holding());                      // the count is on the reference: latched at once
+    CHECK(c.holding());   // the count is on the reference: latched at once
     CHECK_NEAR(c.holdDrive(), 0.3, 1e-6);
-    CHECK_NEAR(u0, 0.3, 1e-6);               // no error, no speed
+    CHECK_NEAR(u0, 0.3, 1e-6);   // no error, no speed
     c.commit(u0, 100.0f);
     // Resting on the reference: stays latched, u = hold + (kp*(r - y) - kd*z2)/b0.
     for (int k = 0; k < 50; ++k) {
@@ -267,14 +270,14 @@ TEST(hold_latch_holds_the_load_estimate_and_releases_on_change) {
 // Off the reference but inside the band, the latch waits hold_settle_ticks at rest.
 TEST(hold_latch_off_the_reference_waits_for_rest) {
     static gains::AdrcGains g = testGains();
-    g.hold_band_counts = 1.5f;                 // a band wider than the count
+    g.hold_band_counts = 1.5f;   // a band wider than the count
     g.hold_release_counts = 1.5f;
     static const gains::PdGains pd = gains::kJoints[0].pd;
     JointController c;
     c.configure(g, pd);
     c.select(ControllerKind::Adrc, 100.0f, 100.0f);
     c.commit(c.compute(100.0f, 100.0f), 100.0f);
-    const float r = 101.0f;                    // a count off, inside the band
+    const float r = 101.0f;   // a count off, inside the band
     int ticks = 0;
     for (; ticks < 2000; ++ticks) {
         const float u = c.compute(r, 100.0f);

@@ -68,7 +68,7 @@ uint32_t statusField(const char *key) {
     return p ? static_cast<uint32_t>(strtoul(p + strlen(key), 0, 10)) : 0xFFFFFFFFu;
 }
 
-} // namespace
+}   // namespace
 
 // ---------------------------------------------------------------- 10. watchdog
 TEST(watchdog_is_enabled_and_sized_for_the_rc_slow_clock) {
@@ -158,10 +158,12 @@ TEST(direction_changes_happen_under_the_override_never_under_the_old_duty) {
         hal.write(out);
         // Until the period ends the bridge keeps coasting (override) ...
         for (int j = 0; j < kJoints; ++j)
-            if (k > 0 && (duties[k] >= 0.0f) != (duties[k - 1] >= 0.0f)) CHECK(!fake::pwmOutputMayBeHigh(kBridge[j].pwm_channel));
+            if (k > 0 && (duties[k] >= 0.0f) != (duties[k - 1] >= 0.0f))
+                CHECK(!fake::pwmOutputMayBeHigh(kBridge[j].pwm_channel));
         fake::pwmPeriodEnd();
         // ... then drives with the new duty, override released.
-        const uint32_t want = static_cast<uint32_t>((duties[k] < 0 ? -duties[k] : duties[k]) * static_cast<float>(period()) + 0.5f);
+        const uint32_t want =
+            static_cast<uint32_t>((duties[k] < 0 ? -duties[k] : duties[k]) * static_cast<float>(period()) + 0.5f);
         for (int j = 0; j < kJoints; ++j) {
             CHECK_EQ(fake::pwm[kBridge[j].pwm_channel].cdty, want);
             CHECK((fake::pwm_os & (1u << kBridge[j].pwm_channel)) == 0);
@@ -207,20 +209,22 @@ TEST(emergency_stop_opens_every_bridge_at_once) {
     hal.write(out);
     fake::pwmPeriodEnd();
     for (int j = 0; j < kJoints; ++j) CHECK(fake::pwmOutputMayBeHigh(kBridge[j].pwm_channel));
-    edarm::DueHal::emergencyStop();   // what HardFault/MemManage/BusFault/UsageFault/NMI run first
+    edarm::DueHal::emergencyStop();       // what HardFault/MemManage/BusFault/UsageFault/NMI run first
     for (int j = 0; j < kJoints; ++j) {   // no period end needed
         CHECK(!fake::enMayBeHigh(kBridge[j].enable, kBridge[j].pwm_channel));
         CHECK(!fake::outputLevel(kBridge[j].in1) && !fake::outputLevel(kBridge[j].in2));
     }
     // The handlers exist in the glue (this links only if they are defined).
-    void (*handlers[])(void) = {HardFault_Handler, MemManage_Handler, BusFault_Handler, UsageFault_Handler, NMI_Handler};
+    void (*handlers[])(void) = {HardFault_Handler, MemManage_Handler, BusFault_Handler, UsageFault_Handler,
+                                NMI_Handler};
     for (unsigned i = 0; i < sizeof handlers / sizeof handlers[0]; ++i) CHECK(handlers[i] != 0);
 }
 
 // ---------------------------------------------------------------- 5. QDEC filter
 TEST(qdec_input_filter_is_on_and_drops_switching_spikes) {
     boot();
-    const uint32_t want = TC_BMR_QDEN | TC_BMR_POSEN | TC_BMR_EDGPHA | TC_BMR_FILTER | TC_BMR_MAXFILT(edarm::pins::kQdecMaxFilt);
+    const uint32_t want =
+        TC_BMR_QDEN | TC_BMR_POSEN | TC_BMR_EDGPHA | TC_BMR_FILTER | TC_BMR_MAXFILT(edarm::pins::kQdecMaxFilt);
     CHECK_EQ(static_cast<uint32_t>(TC0->TC_BMR), want);
     CHECK_EQ(static_cast<uint32_t>(TC2->TC_BMR), want);
     CHECK(fake::peripheralClockEnabled(ID_TC0) && fake::peripheralClockEnabled(ID_TC6));
@@ -229,10 +233,10 @@ TEST(qdec_input_filter_is_on_and_drops_switching_spikes) {
     fake::qdecSpike(TC0, 500.0);   // 0.5 us common-mode spike from a bridge edge
     hal.read(in, true);
     CHECK_EQ(in.encoder_illegal[0], 0);
-    fake::qdecSpike(TC0, 2000.0);  // a real simultaneous change is still reported
+    fake::qdecSpike(TC0, 2000.0);   // a real simultaneous change is still reported
     hal.read(in, true);
     CHECK_EQ(in.encoder_illegal[0], 1);
-    hal.read(in, true);            // QISR is read-clear
+    hal.read(in, true);   // QISR is read-clear
     CHECK_EQ(in.encoder_illegal[0], 0);
     // Without FILTER the old MAXFILT(1) did nothing: the spike raised QERR.
     TC0->TC_BMR = TC_BMR_QDEN | TC_BMR_POSEN | TC_BMR_EDGPHA | TC_BMR_MAXFILT(1);
@@ -330,13 +334,13 @@ TEST(a_host_that_stops_reading_never_blocks_loop) {
     fake::usb_line_dtr = true;
     pump(3);
     CHECK_EQ(SerialUSB.availableForWrite(), 511);   // the core's constant: useless as a guard
-    fake::usb_host_reading = false;                  // host stopped reading, port still open: both banks fill
+    fake::usb_host_reading = false;                 // host stopped reading, port still open: both banks fill
     for (int i = 0; i < 50; ++i) fake::hostSends("status\n");
     pump(100);
     CHECK_EQ(fake::usb_blocking_writes, 0);
     const uint32_t fed = fake::watchdog_resets;
     pump(10);
-    CHECK_EQ(fake::watchdog_resets, fed + 10);       // control keeps running
+    CHECK_EQ(fake::watchdog_resets, fed + 10);   // control keeps running
     fake::hostDrains();
     pump(5);
     CHECK(fake::usb_tx_len > 0);
@@ -368,7 +372,7 @@ TEST(estop_input_brakes_every_bridge_in_a_safe_pin_order) {
     fake::usb_line_dtr = true;
     pump(5);
     fake::log_len = 0;
-    fake::setInput(edarm::pins::kEstop, true);     // pressed (or wire broken)
+    fake::setInput(edarm::pins::kEstop, true);   // pressed (or wire broken)
     pump(edarm::gains::kInputDebounceSamples + 2);
     for (int j = 0; j < kJoints; ++j) {
         CHECK(!fake::outputLevel(kBridge[j].in1));

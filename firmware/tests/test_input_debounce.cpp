@@ -10,7 +10,7 @@ using rig::Rig;
 namespace {
 const int kN = gains::kInputDebounceSamples;
 const uint8_t kShoulder = 1;
-}
+}   // namespace
 
 TEST(a_limit_switch_spike_shorter_than_the_debounce_trips_nothing) {
     Rig r;

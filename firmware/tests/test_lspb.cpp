@@ -39,7 +39,7 @@ Trace run(const LspbProfile &p, float v0) {
     tr.final_p = prev_p;
     return tr;
 }
-} // namespace
+}   // namespace
 
 TEST(rest_to_rest_trapezoid) {
     LspbProfile p;
@@ -77,14 +77,14 @@ TEST(retarget_while_moving_same_direction) {
     LspbProfile a;
     a.plan(0.0f, 0.0f, 5000.0f, 1200.0f, 20000.0f);
     float p0, v0;
-    a.sample(1.0f, p0, v0);                 // cruising at 1200
+    a.sample(1.0f, p0, v0);   // cruising at 1200
     CHECK_NEAR(v0, 1200.0, 1e-3);
     LspbProfile b;
     b.plan(p0, v0, 3000.0f, 1200.0f, 20000.0f);
     float p1, v1;
     b.sample(0.0f, p1, v1);
-    CHECK_NEAR(p1, p0, 1e-3);               // continuous position ...
-    CHECK_NEAR(v1, v0, 1e-3);               // ... and velocity
+    CHECK_NEAR(p1, p0, 1e-3);   // continuous position ...
+    CHECK_NEAR(v1, v0, 1e-3);   // ... and velocity
     const Trace tr = run(b, v0);
     CHECK_EQ(tr.final_p, 3000.0);
     CHECK(tr.max_v <= 1200.0 * 1.0001);
@@ -103,7 +103,7 @@ TEST(retarget_behind_reverses_smoothly) {
     CHECK_NEAR(tr.final_p, p0 + 10.0f, 1e-3);
     CHECK(tr.max_a <= 20000.0 * 1.001);
     LspbProfile c;
-    c.plan(p0, v0, 0.0f, 1200.0f, 20000.0f);          // behind: stop, then come back
+    c.plan(p0, v0, 0.0f, 1200.0f, 20000.0f);   // behind: stop, then come back
     const Trace tc = run(c, v0);
     CHECK_EQ(tc.final_p, 0.0);
     CHECK(tc.max_a <= 20000.0 * 1.001);

@@ -19,15 +19,15 @@ using namespace edarm;
 
 static int g_failures = 0;
 static int g_checks = 0;
-#define CHECK(cond, ...)                                                          \
-    do {                                                                          \
-        ++g_checks;                                                               \
-        if (!(cond)) {                                                            \
-            ++g_failures;                                                         \
-            std::printf("FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond);           \
-            std::printf(__VA_ARGS__);                                             \
-            std::printf("\n");                                                    \
-        }                                                                         \
+#define CHECK(cond, ...)                                                                                               \
+    do {                                                                                                               \
+        ++g_checks;                                                                                                    \
+        if (!(cond)) {                                                                                                 \
+            ++g_failures;                                                                                              \
+            std::printf("FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond);                                                \
+            std::printf(__VA_ARGS__);                                                                                  \
+            std::printf("\n");                                                                                         \
+        }                                                                                                              \
     } while (0)
 
 // ---------------------------------------------------------------------------------------
@@ -42,8 +42,8 @@ struct FakeJoint {
 class FakeBoard : public BoardControl {
 public:
     explicit FakeBoard(const std::vector<FakeJoint> &joints, uint16_t queue_capacity)
-        : host_activity_(0), tick_(0), joints_(joints), queue_capacity_(queue_capacity), estop_(false),
-          queue_depth_(0), frames_ok_(0), board_faults_(0) {
+        : host_activity_(0), tick_(0), joints_(joints), queue_capacity_(queue_capacity), estop_(false), queue_depth_(0),
+          frames_ok_(0), board_faults_(0) {
         std::memset(&st_, 0, sizeof(st_));
         for (size_t j = 0; j < joints_.size(); ++j) {
             JointStatus &s = st_.joint[j];
@@ -125,12 +125,17 @@ public:
             else if (field == "position") s.position = static_cast<int32_t>(std::strtol(value.c_str(), 0, 10));
             else if (field == "controller") {
                 for (int k = 0; k < kControllerKindCount; ++k)
-                    if (value == controllerName(static_cast<ControllerKind>(k))) { s.controller = static_cast<ControllerKind>(k); return true; }
+                    if (value == controllerName(static_cast<ControllerKind>(k))) {
+                        s.controller = static_cast<ControllerKind>(k);
+                        return true;
+                    }
                 return false;
-            }
-            else if (field == "homing") {
+            } else if (field == "homing") {
                 for (int h = 0; h <= static_cast<int>(HomingState::Failed); ++h)
-                    if (value == homingStateName(static_cast<HomingState>(h))) { s.homing = static_cast<HomingState>(h); return true; }
+                    if (value == homingStateName(static_cast<HomingState>(h))) {
+                        s.homing = static_cast<HomingState>(h);
+                        return true;
+                    }
                 return false;
             } else return false;
             return true;
@@ -154,7 +159,9 @@ private:
         char buf[200];
         int n = std::snprintf(buf, sizeof buf, "mask=%02X", mask);
         for (size_t j = 0; j < joints_.size(); ++j)
-            if (mask & (1u << j)) n += std::snprintf(buf + n, sizeof buf - n, " %s=%ld", joints_[j].name.c_str(), static_cast<long>(t[j]));
+            if (mask & (1u << j))
+                n +=
+                    std::snprintf(buf + n, sizeof buf - n, " %s=%ld", joints_[j].name.c_str(), static_cast<long>(t[j]));
         if (ms) std::snprintf(buf + n, sizeof buf - n, " ms=%u", ms);
         ErrorCode r = ErrorCode::Ok;
         bool queue = std::strcmp(name, "queuePush") == 0;
@@ -169,13 +176,17 @@ private:
         for (size_t j = 0; r == ErrorCode::Ok && need_homed && j < joints_.size(); ++j)
             if ((mask & (1u << j)) && st_.joint[j].homing != HomingState::Homed) r = ErrorCode::NotHomed;
         for (size_t j = 0; r == ErrorCode::Ok && j < joints_.size(); ++j)
-            if ((mask & (1u << j)) && (t[j] < joints_[j].soft_min || t[j] > joints_[j].soft_max)) r = ErrorCode::OutOfRange;
+            if ((mask & (1u << j)) && (t[j] < joints_[j].soft_min || t[j] > joints_[j].soft_max))
+                r = ErrorCode::OutOfRange;
         if (r == ErrorCode::Ok && queue && queue_depth_ >= queue_capacity_) r = ErrorCode::QueueFull;
         if (r == ErrorCode::Ok) {
             if (queue) ++queue_depth_;
             else
                 for (size_t j = 0; j < joints_.size(); ++j)
-                    if (mask & (1u << j)) { st_.joint[j].target = t[j]; st_.joint[j].reference = static_cast<float>(t[j]); }
+                    if (mask & (1u << j)) {
+                        st_.joint[j].target = t[j];
+                        st_.joint[j].reference = static_cast<float>(t[j]);
+                    }
         }
         return logNamed(name, buf, r);
     }
@@ -205,7 +216,10 @@ public:
         std::vector<std::string> out;
         size_t start = 0;
         for (size_t i = 0; i < data.size(); ++i)
-            if (data[i] == '\n') { out.push_back(data.substr(start, i - start)); start = i + 1; }
+            if (data[i] == '\n') {
+                out.push_back(data.substr(start, i - start));
+                start = i + 1;
+            }
         data.erase(0, start);
         return out;
     }
@@ -228,7 +242,7 @@ struct TestRing {
 // Golden file
 
 struct Step {
-    std::string kind;     // send tick set connect disconnect
+    std::string kind;   // send tick set connect disconnect
     std::string data;
     std::vector<std::string> args;
     std::vector<std::string> lines, calls;
@@ -274,7 +288,8 @@ static bool loadGolden(const char *path, Golden &g) {
                 else if (k == "boot") g.info.boot_id = static_cast<uint32_t>(std::strtoul(v.c_str(), 0, 16));
                 else if (k == "reset") {
                     for (int c = 0; c < 4; ++c)
-                        if (v == resetCauseName(static_cast<ResetCause>(c))) g.info.reset_cause = static_cast<ResetCause>(c);
+                        if (v == resetCauseName(static_cast<ResetCause>(c)))
+                            g.info.reset_cause = static_cast<ResetCause>(c);
                 } else if (k == "period_us") g.info.sample_period_us = static_cast<uint32_t>(std::atoi(v.c_str()));
                 else if (k == "tmax") g.info.telemetry_max_hz = static_cast<uint16_t>(std::atoi(v.c_str()));
                 else if (k == "queue") g.info.queue_capacity = static_cast<uint16_t>(std::atoi(v.c_str()));
@@ -478,7 +493,10 @@ static void testTelemetrySkippedWhenTxFull(const Golden &g) {
     feed(proto, frame("1 hello") + frame("2 telem 200"));
     tx.takeLines();
     tx.cap_ = kMaxBoardLine + 100;   // room for a reply, not for telemetry plus the reserve
-    for (uint32_t t = 1; t <= 100; ++t) { board.tick_ = t; proto.tick(t); }
+    for (uint32_t t = 1; t <= 100; ++t) {
+        board.tick_ = t;
+        proto.tick(t);
+    }
     CHECK(proto.counters().telemetry_skipped == 20, "20 lines due at 200 Hz in 100 ms were skipped (%u)",
           proto.counters().telemetry_skipped);
     CHECK(proto.counters().telemetry_sent == 0, "none sent");
@@ -486,13 +504,19 @@ static void testTelemetrySkippedWhenTxFull(const Golden &g) {
     std::vector<std::string> l = tx.takeLines();
     CHECK(l.size() == 1 && l[0].compare(0, 5, "ok 3*") == 0, "the reply still fits");
     tx.cap_ = 1u << 20;
-    for (uint32_t t = 101; t <= 1100; ++t) { board.tick_ = t; proto.tick(t); }
+    for (uint32_t t = 101; t <= 1100; ++t) {
+        board.tick_ = t;
+        proto.tick(t);
+    }
     CHECK(proto.counters().telemetry_sent == 200, "200 Hz over 1 s = 200 lines (%u)", proto.counters().telemetry_sent);
     // A rate that is not a whole number of ticks per line still comes out exact on average.
     feed(proto, frame("4 telem 7"));
     tx.takeLines();
     uint32_t sent = proto.counters().telemetry_sent;
-    for (uint32_t t = 1101; t <= 4100; ++t) { board.tick_ = t; proto.tick(t); }
+    for (uint32_t t = 1101; t <= 4100; ++t) {
+        board.tick_ = t;
+        proto.tick(t);
+    }
     CHECK(proto.counters().telemetry_sent - sent == 21, "7 Hz over 3 s = 21 lines (%u)",
           proto.counters().telemetry_sent - sent);
 }
@@ -533,7 +557,10 @@ public:
     EpochBoard(const std::vector<FakeJoint> &joints, uint16_t queue_capacity)
         : FakeBoard(joints, queue_capacity), epoch_(1), status_calls_(0) {}
     uint32_t reportEpoch() const { return epoch_; }
-    void status(BoardStatus &out) const { ++status_calls_; FakeBoard::status(out); }
+    void status(BoardStatus &out) const {
+        ++status_calls_;
+        FakeBoard::status(out);
+    }
     uint32_t epoch_;
     mutable uint32_t status_calls_;
 };
@@ -544,7 +571,7 @@ static void testEventLinesOnlyWhenSomethingChanged(const Golden &g) {
     Protocol proto(board, g.info, tx);
     feed(proto, frame("1 hello"));
     tx.takeLines();
-    proto.tick(1);                       // the first tick always looks (and the hello ran)
+    proto.tick(1);   // the first tick always looks (and the hello ran)
     board.status_calls_ = 0;
     for (uint32_t t = 2; t <= 1000; ++t) proto.tick(t);
     CHECK(board.status_calls_ == 0, "no status snapshot in 999 quiet ticks (%u)", board.status_calls_);
@@ -586,12 +613,19 @@ static std::vector<uint8_t> base64Decode(const std::string &s) {
     int bits = 0;
     for (size_t i = 0; i < s.size() && s[i] != '='; ++i) {
         const char c = s[i];
-        int v = c >= 'A' && c <= 'Z' ? c - 'A' : c >= 'a' && c <= 'z' ? c - 'a' + 26 :
-                c >= '0' && c <= '9' ? c - '0' + 52 : c == '+' ? 62 : c == '/' ? 63 : -1;
+        int v = c >= 'A' && c <= 'Z'   ? c - 'A'
+                : c >= 'a' && c <= 'z' ? c - 'a' + 26
+                : c >= '0' && c <= '9' ? c - '0' + 52
+                : c == '+'             ? 62
+                : c == '/'             ? 63
+                                       : -1;
         if (v < 0) return std::vector<uint8_t>();
         acc = (acc << 6) | static_cast<uint32_t>(v);
         bits += 6;
-        if (bits >= 8) { bits -= 8; out.push_back(static_cast<uint8_t>(acc >> bits)); }
+        if (bits >= 8) {
+            bits -= 8;
+            out.push_back(static_cast<uint8_t>(acc >> bits));
+        }
     }
     return out;
 }
@@ -612,15 +646,19 @@ static void testCompactTelemetryRoundsAndSaturates(const Golden &g) {
     Protocol proto(board, g.info, tx);
     feed(proto, frame("1 hello") + frame("2 telem 200 compact"));
     tx.takeLines();
-    struct Case { float drive, current, reference; int16_t d, c; int32_t r; };
+    struct Case {
+        float drive, current, reference;
+        int16_t d, c;
+        int32_t r;
+    };
     const float nan = std::numeric_limits<float>::quiet_NaN();
     const float inf = std::numeric_limits<float>::infinity();
     const Case cases[6] = {
-        {0.00005f, 0.0005f, 0.5f, 1, 1, 1},                 // halves away from zero ...
-        {-0.00005f, -0.0005f, -0.5f, -1, -1, -1},           // ... on both sides
+        {0.00005f, 0.0005f, 0.5f, 1, 1, 1},         // halves away from zero ...
+        {-0.00005f, -0.0005f, -0.5f, -1, -1, -1},   // ... on both sides
         {0.123449f, 1.23449f, 2.4999f, 1234, 1234, 2},
         {1.0f, 32.767f, -123456.5f, 10000, 32767, -123457},
-        {-4.0f, 99.0f, 3.0e9f, -32768, 32767, 2147483647},  // saturated to the field
+        {-4.0f, 99.0f, 3.0e9f, -32768, 32767, 2147483647},   // saturated to the field
         {nan, -inf, -inf, 0, -32768, -2147483647 - 1},
     };
     for (int j = 0; j < 6; ++j) {
@@ -634,12 +672,15 @@ static void testCompactTelemetryRoundsAndSaturates(const Golden &g) {
     if (l.size() != 1) return;
     const std::string b64 = l[0].substr(2, l[0].find('*') - 2);
     std::vector<uint8_t> rec = base64Decode(b64);
-    CHECK(rec.size() == kCompactHeaderBytes + 6u * kCompactJointBytes, "record of %u bytes", static_cast<unsigned>(rec.size()));
+    CHECK(rec.size() == kCompactHeaderBytes + 6u * kCompactJointBytes, "record of %u bytes",
+          static_cast<unsigned>(rec.size()));
     if (rec.size() != kCompactHeaderBytes + 6u * kCompactJointBytes) return;
     for (int j = 0; j < 6; ++j) {
         const size_t at = kCompactHeaderBytes + static_cast<size_t>(j) * kCompactJointBytes;
-        CHECK(le16(rec, at + kCompactJointDrive) == cases[j].d, "joint %d drive %d", j, le16(rec, at + kCompactJointDrive));
-        CHECK(le16(rec, at + kCompactJointCurrent) == cases[j].c, "joint %d current %d", j, le16(rec, at + kCompactJointCurrent));
+        CHECK(le16(rec, at + kCompactJointDrive) == cases[j].d, "joint %d drive %d", j,
+              le16(rec, at + kCompactJointDrive));
+        CHECK(le16(rec, at + kCompactJointCurrent) == cases[j].c, "joint %d current %d", j,
+              le16(rec, at + kCompactJointCurrent));
         CHECK(le32(rec, at + kCompactJointReference) == cases[j].r, "joint %d reference %d", j,
               le32(rec, at + kCompactJointReference));
     }
@@ -655,7 +696,9 @@ static void testRandomBytesNeverReachTheBoard(const Golden &g) {
     uint32_t x = 0x7220C0DEu;
     const int kBytes = 1 << 20;
     for (int i = 0; i < kBytes; ++i) {
-        x ^= x << 13; x ^= x >> 17; x ^= x << 5;   // xorshift32, seeded
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;   // xorshift32, seeded
         proto.receive(static_cast<uint8_t>(x >> 24));
         if ((i & 4095) == 0) proto.tick(static_cast<uint32_t>(i));
     }
@@ -712,7 +755,8 @@ static void testWorstCaseStatusFits(const Golden &g) {
     CHECK(l.size() == 1, "one status line");
     if (l.size() != 1) return;
     CHECK(l[0].size() + 1 <= kMaxBoardLine, "status line %zu bytes", l[0].size() + 1);
-    std::string last = joints.back().name + ":-2147483648,-2147483648,-2147483000,-5.000,-99.99,adrc,approaching,FFFF,FFFF*";
+    std::string last =
+        joints.back().name + ":-2147483648,-2147483648,-2147483000,-5.000,-99.99,adrc,approaching,FFFF,FFFF*";
     CHECK(l[0].find(last) != std::string::npos, "last joint group complete: %s", l[0].c_str());
 }
 

@@ -10,7 +10,7 @@ namespace {
 // Gray code sequence for forward motion: AB = 00, 01, 11, 10.
 const bool kA[4] = {false, false, true, true};
 const bool kB[4] = {false, true, true, false};
-} // namespace
+}   // namespace
 
 TEST(quadrature_counts_both_directions) {
     QuadratureDecoder q;
@@ -33,7 +33,7 @@ TEST(quadrature_repeated_level_is_no_step) {
 TEST(quadrature_double_transition_is_illegal) {
     QuadratureDecoder q;
     q.reset(false, false);
-    q.update(true, true);    // both channels changed: a step was missed
+    q.update(true, true);   // both channels changed: a step was missed
     CHECK_EQ(q.illegalTotal(), 1);
     CHECK_EQ(q.count(), 0);
     q.update(false, false);
@@ -49,9 +49,9 @@ TEST(quadrature_double_transition_is_illegal) {
 
 TEST(bridge_states_follow_l298_truth_table) {
     const L298Pins c = l298Pins(BridgeCommand::coast());
-    CHECK_EQ(c.enable_duty, 0.0);                     // all switches off
+    CHECK_EQ(c.enable_duty, 0.0);   // all switches off
     const L298Pins b = l298Pins(BridgeCommand::brake());
-    CHECK(b.in1 == b.in2);                            // both low sides on
+    CHECK(b.in1 == b.in2);   // both low sides on
     CHECK_EQ(b.enable_duty, 1.0);
     CHECK(!b.in1);
     const L298Pins f = l298Pins(BridgeCommand::drive(0.25f));

@@ -16,7 +16,7 @@ TimedSetpoint entry(uint8_t mask, uint16_t ticks, int32_t t0, int32_t t1) {
     return s;
 }
 const int32_t kRate = 1000;   // ticks per second
-} // namespace
+}   // namespace
 
 TEST(ring_is_bounded_and_wraps) {
     SetpointRing<4> ring;
@@ -51,13 +51,13 @@ TEST(player_interpolates_linearly_without_repeating_samples) {
     for (int k = 0; k < 6; ++k) {
         const uint8_t driven = p.step(refs, vels, kRate);
         CHECK(driven & 1u);
-        CHECK_EQ(refs[0], want0[k] << 8);          // exact in Q8
-        CHECK_EQ(refs[1], 50 << 8);                // joint 1 queued to stay at 50
-        if (k < 4) CHECK_EQ(vels[0], 10000 << 8);  // 40 counts in 4 ms
+        CHECK_EQ(refs[0], want0[k] << 8);           // exact in Q8
+        CHECK_EQ(refs[1], 50 << 8);                 // joint 1 queued to stay at 50
+        if (k < 4) CHECK_EQ(vels[0], 10000 << 8);   // 40 counts in 4 ms
     }
     CHECK_EQ(p.applied(), 2);
     CHECK(p.idle());
-    CHECK_EQ(vels[0], 0);                            // ran dry: at rest on the last target
+    CHECK_EQ(vels[0], 0);   // ran dry: at rest on the last target
     CHECK_EQ(p.step(refs, vels, kRate), 0);
     CHECK_EQ(refs[0], 160 << 8);
     CHECK_EQ(p.streamingMask(), 0);
@@ -89,7 +89,7 @@ TEST(player_clear_and_capacity) {
     CHECK_EQ(p.freeSlots(), 0);
     int32_t refs[kMaxJoints] = {0};
     int32_t vels[kMaxJoints] = {0};
-    p.step(refs, vels, kRate);                       // first entry starts: its slot is free
+    p.step(refs, vels, kRate);   // first entry starts: its slot is free
     CHECK_EQ(p.freeSlots(), 1);
     p.clear();
     CHECK(p.idle());

@@ -47,39 +47,39 @@ inline int run_all(const char *suite) {
     printf("%s: %d tests, %d failed checks\n", suite, r.count, r.failures);
     return r.failures > 255 ? 255 : r.failures;
 }
-} // namespace tiny
+}   // namespace tiny
 
-#define TEST(name)                                              \
-    static void test_##name();                                  \
-    static tiny::Add add_##name(#name, &test_##name);           \
+#define TEST(name)                                                                                                     \
+    static void test_##name();                                                                                         \
+    static tiny::Add add_##name(#name, &test_##name);                                                                  \
     static void test_##name()
 
-#define CHECK(cond)                                                         \
-    do {                                                                    \
-        if (!(cond)) tiny::fail(__FILE__, __LINE__, #cond);                 \
+#define CHECK(cond)                                                                                                    \
+    do {                                                                                                               \
+        if (!(cond)) tiny::fail(__FILE__, __LINE__, #cond);                                                            \
     } while (0)
 
-#define CHECK_EQ(a, b)                                                      \
-    do {                                                                    \
-        const double va_ = (double)(a), vb_ = (double)(b);                  \
-        if (!(va_ == vb_)) {                                                \
-            char msg_[256];                                                 \
-            snprintf(msg_, sizeof msg_, "%s == %s (%.9g vs %.9g)", #a, #b, va_, vb_); \
-            tiny::fail(__FILE__, __LINE__, msg_);                           \
-        }                                                                   \
+#define CHECK_EQ(a, b)                                                                                                 \
+    do {                                                                                                               \
+        const double va_ = (double)(a), vb_ = (double)(b);                                                             \
+        if (!(va_ == vb_)) {                                                                                           \
+            char msg_[256];                                                                                            \
+            snprintf(msg_, sizeof msg_, "%s == %s (%.9g vs %.9g)", #a, #b, va_, vb_);                                  \
+            tiny::fail(__FILE__, __LINE__, msg_);                                                                      \
+        }                                                                                                              \
     } while (0)
 
-#define CHECK_NEAR(a, b, tol)                                               \
-    do {                                                                    \
-        const double va_ = (double)(a), vb_ = (double)(b);                  \
-        if (!(fabs(va_ - vb_) <= (double)(tol))) {                          \
-            char msg_[256];                                                 \
-            snprintf(msg_, sizeof msg_, "%s ~ %s (%.9g vs %.9g, tol %g)", #a, #b, va_, vb_, (double)(tol)); \
-            tiny::fail(__FILE__, __LINE__, msg_);                           \
-        }                                                                   \
+#define CHECK_NEAR(a, b, tol)                                                                                          \
+    do {                                                                                                               \
+        const double va_ = (double)(a), vb_ = (double)(b);                                                             \
+        if (!(fabs(va_ - vb_) <= (double)(tol))) {                                                                     \
+            char msg_[256];                                                                                            \
+            snprintf(msg_, sizeof msg_, "%s ~ %s (%.9g vs %.9g, tol %g)", #a, #b, va_, vb_, (double)(tol));            \
+            tiny::fail(__FILE__, __LINE__, msg_);                                                                      \
+        }                                                                                                              \
     } while (0)
 
-#define TEST_MAIN(suite) \
+#define TEST_MAIN(suite)                                                                                               \
     int main() { return tiny::run_all(suite); }
 
 #endif

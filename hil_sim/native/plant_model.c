@@ -46,16 +46,25 @@ static int solve(int n, double A[PJ][PJ], double *b) {
         int piv = k;
         double best = fabs(A[k][k]);
         for (i = k + 1; i < n; ++i)
-            if (fabs(A[i][k]) > best) { best = fabs(A[i][k]); piv = i; }
+            if (fabs(A[i][k]) > best) {
+                best = fabs(A[i][k]);
+                piv = i;
+            }
         if (best < 1e-300) return -1;
         if (piv != k) {
             double t;
-            for (j = 0; j < n; ++j) { t = A[k][j]; A[k][j] = A[piv][j]; A[piv][j] = t; }
-            t = b[k]; b[k] = b[piv]; b[piv] = t;
+            for (j = 0; j < n; ++j) {
+                t = A[k][j];
+                A[k][j] = A[piv][j];
+                A[piv][j] = t;
+            }
+            t = b[k];
+            b[k] = b[piv];
+            b[piv] = t;
         }
         for (i = k + 1; i < n; ++i) {
             double f;
-            if (A[i][k] == 0.0) continue;  /* the mass matrix is mostly block-diagonal */
+            if (A[i][k] == 0.0) continue; /* the mass matrix is mostly block-diagonal */
             f = A[i][k] / A[k][k];
             for (j = k; j < n; ++j) A[i][j] -= f * A[k][j];
             b[i] -= f * b[k];
@@ -109,7 +118,10 @@ static void arm_terms(plant *pl, double M[PJ][PJ], double *h, double *grav) {
         for (a = 0; a < 3; ++a) {
             cb[a] = 0.0;
             for (b = 0; b < 3; ++b) {
-                if (a == b) { H[a][b] = pl->K[a][b]; continue; }
+                if (a == b) {
+                    H[a][b] = pl->K[a][b];
+                    continue;
+                }
                 H[a][b] = pl->K[a][b] * (c[a] * c[b] + s[a] * s[b]);
                 cb[a] += pl->K[a][b] * (s[a] * c[b] - c[a] * s[b]) * phid[b] * phid[b];
             }
@@ -160,7 +172,10 @@ static void arm_terms(plant *pl, double M[PJ][PJ], double *h, double *grav) {
             for (a = 0; a < 3; ++a) {
                 double hs = 0.0, gs = 0.0;
                 if (idx[a] < 0) continue;
-                for (b = a; b < 3; ++b) { hs += cb[b] + gb[b]; gs += gb[b]; }
+                for (b = a; b < 3; ++b) {
+                    hs += cb[b] + gb[b];
+                    gs += gb[b];
+                }
                 h[idx[a]] += hs;
                 grav[idx[a]] += gs;
                 for (b = 0; b < 3; ++b)
@@ -251,11 +266,14 @@ double plant_input_gain(plant *pl, int j) {
     int k;
     if (j < 0 || j >= pl->p.njoints) return 0.0;
     if (pl->payload_cached != pl->in.payload_kg) update_arm_constants(pl);
-    for (k = 0; k < pl->p.njoints; ++k) { saved[k] = pl->s.qd[k]; pl->s.qd[k] = 0.0; }
+    for (k = 0; k < pl->p.njoints; ++k) {
+        saved[k] = pl->s.qd[k];
+        pl->s.qd[k] = 0.0;
+    }
     arm_terms(pl, M, h, g);
     for (k = 0; k < pl->p.njoints; ++k) pl->s.qd[k] = saved[k];
-    return fabs(jp->gear_ratio * jp->kt_nm_per_a * (pl->in.supply_v - pl->p.bridge_drop_v) / jp->resistance_ohm
-                / M[j][j] * jp->counts_per_unit);
+    return fabs(jp->gear_ratio * jp->kt_nm_per_a * (pl->in.supply_v - pl->p.bridge_drop_v) / jp->resistance_ohm /
+                M[j][j] * jp->counts_per_unit);
 }
 
 /* Gravity load at the joint (N·m) at the current pose, for docs and tests. */
@@ -284,7 +302,7 @@ void plant_read_sensors(plant *pl, edarm_sensors *out, int host_connected) {
     for (j = 0; j < pl->p.njoints; ++j) {
         const plant_joint_params *jp = &pl->p.joint[j];
         const plant_joint_faults *f = &pl->in.joint[j];
-        double cnt = pl->s.counts[j];   /* joint side: the limit switch */
+        double cnt = pl->s.counts[j];    /* joint side: the limit switch */
         double mc = motor_counts(pl, j); /* motor side: the encoder */
         int64_t raw, delta;
         if (jp->encoder_noise_counts > 0.0) mc += jp->encoder_noise_counts * rng_gauss(&pl->s.noise_rng);
@@ -307,7 +325,7 @@ void plant_read_sensors(plant *pl, edarm_sensors *out, int host_connected) {
         {
             double ia = fabs(pl->s.current_a[j]);
             if (jp->current_noise_a > 0.0) ia += jp->current_noise_a * rng_gauss(&pl->s.noise_rng);
-            if (ia < 0.0) ia = 0.0;  /* the ADC reads no voltage below ground */
+            if (ia < 0.0) ia = 0.0; /* the ADC reads no voltage below ground */
             if (jp->current_lsb_a > 0.0) ia = floor(ia / jp->current_lsb_a) * jp->current_lsb_a;
             out->current_a[j] = (float)ia;
         }
@@ -331,7 +349,7 @@ void plant_apply_actuators(plant *pl, const edarm_actuators *act) {
     int j;
     for (j = 0; j < pl->p.njoints; ++j) {
         double d = act->duty[j];
-        if (!(d == d)) d = 0.0;  /* NaN from a broken controller: the PWM unit saturates */
+        if (!(d == d)) d = 0.0; /* NaN from a broken controller: the PWM unit saturates */
         if (d > 1.0) d = 1.0;
         if (d < -1.0) d = -1.0;
         pl->s.mode[j] = act->mode[j];
@@ -360,12 +378,13 @@ static void step(plant *pl, double h, double *isum) {
     arm_terms(pl, M, bias, grav);
     /* the planar arm's joints share mass-matrix rows (arm_terms); every other row is diagonal */
     for (j = 0; j < n; ++j)
-        coupled[j] = pl->arm_idx[ROLE_SHOULDER] >= 0 &&
-                     (j == pl->arm_idx[ROLE_SHOULDER] || j == pl->arm_idx[ROLE_ELBOW] || j == pl->arm_idx[ROLE_WRIST_PITCH]);
+        coupled[j] =
+            pl->arm_idx[ROLE_SHOULDER] >= 0 &&
+            (j == pl->arm_idx[ROLE_SHOULDER] || j == pl->arm_idx[ROLE_ELBOW] || j == pl->arm_idx[ROLE_WRIST_PITCH]);
     for (j = 0; j < n; ++j) {
         const plant_joint_params *jp = &p->joint[j];
         const plant_joint_faults *f = &pl->in.joint[j];
-        double wm = jp->gear_ratio * pl->s.qmd[j] * jp->wiring_sign;  /* motor rad/s */
+        double wm = jp->gear_ratio * pl->s.qmd[j] * jp->wiring_sign; /* motor rad/s */
         double i = 0.0;
         uint8_t mode = pl->s.mode[j];
         if (!f->open_circuit) {
@@ -374,7 +393,8 @@ static void step(plant *pl, double h, double *isum) {
             /* COAST: bridge open, the back-EMF stays below the supply so no diode conducts */
         }
         isum[j] += i * h;
-        Tm[j] = jp->gear_ratio * (jp->kt_nm_per_a * i * jp->wiring_sign - jp->viscous_nm_s * jp->gear_ratio * pl->s.qmd[j]);
+        Tm[j] =
+            jp->gear_ratio * (jp->kt_nm_per_a * i * jp->wiring_sign - jp->viscous_nm_s * jp->gear_ratio * pl->s.qmd[j]);
         Fx[j] = f->ext_torque;
         if (f->ext_sine_amp != 0.0)
             Fx[j] += f->ext_sine_amp * sin(2.0 * PLANT_PI * f->ext_sine_hz * (pl->s.t - f->ext_sine_t0));
@@ -400,9 +420,13 @@ static void step(plant *pl, double h, double *isum) {
                 F[j] = Tm[j] + Fx[j];
                 Fc[j] = jp->gear_ratio * jp->coulomb_nm + jp->load_coulomb * fabs(grav[j]);
                 Fs[j] = jp->gear_ratio * jp->stiction_nm + jp->load_stiction * fabs(grav[j]);
-                if (f->jammed) { stuck[j] = 2; dir[j] = 0; }
-                else if (fabs(pl->s.qd[j]) < eps) { stuck[j] = 1; dir[j] = 0; }
-                else {
+                if (f->jammed) {
+                    stuck[j] = 2;
+                    dir[j] = 0;
+                } else if (fabs(pl->s.qd[j]) < eps) {
+                    stuck[j] = 1;
+                    dir[j] = 0;
+                } else {
                     stuck[j] = 0;
                     dir[j] = (int)sgn(pl->s.qd[j]);
                     if (jp->stribeck_speed > 0.0) {
@@ -435,7 +459,7 @@ static void step(plant *pl, double h, double *isum) {
                 if (coupled[j]) {
                     free_idx[nf++] = j;
                 } else {
-                    double d = M[j][j] - (engaged[j] ? 0.0 : Jm[j]);  /* the rotor is not attached */
+                    double d = M[j][j] - (engaged[j] ? 0.0 : Jm[j]); /* the rotor is not attached */
                     if (fabs(d) < 1e-300) ok = 0;
                     else alone_acc[j] = (F[j] - bias[j] - Fc[j] * dir[j]) / d;
                 }
@@ -459,8 +483,7 @@ static void step(plant *pl, double h, double *isum) {
                 net = F[j] - bias[j];
                 if (coupled[j])
                     for (k = 0; k < n; ++k) net -= M[j][k] * acc[k];
-                else
-                    net -= M[j][j] * acc[j];
+                else net -= M[j][j] * acc[j];
                 if (fabs(net) > Fs[j]) {
                     stuck[j] = 0;
                     dir[j] = (int)sgn(net);
@@ -487,7 +510,10 @@ static void step(plant *pl, double h, double *isum) {
             need = bias[j] - Fx[j];
             for (k = 0; k < n; ++k) need += M[j][k] * acc[k];
             need -= Jm[j] * acc[j];
-            if (need * side[j] < 0.0) { engaged[j] = 0; separated = 1; }
+            if (need * side[j] < 0.0) {
+                engaged[j] = 0;
+                separated = 1;
+            }
         }
         if (!separated) break;
     }
@@ -547,7 +573,7 @@ static void step(plant *pl, double h, double *isum) {
             double vm = pl->s.qmd[j], nvm = vm + accm[j] * h, gap, half = 0.5 * jp->backlash;
             /* Coulomb friction cannot reverse the motion (as for the joint): stop, re-test next step */
             if (vm != 0.0 && sgn(nvm) == -sgn(vm)) nvm = 0.0;
-            if (engaged[j]) { nvm = v; }  /* engaged without a side: jammed joint, motor follows */
+            if (engaged[j]) { nvm = v; } /* engaged without a side: jammed joint, motor follows */
             pl->s.qm[j] += nvm * h;
             pl->s.qmd[j] = nvm;
             gap = pl->s.qm[j] - pl->s.q[j];
@@ -580,5 +606,5 @@ void plant_step_period(plant *pl) {
     for (j = 0; j < pl->p.njoints; ++j) pl->s.current_a[j] = isum[j] / span;
     pl->s.tick++;
     pl->s.tick_delay_s = next_delay;
-    pl->s.t = (double)pl->s.tick * pl->p.dt + next_delay;  /* no drift from summing substeps */
+    pl->s.t = (double)pl->s.tick * pl->p.dt + next_delay; /* no drift from summing substeps */
 }

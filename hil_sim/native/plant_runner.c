@@ -26,12 +26,10 @@ static void log_row(plant *pl, int have_board) {
     for (j = 0; j < pl->p.njoints; ++j) {
         const float *pr = pl->probe[j];
         fprintf(f, ",%.3f,%d,%.2f,%d,%.4f,%d,%.4f,%d", pl->s.counts[j], pl->s.encoder[j],
-                pl->s.qd[j] * pl->p.joint[j].counts_per_unit, pl->s.limit_switch[j],
-                pl->s.current_a[j], pl->s.mode[j], pl->s.duty[j], (int)pl->in.joint[j].jammed);
-        if (have_board)
-            fprintf(f, ",%.2f,%.4f,%.1f,%.0f", pr[1], pr[2], pr[5], pr[6]);
-        else
-            fputs(",,,,", f);
+                pl->s.qd[j] * pl->p.joint[j].counts_per_unit, pl->s.limit_switch[j], pl->s.current_a[j], pl->s.mode[j],
+                pl->s.duty[j], (int)pl->in.joint[j].jammed);
+        if (have_board) fprintf(f, ",%.2f,%.4f,%.1f,%.0f", pr[1], pr[2], pr[5], pr[6]);
+        else fputs(",,,,", f);
     }
     fputc('\n', f);
 }
@@ -53,7 +51,7 @@ int64_t plant_run(plant *pl, const plant_board *board, plant_link *link, int64_t
 #ifdef PLANT_HAVE_MXCSR
     unsigned int saved = _mm_getcsr();
     int64_t n;
-    if (plant_flush_subnormals) _mm_setcsr(saved | 0x8040u);  /* FTZ | DAZ */
+    if (plant_flush_subnormals) _mm_setcsr(saved | 0x8040u); /* FTZ | DAZ */
     n = run_loop(pl, board, link, max_ticks);
     _mm_setcsr(saved);
     return n;
@@ -108,7 +106,8 @@ int64_t plant_bang_bang(plant *pl, int j, double duty, int dir, int64_t switch_t
     pl->manual.duty[j] = (float)duty;
     n = plant_run(pl, NULL, NULL, switch_ticks);
     pl->manual.duty[j] = (float)-duty;
-    while (n < limit_ticks && dir * pl->s.qd[j] * pl->p.joint[j].counts_per_unit > 0.0) n += plant_run(pl, NULL, NULL, 1);
+    while (n < limit_ticks && dir * pl->s.qd[j] * pl->p.joint[j].counts_per_unit > 0.0)
+        n += plant_run(pl, NULL, NULL, 1);
     if (travel) *travel = dir * (pl->s.counts[j] - x0);
     return n;
 }

@@ -31,16 +31,16 @@ from .ports import resolve_port
 from .signals import Terminated
 from .status import raise_faults, status_dict, telemetry_arrays  # noqa: F401  (re-exported)
 
-STATUS_POLL_S = 0.02          # status polling while waiting for a move / homing: also keeps the
-                              # board's host watchdog (host_timeout_ms, 1 s) fed, even against an
-                              # emulator running 10x faster than real time
-HOMING_KEEPALIVE_S = 0.08     # homing waits on events; a status this often feeds the host watchdog
-                              # (1 s of board time, also from an emulator running 10x real time)
-SETTLE_TOLERANCE_COUNTS = 1   # a move is "there" within this many counts
-SETTLE_QUIET_S = 0.3          # ... or when the position stopped changing for this long
-STEP_PRE_S = 0.05             # telemetry recorded before a step, to find its start
-JOG_SEGMENT_S = 0.02          # setpoint spacing of a reduced-speed jog
-PROGRESS_SLICE_S = 0.1        # a long wait reports progress this often (port time)
+STATUS_POLL_S = 0.02  # status polling while waiting for a move / homing: also keeps the
+# board's host watchdog (host_timeout_ms, 1 s) fed, even against an
+# emulator running 10x faster than real time
+HOMING_KEEPALIVE_S = 0.08  # homing waits on events; a status this often feeds the host watchdog
+# (1 s of board time, also from an emulator running 10x real time)
+SETTLE_TOLERANCE_COUNTS = 1  # a move is "there" within this many counts
+SETTLE_QUIET_S = 0.3  # ... or when the position stopped changing for this long
+STEP_PRE_S = 0.05  # telemetry recorded before a step, to find its start
+JOG_SEGMENT_S = 0.02  # setpoint spacing of a reduced-speed jog
+PROGRESS_SLICE_S = 0.1  # a long wait reports progress this often (port time)
 
 
 def _default_warn(msg: str) -> None:
@@ -52,10 +52,10 @@ class StepResult:
     joint: str
     controller: str
     delta: int
-    t: np.ndarray        # seconds since the step
-    y: np.ndarray        # position (counts)
-    r: np.ndarray        # reference (counts)
-    u: np.ndarray        # applied drive (-1..1)
+    t: np.ndarray  # seconds since the step
+    y: np.ndarray  # position (counts)
+    r: np.ndarray  # reference (counts)
+    u: np.ndarray  # applied drive (-1..1)
     metrics: dict
 
     def as_dict(self) -> dict:
@@ -84,8 +84,15 @@ def _load_config(config):
     return config
 
 
-def connect(url: str | None = None, *, config=None, force: bool = False, timeout: float = 5.0,
-            warn: Callable[[str], None] | None = None, **link_options) -> Arm:
+def connect(
+    url: str | None = None,
+    *,
+    config=None,
+    force: bool = False,
+    timeout: float = 5.0,
+    warn: Callable[[str], None] | None = None,
+    **link_options,
+) -> Arm:
     """Open the port (url None => $EDARM_PORT, else the auto-detected Due) and say hello.
 
     A board whose config hash differs from the local config can be read but not moved
@@ -134,15 +141,22 @@ class Recording:
 
 
 class Arm:
-    def __init__(self, link: Link, config, hello: proto.Hello, *, force: bool = False,
-                 warn: Callable[[str], None] = _default_warn):
+    def __init__(
+        self,
+        link: Link,
+        config,
+        hello: proto.Hello,
+        *,
+        force: bool = False,
+        warn: Callable[[str], None] = _default_warn,
+    ):
         self.link = link
         self.config = config
         self.force = force
         self.warn = warn
         self._telemetry_hz = 0
-        self._compact_telemetry = None   # None: not tried yet; False: the board has only `t` lines
-        self._motion_sent = False     # a motion command went out in this session
+        self._compact_telemetry = None  # None: not tried yet; False: the board has only `t` lines
+        self._motion_sent = False  # a motion command went out in this session
         self._check_hello(hello)
         remember_boot(link.url, hello, warn)
 
@@ -190,8 +204,10 @@ class Arm:
                 return True
             except (Exception, KeyboardInterrupt, Terminated):
                 continue
-        self.warn(f"{why}: could not send stop (the board's host watchdog stops the motion "
-                  f"{self.config.board.host_timeout_ms} ms after the last frame)")
+        self.warn(
+            f"{why}: could not send stop (the board's host watchdog stops the motion "
+            f"{self.config.board.host_timeout_ms} ms after the last frame)"
+        )
         return False
 
     @property
@@ -202,24 +218,28 @@ class Arm:
         self.hello = hello
         problems = []
         if hello.config_hash != self.config.config_hash:
-            problems.append(f"config hash {hello.config_hash} differs from the local config's "
-                            f"{self.config.config_hash} ({self.config.path})")
+            problems.append(
+                f"config hash {hello.config_hash} differs from the local config's "
+                f"{self.config.config_hash} ({self.config.path})"
+            )
         if tuple(hello.joints) != tuple(self.config.joint_names):
-            problems.append(f"joints {','.join(hello.joints)} differ from the local config's "
-                            f"{','.join(self.config.joint_names)}")
+            problems.append(
+                f"joints {','.join(hello.joints)} differ from the local config's {','.join(self.config.joint_names)}"
+            )
         if hello.protocol != proto.PROTOCOL_VERSION:
             problems.append(f"protocol version {hello.protocol}, this host speaks {proto.PROTOCOL_VERSION}")
         self.mismatch = "; ".join(problems)
         if self.mismatch:
-            self.warn(f"board on {self.link.url}: {self.mismatch}"
-                      + (" (--force: moving anyway)" if self.force else "; it will not be moved (use --force)"))
+            self.warn(
+                f"board on {self.link.url}: {self.mismatch}"
+                + (" (--force: moving anyway)" if self.force else "; it will not be moved (use --force)")
+            )
 
     def _may_move(self) -> None:
         if self.link.hello is not None and self.link.hello.boot_id != self.hello.boot_id:
-            self._check_hello(self.link.hello)   # the board restarted since connect
+            self._check_hello(self.link.hello)  # the board restarted since connect
         if self.mismatch and not self.force:
-            raise UsageError(f"refusing to move the board: {self.mismatch}; flash matching firmware "
-                             "or pass --force")
+            raise UsageError(f"refusing to move the board: {self.mismatch}; flash matching firmware or pass --force")
 
     # ------------------------------------------------------------------ reading
 
@@ -265,8 +285,14 @@ class Arm:
 
     # ------------------------------------------------------------------ motion
 
-    def move(self, targets: Mapping[str, float], unit: str = "counts", wait: bool = True,
-             timeout: float | None = None, progress=None) -> dict[str, int] | None:
+    def move(
+        self,
+        targets: Mapping[str, float],
+        unit: str = "counts",
+        wait: bool = True,
+        timeout: float | None = None,
+        progress=None,
+    ) -> dict[str, int] | None:
         """Profiled absolute move. With wait: returns the final positions (counts)."""
         counts = self._targets(targets, unit)
         check_timeout(timeout)
@@ -279,8 +305,15 @@ class Arm:
             timeout = self._move_time(counts) + 5.0
         return self.wait_until_there(counts, timeout=timeout, progress=progress)
 
-    def jog(self, deltas: Mapping[str, float], unit: str = "counts", speed: float = 1.0, wait: bool = True,
-            timeout: float | None = None, progress=None) -> tuple[dict[str, int], dict[str, int] | None]:
+    def jog(
+        self,
+        deltas: Mapping[str, float],
+        unit: str = "counts",
+        speed: float = 1.0,
+        wait: bool = True,
+        timeout: float | None = None,
+        progress=None,
+    ) -> tuple[dict[str, int], dict[str, int] | None]:
         """Relative move: each joint by its delta from its current target (where it was last
         sent), at `speed` (0 < speed <= 1) times its speed limit. speed 1 is the board's own
         profiled move; below 1 the host plans a trapezoid at the reduced speed and streams it
@@ -317,7 +350,7 @@ class Arm:
             d = targets[name] - start[name]
             v, a = speed * m.max_speed_cps, m.max_accel_cps2
             dist = abs(d)
-            if dist < v * v / a:     # triangular: never reaches v
+            if dist < v * v / a:  # triangular: never reaches v
                 t_acc = math.sqrt(dist / a) if dist else 0.0
                 v_peak, t_total = a * t_acc, 2 * t_acc
             else:
@@ -356,8 +389,9 @@ class Arm:
             worst = max(worst, t)
         return worst
 
-    def wait_until_there(self, counts: Mapping[str, int], timeout: float, progress=None,
-                         tolerance: int = SETTLE_TOLERANCE_COUNTS) -> dict[str, int]:
+    def wait_until_there(
+        self, counts: Mapping[str, int], timeout: float, progress=None, tolerance: int = SETTLE_TOLERANCE_COUNTS
+    ) -> dict[str, int]:
         """Poll status until every joint in `counts` has stopped (profile done) within
         `tolerance` of its target, or has stopped moving for SETTLE_QUIET_S (then its final
         error is for the caller to judge). Faults raise BoardRefused, the timeout LinkError."""
@@ -394,16 +428,17 @@ class Arm:
             if now - start > timeout:
                 far = ", ".join(f"{n} at {pos[n]} (target {counts[n]})" for n in counts)
                 stopped = self.stop_quietly("timeout")
-                raise LinkError(f"move did not finish within {timeout:g} s: {far}"
-                                + ("; stop sent" if stopped else ""))
+                raise LinkError(f"move did not finish within {timeout:g} s: {far}" + ("; stop sent" if stopped else ""))
             self.link.wait(STATUS_POLL_S)
 
     def _check_watchdog(self, since: int) -> None:
         """The board's host watchdog fired while we waited: the motion was stopped."""
         events = self.link.events_since(since)
         if any(isinstance(e, proto.Event) and e.name == "watchdog" and e.args[:1] == ("hold",) for e in events):
-            raise BoardRefused("the board's host watchdog stopped the motion (no frame for "
-                               f"{self.config.board.host_timeout_ms} ms): the link or this host stalled")
+            raise BoardRefused(
+                "the board's host watchdog stopped the motion (no frame for "
+                f"{self.config.board.host_timeout_ms} ms): the link or this host stalled"
+            )
 
     def step(self, deltas: Mapping[str, float], unit: str = "counts") -> dict[str, int]:
         """Raw reference jump relative to the current reference (for step tests). Returns the
@@ -412,8 +447,11 @@ class Arm:
         js = {j.name: j for j in st.joints}
         targets = {}
         for name, delta in deltas.items():
-            d = self._counts(name, delta, unit) if unit == "counts" else \
-                int(round(float(delta) * self._joint(name).counts_per_unit))
+            d = (
+                self._counts(name, delta, unit)
+                if unit == "counts"
+                else int(round(float(delta) * self._joint(name).counts_per_unit))
+            )
             base = js[name].reference if name in js else 0
             targets[name] = int(base + d)
             self._check_limits(name, targets[name], what="step target")
@@ -447,8 +485,11 @@ class Arm:
         while True:
             new = self.link.events_since(seen)
             seen = self.link.event_count
-            failed = [e.args[0] for e in new if isinstance(e, proto.Event) and e.name == "home"
-                      and e.args[1:] == ("failed",) and e.args[0] in names]
+            failed = [
+                e.args[0]
+                for e in new
+                if isinstance(e, proto.Event) and e.name == "home" and e.args[1:] == ("failed",) and e.args[0] in names
+            ]
             faulted = any(isinstance(e, proto.Fault) and (e.scope in names or e.scope == "board") for e in new)
             for e in new:
                 if isinstance(e, proto.Event) and e.name == "home" and e.args[1:] == ("done",):
@@ -460,8 +501,11 @@ class Arm:
                 js = {j.name: j for j in st.joints}
                 failed = [n for n in names if js[n].homing == "failed" or js[n].faults]
                 if failed:
-                    raise BoardRefused("homing failed: " + ", ".join(
-                        f"{n} ({'/'.join(js[n].fault_names) or js[n].homing})" for n in failed), code="E_FAULT")
+                    raise BoardRefused(
+                        "homing failed: "
+                        + ", ".join(f"{n} ({'/'.join(js[n].fault_names) or js[n].homing})" for n in failed),
+                        code="E_FAULT",
+                    )
                 if st.board_faults & 1:
                     raise BoardRefused("homing aborted: e-stop latched", code="E_ESTOP")
                 pending = {n for n in pending if js[n].homing != "homed"}
@@ -473,11 +517,16 @@ class Arm:
                     return {n: final[n] for n in names}
             if clock() - start > timeout:
                 stopped = self.stop_quietly("timeout")
-                raise LinkError("homing did not finish within %g s: %s%s" % (timeout, ", ".join(
-                    f"{n} {js[n].homing}" for n in names if js[n].homing != "homed"),
-                    "; stop sent" if stopped else ""))
+                raise LinkError(
+                    "homing did not finish within %g s: %s%s"
+                    % (
+                        timeout,
+                        ", ".join(f"{n} {js[n].homing}" for n in names if js[n].homing != "homed"),
+                        "; stop sent" if stopped else "",
+                    )
+                )
             self._check_watchdog(events_at_start)
-            self.link.pump()      # one read: returns when a line arrives or after one poll interval
+            self.link.pump()  # one read: returns when a line arrives or after one poll interval
 
     def set_controller(self, joint: str, kind: str) -> None:
         self._joint(joint)
@@ -501,8 +550,9 @@ class Arm:
         j = self._joint(joint)
         if not (isinstance(amplitude, (int, float)) and 0 < amplitude <= j.adrc.drive_limit):
             raise UsageError(f"relay amplitude must be in (0, {j.adrc.drive_limit:g}] (got {amplitude!r})")
-        if not (isinstance(hysteresis_counts, (int, float)) and math.isfinite(hysteresis_counts)
-                and hysteresis_counts >= 0):
+        if not (
+            isinstance(hysteresis_counts, (int, float)) and math.isfinite(hysteresis_counts) and hysteresis_counts >= 0
+        ):
             raise UsageError(f"relay hysteresis must be a finite number of counts >= 0 (got {hysteresis_counts!r})")
         self._may_move()
         self._motion_sent = True
@@ -525,7 +575,7 @@ class Arm:
         sent. Flow control: never more frames in flight than the board reported free slots,
         so the firmware queue cannot overflow. Returns a summary with the retransmit count."""
         frames = []
-        last: dict[str, int] = {}           # previous target per joint, for the speed check
+        last: dict[str, int] = {}  # previous target per joint, for the speed check
         for i, point in enumerate(points):
             try:
                 duration, targets = point
@@ -545,9 +595,11 @@ class Arm:
                     limit = self._joint(name).motion.max_speed_cps
                     speed = abs(c - last[name]) * 1000.0 / ms
                     if speed > limit * (1 + 1e-6):
-                        raise UsageError(f"setpoint {i}: {name} would move {abs(c - last[name])} counts in "
-                                         f"{ms} ms ({speed:.0f} counts/s), above its speed limit "
-                                         f"{limit:g} counts/s; nothing was sent")
+                        raise UsageError(
+                            f"setpoint {i}: {name} would move {abs(c - last[name])} counts in "
+                            f"{ms} ms ({speed:.0f} counts/s), above its speed limit "
+                            f"{limit:g} counts/s; nothing was sent"
+                        )
                 last[name] = c
             frames.append((ms, [f"{n}={c}" for n, c in counts.items()]))
         if not frames:
@@ -561,7 +613,7 @@ class Arm:
         # so a refusal cannot reorder setpoints; status replies (~420 bytes) are avoided
         # because they rarely survive a noisy link.
         n = len(frames)
-        credit_info = [0, 0]     # (q frames sent when the free count was reported, free)
+        credit_info = [0, 0]  # (q frames sent when the free count was reported, free)
         q_sent = [0]
         next_index = [0]
         probe_out = [False]
@@ -601,7 +653,7 @@ class Arm:
             if isinstance(reply, proto.Err):
                 if reply.code == "E_QUEUE_FULL" and probe:
                     refused_probes[0] += 1
-                    next_index[0] = i            # nothing applied: send this setpoint again
+                    next_index[0] = i  # nothing applied: send this setpoint again
                     credit_info[:] = [k, 0]
                     return
                 errors.append((i, reply))
@@ -617,13 +669,15 @@ class Arm:
         if errors:
             i, err = errors[0]
             if err.code in TRANSIT_DAMAGE_CODES:
-                raise LinkError(f"setpoint {i} reached the board damaged ({err.code}; the CRC missed it): "
-                                f"stream stopped, {acked[0]} setpoints were queued, later ones not sent")
+                raise LinkError(
+                    f"setpoint {i} reached the board damaged ({err.code}; the CRC missed it): "
+                    f"stream stopped, {acked[0]} setpoints were queued, later ones not sent"
+                )
             raise BoardRefused(f"setpoint {i} refused: {err}", code=err.code)
         after = self.link.stats.as_dict()
         summary = {
             "setpoints": len(frames),
-            "frames": acked[0] + refused_probes[0],   # q frames the board applied (each once)
+            "frames": acked[0] + refused_probes[0],  # q frames the board applied (each once)
             "probes": probes[0],
             "refused_probes": refused_probes[0],
             "retransmits": after["retransmits"] - before["retransmits"],
@@ -634,7 +688,7 @@ class Arm:
         }
         if wait:
             self.wait_queue_empty(timeout=sum(ms for ms, _ in frames) / 1000.0 + 10.0)
-            summary["positions"] = self.wait_until_there(last, timeout=10.0)   # settle on the last point
+            summary["positions"] = self.wait_until_there(last, timeout=10.0)  # settle on the last point
         return summary
 
     def wait_queue_empty(self, timeout: float) -> proto.Status:
@@ -647,8 +701,9 @@ class Arm:
                 return st
             if self.clock() - start > timeout:
                 stopped = self.stop_quietly("timeout")
-                raise LinkError(f"setpoint queue did not drain within {timeout:g} s"
-                                + ("; stop sent" if stopped else ""))
+                raise LinkError(
+                    f"setpoint queue did not drain within {timeout:g} s" + ("; stop sent" if stopped else "")
+                )
             self.link.wait(STATUS_POLL_S)
 
     # ------------------------------------------------------------------ telemetry
@@ -684,11 +739,12 @@ class Arm:
         try:
             yield rec
         finally:
-            rec.lines = list(self.link.telemetry)   # kept even if switching telemetry off fails
+            rec.lines = list(self.link.telemetry)  # kept even if switching telemetry off fails
             self._telemetry(0)
 
-    def record(self, duration_s: float, rate_hz: float | None = None, progress=None,
-               keep_on_interrupt: bool = False) -> dict:
+    def record(
+        self, duration_s: float, rate_hz: float | None = None, progress=None, keep_on_interrupt: bool = False
+    ) -> dict:
         """Telemetry for `duration_s` seconds: {"t", "tick", joint: {"pos", "ref", "drive",
         "current", "flags"}} as numpy arrays; t in seconds of board time from the first sample.
 
@@ -708,16 +764,31 @@ class Arm:
         data["interrupted"] = interrupted
         return data
 
-    def step_test(self, joint: str, delta: float, controller: str = "adrc", duration: float = 2.0,
-                  rate_hz: float | None = None, progress=None, restore_controller: bool = False) -> StepResult:
+    def step_test(
+        self,
+        joint: str,
+        delta: float,
+        controller: str = "adrc",
+        duration: float = 2.0,
+        rate_hz: float | None = None,
+        progress=None,
+        restore_controller: bool = False,
+    ) -> StepResult:
         """Raw step of `delta` counts on one joint under `controller`, recorded by telemetry;
         metrics via python-control step_info (see edarm.metrics)."""
-        return self.step_test_many({joint: delta}, controller, duration, rate_hz, progress=progress,
-                                   restore_controller=restore_controller)[joint]
+        return self.step_test_many(
+            {joint: delta}, controller, duration, rate_hz, progress=progress, restore_controller=restore_controller
+        )[joint]
 
-    def step_test_many(self, deltas: Mapping[str, float], controller: str = "adrc", duration: float = 2.0,
-                       rate_hz: float | None = None, progress=None,
-                       restore_controller: bool = False) -> dict[str, StepResult]:
+    def step_test_many(
+        self,
+        deltas: Mapping[str, float],
+        controller: str = "adrc",
+        duration: float = 2.0,
+        rate_hz: float | None = None,
+        progress=None,
+        restore_controller: bool = False,
+    ) -> dict[str, StepResult]:
         """Raw steps on several joints in one frame (the paper's simultaneous motion), each
         under `controller`; one StepResult per joint, analysed as step_test does.
 
@@ -754,7 +825,7 @@ class Arm:
         finally:
             if restore_controller:
                 self._restore_controllers(previous, controller)
-        raise_faults(after, counts)     # a fault latched during the step: exit 1, no metrics
+        raise_faults(after, counts)  # a fault latched during the step: exit 1, no metrics
         data = rec.arrays()
         results = {}
         for joint, delta_counts in counts.items():
@@ -762,17 +833,16 @@ class Arm:
             jumped = np.nonzero(np.abs(r - targets[joint]) < 0.5 * abs(delta_counts))[0]
             if t.size < 5 or jumped.size == 0:
                 raise LinkError(f"too little telemetry to analyse the step ({t.size} samples)")
-            k0 = max(0, int(jumped[0]) - 1)    # last sample before the jump = the start value
+            k0 = max(0, int(jumped[0]) - 1)  # last sample before the jump = the start value
             t, y, r, u = t[k0:] - t[k0], y[k0:], r[k0:], u[k0:]
             metrics = step_metrics(t, y, r, delta=float(delta_counts))
             results[joint] = StepResult(joint, controller, delta_counts, t, y, r, u, metrics)
         return results
 
-
     def _restore_controllers(self, previous: Mapping[str, str], current: str) -> None:
         for joint, kind in previous.items():
             if kind == current or kind not in ("adrc", "pd", "off"):
-                continue   # a relay experiment is not resumed: the joint stays under `current`
+                continue  # a relay experiment is not resumed: the joint stays under `current`
             try:
                 self.link.request("ctl", joint, kind)
             except (BoardRefused, LinkError) as exc:
@@ -843,17 +913,22 @@ def check_limits(config, name: str, counts: int, what: str = "target") -> None:
     lo, hi = j.soft_limits
     if not lo <= counts <= hi:
         lo_u, hi_u = float(j.to_units(lo)), float(j.to_units(hi))
-        raise UsageError(f"{name} {what} {counts} counts ({float(j.to_units(counts)):.1f} {j.unit}) is "
-                         f"outside the soft limits {lo}..{hi} counts ({lo_u:g}..{hi_u:g} {j.unit}); "
-                         "nothing was sent")
+        raise UsageError(
+            f"{name} {what} {counts} counts ({float(j.to_units(counts)):.1f} {j.unit}) is "
+            f"outside the soft limits {lo}..{hi} counts ({lo_u:g}..{hi_u:g} {j.unit}); "
+            "nothing was sent"
+        )
 
 
 def check_timeout(timeout, what: str = "--timeout") -> None:
     """None (the default) or a finite number of seconds > 0."""
     if timeout is None:
         return
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not (
-            math.isfinite(timeout) and timeout > 0):
+    if (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, (int, float))
+        or not (math.isfinite(timeout) and timeout > 0)
+    ):
         raise UsageError(f"{what} must be a number of seconds > 0 (got {timeout!r})")
 
 

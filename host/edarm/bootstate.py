@@ -17,7 +17,8 @@ import edarm_protocol as proto
 
 def state_file() -> pathlib.Path:
     base = os.environ.get("EDARM_STATE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "edarm")
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "edarm"
+    )
     return pathlib.Path(base) / "boot_ids.json"
 
 
@@ -35,8 +36,10 @@ def remember_boot(url: str, hello: proto.Hello, warn) -> None:
     boot = f"{hello.boot_id:08x}"
     old = seen.get(url)
     if old is not None and old != boot:
-        warn(f"the board on {url} restarted since the last command (boot id {old} -> {boot}, "
-             f"reset cause {hello.reset_cause}): position is lost, home again")
+        warn(
+            f"the board on {url} restarted since the last command (boot id {old} -> {boot}, "
+            f"reset cause {hello.reset_cause}): position is lost, home again"
+        )
     if old == boot:
         return
     seen[url] = boot

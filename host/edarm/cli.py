@@ -13,18 +13,20 @@ from .signals import Terminated, signals_raise
 
 # Each module adds its own sub-commands; keep the list in the order `edarm --help` shows.
 COMMAND_MODULES = (
-    "edarm.commands.board",       # ports, info, status, home, move, jog, step, record, stop, estop, clear, flash
-    "edarm.commands.tuning",      # ctl, pd, relay
-    "edarm.commands.lab",         # shell, scope
-    "edarm.commands.demo",        # demo
-    "edarm.commands.identify",    # identify JOINT (b0, friction from a relay experiment)
+    "edarm.commands.board",  # ports, info, status, home, move, jog, step, record, stop, estop, clear, flash
+    "edarm.commands.tuning",  # ctl, pd, relay
+    "edarm.commands.lab",  # shell, scope
+    "edarm.commands.demo",  # demo
+    "edarm.commands.identify",  # identify JOINT (b0, friction from a relay experiment)
     "edarm.commands.kinematics",  # fk, ik, goto, traj
-    "edarm.commands.kin",         # kin bench / kin demo (the other manipulators, docs/robots.md)
+    "edarm.commands.kin",  # kin bench / kin demo (the other manipulators, docs/robots.md)
 )
 
-EXIT_CODES_TEXT = ("exit codes: 0 ok, 1 the board refused or faulted, 2 bad usage or input (nothing "
-                   "sent), 3 link failure, busy port or timeout (stop sent), 130 Ctrl-C, 143 SIGTERM, "
-                   "129 SIGHUP (stop sent first).")
+EXIT_CODES_TEXT = (
+    "exit codes: 0 ok, 1 the board refused or faulted, 2 bad usage or input (nothing "
+    "sent), 3 link failure, busy port or timeout (stop sent), 130 Ctrl-C, 143 SIGTERM, "
+    "129 SIGHUP (stop sent first)."
+)
 
 
 class ArgumentError(UsageError):
@@ -51,15 +53,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog="edarm",
         description="Host tool for the ED-7220C retrofit controller (Arduino Due + L298).",
         epilog=EXIT_CODES_TEXT + "\n\nexamples:\n"
-               "  edarm --port sim:// status              one-shot emulated board (homed)\n"
-               "  edarm-sim serve --tcp 127.0.0.1:5555 &  one emulated board for many commands\n"
-               "  edarm --port socket://127.0.0.1:5555 home\n"
-               "  edarm move base=1000 --wait             the Due found by its USB id",
+        "  edarm --port sim:// status              one-shot emulated board (homed)\n"
+        "  edarm-sim serve --tcp 127.0.0.1:5555 &  one emulated board for many commands\n"
+        "  edarm --port socket://127.0.0.1:5555 home\n"
+        "  edarm move base=1000 --wait             the Due found by its USB id",
     )
     parser.add_argument("--version", action="version", version=f"edarm {__version__}")
     from .commands.common import add_global_arguments
 
-    add_global_arguments(parser)   # --port, --config, --force, --json also before the command
+    add_global_arguments(parser)  # --port, --config, --force, --json also before the command
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)

@@ -41,14 +41,14 @@ from edarm_config.errors import BoardRefused, LinkError
 
 JOINTS = ("base", "shoulder", "elbow", "wrist_pitch")
 GRAVITY_JOINTS = ("shoulder", "elbow", "wrist_pitch")
-PAPER_STEP_DEG = 1000 / 48.387096        # the paper's 1000 base counts, as a joint angle
+PAPER_STEP_DEG = 1000 / 48.387096  # the paper's 1000 base counts, as a joint angle
 SMALL_STEPS = (5, 20, 50)
-STEP_S = 1.5                             # record after a step (the slowest T* is ~1 s)
-HOLD_S = 2.0                             # record after a disturbance
+STEP_S = 1.5  # record after a step (the slowest T* is ~1 s)
+HOLD_S = 2.0  # record after a disturbance
 RATE_HZ = 200
-TORQUE_FRACTION = 0.15                   # torque step = this fraction of the joint's stall torque
-PICKUP_KG = 1.0                          # rated payload (paper Table A.1)
-BACK_WITHIN_S = 0.3                      # disturbance: back within +-1 count this fast
+TORQUE_FRACTION = 0.15  # torque step = this fraction of the joint's stall torque
+PICKUP_KG = 1.0  # rated payload (paper Table A.1)
+BACK_WITHIN_S = 0.3  # disturbance: back within +-1 count this fast
 RECOVERY_BAND_COUNTS = 1.0
 
 # Must-show limits (ADRC)
@@ -63,11 +63,11 @@ class Variant:
     name: str
     note: str
     payload_kg: float = 0.0
-    inertia: float = 1.0        # scales every inertia (rotor, links, base, joint)
-    friction: float = 1.0       # scales every friction coefficient
-    supply: float = 1.0         # fraction of the nominal supply
-    b0_design_over_plant: float = 1.0   # realised by the plant's inertia (see plant_text)
-    backlash_counts: float = 0.0        # joint-side play, motor-encoder counts (emulator fidelity option)
+    inertia: float = 1.0  # scales every inertia (rotor, links, base, joint)
+    friction: float = 1.0  # scales every friction coefficient
+    supply: float = 1.0  # fraction of the nominal supply
+    b0_design_over_plant: float = 1.0  # realised by the plant's inertia (see plant_text)
+    backlash_counts: float = 0.0  # joint-side play, motor-encoder counts (emulator fidelity option)
 
     def url_faults(self, nominal_v: float) -> list[str]:
         return [f"supply_sag,v={nominal_v * self.supply:g}"] if self.supply != 1.0 else []
@@ -87,13 +87,22 @@ VARIANTS = (
     Variant("supply -20%", "bridge supply 19.2 V instead of 24 V", supply=0.8),
     Variant("b0 design x0.5", "design b0 half the plant's (plant inertia x0.5)", b0_design_over_plant=0.5),
     Variant("b0 design x2", "design b0 twice the plant's (plant inertia x2)", b0_design_over_plant=2.0),
-    Variant("backlash", "8 motor counts of play between motor (encoder) and joint (the emulator's "
-            "'realistic' value, docs/emulator.md)", backlash_counts=8.0),
+    Variant(
+        "backlash",
+        "8 motor counts of play between motor (encoder) and joint (the emulator's 'realistic' value, docs/emulator.md)",
+        backlash_counts=8.0,
+    ),
 )
 DEFAULT_VARIANTS = ("nominal", "payload 1 kg", "friction x2", "supply -20%", "backlash")
 
-_INERTIA_KEYS = ("rotor_inertia_kg_m2", "upper_arm_inertia_kg_m2", "forearm_inertia_kg_m2", "wrist_inertia_kg_m2",
-                 "base_inertia_kg_m2", "joint_inertia")
+_INERTIA_KEYS = (
+    "rotor_inertia_kg_m2",
+    "upper_arm_inertia_kg_m2",
+    "forearm_inertia_kg_m2",
+    "wrist_inertia_kg_m2",
+    "base_inertia_kg_m2",
+    "joint_inertia",
+)
 _FRICTION_KEYS = ("coulomb_nm", "stiction_nm", "viscous_nm_s_per_rad", "load_coulomb_coeff", "load_stiction_coeff")
 
 
@@ -106,8 +115,10 @@ def variant_by_name(name: str) -> Variant:
 
 def _scale_keys(text: str, keys: Iterable[str], factor: float) -> str:
     for key in keys:
+
         def repl(m):
             return f"{m.group(1)}{float(m.group(2)) * factor:.9g}"
+
         text = re.sub(rf"^(\s*{key}\s*=\s*)([-+0-9.eE]+)", repl, text, flags=re.M)
     return text
 
@@ -123,8 +134,9 @@ def plant_text(variant: Variant, base_text: str) -> str:
     if variant.friction != 1.0:
         text = _scale_keys(text, _FRICTION_KEYS, variant.friction)
     if variant.payload_kg:
-        text = re.sub(r"^(\s*payload_kg\s*=\s*)([-+0-9.eE]+)", lambda m: f"{m.group(1)}{variant.payload_kg:g}",
-                      text, flags=re.M)
+        text = re.sub(
+            r"^(\s*payload_kg\s*=\s*)([-+0-9.eE]+)", lambda m: f"{m.group(1)}{variant.payload_kg:g}", text, flags=re.M
+        )
     return text
 
 
@@ -215,6 +227,7 @@ def recover(arm) -> None:
 
 # ------------------------------------------------------------------ T* (time-optimal bound)
 
+
 class TimeOptimal:
     """T* per (variant, joint, delta), memoised: bang-bang on the variant's own plant."""
 
@@ -231,13 +244,20 @@ class TimeOptimal:
 
             cfg = self.bench.config
             params = load_params(self.bench.params_path(variant), joint_names=cfg.joint_names)
-            self._memo[key] = time_optimal_on_plant(cfg, joint, park_positions(cfg), delta,
-                                                    cfg.joint(joint).adrc.drive_limit, params=params,
-                                                    supply_v=cfg.board.supply_voltage_v * variant.supply)
+            self._memo[key] = time_optimal_on_plant(
+                cfg,
+                joint,
+                park_positions(cfg),
+                delta,
+                cfg.joint(joint).adrc.drive_limit,
+                params=params,
+                supply_v=cfg.board.supply_voltage_v * variant.supply,
+            )
         return self._memo[key]
 
 
 # ------------------------------------------------------------------ PD gains
+
 
 def zn_gains(arm, joints=JOINTS) -> dict[str, dict]:
     """Ziegler-Nichols PD from the relay experiment on this arm (edarm.demo.ultimate_gain)."""
@@ -275,8 +295,16 @@ def use_controller(arm, joints, controller: str, pd: dict[str, dict[str, dict]])
 # ------------------------------------------------------------------ experiments
 
 
-def step_runs(arm, variant: Variant, deltas: dict[str, int], controller: str, pd, t_star: TimeOptimal,
-              kind: str, duration: float = STEP_S) -> list[dict]:
+def step_runs(
+    arm,
+    variant: Variant,
+    deltas: dict[str, int],
+    controller: str,
+    pd,
+    t_star: TimeOptimal,
+    kind: str,
+    duration: float = STEP_S,
+) -> list[dict]:
     """Raw steps on the joints of `deltas` at once; one record per joint."""
     park(arm)
     use_controller(arm, deltas, controller, pd)
@@ -284,8 +312,9 @@ def step_runs(arm, variant: Variant, deltas: dict[str, int], controller: str, pd
     mode = "simultaneous" if len(deltas) > 1 else "single"
     records = []
     try:
-        results = arm.step_test_many(deltas, "adrc" if controller == "adrc" else "pd", duration=duration,
-                                     rate_hz=RATE_HZ)
+        results = arm.step_test_many(
+            deltas, "adrc" if controller == "adrc" else "pd", duration=duration, rate_hz=RATE_HZ
+        )
     except (BoardRefused, LinkError) as exc:
         for n, d in deltas.items():
             records.append(_record(variant, "step", n, controller, kind, mode, d, fault=str(exc)))
@@ -296,14 +325,25 @@ def step_runs(arm, variant: Variant, deltas: dict[str, int], controller: str, pd
         ts_star = t_star(variant, n, res.delta)
         m = res.metrics
         settle = m["settling_time_s"]
-        rec = _record(variant, "step", n, controller, kind, mode, res.delta,
-                      fault="/".join(faulted.get(n, [])) or None,
-                      settling_time_s=settle, overshoot_pct=m["overshoot_pct"], rise_time_s=m["rise_time_s"],
-                      steady_state_error_counts=m["steady_state_error_counts"],
-                      steady_state_error_pct=m["steady_state_error_pct"], band_counts=m["settling_band_counts"],
-                      peak_drive=float(np.max(np.abs(res.u))) if res.u.size else 0.0,
-                      time_optimal_s=ts_star,
-                      settling_over_optimal=(settle / ts_star if settle is not None and ts_star > 0 else None))
+        rec = _record(
+            variant,
+            "step",
+            n,
+            controller,
+            kind,
+            mode,
+            res.delta,
+            fault="/".join(faulted.get(n, [])) or None,
+            settling_time_s=settle,
+            overshoot_pct=m["overshoot_pct"],
+            rise_time_s=m["rise_time_s"],
+            steady_state_error_counts=m["steady_state_error_counts"],
+            steady_state_error_pct=m["steady_state_error_pct"],
+            band_counts=m["settling_band_counts"],
+            peak_drive=float(np.max(np.abs(res.u))) if res.u.size else 0.0,
+            time_optimal_s=ts_star,
+            settling_over_optimal=(settle / ts_star if settle is not None and ts_star > 0 else None),
+        )
         rec["_trace"] = (res.t, res.y, res.r, res.u)
         records.append(rec)
     if faulted:
@@ -311,11 +351,20 @@ def step_runs(arm, variant: Variant, deltas: dict[str, int], controller: str, pd
     return records
 
 
-def _record(variant: Variant, experiment: str, joint: str, controller: str, kind: str, mode: str, delta,
-            fault=None, **values) -> dict:
-    return {"variant": variant.name, "experiment": experiment, "joint": joint, "controller": controller,
-            "kind": kind, "mode": mode, "delta_counts": int(delta) if delta is not None else None,
-            "fault": fault, **values}
+def _record(
+    variant: Variant, experiment: str, joint: str, controller: str, kind: str, mode: str, delta, fault=None, **values
+) -> dict:
+    return {
+        "variant": variant.name,
+        "experiment": experiment,
+        "joint": joint,
+        "controller": controller,
+        "kind": kind,
+        "mode": mode,
+        "delta_counts": int(delta) if delta is not None else None,
+        "fault": fault,
+        **values,
+    }
 
 
 def stall_torque_nm(config, joint: str, supply_v: float | None = None) -> float:
@@ -365,9 +414,20 @@ def disturbance_run(arm, variant: Variant, joint: str, controller: str, pd, dist
     else:
         back = float(ta[outside[-1] + 1] - t_inject)
     faulted = faults_of(arm, [joint])
-    rec_out = _record(variant, "disturbance", joint, controller, disturbance, "hold", None,
-                      fault="/".join(faulted.get(joint, [])) or None, size=size, peak_deviation_counts=peak,
-                      back_within_1_count_s=back, final_error_counts=float(hold - y[-1]) if y.size else None)
+    rec_out = _record(
+        variant,
+        "disturbance",
+        joint,
+        controller,
+        disturbance,
+        "hold",
+        None,
+        fault="/".join(faulted.get(joint, [])) or None,
+        size=size,
+        peak_deviation_counts=peak,
+        back_within_1_count_s=back,
+        final_error_counts=float(hold - y[-1]) if y.size else None,
+    )
     rec_out["_trace"] = (ta - t_inject, y[after] - hold, np.zeros(int(np.sum(after))), data[joint]["drive"][after])
     if faulted:
         recover(arm)
@@ -378,6 +438,7 @@ def disturbance_run(arm, variant: Variant, joint: str, controller: str, pd, dist
 
 def lspb_path(start: float, delta: float, vmax: float, amax: float, dt: float) -> list[tuple[float, float]]:
     """Rest-to-rest LSPB from start to start + delta and back, sampled every dt: [(t, position)]."""
+
     def one(p0, d):
         s = abs(d)
         sign = 1.0 if d >= 0 else -1.0
@@ -399,6 +460,7 @@ def lspb_path(start: float, delta: float, vmax: float, amax: float, dt: float) -
                 x = s - 0.5 * amax * (tf - tt) ** 2
             out.append(p0 + sign * x)
         return out
+
     go = one(start, delta)
     back = one(start + delta, -delta)
     pts = go + [start + delta] * int(round(0.2 / dt)) + back
@@ -429,10 +491,18 @@ def tracking_run(arm, variant: Variant, joint: str, controller: str, pd) -> dict
     sl = slice(max(0, moving[0] - 1), moving[-1] + 1) if moving.size else slice(0, 0)
     err = (r - y)[sl]
     faulted = faults_of(arm, [joint])
-    rec_out = _record(variant, "tracking", joint, controller, "lspb queue", "single", delta,
-                      fault=fault or "/".join(faulted.get(joint, [])) or None,
-                      rms_error_counts=float(np.sqrt(np.mean(err ** 2))) if err.size else None,
-                      peak_error_counts=float(np.max(np.abs(err))) if err.size else None)
+    rec_out = _record(
+        variant,
+        "tracking",
+        joint,
+        controller,
+        "lspb queue",
+        "single",
+        delta,
+        fault=fault or "/".join(faulted.get(joint, [])) or None,
+        rms_error_counts=float(np.sqrt(np.mean(err**2))) if err.size else None,
+        peak_error_counts=float(np.max(np.abs(err))) if err.size else None,
+    )
     rec_out["_trace"] = (data["t"][sl] - (data["t"][sl][0] if err.size else 0), y[sl], r[sl], data[joint]["drive"][sl])
     if faulted or fault:
         recover(arm)
@@ -446,8 +516,9 @@ def move_run(arm, variant: Variant, joints=JOINTS) -> list[dict]:
     start = park_positions(arm.config)
     out = []
     for sign in (1, -1):
-        targets = {n: start[n] + sign * int(round(PAPER_STEP_DEG * 2 * arm.config.joint(n).counts_per_unit))
-                   for n in joints}
+        targets = {
+            n: start[n] + sign * int(round(PAPER_STEP_DEG * 2 * arm.config.joint(n).counts_per_unit)) for n in joints
+        }
         try:
             arm.move(targets, wait=True)
             fault = None
@@ -455,8 +526,18 @@ def move_run(arm, variant: Variant, joints=JOINTS) -> list[dict]:
             fault = str(exc)
         faulted = faults_of(arm, joints)
         for n in joints:
-            out.append(_record(variant, "move", n, "adrc", "profiled move", "simultaneous", targets[n] - start[n],
-                               fault=("/".join(faulted.get(n, [])) or (fault if fault and n in fault else None))))
+            out.append(
+                _record(
+                    variant,
+                    "move",
+                    n,
+                    "adrc",
+                    "profiled move",
+                    "simultaneous",
+                    targets[n] - start[n],
+                    fault=("/".join(faulted.get(n, [])) or (fault if fault and n in fault else None)),
+                )
+            )
         if faulted or fault:
             recover(arm)
         else:
@@ -472,8 +553,9 @@ def step_plan(config) -> tuple[dict[str, int], list[int]]:
     return large, list(SMALL_STEPS)
 
 
-def run_variant(bench: Bench, variant: Variant, pd: dict, t_star: TimeOptimal, full: bool,
-                log: Callable[[str], None]) -> list[dict]:
+def run_variant(
+    bench: Bench, variant: Variant, pd: dict, t_star: TimeOptimal, full: bool, log: Callable[[str], None]
+) -> list[dict]:
     records: list[dict] = []
     cfg = bench.config
     large, small = step_plan(cfg)
@@ -491,11 +573,10 @@ def run_variant(bench: Bench, variant: Variant, pd: dict, t_star: TimeOptimal, f
                 for sign in (1, -1):
                     records += step_runs(arm, variant, {n: sign * large[n]}, controller, pd, t_star, "large")
                 for d in small:
-                    for sign in ((1, -1) if full else (1,)):
-                        records += step_runs(arm, variant, {n: sign * d}, controller, pd, t_star, "small",
-                                             duration=0.6)
+                    for sign in (1, -1) if full else (1,):
+                        records += step_runs(arm, variant, {n: sign * d}, controller, pd, t_star, "small", duration=0.6)
             records += step_runs(arm, variant, dict(large), controller, pd, t_star, "large")
-        for n in (JOINTS if full else ("base", "shoulder", "elbow")):
+        for n in JOINTS if full else ("base", "shoulder", "elbow"):
             for controller in ("adrc", "pd_zn"):
                 records.append(disturbance_run(arm, variant, n, controller, pd, "torque"))
                 if n in GRAVITY_JOINTS:
@@ -507,8 +588,9 @@ def run_variant(bench: Bench, variant: Variant, pd: dict, t_star: TimeOptimal, f
     return records
 
 
-def run_bench(variants: Iterable[str] | None = None, full: bool = False, seed: int = 1,
-              log: Callable[[str], None] = print) -> dict:
+def run_bench(
+    variants: Iterable[str] | None = None, full: bool = False, seed: int = 1, log: Callable[[str], None] = print
+) -> dict:
     wall0 = time.perf_counter()
     bench = Bench(seed=seed)
     try:
@@ -527,8 +609,12 @@ def run_bench(variants: Iterable[str] | None = None, full: bool = False, seed: i
             log(f"   {v.name:<16} {len(recs):>4} runs  {time.perf_counter() - t0:5.1f} s")
     finally:
         bench.close()
-    return {"variants": [dataclasses.asdict(v) for v in chosen], "pd_gains": pd, "records": records,
-            "wall_s": time.perf_counter() - wall0}
+    return {
+        "variants": [dataclasses.asdict(v) for v in chosen],
+        "pd_gains": pd,
+        "records": records,
+        "wall_s": time.perf_counter() - wall0,
+    }
 
 
 # ------------------------------------------------------------------ the figures
@@ -553,54 +639,115 @@ def figures(result: dict) -> list[dict]:
 
     adrc_steps = [r for r in recs if r["experiment"] == "step" and r["controller"] == "adrc"]
     faults = [r for r in recs if r.get("fault") and r["controller"] == "adrc" and r["experiment"] != "tracking"]
-    worst_sse = _max(abs(r["steady_state_error_counts"]) for r in adrc_steps if r.get("steady_state_error_counts") is not None)
-    add("ADRC worst |steady-state error| (counts), every step", worst_sse, SSE_MAX,
-        worst_sse is not None and worst_sse <= SSE_MAX)
+    worst_sse = _max(
+        abs(r["steady_state_error_counts"]) for r in adrc_steps if r.get("steady_state_error_counts") is not None
+    )
+    add(
+        "ADRC worst |steady-state error| (counts), every step",
+        worst_sse,
+        SSE_MAX,
+        worst_sse is not None and worst_sse <= SSE_MAX,
+    )
     worst_os = _max(r.get("overshoot_pct") for r in adrc_steps)
-    add("ADRC worst overshoot about the reference (%)", worst_os, OVERSHOOT_MAX_PCT,
-        worst_os is not None and worst_os <= OVERSHOOT_MAX_PCT, _worst_where(adrc_steps, "overshoot_pct"))
+    add(
+        "ADRC worst overshoot about the reference (%)",
+        worst_os,
+        OVERSHOOT_MAX_PCT,
+        worst_os is not None and worst_os <= OVERSHOOT_MAX_PCT,
+        _worst_where(adrc_steps, "overshoot_pct"),
+    )
     large = [r for r in adrc_steps if r["kind"] == "large"]
     small = [r for r in adrc_steps if r["kind"] == "small"]
-    wl = _max(r.get("settling_over_optimal", math.inf) if r.get("settling_over_optimal") is not None else math.inf
-              for r in large)
-    add("ADRC worst large-step settling / T*", wl, LARGE_TS_OVER_TSTAR, wl is not None and wl <= LARGE_TS_OVER_TSTAR,
-        _worst_where(large, "settling_over_optimal"))
+    wl = _max(
+        r.get("settling_over_optimal", math.inf) if r.get("settling_over_optimal") is not None else math.inf
+        for r in large
+    )
+    add(
+        "ADRC worst large-step settling / T*",
+        wl,
+        LARGE_TS_OVER_TSTAR,
+        wl is not None and wl <= LARGE_TS_OVER_TSTAR,
+        _worst_where(large, "settling_over_optimal"),
+    )
     ws = _max(r.get("settling_over_optimal") if r.get("settling_over_optimal") is not None else math.inf for r in small)
-    add("ADRC worst small-step (5/20/50 counts) settling / T*", ws, SMALL_TS_OVER_TSTAR,
-        ws is not None and ws <= SMALL_TS_OVER_TSTAR, _worst_where(small, "settling_over_optimal"))
-    add("ADRC runs that ended in a fault (steps, holds, moves, homing)", len(faults), 0, not faults,
-        "; ".join(f"{r['variant']}/{r['joint']}/{r['experiment']}: {r['fault']}" for r in faults[:4]))
+    add(
+        "ADRC worst small-step (5/20/50 counts) settling / T*",
+        ws,
+        SMALL_TS_OVER_TSTAR,
+        ws is not None and ws <= SMALL_TS_OVER_TSTAR,
+        _worst_where(small, "settling_over_optimal"),
+    )
+    add(
+        "ADRC runs that ended in a fault (steps, holds, moves, homing)",
+        len(faults),
+        0,
+        not faults,
+        "; ".join(f"{r['variant']}/{r['joint']}/{r['experiment']}: {r['fault']}" for r in faults[:4]),
+    )
     moves = [r for r in recs if r["experiment"] == "move"]
     mf = [r for r in moves if r.get("fault")]
-    add("profiled moves that tripped a fault (FOLLOWING)", len(mf), 0, not mf and moves,
-        "; ".join(f"{r['variant']}/{r['joint']}" for r in mf[:6]))
+    add(
+        "profiled moves that tripped a fault (FOLLOWING)",
+        len(mf),
+        0,
+        not mf and moves,
+        "; ".join(f"{r['variant']}/{r['joint']}" for r in mf[:6]),
+    )
     dist = [r for r in recs if r["experiment"] == "disturbance"]
     worse, slow = [], []
     for r in dist:
         if r["controller"] != "adrc":
             continue
-        pdr = next((p for p in dist if p["controller"] == "pd_zn" and p["variant"] == r["variant"]
-                    and p["joint"] == r["joint"] and p["kind"] == r["kind"]), None)
+        pdr = next(
+            (
+                p
+                for p in dist
+                if p["controller"] == "pd_zn"
+                and p["variant"] == r["variant"]
+                and p["joint"] == r["joint"]
+                and p["kind"] == r["kind"]
+            ),
+            None,
+        )
         if pdr is not None and r["peak_deviation_counts"] > pdr["peak_deviation_counts"]:
-            worse.append(f"{r['variant']}/{r['joint']}/{r['kind']}: {r['peak_deviation_counts']:.0f} vs "
-                         f"PD {pdr['peak_deviation_counts']:.0f}")
+            worse.append(
+                f"{r['variant']}/{r['joint']}/{r['kind']}: {r['peak_deviation_counts']:.0f} vs "
+                f"PD {pdr['peak_deviation_counts']:.0f}"
+            )
         if r["back_within_1_count_s"] is None or r["back_within_1_count_s"] > BACK_WITHIN_S:
             slow.append(f"{r['variant']}/{r['joint']}/{r['kind']}: {r['back_within_1_count_s']}")
-    add("disturbances where ADRC's peak deviation exceeds the Z-N PD's", len(worse), 0, not worse and dist,
-        "; ".join(worse[:6]))
-    add(f"disturbances where ADRC is not back within +-1 count in {BACK_WITHIN_S} s", len(slow), 0,
-        not slow and dist, "; ".join(slow[:6]))
+    add(
+        "disturbances where ADRC's peak deviation exceeds the Z-N PD's",
+        len(worse),
+        0,
+        not worse and dist,
+        "; ".join(worse[:6]),
+    )
+    add(
+        f"disturbances where ADRC is not back within +-1 count in {BACK_WITHIN_S} s",
+        len(slow),
+        0,
+        not slow and dist,
+        "; ".join(slow[:6]),
+    )
     trk = [r for r in recs if r["experiment"] == "tracking"]
     tw = []
     for r in trk:
         if r["controller"] != "adrc":
             continue
-        pdr = next((p for p in trk if p["controller"] == "pd_zn" and p["variant"] == r["variant"]
-                    and p["joint"] == r["joint"]), None)
+        pdr = next(
+            (
+                p
+                for p in trk
+                if p["controller"] == "pd_zn" and p["variant"] == r["variant"] and p["joint"] == r["joint"]
+            ),
+            None,
+        )
         if pdr is not None and (r["rms_error_counts"] or 0) > (pdr["rms_error_counts"] or 0):
             tw.append(f"{r['variant']}/{r['joint']}: {r['rms_error_counts']:.1f} vs PD {pdr['rms_error_counts']:.1f}")
-    add("LSPB paths where ADRC's RMS tracking error exceeds the Z-N PD's", len(tw), 0, not tw and trk,
-        "; ".join(tw[:6]))
+    add(
+        "LSPB paths where ADRC's RMS tracking error exceeds the Z-N PD's", len(tw), 0, not tw and trk, "; ".join(tw[:6])
+    )
     return out
 
 
@@ -631,16 +778,20 @@ def figures_text(figs: list[dict]) -> str:
     for f in figs:
         v = f["value"]
         val = _fmt(v, ".3g") if isinstance(v, float) else str(v)
-        lines.append(f"{'PASS' if f['pass'] else 'FAIL'}  {f['figure']}: {val} (limit {f['limit']})"
-                     + (f"  [{f['detail']}]" if f["detail"] else ""))
+        lines.append(
+            f"{'PASS' if f['pass'] else 'FAIL'}  {f['figure']}: {val} (limit {f['limit']})"
+            + (f"  [{f['detail']}]" if f["detail"] else "")
+        )
     return "\n".join(lines)
 
 
 def robustness_table(records: list[dict]) -> str:
     """Per variant and controller: worst |sse|, overshoot, large and small Ts/T*, disturbance
     peak and recovery, tracking RMS, faults."""
-    head = (f"{'variant':<16}{'ctl':<10}{'|sse|':>6}{'OS %':>7}{'Ts/T* L':>8}{'Ts/T* S':>8}"
-            f"{'dist pk':>8}{'back s':>7}{'trk rms':>8}{'faults':>7}")
+    head = (
+        f"{'variant':<16}{'ctl':<10}{'|sse|':>6}{'OS %':>7}{'Ts/T* L':>8}{'Ts/T* S':>8}"
+        f"{'dist pk':>8}{'back s':>7}{'trk rms':>8}{'faults':>7}"
+    )
     rows = [head, "-" * len(head)]
     variants = list(dict.fromkeys(r["variant"] for r in records))
     for v in variants:
@@ -657,6 +808,7 @@ def robustness_table(records: list[dict]) -> str:
                 if any(x is None for x in vals) and rs:
                     return math.inf
                 return _max(abs(x) for x in vals) if vals else None
+
             rows.append(
                 f"{v:<16}{c:<10}{_fmt(worst(steps, 'steady_state_error_counts'), '.0f'):>6}"
                 f"{_fmt(_max(r.get('overshoot_pct') for r in steps), '.1f'):>7}"
@@ -665,7 +817,8 @@ def robustness_table(records: list[dict]) -> str:
                 f"{_fmt(_max(r['peak_deviation_counts'] for r in dist), '.0f'):>8}"
                 f"{_fmt(worst(dist, 'back_within_1_count_s'), '.2f'):>7}"
                 f"{_fmt(_max(r.get('rms_error_counts') for r in trk), '.1f'):>8}"
-                f"{sum(1 for r in mine if r.get('fault')):>7}")
+                f"{sum(1 for r in mine if r.get('fault')):>7}"
+            )
     return "\n".join(rows)
 
 
@@ -680,18 +833,26 @@ def robustness_figure(records: list[dict], path) -> None:
     from .plotting import atomic_path
 
     variants = list(dict.fromkeys(r["variant"] for r in records))
-    panels = (("large-step settling / T*", "step", "large", "settling_over_optimal"),
-              ("small-step settling / T*", "step", "small", "settling_over_optimal"),
-              ("disturbance peak (counts)", "disturbance", None, "peak_deviation_counts"),
-              ("LSPB tracking RMS (counts)", "tracking", None, "rms_error_counts"))
+    panels = (
+        ("large-step settling / T*", "step", "large", "settling_over_optimal"),
+        ("small-step settling / T*", "step", "small", "settling_over_optimal"),
+        ("disturbance peak (counts)", "disturbance", None, "peak_deviation_counts"),
+        ("LSPB tracking RMS (counts)", "tracking", None, "rms_error_counts"),
+    )
     fig, axes = plt.subplots(1, len(panels), figsize=(15, 4.2))
     x = np.arange(len(variants))
     for ax, (title, exp, kind, key) in zip(axes, panels):
         for i, (ctl, colour) in enumerate((("adrc", "tab:blue"), ("pd_zn", "tab:orange"))):
             vals = []
             for v in variants:
-                rs = [r for r in records if r["variant"] == v and r["controller"] == ctl and r["experiment"] == exp
-                      and (kind is None or r["kind"] == kind)]
+                rs = [
+                    r
+                    for r in records
+                    if r["variant"] == v
+                    and r["controller"] == ctl
+                    and r["experiment"] == exp
+                    and (kind is None or r["kind"] == kind)
+                ]
                 xs = [r.get(key) for r in rs]
                 vals.append(np.nan if not xs or any(a is None for a in xs) else max(xs))
             ax.bar(x + (i - 0.5) * 0.4, vals, 0.4, color=colour, label="ADRC" if ctl == "adrc" else "Z-N PD")
@@ -724,9 +885,19 @@ def write_robustness(out_dir, full: bool = False, log: Callable[[str], None] = p
     log("")
     log(figures_text(figs))
     with atomic_path(str(out / "robustness.json")) as tmp:
-        pathlib.Path(tmp).write_text(json.dumps({"figures": figs, "records": _public(result["records"]),
-                                                 "pd_gains": result["pd_gains"], "wall_s": result["wall_s"]},
-                                                indent=2, default=float) + "\n")
+        pathlib.Path(tmp).write_text(
+            json.dumps(
+                {
+                    "figures": figs,
+                    "records": _public(result["records"]),
+                    "pd_gains": result["pd_gains"],
+                    "wall_s": result["wall_s"],
+                },
+                indent=2,
+                default=float,
+            )
+            + "\n"
+        )
     robustness_figure(result["records"], out / "robustness.png")
     return all(f["pass"] for f in figs)
 
@@ -734,8 +905,9 @@ def write_robustness(out_dir, full: bool = False, log: Callable[[str], None] = p
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m edarm.control_bench", description=__doc__.splitlines()[0])
     p.add_argument("--full", action="store_true", help="every variant, every controller, both step directions")
-    p.add_argument("--variant", action="append", help="only this variant (repeatable): " +
-                   ", ".join(v.name for v in VARIANTS))
+    p.add_argument(
+        "--variant", action="append", help="only this variant (repeatable): " + ", ".join(v.name for v in VARIANTS)
+    )
     p.add_argument("--json", action="store_true", help="print the records and figures as JSON")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--plot", metavar="PNG", help="write the ADRC-versus-PD bar chart here")
@@ -750,8 +922,17 @@ def main(argv=None) -> int:
     if args.plot:
         robustness_figure(result["records"], args.plot)
     if args.json:
-        json.dump({"figures": figs, "records": _public(result["records"]), "pd_gains": result["pd_gains"],
-                   "wall_s": result["wall_s"]}, sys.stdout, indent=2, default=float)
+        json.dump(
+            {
+                "figures": figs,
+                "records": _public(result["records"]),
+                "pd_gains": result["pd_gains"],
+                "wall_s": result["wall_s"],
+            },
+            sys.stdout,
+            indent=2,
+            default=float,
+        )
         print()
     else:
         print()

@@ -26,25 +26,26 @@ from edarm_config import ziegler_nichols_pd
 from edarm_config.errors import BoardRefused, UsageError
 
 DEMO_JOINTS = ("base", "shoulder", "elbow", "wrist_pitch")
-PAPER_BASE_STEP_COUNTS = 1000          # paper ch. 5.3: "a reference of 1000 counts" (base)
-PAPER_PD_ERROR_PCT = 5.0               # paper ch. 5.4.1: PD error "around 5 % or greater"
+PAPER_BASE_STEP_COUNTS = 1000  # paper ch. 5.3: "a reference of 1000 counts" (base)
+PAPER_PD_ERROR_PCT = 5.0  # paper ch. 5.4.1: PD error "around 5 % or greater"
 DEFAULT_PORT = "sim://demo?seed=1"
-ADRC_MAX_SSE_COUNTS = 1.0             # |steady-state error| <= 1 count
+ADRC_MAX_SSE_COUNTS = 1.0  # |steady-state error| <= 1 count
 ADRC_MAX_OVERSHOOT_PCT = 5.0
-STEP_DURATION_S = 2.5                  # long enough for PD to come to rest after saturation
+STEP_DURATION_S = 2.5  # long enough for PD to come to rest after saturation
 
 # Ziegler-Nichols point from a relay experiment (Astrom-Hagglund) on the arm: a P-only gain
 # search cannot find it on this plant (quantized encoder + friction damp every small
 # oscillation, and large ones trip the bridge current limit before they sustain).
-RELAY_AMPLITUDE = 0.5                  # drive: enough to break away the gravity-loaded joints
-RELAY_HYSTERESIS_COUNTS = 2.0          # above the 1-count quantization, so it cannot chatter
+RELAY_AMPLITUDE = 0.5  # drive: enough to break away the gravity-loaded joints
+RELAY_HYSTERESIS_COUNTS = 2.0  # above the 1-count quantization, so it cannot chatter
 RELAY_DURATION_S = 2.0
+
 
 @dataclasses.dataclass
 class Run:
     joint: str
-    controller: str        # "adrc" | "pd"
-    mode: str              # "single" | "simultaneous"
+    controller: str  # "adrc" | "pd"
+    mode: str  # "single" | "simultaneous"
     delta: int
     t: np.ndarray
     y: np.ndarray
@@ -59,8 +60,9 @@ class Run:
 def check_signs(signs: str) -> None:
     """Step directions: one + or - per joint (base, shoulder, elbow, wrist_pitch)."""
     if len(signs) != len(DEMO_JOINTS) or set(signs) - {"+", "-"}:
-        raise UsageError(f"signs must be {len(DEMO_JOINTS)} characters of + or - "
-                         f"({', '.join(DEMO_JOINTS)}), got {signs!r}")
+        raise UsageError(
+            f"signs must be {len(DEMO_JOINTS)} characters of + or - ({', '.join(DEMO_JOINTS)}), got {signs!r}"
+        )
 
 
 def step_sizes(config, signs: str = "++++") -> dict[str, int]:
@@ -69,22 +71,33 @@ def step_sizes(config, signs: str = "++++") -> dict[str, int]:
     check_signs(signs)
     base = config.joint("base")
     angle = PAPER_BASE_STEP_COUNTS / base.counts_per_unit
-    return {name: (1 if sign == "+" else -1) * int(round(angle * config.joint(name).counts_per_unit))
-            for name, sign in zip(DEMO_JOINTS, signs)}
+    return {
+        name: (1 if sign == "+" else -1) * int(round(angle * config.joint(name).counts_per_unit))
+        for name, sign in zip(DEMO_JOINTS, signs)
+    }
 
 
 # ------------------------------------------------------------------ plant bound (emulator)
 
 
-def time_optimal_on_plant(config, joint: str, start: Mapping[str, int], delta: float, drive_limit: float,
-                          params=None, max_s: float = 10.0, supply_v: float | None = None) -> float:
+def time_optimal_on_plant(
+    config,
+    joint: str,
+    start: Mapping[str, int],
+    delta: float,
+    drive_limit: float,
+    params=None,
+    max_s: float = 10.0,
+    supply_v: float | None = None,
+) -> float:
     """T* on the emulator's plant (bang-bang bound, no current limiter):
     hil_sim.optimal.time_optimal_rest_to_rest. supply_v: the bridge supply (default: the
     config's); the payload is the params' own."""
     from hil_sim.optimal import time_optimal_rest_to_rest
 
-    return time_optimal_rest_to_rest(config, joint, delta, drive_limit=drive_limit, start=start, params=params,
-                                     supply_v=supply_v, max_s=max_s)
+    return time_optimal_rest_to_rest(
+        config, joint, delta, drive_limit=drive_limit, start=start, params=params, supply_v=supply_v, max_s=max_s
+    )
 
 
 # ------------------------------------------------------------------ experiments on the arm
@@ -122,16 +135,33 @@ def ultimate_gain(arm, joint: str) -> tuple[float, float, float]:
 
 def _multi_step(arm, deltas: Mapping[str, int], controller: str, duration: float) -> list[Run]:
     results = arm.step_test_many(deltas, controller, duration=duration)
-    return [Run(name, controller, "simultaneous" if len(deltas) > 1 else "single", int(deltas[name]),
-                res.t, res.y, res.r, res.u, res.metrics) for name, res in results.items()]
+    return [
+        Run(
+            name,
+            controller,
+            "simultaneous" if len(deltas) > 1 else "single",
+            int(deltas[name]),
+            res.t,
+            res.y,
+            res.r,
+            res.u,
+            res.metrics,
+        )
+        for name, res in results.items()
+    ]
 
 
-def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
-             log: Callable[[str], None] = print, config=None, pd_source: str = "zn",
-             signs: str = "++++") -> dict:
+def run_demo(
+    url: str | None = None,
+    out_dir: str | os.PathLike = "demo_out",
+    log: Callable[[str], None] = print,
+    config=None,
+    pd_source: str = "zn",
+    signs: str = "++++",
+) -> dict:
     """pd_source "zn": PD gains from the relay / Ziegler-Nichols experiment on the arm;
     "config": the PD gains of the config (kp, td, or ku/tu through Table 4.1)."""
-    check_signs(signs)                                # before anything connects
+    check_signs(signs)  # before anything connects
     if pd_source not in ("zn", "config"):
         raise UsageError(f"pd gains must come from 'zn' or 'config' (got {pd_source!r})")
     from edarm_codegen.design import design_config
@@ -168,20 +198,32 @@ def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
                 pd_gains[name] = {"ku": j.pd.ku, "tu_s": j.pd.tu, "kp": j.pd.kp, "td_s": j.pd.td, "source": "config"}
                 log(f"   {name:<12} PD Kp = {j.pd.kp:.4g}, Td = {j.pd.td * 1000:.2f} ms")
         else:
-            log(f"3. Ziegler-Nichols on the arm (relay +-{RELAY_AMPLITUDE:g} drive, hysteresis "
-                f"{RELAY_HYSTERESIS_COUNTS:g} counts; Kp = 0.8 Ku, Td = Tu/8):")
+            log(
+                f"3. Ziegler-Nichols on the arm (relay +-{RELAY_AMPLITUDE:g} drive, hysteresis "
+                f"{RELAY_HYSTERESIS_COUNTS:g} counts; Kp = 0.8 Ku, Td = Tu/8):"
+            )
             for name in DEMO_JOINTS:
                 ku, tu, amp = ultimate_gain(arm, name)
                 kp, td = ziegler_nichols_pd(ku, tu)
                 arm.set_pd_gains(name, kp, td)
-                pd_gains[name] = {"ku": ku, "tu_s": tu, "relay_amplitude_counts": amp, "kp": kp, "td_s": td,
-                                  "source": "relay"}
-                log(f"   {name:<12} oscillation +-{amp:.1f} counts, Ku = {ku:.4g} drive/count, Tu = {tu * 1000:.1f} ms"
-                    f"  ->  PD Kp = {kp:.4g}, Td = {td * 1000:.2f} ms")
+                pd_gains[name] = {
+                    "ku": ku,
+                    "tu_s": tu,
+                    "relay_amplitude_counts": amp,
+                    "kp": kp,
+                    "td_s": td,
+                    "source": "relay",
+                }
+                log(
+                    f"   {name:<12} oscillation +-{amp:.1f} counts, Ku = {ku:.4g} drive/count, Tu = {tu * 1000:.1f} ms"
+                    f"  ->  PD Kp = {kp:.4g}, Td = {td * 1000:.2f} ms"
+                )
                 _park(arm)
 
-        log("4. steps (%s): single joint, then all four at once, each under PD and ADRC" %
-            ", ".join(f"{n} {deltas[n]:+d}" for n in DEMO_JOINTS))
+        log(
+            "4. steps (%s): single joint, then all four at once, each under PD and ADRC"
+            % ", ".join(f"{n} {deltas[n]:+d}" for n in DEMO_JOINTS)
+        )
         runs: list[Run] = []
         for controller in ("pd", "adrc"):
             for name in DEMO_JOINTS:
@@ -200,23 +242,49 @@ def run_demo(url: str | None = None, out_dir: str | os.PathLike = "demo_out",
     for run in runs:
         key = (run.joint, run.delta)
         if key not in t_star:
-            t_star[key] = time_optimal_on_plant(cfg, run.joint, park, run.delta,
-                                                cfg.joint(run.joint).adrc.drive_limit, params=plant_params)
+            t_star[key] = time_optimal_on_plant(
+                cfg, run.joint, park, run.delta, cfg.joint(run.joint).adrc.drive_limit, params=plant_params
+            )
     records = []
     for run in runs:
         ts = t_star[(run.joint, run.delta)]
         m = run.metrics
-        run.metrics = dict(m, peak_drive=float(np.max(np.abs(run.u))) if run.u.size else 0.0,
-                           time_optimal_s=ts,
-                           settling_over_optimal=(m["settling_time_s"] / ts
-                                                  if m["settling_time_s"] is not None and ts > 0 else None))
-        records.append({"joint": run.joint, "controller": run.controller, "mode": run.mode,
-                        "delta_counts": run.delta, **{k: run.metrics[k] for k in (
-                            "rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_counts",
-                            "steady_state_error_pct", "peak_drive", "time_optimal_s", "settling_over_optimal")}})
+        run.metrics = dict(
+            m,
+            peak_drive=float(np.max(np.abs(run.u))) if run.u.size else 0.0,
+            time_optimal_s=ts,
+            settling_over_optimal=(m["settling_time_s"] / ts if m["settling_time_s"] is not None and ts > 0 else None),
+        )
+        records.append(
+            {
+                "joint": run.joint,
+                "controller": run.controller,
+                "mode": run.mode,
+                "delta_counts": run.delta,
+                **{
+                    k: run.metrics[k]
+                    for k in (
+                        "rise_time_s",
+                        "settling_time_s",
+                        "overshoot_pct",
+                        "steady_state_error_counts",
+                        "steady_state_error_pct",
+                        "peak_drive",
+                        "time_optimal_s",
+                        "settling_over_optimal",
+                    )
+                },
+            }
+        )
     wall = time.perf_counter() - wall0
-    result = {"url": url or DEFAULT_PORT, "config_hash": cfg.config_hash, "pd_gains": pd_gains,
-              "runs": records, "conclusions": conclusions(records, pd_gains), "wall_s": wall}
+    result = {
+        "url": url or DEFAULT_PORT,
+        "config_hash": cfg.config_hash,
+        "pd_gains": pd_gains,
+        "runs": records,
+        "conclusions": conclusions(records, pd_gains),
+        "wall_s": wall,
+    }
     write_outputs(out, runs, result)
     return result
 
@@ -242,7 +310,8 @@ def conclusions(records: list[dict], pd_gains: Mapping[str, dict] | None = None)
             f"ADRC |error| <= {worst:.0f} count, overshoot <= {overshoot:.1f} % (paper: 'almost zero'). "
             f"{label}{kp}: {p1['steady_state_error_pct']:.2f} % alone, "
             f"{p2['steady_state_error_pct']:.2f} % with all joints moving (paper: ~{PAPER_PD_ERROR_PCT:g} % or more, "
-            f"worse together): {'reproduced' if reproduced else 'not reproduced on the emulated arm'}.")
+            f"worse together): {'reproduced' if reproduced else 'not reproduced on the emulated arm'}."
+        )
     return lines
 
 
@@ -251,15 +320,19 @@ def _fmt(v, spec):
 
 
 def table(records: list[dict]) -> str:
-    head = (f"{'joint':<12}{'ctl':<5}{'mode':<13}{'step':>6}{'rise s':>8}{'settle s':>9}{'OS %':>7}"
-            f"{'ss err':>8}{'ss %':>7}{'peak u':>7}{'T* s':>7}{'Ts/T*':>7}")
+    head = (
+        f"{'joint':<12}{'ctl':<5}{'mode':<13}{'step':>6}{'rise s':>8}{'settle s':>9}{'OS %':>7}"
+        f"{'ss err':>8}{'ss %':>7}{'peak u':>7}{'T* s':>7}{'Ts/T*':>7}"
+    )
     rows = [head, "-" * len(head)]
     for r in records:
-        rows.append(f"{r['joint']:<12}{r['controller']:<5}{r['mode']:<13}{r['delta_counts']:>6d}"
-                    f"{_fmt(r['rise_time_s'], '.3f'):>8}{_fmt(r['settling_time_s'], '.3f'):>9}"
-                    f"{_fmt(r['overshoot_pct'], '.1f'):>7}{r['steady_state_error_counts']:>8.1f}"
-                    f"{r['steady_state_error_pct']:>7.2f}{r['peak_drive']:>7.2f}"
-                    f"{r['time_optimal_s']:>7.3f}{_fmt(r['settling_over_optimal'], '.2f'):>7}")
+        rows.append(
+            f"{r['joint']:<12}{r['controller']:<5}{r['mode']:<13}{r['delta_counts']:>6d}"
+            f"{_fmt(r['rise_time_s'], '.3f'):>8}{_fmt(r['settling_time_s'], '.3f'):>9}"
+            f"{_fmt(r['overshoot_pct'], '.1f'):>7}{r['steady_state_error_counts']:>8.1f}"
+            f"{r['steady_state_error_pct']:>7.2f}{r['peak_drive']:>7.2f}"
+            f"{r['time_optimal_s']:>7.3f}{_fmt(r['settling_over_optimal'], '.2f'):>7}"
+        )
     return "\n".join(rows)
 
 
@@ -267,8 +340,10 @@ def write_outputs(out: pathlib.Path, runs: list[Run], result: dict) -> None:
     from .plotting import atomic_path, write_csv
 
     for run in runs:
-        write_csv(str(out / f"{run.joint}_{run.controller}_{run.mode}.csv"),
-                  {"t_s": run.t, "reference_counts": run.r, "position_counts": run.y, "drive": run.u})
+        write_csv(
+            str(out / f"{run.joint}_{run.controller}_{run.mode}.csv"),
+            {"t_s": run.t, "reference_counts": run.r, "position_counts": run.y, "drive": run.u},
+        )
     for name in DEMO_JOINTS:
         mine = [r for r in runs if r.joint == name]
         if mine:
@@ -280,7 +355,7 @@ def write_outputs(out: pathlib.Path, runs: list[Run], result: dict) -> None:
 def demo_figure(joint: str, runs: list[Run], path: pathlib.Path) -> None:
     """Responses (top) and drive signals (bottom), single joint (left) and all joints moving
     (right), PD and ADRC overlaid."""
-    from .plotting import pyplot_free as plt   # no global backend switch
+    from .plotting import pyplot_free as plt  # no global backend switch
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
     colours = {"pd": "tab:orange", "adrc": "tab:blue"}

@@ -42,8 +42,8 @@ from edarm_config.errors import BoardRefused, LinkError, UsageError
 from .ports import is_device_path, list_ports, port_kind
 
 TOUCH_BAUD = 1200
-REENUMERATE_TIMEOUT_S = 10.0   # a Due's boot loader appears within ~1-3 s of the touch
-RECONNECT_TIMEOUT_S = 15.0     # bossac -R, then the new firmware boots and says hello
+REENUMERATE_TIMEOUT_S = 10.0  # a Due's boot loader appears within ~1-3 s of the touch
+RECONNECT_TIMEOUT_S = 15.0  # bossac -R, then the new firmware boots and says hello
 BOSSAC_TIMEOUT_S = 120.0
 PORT_POLL_S = 0.1
 
@@ -75,25 +75,33 @@ def check_image(image: str) -> int:
     with open(image, "rb") as fh:
         head = fh.read(16)
     if head.startswith(b"\x7fELF"):
-        raise UsageError(f"{image} is an ELF file, not a raw binary: convert it with "
-                         "`arm-none-eabi-objcopy -O binary FILE.elf FILE.bin`")
+        raise UsageError(
+            f"{image} is an ELF file, not a raw binary: convert it with "
+            "`arm-none-eabi-objcopy -O binary FILE.elf FILE.bin`"
+        )
     if head[:1] == b":" and all(chr(c) in "0123456789ABCDEFabcdef:\r\n" for c in head):
-        raise UsageError(f"{image} is an Intel HEX file, not a raw binary: convert it with "
-                         "`arm-none-eabi-objcopy -I ihex -O binary FILE.hex FILE.bin`")
+        raise UsageError(
+            f"{image} is an Intel HEX file, not a raw binary: convert it with "
+            "`arm-none-eabi-objcopy -I ihex -O binary FILE.hex FILE.bin`"
+        )
     if size < 16:
         raise UsageError(f"{image} is {size} bytes: too short for a Cortex-M3 vector table")
     if size > FLASH_SIZE:
         raise UsageError(f"{image} is {size} bytes, larger than the SAM3X's {FLASH_SIZE} bytes of flash")
     sp, *handlers = struct.unpack("<4I", head)
     if not (SRAM_START <= sp <= SRAM_END and sp % 4 == 0):
-        raise UsageError(f"{image}: initial stack pointer 0x{sp:08x} is not in the SAM3X's SRAM "
-                         f"(0x{SRAM_START:08x}..0x{SRAM_END:08x}): not a Due firmware image")
+        raise UsageError(
+            f"{image}: initial stack pointer 0x{sp:08x} is not in the SAM3X's SRAM "
+            f"(0x{SRAM_START:08x}..0x{SRAM_END:08x}): not a Due firmware image"
+        )
     for name, addr in zip(VECTOR_NAMES, handlers):
         if not addr & 1:
             raise UsageError(f"{image}: {name} vector 0x{addr:08x} lacks the Thumb bit: not a Cortex-M image")
         if not FLASH_START <= (addr & ~1) < FLASH_START + size:
-            raise UsageError(f"{image}: {name} vector 0x{addr:08x} points outside the image in flash "
-                             f"(0x{FLASH_START:08x}..0x{FLASH_START + size:08x}): linked for another address?")
+            raise UsageError(
+                f"{image}: {name} vector 0x{addr:08x} points outside the image in flash "
+                f"(0x{FLASH_START:08x}..0x{FLASH_START + size:08x}): linked for another address?"
+            )
     return size
 
 
@@ -138,9 +146,9 @@ def bossac_port_name(port: str) -> str:
 def bossac_command(bossac: str, port: str, image: str, version: tuple[int, ...], native_usb: bool = True) -> list[str]:
     """The argv for bossac `version` writing `image` through `port`."""
     if version < (1, 7):
-        usb = ["-U", "true" if native_usb else "false"]     # 1.6.x: required boolean value
+        usb = ["-U", "true" if native_usb else "false"]  # 1.6.x: required boolean value
     else:
-        usb = ["-U"] if native_usb else ["--usb-port=0"]   # 1.7+: optional numeric value
+        usb = ["-U"] if native_usb else ["--usb-port=0"]  # 1.7+: optional numeric value
     return [bossac, f"--port={bossac_port_name(port)}", *usb, "-e", "-w", "-v", "-b", image, "-R"]
 
 
@@ -148,8 +156,9 @@ def run_tool(cmd: list[str], out=None, timeout: float = BOSSAC_TIMEOUT_S) -> int
     """Run an uploader, copying its output live (users need it: bossac has Due quirks)."""
     out = out or sys.stdout
     try:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, text=True, bufsize=1)
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1
+        )
     except OSError as exc:
         raise UsageError(f"cannot run {cmd[0]}: {exc}") from exc
     assert proc.stdout is not None
@@ -161,7 +170,7 @@ def run_tool(cmd: list[str], out=None, timeout: float = BOSSAC_TIMEOUT_S) -> int
     except subprocess.TimeoutExpired:
         proc.kill()
         raise LinkError(f"{os.path.basename(cmd[0])} did not finish within {timeout:g} s") from None
-    except BaseException:   # Ctrl-C / SIGTERM: do not leave the uploader running
+    except BaseException:  # Ctrl-C / SIGTERM: do not leave the uploader running
         proc.kill()
         proc.wait()
         raise
@@ -204,8 +213,9 @@ def touch(port: str, open_port=None) -> None:
         raise LinkError(f"1200-baud touch on {port} failed: {exc}") from exc
 
 
-def wait_for_upload_port(port: str, kind: str, comports=None, timeout: float = REENUMERATE_TIMEOUT_S,
-                         sleep=time.sleep, clock=time.monotonic) -> str:
+def wait_for_upload_port(
+    port: str, kind: str, comports=None, timeout: float = REENUMERATE_TIMEOUT_S, sleep=time.sleep, clock=time.monotonic
+) -> str:
     """The port to upload through after the touch.
 
     Native port: the board drops off USB and SAM-BA (03eb:6124) enumerates, maybe under a
@@ -216,7 +226,7 @@ def wait_for_upload_port(port: str, kind: str, comports=None, timeout: float = R
     port list: the same URL."""
     if not is_device_path(port):
         return port
-    listing = (lambda: list_ports(comports))
+    listing = lambda: list_ports(comports)
     before = listing()
     origin = next((p for p in before if os.path.realpath(p.device) == os.path.realpath(port)), None)
     before_devices = {p.device for p in before}
@@ -232,21 +242,27 @@ def wait_for_upload_port(port: str, kind: str, comports=None, timeout: float = R
         samba = [p for p in now_ports if p.kind == "sam-ba"]
         same_place = [p for p in samba if origin is not None and origin.location and p.location == origin.location]
         new = [p for p in samba if p.device not in before_devices or p.device == port]
-        choice = (same_place or new or [])
+        choice = same_place or new or []
         if len(choice) == 1 or (choice and same_place):
             return choice[0].device
         if len(new) > 1:
-            raise LinkError("several SAM-BA boot loaders appeared after the touch ("
-                            + ", ".join(p.device for p in new) + "): unplug the other boards")
+            raise LinkError(
+                "several SAM-BA boot loaders appeared after the touch ("
+                + ", ".join(p.device for p in new)
+                + "): unplug the other boards"
+            )
         if clock() >= deadline:
-            raise LinkError(f"no SAM-BA boot loader (USB 03eb:6124) appeared within {timeout:g} s after the "
-                            f"1200-baud touch on {port}: press the Due's ERASE button for a second, then RESET, "
-                            "and flash again")
+            raise LinkError(
+                f"no SAM-BA boot loader (USB 03eb:6124) appeared within {timeout:g} s after the "
+                f"1200-baud touch on {port}: press the Due's ERASE button for a second, then RESET, "
+                "and flash again"
+            )
         sleep(PORT_POLL_S)
 
 
-def find_firmware_port(port: str, comports=None, timeout: float = RECONNECT_TIMEOUT_S,
-                       sleep=time.sleep, clock=time.monotonic) -> str:
+def find_firmware_port(
+    port: str, comports=None, timeout: float = RECONNECT_TIMEOUT_S, sleep=time.sleep, clock=time.monotonic
+) -> str:
     """After bossac -R the new firmware enumerates as the native port again, maybe under a
     new name: the original name if it is a Due native port again, else the only one."""
     if not is_device_path(port):
@@ -260,8 +276,11 @@ def find_firmware_port(port: str, comports=None, timeout: float = RECONNECT_TIME
             return native[0].device
         if clock() >= deadline:
             if len(native) > 1:
-                raise LinkError("several Due native ports after flashing (" + ", ".join(p.device for p in native)
-                                + "): check the new firmware with `edarm --port PORT info`")
+                raise LinkError(
+                    "several Due native ports after flashing ("
+                    + ", ".join(p.device for p in native)
+                    + "): check the new firmware with `edarm --port PORT info`"
+                )
             raise LinkError(f"the Due's native port did not come back within {timeout:g} s after flashing")
         sleep(PORT_POLL_S)
 
@@ -269,9 +288,21 @@ def find_firmware_port(port: str, comports=None, timeout: float = RECONNECT_TIME
 # --------------------------------------------------------------------------- the sequence
 
 
-def flash(port: str, image: str, *, bossac: str | None = None, uploader: str = "auto", config=None,
-          force: bool = False, out=None, log=None, comports=None, arduino_cli: str | None = None,
-          sleep=time.sleep, clock=time.monotonic) -> dict:
+def flash(
+    port: str,
+    image: str,
+    *,
+    bossac: str | None = None,
+    uploader: str = "auto",
+    config=None,
+    force: bool = False,
+    out=None,
+    log=None,
+    comports=None,
+    arduino_cli: str | None = None,
+    sleep=time.sleep,
+    clock=time.monotonic,
+) -> dict:
     """The whole sequence. Returns {"before", "after" (hello dicts or None), "uploader",
     "command", "upload_port", "port_kind", "note"}. `out` receives the uploader's output,
     `log` one-line progress messages (default stderr)."""
@@ -282,7 +313,7 @@ def flash(port: str, image: str, *, bossac: str | None = None, uploader: str = "
     size = check_image(image)
     kind = port_kind(port, comports)
     if kind == "sam-ba":
-        native_usb = True       # already in the boot loader (an earlier flash stopped half way)
+        native_usb = True  # already in the boot loader (an earlier flash stopped half way)
     else:
         native_usb = kind != "due-programming"
     if uploader not in ("auto", "arduino-cli", "bossac"):
@@ -291,8 +322,10 @@ def flash(port: str, image: str, *, bossac: str | None = None, uploader: str = "
     if uploader in ("auto", "arduino-cli") and is_device_path(port) and kind != "sam-ba":
         cli = arduino_cli_ready(arduino_cli)
         if uploader == "arduino-cli" and cli is None:
-            raise UsageError("arduino-cli with the arduino:sam core not found: `arduino-cli core install "
-                             "arduino:sam`, or --uploader bossac")
+            raise UsageError(
+                "arduino-cli with the arduino:sam core not found: `arduino-cli core install "
+                "arduino:sam`, or --uploader bossac"
+            )
     if cli is None:
         bossac_path = find_bossac(bossac)
         version_text, version = bossac_version(bossac_path)
@@ -300,8 +333,10 @@ def flash(port: str, image: str, *, bossac: str | None = None, uploader: str = "
 
     before = None
     if kind == "due-programming":
-        log(f"{port} is the Due's programming port: the edarm firmware talks on the native port, "
-            "so no hello can be checked before or after flashing here")
+        log(
+            f"{port} is the Due's programming port: the edarm firmware talks on the native port, "
+            "so no hello can be checked before or after flashing here"
+        )
     elif kind != "sam-ba":
         try:
             with connect(port, config=config, force=True, timeout=2.0) as arm:
@@ -333,18 +368,26 @@ def flash(port: str, image: str, *, bossac: str | None = None, uploader: str = "
         rc = run_tool(cmd, out=out)
         tool = "bossac"
     if rc != 0:
-        raise BoardRefused(f"{tool} failed with exit code {rc}; the board stays in its boot loader "
-                           "(run flash again)")
-    result = {"before": before, "after": None, "uploader": tool, "command": cmd, "upload_port": upload_port,
-              "port_kind": kind, "note": None}
+        raise BoardRefused(f"{tool} failed with exit code {rc}; the board stays in its boot loader (run flash again)")
+    result = {
+        "before": before,
+        "after": None,
+        "uploader": tool,
+        "command": cmd,
+        "upload_port": upload_port,
+        "port_kind": kind,
+        "note": None,
+    }
     if kind == "due-programming":
-        result["note"] = ("no hello check: the firmware's link is the native USB port; plug it in and run "
-                          "`edarm info` there")
+        result["note"] = (
+            "no hello check: the firmware's link is the native USB port; plug it in and run `edarm info` there"
+        )
         log(result["note"])
         return result
 
-    firmware_port = find_firmware_port(port, comports, sleep=sleep, clock=clock) if kind in (
-        "due-native", "sam-ba") else port
+    firmware_port = (
+        find_firmware_port(port, comports, sleep=sleep, clock=clock) if kind in ("due-native", "sam-ba") else port
+    )
     log(f"reconnecting to the new firmware on {firmware_port}")
     after = _reconnect_hello(firmware_port, config=config, force=force)
     if before is not None and after.get("boot_id") == before.get("boot_id"):

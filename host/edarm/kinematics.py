@@ -55,15 +55,15 @@ ELBOWS = ("up", "down", "up", "down")
 # Rows: (α_{i-1} deg, a_{i-1} name, d_i name, θ offset deg); names refer to Geometry fields.
 CORRECTED_DH_TABLE = (
     (0.0, None, "d1", 0.0),
-    (90.0, None, None, 0.0),     # paper: -90 (shoulder would be positive downwards)
+    (90.0, None, None, 0.0),  # paper: -90 (shoulder would be positive downwards)
     (0.0, "a2", None, 0.0),
-    (0.0, "a3", None, -90.0),    # paper: no offset (gripper would be at 90° to the forearm)
+    (0.0, "a3", None, -90.0),  # paper: no offset (gripper would be at 90° to the forearm)
     (-90.0, None, "d5", 0.0),
 )
 
-_REACH_TOL = 1e-9   # relative slack on the cosine law at full stretch (rounding only)
+_REACH_TOL = 1e-9  # relative slack on the cosine law at full stretch (rounding only)
 _AXIS_TOL_MM = 1e-9  # tool point this close to the waist axis: base angle is free
-_IK_BLOCK = 8192     # poses per vectorised block inside ik()
+_IK_BLOCK = 8192  # poses per vectorised block inside ik()
 
 
 class ReachError(UsageError):
@@ -94,9 +94,9 @@ class Geometry:
 class Pose:
     """FK result for a batch (leading axes as the input q)."""
 
-    matrix: np.ndarray      # (..., 4, 4)
-    pitch_deg: np.ndarray   # (...)
-    roll_deg: np.ndarray    # (...)
+    matrix: np.ndarray  # (..., 4, 4)
+    pitch_deg: np.ndarray  # (...)
+    roll_deg: np.ndarray  # (...)
 
     @property
     def position(self) -> np.ndarray:
@@ -145,10 +145,9 @@ class Kinematics:
     JointConfig objects (edarm_config) when counts conversion is wanted.
     """
 
-    def __init__(self, geometry: Geometry, limits_deg=None, joints: Sequence | None = None,
-                 workspace=None):
+    def __init__(self, geometry: Geometry, limits_deg=None, joints: Sequence | None = None, workspace=None):
         self.geometry = geometry
-        self.workspace = workspace   # edarm.workspace.WorkspaceModel or None (no collision checks)
+        self.workspace = workspace  # edarm.workspace.WorkspaceModel or None (no collision checks)
         if limits_deg is None:
             limits_deg = [[-180.0, 180.0]] * 5
         lim = np.sort(np.asarray(limits_deg, dtype=float), axis=-1)
@@ -168,8 +167,9 @@ class Kinematics:
             try:
                 j = cfg.joint(name)
             except KeyError:
-                raise UsageError(f"{cfg.path}: no joint {name!r}; kinematics needs joints "
-                                 f"{', '.join(ARM_JOINTS)}") from None
+                raise UsageError(
+                    f"{cfg.path}: no joint {name!r}; kinematics needs joints {', '.join(ARM_JOINTS)}"
+                ) from None
             if j.unit != "deg":
                 raise UsageError(f"{cfg.path}: joint {name!r} has unit {j.unit!r}; kinematics needs 'deg'")
             joints.append(j)
@@ -235,8 +235,7 @@ class Kinematics:
         return Pose(T, pitch, roll)
 
     # ------------------------------------------------------------------ inverse
-    def ik(self, position, pitch_deg=0.0, roll_deg=0.0, base_hint_deg=None,
-           collisions: bool = True) -> IKSolutions:
+    def ik(self, position, pitch_deg=0.0, roll_deg=0.0, base_hint_deg=None, collisions: bool = True) -> IKSolutions:
         """All IK solutions for tool positions (..., 3) [mm] with pitch and roll [deg].
 
         Pitch/roll broadcast against position[..., 0].  `base_hint_deg` picks the base angle
@@ -268,8 +267,12 @@ class Kinematics:
             within[a:b] = reach[:, None] & self.within_limits(out[a:b])
             if ws is not None:
                 clear[a:b] = ws.clear(self.geometry, out[a:b])
-        return IKSolutions(out.reshape(shape + (4, 5)), reachable.reshape(shape + (4,)),
-                           within.reshape(shape + (4,)), collision_free=clear.reshape(shape + (4,)))
+        return IKSolutions(
+            out.reshape(shape + (4, 5)),
+            reachable.reshape(shape + (4,)),
+            within.reshape(shape + (4,)),
+            collision_free=clear.reshape(shape + (4,)),
+        )
 
     def _ik_block(self, x, y, z, psi, roll, hint, out):
         """IK of 1-D arrays into out (n, 4, 5) [deg]; returns the reachable flags (n,)."""
@@ -284,7 +287,7 @@ class Kinematics:
         z4 = z - g.d1 - g.d5 * np.sin(psi)
         cos_el = (r4 * r4 + z4 * z4 - (g.a2 * g.a2 + g.a3 * g.a3)) / (2.0 * g.a2 * g.a3)
         reach = np.abs(cos_el) <= 1.0 + _REACH_TOL
-        gamma = np.arccos(np.clip(cos_el, -1.0, 1.0))          # |θ3|
+        gamma = np.arccos(np.clip(cos_el, -1.0, 1.0))  # |θ3|
         # Shoulder offset from the shoulder→wrist line (robust form of eq. 2.26, no 1/s).
         beta = np.arctan2(g.a3 * np.sin(gamma), g.a2 + g.a3 * np.cos(gamma))
         deg = 180.0 / math.pi
@@ -304,8 +307,14 @@ class Kinematics:
         out[:, 0, 2] = out[:, 2, 2] = wrap(-gamma, 2)
         out[:, 1, 2] = out[:, 3, 2] = wrap(gamma, 2)
         # θ4 = ψ_plane - θ2 - θ3 (eq. 2.23); the back side's plane sees pitch 180° - ψ.
-        for k, (alpha, sign, plane_psi) in enumerate(((alpha_f, 1.0, psi_d), (alpha_f, -1.0, psi_d),
-                                                      (alpha_b, 1.0, 180.0 - psi_d), (alpha_b, -1.0, 180.0 - psi_d))):
+        for k, (alpha, sign, plane_psi) in enumerate(
+            (
+                (alpha_f, 1.0, psi_d),
+                (alpha_f, -1.0, psi_d),
+                (alpha_b, 1.0, 180.0 - psi_d),
+                (alpha_b, -1.0, 180.0 - psi_d),
+            )
+        ):
             th2 = alpha + sign * beta
             out[:, k, 1] = wrap(th2, 1)
             out[:, k, 3] = wrap(plane_psi - th2 + sign * gamma, 3)
@@ -385,7 +394,7 @@ class Kinematics:
         c1, s1 = np.cos(t1), np.sin(t1)
         zero = np.zeros_like(c1)
         z = np.stack([zero, zero, zero + 1.0], axis=-1)
-        axis_pitch = np.stack([s1, -c1, zero], axis=-1)                    # −w
+        axis_pitch = np.stack([s1, -c1, zero], axis=-1)  # −w
         a = np.stack([np.cos(psi) * c1, np.cos(psi) * s1, np.sin(psi)], axis=-1)
         J = np.zeros(q.shape[:-1] + (6, 5))
         J[..., :3, 0] = np.cross(z, P)
@@ -437,7 +446,7 @@ class Kinematics:
         a = R[:, 2]
         a_in = a - (a @ w) * w
         n = np.linalg.norm(a_in)
-        if n < 1e-12:                       # approach along ±w: any in-plane direction is as near
+        if n < 1e-12:  # approach along ±w: any in-plane direction is as near
             a_in = np.array([math.cos(u_ang), math.sin(u_ang), 0.0])
         else:
             a_in = a_in / n
@@ -463,8 +472,9 @@ class Kinematics:
         return self.ik(p, pitch, roll), dropped
 
     # ------------------------------------------------------------------ one pose, with reasons
-    def solve(self, position, pitch_deg=0.0, roll_deg=0.0, elbow: str | None = None,
-              current_deg=None) -> tuple[str, np.ndarray]:
+    def solve(
+        self, position, pitch_deg=0.0, roll_deg=0.0, elbow: str | None = None, current_deg=None
+    ) -> tuple[str, np.ndarray]:
         """One solution inside the limits, or ReachError saying why there is none.
 
         `elbow` ("up"/"down") restricts the branch; among the rest the one nearest to
@@ -486,8 +496,7 @@ class Kinematics:
         k = candidates[0]
         return BRANCHES[k], q[k].copy()
 
-    def explain(self, position, pitch_deg, roll_deg, sol: IKSolutions | None = None,
-                elbow: str | None = None) -> str:
+    def explain(self, position, pitch_deg, roll_deg, sol: IKSolutions | None = None, elbow: str | None = None) -> str:
         """One line: why (position, pitch, roll) has no usable solution."""
         g = self.geometry
         p = np.asarray(position, dtype=float).reshape(3)
@@ -500,11 +509,15 @@ class Kinematics:
             s = math.hypot(r4, z4)
             # Unrounded (repr): "440.0 mm ... reaches 440 mm" would contradict itself.
             if s > g.a2 + g.a3:
-                return (f"{where} is out of reach: the wrist axis would be {s!r} mm from the "
-                        f"shoulder axis ({s - (g.a2 + g.a3):.3g} mm too far), the arm reaches "
-                        f"{g.a2 + g.a3:g} mm")
-            return (f"{where} is out of reach: the wrist axis would be {s!r} mm from the "
-                    f"shoulder axis, the arm folds to no less than {abs(g.a2 - g.a3):g} mm")
+                return (
+                    f"{where} is out of reach: the wrist axis would be {s!r} mm from the "
+                    f"shoulder axis ({s - (g.a2 + g.a3):.3g} mm too far), the arm reaches "
+                    f"{g.a2 + g.a3:g} mm"
+                )
+            return (
+                f"{where} is out of reach: the wrist axis would be {s!r} mm from the "
+                f"shoulder axis, the arm folds to no less than {abs(g.a2 - g.a3):g} mm"
+            )
         parts = []
         any_limits = False
         for k, name in enumerate(BRANCHES):
@@ -517,8 +530,11 @@ class Kinematics:
                 any_limits = any_limits or bool(viol)
             parts.append(f"{name}: {', '.join(viol) or 'ok'}")
         which = f"elbow-{elbow} solution" if elbow else "solution"
-        inside = "inside the joint limits" if not (~sol.collision_free).any() else \
-            "inside the joint limits and clear of the table, base and links"
+        inside = (
+            "inside the joint limits"
+            if not (~sol.collision_free).any()
+            else "inside the joint limits and clear of the table, base and links"
+        )
         return f"{where}: no {which} {inside} ({'; '.join(parts)})"
 
     # ------------------------------------------------------------------ encoder counts
@@ -557,7 +573,7 @@ class Kinematics:
         q = np.asarray(q_deg, dtype=float).reshape(5)
         h = 1e-4
         steps = np.eye(5) * h
-        dp = (self.fk(q + steps)[:, :3, 3] - self.fk(q - steps)[:, :3, 3]) / (2 * h)   # mm/deg, (5, 3)
+        dp = (self.fk(q + steps)[:, :3, 3] - self.fk(q - steps)[:, :3, 3]) / (2 * h)  # mm/deg, (5, 3)
         return float(np.sum(np.linalg.norm(dp, axis=1) * self.resolution_deg() * counts))
 
     def resolution_deg(self) -> np.ndarray:

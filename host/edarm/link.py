@@ -39,19 +39,19 @@ from collections.abc import Callable, Iterable
 import edarm_protocol as proto
 from edarm_config.errors import BoardRefused, LinkError, UsageError
 
-DEFAULT_BAUD = 115200          # ignored by the Due's native USB port; 1200 is the reset touch
-READ_POLL_S = 0.002            # one blocking read waits at most this long
-DEFAULT_RTO_S = 0.1            # initial retransmission timeout (then adapted to the RTT)
-MIN_RTO_S = 0.005              # floor of the adaptive timeout (USB full speed: ~1-3 ms RTT)
+DEFAULT_BAUD = 115200  # ignored by the Due's native USB port; 1200 is the reset touch
+READ_POLL_S = 0.002  # one blocking read waits at most this long
+DEFAULT_RTO_S = 0.1  # initial retransmission timeout (then adapted to the RTT)
+MIN_RTO_S = 0.005  # floor of the adaptive timeout (USB full speed: ~1-3 ms RTT)
 MAX_RTO_S = 1.0
 LONG_REPLIES = ("status", "hello", "help")
-LONG_REPLY_EXTRA_S = 0.03      # their replies are 150-480 bytes: allow for the transfer
+LONG_REPLY_EXTRA_S = 0.03  # their replies are 150-480 bytes: allow for the transfer
 # `err - CODE`: the board got a line it could not take a seq from (damaged in transit).
 SEQLESS_DAMAGE_CODES = ("E_CRC", "E_SYNTAX", "E_TOO_LONG")
-DEFAULT_WINDOW = 8             # frames in flight; must stay below the board's 16-entry history
-MAX_TRIES = 25                 # resends of the oldest frame in a row before the link is dead ...
-DEAD_AFTER_S = 3.0             # ... and only if the board has not answered anything for this long
-TELEMETRY_BUFFER = 1 << 17     # telemetry lines kept for record() (~11 min at 200 Hz)
+DEFAULT_WINDOW = 8  # frames in flight; must stay below the board's 16-entry history
+MAX_TRIES = 25  # resends of the oldest frame in a row before the link is dead ...
+DEAD_AFTER_S = 3.0  # ... and only if the board has not answered anything for this long
+TELEMETRY_BUFFER = 1 << 17  # telemetry lines kept for record() (~11 min at 200 Hz)
 MAX_PARTIAL_LINE = 2 * proto.MAX_BOARD_LINE
 
 
@@ -71,8 +71,9 @@ def open_serial(url: str, baudrate: int = DEFAULT_BAUD, timeout: float = READ_PO
         try:
             import hil_sim.protocol_sim  # noqa: F401  (registers the sim:// handler)
         except ImportError as exc:
-            raise LinkError(f"sim:// needs the emulator package hil_sim ({exc}); "
-                            "install the project with `make venv`") from exc
+            raise LinkError(
+                f"sim:// needs the emulator package hil_sim ({exc}); install the project with `make venv`"
+            ) from exc
         if "hil_sim" not in serial.protocol_handler_packages:
             serial.protocol_handler_packages.append("hil_sim")
     options = {}
@@ -85,7 +86,7 @@ def open_serial(url: str, baudrate: int = DEFAULT_BAUD, timeout: float = READ_PO
         return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout, write_timeout=2.0, **options)
     except ValueError as exc:  # a malformed URL or option (sim:// option errors are ValueErrors too)
         raise UsageError(f"bad port URL {url}: {exc}") from exc
-    except OSError as exc:     # SerialException is an OSError: the port is missing or busy
+    except OSError as exc:  # SerialException is an OSError: the port is missing or busy
         if options and "lock" in str(exc).lower():
             raise LinkError(busy_error(url, locked=True) or f"port busy: {url} is locked by another process") from exc
         raise LinkError(f"cannot open {url}: {exc}") from exc
@@ -93,16 +94,16 @@ def open_serial(url: str, baudrate: int = DEFAULT_BAUD, timeout: float = READ_PO
 
 @dataclasses.dataclass
 class LinkStats:
-    frames_sent: int = 0        # first transmissions
-    retransmits: int = 0        # extra transmissions of frames already sent
-    go_backs: int = 0           # E_SEQ-triggered resends
-    timeouts: int = 0           # rto-triggered resends
-    crc_resends: int = 0        # resends on the board's E_CRC report
-    corrupt_lines: int = 0      # board lines with a bad CRC (dropped)
-    other_lines: int = 0        # lines without a CRC or of unknown type
+    frames_sent: int = 0  # first transmissions
+    retransmits: int = 0  # extra transmissions of frames already sent
+    go_backs: int = 0  # E_SEQ-triggered resends
+    timeouts: int = 0  # rto-triggered resends
+    crc_resends: int = 0  # resends on the board's E_CRC report
+    corrupt_lines: int = 0  # board lines with a bad CRC (dropped)
+    other_lines: int = 0  # lines without a CRC or of unknown type
     telemetry_lines: int = 0
     reconnects: int = 0
-    board_resets: int = 0       # boot id changed while connected
+    board_resets: int = 0  # boot id changed while connected
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -110,60 +111,68 @@ class LinkStats:
 
 @dataclasses.dataclass
 class _Frame:
-    ordinal: int                # position in the host's send order (never wraps)
+    ordinal: int  # position in the host's send order (never wraps)
     seq: int
     data: bytes
     command: str
-    tag: object = None          # caller's data (e.g. index of the setpoint)
-    tries: int = 0              # transmissions
-    head_tries: int = 0         # resends while it was the oldest unanswered frame
+    tag: object = None  # caller's data (e.g. index of the setpoint)
+    tries: int = 0  # transmissions
+    head_tries: int = 0  # resends while it was the oldest unanswered frame
     first_sent: float = 0.0
     last_sent: float = 0.0
-    last_tx: int = 0            # transmission id of the latest copy
+    last_tx: int = 0  # transmission id of the latest copy
 
 
 class Link:
     """One open port to one board. Not thread-safe: one caller drives it (deterministic)."""
 
-    def __init__(self, url: str, *, baudrate: int = DEFAULT_BAUD, rto: float = DEFAULT_RTO_S,
-                 window: int = DEFAULT_WINDOW, max_tries: int = MAX_TRIES,
-                 dead_after: float = DEAD_AFTER_S,
-                 reconnect_timeout: float = 10.0, warn: Callable[[str], None] | None = None,
-                 open_port: Callable = open_serial):
+    def __init__(
+        self,
+        url: str,
+        *,
+        baudrate: int = DEFAULT_BAUD,
+        rto: float = DEFAULT_RTO_S,
+        window: int = DEFAULT_WINDOW,
+        max_tries: int = MAX_TRIES,
+        dead_after: float = DEAD_AFTER_S,
+        reconnect_timeout: float = 10.0,
+        warn: Callable[[str], None] | None = None,
+        open_port: Callable = open_serial,
+    ):
         if not 1 <= window < proto.SEQ_HISTORY:
             raise ValueError(f"window must be 1..{proto.SEQ_HISTORY - 1}")
         self.url = url
         self.baudrate = baudrate
         self.rto = rto
         self._last_reply_sent_at = 0.0
-        self._srtt: float | None = None      # smoothed round-trip time (Jacobson/Karn)
+        self._srtt: float | None = None  # smoothed round-trip time (Jacobson/Karn)
         self._rttvar = 0.0
         self.window = window
         self.max_tries = max_tries
         self.dead_after = dead_after
-        self._last_answer = 0.0          # port time of the latest framed reply
-        self._silent_timeouts = 0        # timeouts in a row without any reply: backoff exponent
+        self._last_answer = 0.0  # port time of the latest framed reply
+        self._silent_timeouts = 0  # timeouts in a row without any reply: backoff exponent
         self.reconnect_timeout = reconnect_timeout
         self.warn = warn or (lambda msg: warnings.warn(msg, stacklevel=3))
         self._open_port = open_port
         self.port = None
         self.clock: Callable[[], float] = time.monotonic
         self.stats = LinkStats()
-        self.hello: proto.Hello | None = None     # the board's latest hello
+        self.hello: proto.Hello | None = None  # the board's latest hello
         self.telemetry: collections.deque = collections.deque(maxlen=TELEMETRY_BUFFER)
-        self.events: collections.deque = collections.deque(maxlen=1000)   # Fault / Event lines
-        self.event_count = 0          # events ever received (self.events keeps the latest)
+        self.events: collections.deque = collections.deque(maxlen=1000)  # Fault / Event lines
+        self.event_count = 0  # events ever received (self.events keeps the latest)
         self.on_async: Callable[[object], None] | None = None
         self._rx = bytearray()
-        self._seq = 0                 # last seq used
+        self._seq = 0  # last seq used
         self._ordinal = 0
         self._tx_id = 0
-        self._sent_log: collections.deque = collections.deque()   # (seq, tx_id) in send order
-        self._replies: collections.deque = collections.deque()    # framed replies not yet consumed
+        self._sent_log: collections.deque = collections.deque()  # (seq, tx_id) in send order
+        self._replies: collections.deque = collections.deque()  # framed replies not yet consumed
         self._unframed_hello: proto.Hello | None = None
-        self.nonce: str | None = None   # nonce of the current session's hello
-        self._restarted = False       # a hello with a new boot id arrived: resynchronise
-        self._interrupted = False     # an exchange ended by an exception: frames of unknown fate
+        self.nonce: str | None = None  # nonce of the current session's hello
+        self._restarted = False  # a hello with a new boot id arrived: resynchronise
+        self._interrupted = False  # an exchange ended by an exception: frames of unknown fate
 
     # ------------------------------------------------------------------ open / close
 
@@ -214,12 +223,12 @@ class Link:
         while True:
             nl = self._rx.find(b"\n")
             if nl < 0:
-                if len(self._rx) > MAX_PARTIAL_LINE:   # garbage without a terminator
+                if len(self._rx) > MAX_PARTIAL_LINE:  # garbage without a terminator
                     self._rx.clear()
                     self.stats.other_lines += 1
                 break
             line = bytes(self._rx[:nl])
-            del self._rx[:nl + 1]
+            del self._rx[: nl + 1]
             if line.strip():
                 self._dispatch(proto.parse_line(line))
                 count += 1
@@ -227,7 +236,7 @@ class Link:
 
     def _dispatch(self, msg) -> None:
         if not isinstance(msg, proto.Corrupt):
-            self._last_answer = self.clock()     # the board is alive: no backoff, not dead
+            self._last_answer = self.clock()  # the board is alive: no backoff, not dead
             self._silent_timeouts = 0
         if isinstance(msg, proto.Telemetry):
             self.stats.telemetry_lines += 1
@@ -265,8 +274,10 @@ class Link:
         old = self.hello
         if old is not None and hello.boot_id != old.boot_id:
             self.stats.board_resets += 1
-            self.warn(f"the board restarted (boot id {old.boot_id:08x} -> {hello.boot_id:08x}, "
-                      f"reset cause {hello.reset_cause}): position is lost, home again")
+            self.warn(
+                f"the board restarted (boot id {old.boot_id:08x} -> {hello.boot_id:08x}, "
+                f"reset cause {hello.reset_cause}): position is lost, home again"
+            )
             # Its sequence numbers started over: frames in flight are lost (the exchange in
             # progress fails) and the next exchange opens a new session with hello.
             self._restarted = True
@@ -316,13 +327,19 @@ class Link:
             if s == seq:
                 self._last_reply_sent_at = sent_at
                 return tx
-        return 0   # older than anything remembered: a stale reply
+        return 0  # older than anything remembered: a stale reply
 
     # ------------------------------------------------------------------ the exchange engine
 
-    def exchange(self, source: Callable[[int], tuple | None] | Iterable, *,
-                 on_reply: Callable[[object, object], None] | None = None,
-                 window: int | None = None, timeout: float | None = None, resync: bool = True) -> None:
+    def exchange(
+        self,
+        source: Callable[[int], tuple | None] | Iterable,
+        *,
+        on_reply: Callable[[object, object], None] | None = None,
+        window: int | None = None,
+        timeout: float | None = None,
+        resync: bool = True,
+    ) -> None:
         """Send frames with go-back-N until `source` is exhausted and every frame is answered.
 
         source: an iterable of (command, args, tag) tuples, or a callable
@@ -356,7 +373,7 @@ class Link:
         # replies. On a clean link it sits at `window`; on a noisy one go-back-N resends
         # fewer frames per loss (each loss costs the whole window in flight).
         self._cwnd = float(window)
-        self._replies.clear()      # leftovers answer frames of an earlier exchange
+        self._replies.clear()  # leftovers answer frames of an earlier exchange
         done = False
         started = self.clock()
         while True:
@@ -374,15 +391,17 @@ class Link:
             if not pending:
                 if done:
                     return
-                self.pump()   # flow control is waiting for the board: keep reading
+                self.pump()  # flow control is waiting for the board: keep reading
                 if timeout is not None and self.clock() - started > timeout:
                     raise LinkError(f"timed out after {timeout:g} s waiting for the board")
                 continue
 
             self.pump()
             if self._restarted and pending and resync:
-                raise LinkError(f"the board restarted while '{pending[0].command}' was in flight "
-                                "(boot id changed): not known to be applied; home again")
+                raise LinkError(
+                    f"the board restarted while '{pending[0].command}' was in flight "
+                    "(boot id changed): not known to be applied; home again"
+                )
             while self._replies and pending:
                 self._handle_reply(self._replies.popleft(), pending, on_reply)
 
@@ -396,8 +415,10 @@ class Link:
                 if now - head.last_sent > rto:
                     silent_for = now - max(self._last_answer, head.first_sent)
                     if head.head_tries >= self.max_tries and silent_for >= self.dead_after:
-                        raise LinkError(f"no reply from the board to '{head.command}' after "
-                                        f"{head.tries} tries in {silent_for:.1f} s ({self.url})")
+                        raise LinkError(
+                            f"no reply from the board to '{head.command}' after "
+                            f"{head.tries} tries in {silent_for:.1f} s ({self.url})"
+                        )
                     self.stats.timeouts += 1
                     self._silent_timeouts += 1
                     self._resend(pending)
@@ -432,22 +453,25 @@ class Link:
                 for _ in range(by_seq[expected]):
                     self._ack(pending.popleft(), None, on_reply)
                 head = pending[0]
-                if head.last_tx < tx:          # not resent since the frame that drew this
+                if head.last_tx < tx:  # not resent since the frame that drew this
                     if head.head_tries >= self.max_tries:
-                        raise LinkError(f"the board keeps missing '{head.command}' after "
-                                        f"{head.tries} tries ({self.url})")
+                        raise LinkError(
+                            f"the board keeps missing '{head.command}' after {head.tries} tries ({self.url})"
+                        )
                     self.stats.go_backs += 1
                     self._resend(pending)
             elif expected == proto.next_seq(pending[-1].seq):
-                while pending:                 # everything in flight was applied
+                while pending:  # everything in flight was applied
                     self._ack(pending.popleft(), None, on_reply)
             elif tx and msg.seq in by_seq:
-                raise LinkError(f"link out of sync: the board expects seq {expected}, the host is at "
-                                f"{pending[0].seq} (was the board reset?)")
+                raise LinkError(
+                    f"link out of sync: the board expects seq {expected}, the host is at "
+                    f"{pending[0].seq} (was the board reset?)"
+                )
             return
         if msg.seq not in by_seq:
-            return                             # a late duplicate of an acknowledged frame
-        if tx and tx == pending[by_seq[msg.seq]].last_tx:   # answers the latest copy: a clean RTT sample
+            return  # a late duplicate of an acknowledged frame
+        if tx and tx == pending[by_seq[msg.seq]].last_tx:  # answers the latest copy: a clean RTT sample
             self._rtt_sample(self.clock() - self._last_reply_sent_at)
         self._cwnd = min(float(self._window_limit), self._cwnd + 1.0 / self._cwnd)
         for _ in range(by_seq[msg.seq]):
@@ -478,8 +502,13 @@ class Link:
         """Send one frame and return its reply (Ok / Hello); an Err raises BoardRefused when
         `check`. A reply lost but acknowledged cannot happen here (one frame in flight)."""
         result = []
-        self.exchange([(command, args, None)], on_reply=lambda _t, r: result.append(r),
-                      window=1, timeout=timeout, resync=command != "hello")
+        self.exchange(
+            [(command, args, None)],
+            on_reply=lambda _t, r: result.append(r),
+            window=1,
+            timeout=timeout,
+            resync=command != "hello",
+        )
         reply = result[0]
         if check and isinstance(reply, proto.Err):
             raise board_error(command, reply)
@@ -495,18 +524,20 @@ class Link:
         started = self.clock()
         while True:
             try:
-                reply = self.request("hello", self.nonce,
-                                     timeout=max(self.rto * 3, timeout - (self.clock() - started)))
+                reply = self.request("hello", self.nonce, timeout=max(self.rto * 3, timeout - (self.clock() - started)))
             except LinkError:
                 if self.clock() - started >= timeout:
-                    raise LinkError(f"no hello from the board on {self.url} within {timeout:g} s "
-                                    "(is the edarm firmware running?)") from None
+                    raise LinkError(
+                        f"no hello from the board on {self.url} within {timeout:g} s (is the edarm firmware running?)"
+                    ) from None
                 continue
             if not isinstance(reply, proto.Hello):
                 raise LinkError(f"unexpected reply to hello: {reply!r}")
             if reply.fields.get("nonce", self.nonce) != self.nonce:
-                raise LinkError(f"the hello reply carries nonce {reply.fields['nonce']}, not ours "
-                                f"({self.nonce}): another host is talking to the board on {self.url}")
+                raise LinkError(
+                    f"the hello reply carries nonce {reply.fields['nonce']}, not ours "
+                    f"({self.nonce}): another host is talking to the board on {self.url}"
+                )
             self._restarted = False
             self._interrupted = False
             return reply
@@ -545,14 +576,17 @@ class Link:
             except (LinkError, OSError) as again:
                 last_error = again
                 if time.monotonic() >= deadline:
-                    raise LinkError(f"lost {self.url} and it did not come back within "
-                                    f"{self.reconnect_timeout:g} s: {last_error}") from None
+                    raise LinkError(
+                        f"lost {self.url} and it did not come back within {self.reconnect_timeout:g} s: {last_error}"
+                    ) from None
                 time.sleep(0.1)
         hello = self.unframed_hello(timeout=max(2.0, self.rto * 10))
         if old_hello is not None and hello.boot_id != old_hello.boot_id:
-            raise LinkError(f"{self.url} came back but the board restarted (boot id "
-                            f"{old_hello.boot_id:08x} -> {hello.boot_id:08x}): commands in "
-                            "flight are lost; reconnect and home again")
+            raise LinkError(
+                f"{self.url} came back but the board restarted (boot id "
+                f"{old_hello.boot_id:08x} -> {hello.boot_id:08x}): commands in "
+                "flight are lost; reconnect and home again"
+            )
 
 
 # The host only sends frames it built itself, so the board calling one malformed means it was
@@ -563,7 +597,10 @@ TRANSIT_DAMAGE_CODES = ("E_SYNTAX", "E_UNKNOWN")
 def board_error(command: str, reply: proto.Err):
     detail = " ".join(f"{k}={v}" for k, v in reply.detail.items())
     if reply.code in TRANSIT_DAMAGE_CODES:
-        return LinkError(f"'{command}' reached the board damaged ({reply.code}{' ' + detail if detail else ''}): "
-                         "corruption the CRC did not catch; nothing was applied for it")
-    return BoardRefused(f"board refused '{command}': {reply.code} ({reply.meaning})"
-                        + (f" {detail}" if detail else ""), code=reply.code)
+        return LinkError(
+            f"'{command}' reached the board damaged ({reply.code}{' ' + detail if detail else ''}): "
+            "corruption the CRC did not catch; nothing was applied for it"
+        )
+    return BoardRefused(
+        f"board refused '{command}': {reply.code} ({reply.meaning})" + (f" {detail}" if detail else ""), code=reply.code
+    )

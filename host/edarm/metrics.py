@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-SETTLING_BAND = 0.02        # 2 % of the commanded step ...
+SETTLING_BAND = 0.02  # 2 % of the commanded step ...
 SETTLING_FLOOR_COUNTS = 1.0  # ... but never tighter than one encoder count
-RISE_LIMITS = (0.1, 0.9)    # 10-90 % rise time
-STEADY_FRACTION = 0.1       # final 10 % of the record = "steady state"
+RISE_LIMITS = (0.1, 0.9)  # 10-90 % rise time
+STEADY_FRACTION = 0.1  # final 10 % of the record = "steady state"
 
 
 def settling_band(delta: float) -> float:
@@ -57,7 +57,7 @@ def step_metrics(t, y, r, delta: float | None = None) -> dict:
 
     sign = 1.0 if delta > 0 else -1.0
     t0 = t - t[0]
-    progress = (y - y0) * sign                      # along the commanded direction
+    progress = (y - y0) * sign  # along the commanded direction
     rise_lo = _first_at_least(t0, progress, RISE_LIMITS[0] * abs(delta))
     rise_hi = _first_at_least(t0, progress, RISE_LIMITS[1] * abs(delta))
     rise = rise_hi - rise_lo if rise_lo is not None and rise_hi is not None else None
@@ -66,7 +66,7 @@ def step_metrics(t, y, r, delta: float | None = None) -> dict:
     if outside.size == 0:
         settling = 0.0
     elif outside[-1] == t.size - 1:
-        settling = None                            # still outside at the end of the record
+        settling = None  # still outside at the end of the record
     else:
         settling = float(t0[outside[-1] + 1])
     past = float(np.max((y - target) * sign))

@@ -71,8 +71,10 @@ def plot_format(path: str) -> str:
     ext = os.path.splitext(path)[1].lower().lstrip(".")
     supported = FigureCanvasBase.get_supported_filetypes()
     if ext not in supported:
-        raise UsageError(f"plot file {path}: unknown image format {'.' + ext if ext else '(no extension)'}; "
-                         f"use one of {', '.join('.' + e for e in sorted(supported))}")
+        raise UsageError(
+            f"plot file {path}: unknown image format {'.' + ext if ext else '(no extension)'}; "
+            f"use one of {', '.join('.' + e for e in sorted(supported))}"
+        )
     return ext
 
 
@@ -127,11 +129,15 @@ def plot_step(path: str, result, title: str | None = None) -> None:
     def show(v, fmt):
         return "-" if v is None else fmt.format(v)
 
-    ax_pos.set_title(title or (
-        f"{result.joint} step {m['delta_counts']:+g} counts ({result.controller}): rise "
-        f"{show(m['rise_time_s'], '{:.3f}')} s, settle {show(m['settling_time_s'], '{:.3f}')} s, "
-        f"overshoot {show(m['overshoot_pct'], '{:.1f}')} %, ss error {m['steady_state_error_counts']:+.1f}"),
-        fontsize=9)
+    ax_pos.set_title(
+        title
+        or (
+            f"{result.joint} step {m['delta_counts']:+g} counts ({result.controller}): rise "
+            f"{show(m['rise_time_s'], '{:.3f}')} s, settle {show(m['settling_time_s'], '{:.3f}')} s, "
+            f"overshoot {show(m['overshoot_pct'], '{:.1f}')} %, ss error {m['steady_state_error_counts']:+.1f}"
+        ),
+        fontsize=9,
+    )
     ax_u.plot(result.t, result.u, color="tab:red", label="drive")
     ax_u.set_ylabel("drive")
     ax_u.set_xlabel("time (s)")

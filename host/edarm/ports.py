@@ -27,7 +27,7 @@ class PortInfo:
     pid: int | None
     serial_number: str | None
     kind: str  # "due-native", "due-programming", "sam-ba" or "other"
-    location: str | None = None   # USB bus path: the same physical socket across re-enumeration
+    location: str | None = None  # USB bus path: the same physical socket across re-enumeration
 
     def as_dict(self) -> dict:
         return {
@@ -61,8 +61,17 @@ def list_ports(comports=None) -> list[PortInfo]:
     found = []
     for p in comports():
         kind = classify(p.vid, p.pid)
-        found.append(PortInfo(p.device, p.description or "", p.vid, p.pid,
-                              getattr(p, "serial_number", None), kind, getattr(p, "location", None)))
+        found.append(
+            PortInfo(
+                p.device,
+                p.description or "",
+                p.vid,
+                p.pid,
+                getattr(p, "serial_number", None),
+                kind,
+                getattr(p, "location", None),
+            )
+        )
     order = {"due-native": 0, "due-programming": 1, "sam-ba": 2, "other": 3}
     found.sort(key=lambda p: (order[p.kind], p.device))
     return found
@@ -81,7 +90,8 @@ def find_due(comports=None) -> str:
             "no Arduino Due found (USB id 2341:003e/003d or 2a03:...); plug it in, or give "
             f"--port URL or set {ENV_PORT}. Without an arm: --port sim:// (a fresh emulated "
             "board, homed, for one command), or `edarm-sim serve --tcp 127.0.0.1:5555` in another "
-            "terminal and --port socket://127.0.0.1:5555 (one emulated board shared by every command)")
+            "terminal and --port socket://127.0.0.1:5555 (one emulated board shared by every command)"
+        )
     native = [p for p in dues if p.kind == "due-native"]
     candidates = native or dues
     if len(candidates) > 1:
@@ -90,8 +100,12 @@ def find_due(comports=None) -> str:
     if not native:
         # Still usable, but say why the arm may have just lost its position.
         import warnings
-        warnings.warn(f"{candidates[0].device} is the Due's programming port: opening it resets "
-                      "the board (use the native USB port)", stacklevel=2)
+
+        warnings.warn(
+            f"{candidates[0].device} is the Due's programming port: opening it resets "
+            "the board (use the native USB port)",
+            stacklevel=2,
+        )
     return candidates[0].device
 
 
@@ -111,7 +125,7 @@ def is_device_path(port: str) -> bool:
 
 
 def port_kind(port: str, comports=None) -> str:
-    """"due-native", "due-programming", "sam-ba", "other", or "url" for a pyserial URL."""
+    """ "due-native", "due-programming", "sam-ba", "other", or "url" for a pyserial URL."""
     if not is_device_path(port):
         return "url"
     real = os.path.realpath(port)
@@ -139,7 +153,7 @@ def port_holders(device: str, proc_dir: str = "/proc") -> list[str]:
         try:
             fds = os.listdir(fd_dir)
         except OSError:
-            continue   # gone, or another user's process
+            continue  # gone, or another user's process
         for fd in fds:
             try:
                 st = os.stat(os.path.join(fd_dir, fd))

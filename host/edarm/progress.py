@@ -22,11 +22,16 @@ class Progress:
         if enabled:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=self.total or None, desc=desc, unit=unit.strip() or "it",
-                             file=stream if stream is not None else sys.stderr, leave=True,
-                             dynamic_ncols=True, mininterval=0.1,
-                             bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g}{unit} [{elapsed}<{remaining}]"
-                             if self.total else None)
+            self._bar = tqdm(
+                total=self.total or None,
+                desc=desc,
+                unit=unit.strip() or "it",
+                file=stream if stream is not None else sys.stderr,
+                leave=True,
+                dynamic_ncols=True,
+                mininterval=0.1,
+                bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g}{unit} [{elapsed}<{remaining}]" if self.total else None,
+            )
 
     def __call__(self, done: float, total: float | None = None) -> None:
         if total is not None and float(total) != self.total:

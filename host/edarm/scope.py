@@ -18,12 +18,11 @@ import collections
 import numpy as np
 
 DEFAULT_WINDOW_S = 5.0
-FRAME_S = 0.05            # animation interval: telemetry is read (and, on sim://, time advances) per frame
+FRAME_S = 0.05  # animation interval: telemetry is read (and, on sim://, time advances) per frame
 
 
 class Scope:
-    def __init__(self, arm, joints=None, rate_hz: float | None = None, window_s: float = DEFAULT_WINDOW_S,
-                 figure=None):
+    def __init__(self, arm, joints=None, rate_hz: float | None = None, window_s: float = DEFAULT_WINDOW_S, figure=None):
         from .arm import check_rate, joint_config
 
         self.arm = arm
@@ -39,7 +38,7 @@ class Scope:
         keep = int(self.window_s * self.rate * 1.5) + 16
         self.t: collections.deque = collections.deque(maxlen=keep)
         self.data = {j: {k: collections.deque(maxlen=keep) for k in ("pos", "ref", "drive")} for j in self.joints}
-        self.recorded: list = []           # every telemetry line seen (for --csv)
+        self.recorded: list = []  # every telemetry line seen (for --csv)
         self._tick0 = None
         self._started = False
         self.figure = figure if figure is not None else self._new_figure()
@@ -57,13 +56,13 @@ class Scope:
         axes = fig.subplots(len(self.joints), 1, sharex=True, squeeze=False)[:, 0]
         self.lines = {}
         for ax, name in zip(axes, self.joints):
-            ref, = ax.plot([], [], "--", label="ref")
-            pos, = ax.plot([], [], label="pos")
+            (ref,) = ax.plot([], [], "--", label="ref")
+            (pos,) = ax.plot([], [], label="pos")
             ax.set_ylabel(f"{name}\ncounts", fontsize=8)
             ax.ticklabel_format(axis="y", useOffset=False, style="plain")
             ax.grid(True, alpha=0.3)
             twin = ax.twinx()
-            drive, = twin.plot([], [], color="tab:red", alpha=0.5, linewidth=0.8, label="drive")
+            (drive,) = twin.plot([], [], color="tab:red", alpha=0.5, linewidth=0.8, label="drive")
             twin.set_ylim(-1.05, 1.05)
             twin.set_ylabel("drive", fontsize=8)
             ax.legend([ref, pos, drive], ["ref", "pos", "drive"], loc="upper left", fontsize=7)
@@ -84,7 +83,7 @@ class Scope:
             self._started = False
             try:
                 self.arm._telemetry(0)
-            except Exception:   # the port may be gone already: closing must not fail
+            except Exception:  # the port may be gone already: closing must not fail
                 pass
 
     def poll(self, wait_s: float = FRAME_S) -> int:
@@ -146,16 +145,21 @@ class Scope:
         from edarm_config.errors import UsageError
 
         backend = matplotlib.get_backend().lower()
-        if backend in ("agg", "pdf", "ps", "svg", "cairo", "template") or backend.startswith("module://matplotlib_inline") and block:
-            raise UsageError(f"no window to draw in (matplotlib backend {backend!r}): run on a desktop, "
-                             "set MPLBACKEND=TkAgg (or QtAgg), or record to a file with "
-                             "`edarm record --duration S --csv F --plot F.png`")
+        if (
+            backend in ("agg", "pdf", "ps", "svg", "cairo", "template")
+            or backend.startswith("module://matplotlib_inline")
+            and block
+        ):
+            raise UsageError(
+                f"no window to draw in (matplotlib backend {backend!r}): run on a desktop, "
+                "set MPLBACKEND=TkAgg (or QtAgg), or record to a file with "
+                "`edarm record --duration S --csv F --plot F.png`"
+            )
         fig = plt.figure(figsize=self.figure.get_size_inches())
         self.figure = fig
         self._axes()
         self.start()
-        anim = FuncAnimation(fig, self.update, interval=int(FRAME_S * 1000), blit=False,
-                             cache_frame_data=False)
+        anim = FuncAnimation(fig, self.update, interval=int(FRAME_S * 1000), blit=False, cache_frame_data=False)
         if block:
             try:
                 plt.show()

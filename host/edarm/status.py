@@ -17,8 +17,10 @@ def raise_faults(st: proto.Status, joints: Mapping[str, int]) -> None:
         raise BoardRefused("e-stop latched (run `edarm clear`)", code="E_ESTOP")
     bad = [j for j in st.joints if j.name in joints and j.faults]
     if bad:
-        raise BoardRefused("fault latched: " + ", ".join(f"{j.name} {'/'.join(j.fault_names)}" for j in bad)
-                           + " (run `edarm clear`)", code="E_FAULT")
+        raise BoardRefused(
+            "fault latched: " + ", ".join(f"{j.name} {'/'.join(j.fault_names)}" for j in bad) + " (run `edarm clear`)",
+            code="E_FAULT",
+        )
 
 
 def homing_label(homing: str, homed: bool) -> str:
@@ -78,9 +80,21 @@ def telemetry_arrays(lines: list, period_s: float) -> dict:
     if compact:
         d = proto.decode_compact(compact, compact[0].names)
         names = [k for k, v in d.items() if isinstance(v, dict)]
-        parts.append((d["tick"], {n: {"pos": d[n]["position"].astype(float), "ref": d[n]["reference"].astype(float),
-                                      "drive": d[n]["drive"], "current": d[n]["current"], "flags": d[n]["flags"]}
-                                  for n in names}))
+        parts.append(
+            (
+                d["tick"],
+                {
+                    n: {
+                        "pos": d[n]["position"].astype(float),
+                        "ref": d[n]["reference"].astype(float),
+                        "drive": d[n]["drive"],
+                        "current": d[n]["current"],
+                        "flags": d[n]["flags"],
+                    }
+                    for n in names
+                },
+            )
+        )
     if text:
         tick = np.array([m.tick for m in text], dtype=np.int64)
         joints = {}
@@ -108,21 +122,22 @@ def telemetry_arrays(lines: list, period_s: float) -> dict:
     return out
 
 
-
-
 def format_status(st: dict) -> str:
     """The text `edarm status` prints, from status_dict()."""
     used = st["queue_used"]
     cap = None if used is None else used + st["queue_free"]
-    lines = [f"time {st['time_s']:.3f} s  board faults: {', '.join(st['board_faults']) or 'none'}  "
-             f"queue {used if used is not None else '?'}/{cap if cap is not None else '?'}  "
-             f"overruns {st['overruns']}",
-             f"{'joint':12s} {'position':>9s} {'value':>11s} {'target':>8s} {'drive':>7s} {'ctl':5s} "
-             f"{'homing':11s} faults"]
+    lines = [
+        f"time {st['time_s']:.3f} s  board faults: {', '.join(st['board_faults']) or 'none'}  "
+        f"queue {used if used is not None else '?'}/{cap if cap is not None else '?'}  "
+        f"overruns {st['overruns']}",
+        f"{'joint':12s} {'position':>9s} {'value':>11s} {'target':>8s} {'drive':>7s} {'ctl':5s} {'homing':11s} faults",
+    ]
     for name, j in st["joints"].items():
         val = "-" if j["position_units"] is None else f"{j['position_units']:.2f} {j['unit']}"
-        lines.append(f"{name:12s} {j['position']:9d} {val:>11s} {j['target']:8d} {j['drive']:7.3f} "
-                     f"{j['controller']:5s} {homing_label(j['homing'], j['homed']):11s} "
-                     f"{','.join(j['faults']) or '-'}")
+        lines.append(
+            f"{name:12s} {j['position']:9d} {val:>11s} {j['target']:8d} {j['drive']:7.3f} "
+            f"{j['controller']:5s} {homing_label(j['homing'], j['homed']):11s} "
+            f"{','.join(j['faults']) or '-'}"
+        )
     lines.append("link: " + " ".join(f"{k}={v}" for k, v in st["link"].items()))
     return "\n".join(lines)

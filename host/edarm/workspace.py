@@ -76,9 +76,10 @@ class WorkspaceModel:
         Pg = P - min(rg, geometry.d5) * a
         c = self.clearance_mm
         tz = self.table_z_mm
-        low = np.minimum(np.minimum(E[..., 2] - self.upper_arm_radius_mm,
-                                    np.minimum(E[..., 2], W[..., 2]) - self.forearm_radius_mm),
-                         np.minimum(W[..., 2], Pg[..., 2]) - rg)
+        low = np.minimum(
+            np.minimum(E[..., 2] - self.upper_arm_radius_mm, np.minimum(E[..., 2], W[..., 2]) - self.forearm_radius_mm),
+            np.minimum(W[..., 2], Pg[..., 2]) - rg,
+        )
         table = low - tz - c
         grip_upper = _segment_distance(W, Pg, S, E) - rg - self.upper_arm_radius_mm - c
         base_top = np.zeros_like(S)

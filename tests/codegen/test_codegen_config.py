@@ -58,8 +58,9 @@ def test_hash_is_stable_normalised_and_sensitive(tmp_path, cfg):
     text = default_text()
     stripped = "\n".join(line.split("#")[0].rstrip() for line in text.splitlines() if line.split("#")[0].strip())
     stripped = stripped.replace("omega_o = 285.0", "omega_o = 2.85e2").replace("b0 = 47400.0", "b0 = 47_400")
-    assert stripped != "\n".join(line.split("#")[0].rstrip() for line in text.splitlines()
-                                  if line.split("#")[0].strip())
+    assert stripped != "\n".join(
+        line.split("#")[0].rstrip() for line in text.splitlines() if line.split("#")[0].strip()
+    )
     assert load_config(write(tmp_path, stripped)).config_hash == cfg.config_hash
     # ...any value does.
     changed = edit_first(text, r"^  hold_band_counts = 0\.5", "  hold_band_counts = 0.4")
@@ -86,18 +87,46 @@ BAD_INPUTS = [
     ("negative omega_o", r"^  omega_o = [0-9.]+", "  omega_o = -150.0", "joint[0].adrc.omega_o", "> 0"),
     ("zero omega_c", r"^  omega_c = [0-9.]+", "  omega_c = 0", "joint[0].adrc.omega_c", "> 0"),
     ("negative b0", r"^  b0 = [0-9.]+", "  b0 = -5.0", "joint[0].adrc.b0", "> 0"),
-    ("tustin rings", r'^  omega_o = [0-9.]+[^\n]*((?:\n.*)*?\n  method = )"[a-z_]+"', r'  omega_o = 2000.0\1"tustin"' , "joint[0].adrc.omega_o", "rings"),
-    ("tustin rings past 2", r'^  omega_o = [0-9.]+[^\n]*((?:\n.*)*?\n  method = )"[a-z_]+"', r'  omega_o = 2500.0\1"tustin"', "joint[0].adrc.omega_o", "rings"),
-    ("omega_o not above omega_c", r"^  omega_c = [0-9.]+", "  omega_c = 400.0", "joint[0].adrc.omega_o", "above omega_c"),
-    ("soft limit outside encoder", r"^soft_limits = \[0, 3400\]", "soft_limits = [0, 3500]", "joint[2].soft_limits",
-     "outside encoder_range"),
+    (
+        "tustin rings",
+        r'^  omega_o = [0-9.]+[^\n]*((?:\n.*)*?\n  method = )"[a-z_]+"',
+        r'  omega_o = 2000.0\1"tustin"',
+        "joint[0].adrc.omega_o",
+        "rings",
+    ),
+    (
+        "tustin rings past 2",
+        r'^  omega_o = [0-9.]+[^\n]*((?:\n.*)*?\n  method = )"[a-z_]+"',
+        r'  omega_o = 2500.0\1"tustin"',
+        "joint[0].adrc.omega_o",
+        "rings",
+    ),
+    (
+        "omega_o not above omega_c",
+        r"^  omega_c = [0-9.]+",
+        "  omega_c = 400.0",
+        "joint[0].adrc.omega_o",
+        "above omega_c",
+    ),
+    (
+        "soft limit outside encoder",
+        r"^soft_limits = \[0, 3400\]",
+        "soft_limits = [0, 3500]",
+        "joint[2].soft_limits",
+        "outside encoder_range",
+    ),
     ("bad method", r'^  method = "[a-z_]+"', '  method = "euler"', "joint[0].adrc.method", "one of"),
     ("bad controller", r'^controller = "adrc"', 'controller = "pid"', "joint[0].controller", "one of"),
     ("duplicate motor", r'^motor = "E"', 'motor = "F"', "joint[1].motor", "already drives"),
     ("drive limit above 1", r"^  drive_limit = 1\.0", "  drive_limit = 1.5", "joint[0].adrc.drive_limit", "<= 1"),
     ("kp with ku", r"^  ku = 0\.01", "  ku = 0.01\n  kp = 0.5", "joint[0].pd.kp", "not both"),
-    ("park outside soft limits", r"^  park_counts = 7500", "  park_counts = 16000", "joint[0].homing.park_counts",
-     "outside soft_limits"),
+    (
+        "park outside soft limits",
+        r"^  park_counts = 7500",
+        "  park_counts = 16000",
+        "joint[0].homing.park_counts",
+        "outside soft_limits",
+    ),
     ("TOML syntax", r"^schema = 1", "schema = ", "<toml>", ""),
 ]
 
@@ -113,10 +142,15 @@ def test_bad_input_raises_config_error(tmp_path, desc, pattern, repl, field, wor
     assert words in msg
 
 
-@pytest.mark.parametrize("desc,pattern,repl,field,words",
-                         [b for b in BAD_INPUTS if b[0] in ("missing field", "NaN", "tustin rings",
-                                                            "soft limit outside encoder", "unknown field")],
-                         ids=lambda v: v if isinstance(v, str) and " " in v else None)
+@pytest.mark.parametrize(
+    "desc,pattern,repl,field,words",
+    [
+        b
+        for b in BAD_INPUTS
+        if b[0] in ("missing field", "NaN", "tustin rings", "soft limit outside encoder", "unknown field")
+    ],
+    ids=lambda v: v if isinstance(v, str) and " " in v else None,
+)
 def test_cli_bad_input_exit_2_header_untouched(tmp_path, desc, pattern, repl, field, words):
     p = write(tmp_path, edit_first(default_text(), pattern, repl))
     header = tmp_path / "edarm_gains.h"
@@ -137,10 +171,13 @@ def test_cli_missing_file_exit_2(tmp_path):
     assert res.stderr.strip().startswith(f"{tmp_path / 'nope.toml'}: <file>: cannot read")
 
 
-@pytest.mark.parametrize("pattern,repl,needle", [
-    (r"^  omega_o = [0-9.]+", "  omega_o = 600.0", "omega_o*T = 0.6 > 0.5"),
-    (r"^  omega_c = [0-9.]+", "  omega_c = 114.0", "omega_o/omega_c = 2.5 < 3"),
-])
+@pytest.mark.parametrize(
+    "pattern,repl,needle",
+    [
+        (r"^  omega_o = [0-9.]+", "  omega_o = 600.0", "omega_o*T = 0.6 > 0.5"),
+        (r"^  omega_c = [0-9.]+", "  omega_c = 114.0", "omega_o/omega_c = 2.5 < 3"),
+    ],
+)
 def test_doubtful_designs_warn_and_fail_the_margin(tmp_path, pattern, repl, needle):
     """load_config warns (the host and emulator still read the file); edarm-design refuses the
     design because it fails the stated robustness margin: exit 2 naming the joint, no header."""
@@ -167,19 +204,32 @@ def test_default_config_has_no_warnings(cfg):
     assert cfg.joints[0].adrc.omega_o * cfg.board.sample_period_s <= 0.5
 
 
-@pytest.mark.parametrize("pattern,repl,field,words", [
-    (r"^  \[joint\.adrc\]\n", "", "joint[0].adrc", "missing field"),   # its keys would land in [[joint]]
-    (r"^encoder_range = \[0, 15000\]", "encoder_range = [0, 15000, 3]", "joint[0].encoder_range", "two integers"),
-    (r"^encoder_range = \[0, 15000\]", "encoder_range = [15000, 0]", "joint[0].encoder_range", "low < high"),
-    (r'^name = "base"', 'name = "Base Joint"', "joint[0].name", "does not match"),
-    (r"^schema = 1", "schema = 2", "schema", "reads schema 1"),
-    (r"^telemetry_max_hz = 200", "telemetry_max_hz = 5000", "board.telemetry_max_hz", "sample rate"),
-    (r"^sample_period_s = 0\.001", "sample_period_s = 0.0003", "board.sample_period_s", "whole number"),
-    (r"^  peak_current_a = 3\.0", "  peak_current_a = 1.0", "joint[0].supervisor.peak_current_a", ">= overcurrent_a"),
-    (r"^  slow_cps = 100\.0", "  slow_cps = 5000.0", "joint[0].homing.slow_cps", "seek_cps"),
-    (r"^  current_limit_a = 1\.8", "  current_limit_a = 2.5", "joint[0].supervisor.current_limit_a", "<= overcurrent_a"),
-    (r"^  peak_ms = 3", "  peak_ms = 0", "joint[0].supervisor.peak_ms", ""),
-])
+@pytest.mark.parametrize(
+    "pattern,repl,field,words",
+    [
+        (r"^  \[joint\.adrc\]\n", "", "joint[0].adrc", "missing field"),  # its keys would land in [[joint]]
+        (r"^encoder_range = \[0, 15000\]", "encoder_range = [0, 15000, 3]", "joint[0].encoder_range", "two integers"),
+        (r"^encoder_range = \[0, 15000\]", "encoder_range = [15000, 0]", "joint[0].encoder_range", "low < high"),
+        (r'^name = "base"', 'name = "Base Joint"', "joint[0].name", "does not match"),
+        (r"^schema = 1", "schema = 2", "schema", "reads schema 1"),
+        (r"^telemetry_max_hz = 200", "telemetry_max_hz = 5000", "board.telemetry_max_hz", "sample rate"),
+        (r"^sample_period_s = 0\.001", "sample_period_s = 0.0003", "board.sample_period_s", "whole number"),
+        (
+            r"^  peak_current_a = 3\.0",
+            "  peak_current_a = 1.0",
+            "joint[0].supervisor.peak_current_a",
+            ">= overcurrent_a",
+        ),
+        (r"^  slow_cps = 100\.0", "  slow_cps = 5000.0", "joint[0].homing.slow_cps", "seek_cps"),
+        (
+            r"^  current_limit_a = 1\.8",
+            "  current_limit_a = 2.5",
+            "joint[0].supervisor.current_limit_a",
+            "<= overcurrent_a",
+        ),
+        (r"^  peak_ms = 3", "  peak_ms = 0", "joint[0].supervisor.peak_ms", ""),
+    ],
+)
 def test_more_bad_inputs(tmp_path, pattern, repl, field, words):
     p = write(tmp_path, edit_first(default_text(), pattern, repl))
     with pytest.raises(ConfigError) as info:
@@ -189,7 +239,7 @@ def test_more_bad_inputs(tmp_path, pattern, repl, field, words):
 
 def test_seven_joints_refused(tmp_path):
     text = default_text()
-    block = text[text.index("[[joint]]\nname = \"gripper\""):]
+    block = text[text.index('[[joint]]\nname = "gripper"') :]
     extra = block.replace('name = "gripper"', 'name = "spare"').replace('motor = "A"', 'motor = "G"')
     p = write(tmp_path, text + "\n" + extra)
     with pytest.raises(ConfigError, match=r": joint: at most 6 joints"):
@@ -199,7 +249,9 @@ def test_seven_joints_refused(tmp_path):
 def test_unstable_discrete_loop_refused_by_edarm_design(tmp_path):
     """ω0·T = 1.9 (< 2, so the fast analytic checks pass) with ωc = 600: the discretized
     loop is unstable. edarm-design checks the real matrices, exits 2, writes nothing."""
-    text = edit_first(default_text(), r'^  omega_o = [0-9.]+[^\n]*((?:\n.*)*?\n  method = )"[a-z_]+"', r'  omega_o = 1900.0\1"tustin"')
+    text = edit_first(
+        default_text(), r'^  omega_o = [0-9.]+[^\n]*((?:\n.*)*?\n  method = )"[a-z_]+"', r'  omega_o = 1900.0\1"tustin"'
+    )
     text = edit_first(text, r"^  omega_c = [0-9.]+", "  omega_c = 600.0")
     p = write(tmp_path, text)
     load_config(p)  # the fast load (host, emulator) accepts it...

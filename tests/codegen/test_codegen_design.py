@@ -9,10 +9,22 @@ import pytest
 
 from codegen_helpers import DEFAULT_CONFIG, run_design
 from edarm_config import load_config, ziegler_nichols_pd
-from edarm_codegen.design import (control_gains, design_joint, linear_step_metrics, margins,
-                                  predicted_settling_s, step_metrics)
-from edarm_codegen.discretize import (discretize_eso, eso_beta, expected_observer_pole, observer_poles,
-                                      zoh_current_eso, zoh_plant)
+from edarm_codegen.design import (
+    control_gains,
+    design_joint,
+    linear_step_metrics,
+    margins,
+    predicted_settling_s,
+    step_metrics,
+)
+from edarm_codegen.discretize import (
+    discretize_eso,
+    eso_beta,
+    expected_observer_pole,
+    observer_poles,
+    zoh_current_eso,
+    zoh_plant,
+)
 from edarm_codegen.simulate import simulate_step
 
 METHODS = ("tustin", "zoh_current")
@@ -30,7 +42,7 @@ def joint_with(cfg, **adrc_changes):
 
 def test_beta_and_control_gains_match_paper():
     assert eso_beta(150.0).tolist() == [450.0, 67500.0, 3375000.0]  # paper ch. 4.5.2
-    assert control_gains(15.0) == (225.0, 30.0)                      # paper ch. 5.3
+    assert control_gains(15.0) == (225.0, 30.0)  # paper ch. 5.3
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -72,8 +84,9 @@ def test_zoh_current_gain_matches_closed_form():
     np.testing.assert_allclose(eso.gamma_u, Bd, rtol=1e-12)
 
 
-@pytest.mark.parametrize("ku,tu,kp,td", [(15, 12, 12, 1.5), (10, 9.6, 8, 1.2), (11.25, 7.2, 9, 0.9),
-                                         (6.25, 2.4, 5, 0.3)])
+@pytest.mark.parametrize(
+    "ku,tu,kp,td", [(15, 12, 12, 1.5), (10, 9.6, 8, 1.2), (11.25, 7.2, 9, 0.9), (6.25, 2.4, 5, 0.3)]
+)
 def test_zn_reproduces_table_4_2(ku, tu, kp, td):
     assert ziegler_nichols_pd(ku, tu) == (pytest.approx(kp), pytest.approx(td))
 
@@ -92,8 +105,7 @@ def test_nominal_loop_settles_like_critically_damped(cfg, method):
     5.83/ωc, overshoot < 1 %."""
     d = design_joint(joint_with(cfg, method=method), cfg.board.sample_period_s)
     step = 0.5 * d.b0 / d.kp  # drive stays below 0.5
-    sim = simulate_step(d, step, 3 * d.predicted_settling_s, drive_limit=math.inf, hold_band_counts=0.0,
-                        td_accel=0.0)
+    sim = simulate_step(d, step, 3 * d.predicted_settling_s, drive_limit=math.inf, hold_band_counts=0.0, td_accel=0.0)
     m = step_metrics(sim.t, sim.y, 0.0, step)
     assert max(abs(sim.u)) < 0.6
     ts = predicted_settling_s(d.omega_c)
@@ -122,8 +134,9 @@ def test_saturated_step_is_slower_but_settles(cfg, method):
     assert np.all(np.abs(sim.y[tail] - 1000.0) < d.hold_band_counts)
     assert np.all(sim.u[tail] == sim.u[tail][0])  # the hold latch: no steady-state dither
     # Without the hold latch the same loop keeps dithering on whole-count feedback.
-    dither = simulate_step(d, 1000.0, 2.0, quantize=True, disturbance=friction, hold_band_counts=0.0,
-                           stiction_cps2=1500.0)
+    dither = simulate_step(
+        d, 1000.0, 2.0, quantize=True, disturbance=friction, hold_band_counts=0.0, stiction_cps2=1500.0
+    )
     assert np.count_nonzero(dither.u[tail]) > 0.5 * np.count_nonzero(tail)
 
 
@@ -144,6 +157,7 @@ def test_b0_robustness_range_brackets_design(cfg, method):
     assert lo < 0.5 and hi > 2.0
     # Just outside the range the loop really is unstable (the bound is not decorative).
     from edarm_codegen.design import nominal_closed_loop, spectral_radius
+
     assert spectral_radius(nominal_closed_loop(d, d.b0 * hi * 1.05).A) > 1.0
     assert spectral_radius(nominal_closed_loop(d, d.b0 * lo / 1.05).A) > 1.0
 
@@ -175,7 +189,7 @@ def test_paper_eq427_is_not_a_discretization():
     from edarm_codegen.paper import analyse_eq427
 
     a = analyse_eq427()
-    assert a["paper_spectral_radius"] > 1.0                   # the printed observer is unstable
-    assert abs(a["paper_tracking_defect"][1]) > 10.0           # and does not track a constant position
+    assert a["paper_spectral_radius"] > 1.0  # the printed observer is unstable
+    assert abs(a["paper_tracking_defect"][1]) > 10.0  # and does not track a constant position
     for fit in a["best_fit"].values():
-        assert fit["max_rel_error"] > 0.5                      # no T makes the coefficients match
+        assert fit["max_rel_error"] > 0.5  # no T makes the coefficients match

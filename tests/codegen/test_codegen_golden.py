@@ -30,7 +30,7 @@ def test_committed_golden_files_are_fresh(generated):
 
 def test_run_covers_spec_b(committed):
     rows, gains = committed
-    assert {g.method for g in gains.values()} == {0, 1}          # a Tustin and a ZOH-current joint
+    assert {g.method for g in gains.values()} == {0, 1}  # a Tustin and a ZOH-current joint
     by_joint = collections.defaultdict(list)
     for row in rows:
         by_joint[row[1]].append(row)
@@ -42,12 +42,20 @@ def test_run_covers_spec_b(committed):
         events = [r[2] for r in jr if r[2] != "none"]
         assert events[:5] == ["adrc", "pd", "adrc", "pd", "off"] and events[5:] == ["adrc", "reset"]
         lim = gains[j].drive_limit
-        assert sum(abs(abs(r[5]) - lim) < 1e-6 for r in jr) > 50, "saturation"   # lim as float32
+        assert sum(abs(abs(r[5]) - lim) < 1e-6 for r in jr) > 50, "saturation"  # lim as float32
         adrc_ticks = _ticks_in_mode(jr, "adrc")
         # The hold latch: a frozen, non-zero drive over runs of ticks at rest in the band
         # (the run's constant load needs drive to hold), and a fractional target among them.
-        frozen = [a for a, b in zip(jr, jr[1:]) if a[0] in adrc_ticks and b[0] in adrc_ticks and a[5] == b[5]
-                  and a[9] == 0.0 and a[10] == 0.0 and abs(a[3] - a[4]) < gains[j].hold_band_counts]
+        frozen = [
+            a
+            for a, b in zip(jr, jr[1:])
+            if a[0] in adrc_ticks
+            and b[0] in adrc_ticks
+            and a[5] == b[5]
+            and a[9] == 0.0
+            and a[10] == 0.0
+            and abs(a[3] - a[4]) < gains[j].hold_band_counts
+        ]
         assert len(frozen) > 50 and any(r[5] != 0.0 for r in frozen), "hold latch"
         frozen_all += frozen
         assert sum(r[10] != 0.0 for r in jr) > 100, "acceleration feed-forward"

@@ -14,8 +14,19 @@ from edarm_codegen.design import design_config
 from edarm_codegen.header import f32, render_header
 
 CXX_FLAGS = ["-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion"]
-ARM_FLAGS = ["-std=gnu++11", "-Os", "-mcpu=cortex-m3", "-mthumb", "-fno-exceptions", "-fno-rtti",
-             "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion"]
+ARM_FLAGS = [
+    "-std=gnu++11",
+    "-Os",
+    "-mcpu=cortex-m3",
+    "-mthumb",
+    "-fno-exceptions",
+    "-fno-rtti",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-pedantic",
+    "-Wdouble-promotion",
+]
 
 
 def test_committed_header_is_fresh(tmp_path):
@@ -107,8 +118,9 @@ def test_host_gcc_compiles_and_holds_the_design(tmp_path):
     src = tmp_path / "probe.cpp"
     src.write_text(PROBE)
     exe = tmp_path / "probe"
-    res = subprocess.run([gxx, *CXX_FLAGS, "-I", str(HEADER.parent), str(src), "-o", str(exe)],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        [gxx, *CXX_FLAGS, "-I", str(HEADER.parent), str(src), "-o", str(exe)], capture_output=True, text=True
+    )
     assert res.returncode == 0, res.stderr
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()
     cfg = load_config(DEFAULT_CONFIG)
@@ -129,10 +141,15 @@ def test_host_gcc_compiles_and_holds_the_design(tmp_path):
 def test_arm_gcc_compiles_header(tmp_path):
     gxx = _compiler("arm-none-eabi-g++")
     src = tmp_path / "use.cpp"
-    src.write_text('#include "edarm_gains.h"\n'
-                   "float first_phi(unsigned j) { return edarm::gains::kJoints[j].adrc.eso.phi[0][0]; }\n")
-    res = subprocess.run([gxx, *ARM_FLAGS, "-I", str(HEADER.parent), "-c", str(src), "-o", str(tmp_path / "use.o")],
-                         capture_output=True, text=True)
+    src.write_text(
+        '#include "edarm_gains.h"\n'
+        "float first_phi(unsigned j) { return edarm::gains::kJoints[j].adrc.eso.phi[0][0]; }\n"
+    )
+    res = subprocess.run(
+        [gxx, *ARM_FLAGS, "-I", str(HEADER.parent), "-c", str(src), "-o", str(tmp_path / "use.o")],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 0, res.stderr
 
 
@@ -140,7 +157,7 @@ def test_header_for_a_variant_config_compiles(tmp_path):
     """A ZOH-current, PD-initial, 2-joint config also gives valid C++ (not just the default)."""
     gxx = _compiler("g++")
     text = (REPO / "config" / "ed7220c.toml").read_text()
-    first_two = text[: text.index("[[joint]]\nname = \"elbow\"")]
+    first_two = text[: text.index('[[joint]]\nname = "elbow"')]
     first_two = first_two.replace('method = "tustin"', 'method = "zoh_current"', 1)
     first_two = first_two.replace('controller = "adrc"', 'controller = "pd"', 1)
     cfg_path = tmp_path / "two.toml"
@@ -151,6 +168,7 @@ def test_header_for_a_variant_config_compiles(tmp_path):
     assert "kJointCount = 2;" in text_h and "kZohCurrent" in text_h and "kInitPd" in text_h
     src = tmp_path / "probe.cpp"
     src.write_text(PROBE)
-    res = subprocess.run([gxx, *CXX_FLAGS, "-I", str(gen), str(src), "-o", str(tmp_path / "p")],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        [gxx, *CXX_FLAGS, "-I", str(gen), str(src), "-o", str(tmp_path / "p")], capture_output=True, text=True
+    )
     assert res.returncode == 0, res.stderr

@@ -51,12 +51,15 @@ def test_identify_exact_without_quantization():
     assert res.load_cps2 == pytest.approx(50.0, rel=1e-6) and res.v0 == pytest.approx(3.0, rel=1e-9)
 
 
-@pytest.mark.parametrize("content,needle", [
-    ("x,position,drive\n0,1,0\n", "missing column(s) time"),
-    ("time,position,drive\n" + "".join(f"{k},1,x\n" for k in range(20)), "line 2: expected numbers"),
-    ("time,position,drive\n0,1,0\n1,2,0\n", "at least 10 samples"),
-    ("time,position,drive\n" + "".join(f"{k % 5},1,0\n" for k in range(20)), "time: must increase"),
-])
+@pytest.mark.parametrize(
+    "content,needle",
+    [
+        ("x,position,drive\n0,1,0\n", "missing column(s) time"),
+        ("time,position,drive\n" + "".join(f"{k},1,x\n" for k in range(20)), "line 2: expected numbers"),
+        ("time,position,drive\n0,1,0\n1,2,0\n", "at least 10 samples"),
+        ("time,position,drive\n" + "".join(f"{k % 5},1,0\n" for k in range(20)), "time: must increase"),
+    ],
+)
 def test_identify_bad_log_exit_2(tmp_path, content, needle):
     p = tmp_path / "bad.csv"
     p.write_text(content)
@@ -81,8 +84,8 @@ def relay_log(path, T=0.001, n=4000, d=0.3, lag_s=0.02, b0=20000.0):
         y = math.floor(q + 0.5)
         u = d if y < 0 else -d
         lines.append(f"{k * T:.6f},{y:.0f},{u:.3f}")
-        ud += (u - ud) * T / lag_s          # the drive reaches the joint through a lag
-        a = b0 * ud - 5.0 * v               # light viscous damping
+        ud += (u - ud) * T / lag_s  # the drive reaches the joint through a lag
+        a = b0 * ud - 5.0 * v  # light viscous damping
         q += v * T + 0.5 * a * T * T
         v += a * T
     path.write_text("\n".join(lines) + "\n")
@@ -117,8 +120,9 @@ def test_relay_refuses_log_without_switching(tmp_path):
 # ---------------------------------------------------------------- the one CSV schema, friction, refusals
 
 
-def relay_record_csv(path, joint="shoulder", b0=36000.0, load=-7000.0, fc=4000.0, damping=25.0, T=0.001, n=1500,
-                     d=0.5, h=30.0, every=5):
+def relay_record_csv(
+    path, joint="shoulder", b0=36000.0, load=-7000.0, fc=4000.0, damping=25.0, T=0.001, n=1500, d=0.5, h=30.0, every=5
+):
     """A relay experiment on q'' = b0*u + load - fc*sign(q') - damping*q', whole counts,
     logged every `every` ticks in the `edarm record` schema."""
     q, v, s = 1000.0, 0.0, 1.0
@@ -132,7 +136,7 @@ def relay_record_csv(path, joint="shoulder", b0=36000.0, load=-7000.0, fc=4000.0
         u = s * d
         if k % every == 0:
             lines.append(f"{k * T:.4f},{k},{y},1000,{u:.4f}")
-        for _ in range(10):   # finer plant integration
+        for _ in range(10):  # finer plant integration
             a = b0 * u + load - fc * (1 if v > 0 else -1 if v < 0 else 0) - damping * v
             v += a * T / 10
             q += v * T / 10
@@ -148,7 +152,7 @@ def test_identify_reads_the_record_schema_and_fits_friction(tmp_path):
 
     out = json.loads(res.stdout)
     assert out["b0"] == pytest.approx(36000.0, rel=0.1)
-    assert out["friction_drive"] == pytest.approx(4000.0 / 36000.0, abs=0.06)   # from 5 ms whole-count samples
+    assert out["friction_drive"] == pytest.approx(4000.0 / 36000.0, abs=0.06)  # from 5 ms whole-count samples
     assert out["damping_per_s"] == pytest.approx(25.0, rel=0.3)
 
 
@@ -178,8 +182,10 @@ def test_identify_refuses_b0_not_positive_or_no_drive(tmp_path, sign, needle):
 def test_identify_refuses_a_poor_fit(tmp_path):
     rng = random.Random(3)
     log = tmp_path / "noise.csv"
-    log.write_text("t,j.pos,j.ref,j.drive\n" + "".join(
-        f"{k * 0.005:.3f},{rng.randint(0, 40)},0,{rng.choice((-0.5, 0.5))}\n" for k in range(300)))
+    log.write_text(
+        "t,j.pos,j.ref,j.drive\n"
+        + "".join(f"{k * 0.005:.3f},{rng.randint(0, 40)},0,{rng.choice((-0.5, 0.5))}\n" for k in range(300))
+    )
     res = run_design("identify", log)
     assert res.returncode == 2 and "poor fit" in res.stderr
 
@@ -187,8 +193,17 @@ def test_identify_refuses_a_poor_fit(tmp_path):
 def test_feasible_motion_leaves_nothing_when_the_load_needs_all_the_drive():
     from edarm_codegen.identify import Identification, feasible_motion
 
-    light = Identification(b0=40000.0, load_cps2=-4000.0, v0=0.0, rms_residual_counts=0.1, samples=100,
-                           drive_span=0.5, friction_cps2=2000.0, damping_per_s=27.0, motion_counts=20.0)
+    light = Identification(
+        b0=40000.0,
+        load_cps2=-4000.0,
+        v0=0.0,
+        rms_residual_counts=0.1,
+        samples=100,
+        drive_span=0.5,
+        friction_cps2=2000.0,
+        damping_per_s=27.0,
+        motion_counts=20.0,
+    )
     heavy = dataclasses.replace(light, load_cps2=-36000.0)
     lim = feasible_motion(light, 24.0)
     assert 0.5 < lim["drive_left"] < 0.85 and 0 < lim["max_speed_cps"] < 0.8 * 40000 / 27
@@ -206,7 +221,11 @@ def test_tune_reproduces_the_default_config():
     assert res.returncode == 0, res.stderr
     for row in json.loads(res.stdout):
         c = row["configured"]
-        assert (c["omega_c"], c["omega_o"], c["td_accel_cps2"]) == (row["omega_c"], row["omega_o"], row["td_accel_cps2"])
+        assert (c["omega_c"], c["omega_o"], c["td_accel_cps2"]) == (
+            row["omega_c"],
+            row["omega_o"],
+            row["td_accel_cps2"],
+        )
         assert c["meets_margin"] and row["drive_per_count"] <= 1.0
         assert min(row["phase_margin_deg"].values()) >= 30.0
 

@@ -4,7 +4,7 @@ import pytest
 
 from edarm_config import load_config
 from edarm_codegen.design import design_joint
-from edarm_codegen.reference import (ADRC, LOAD_FILTER, OFF, PD, ControllerCoefficients, ReferenceController)
+from edarm_codegen.reference import ADRC, LOAD_FILTER, OFF, PD, ControllerCoefficients, ReferenceController
 from codegen_helpers import DEFAULT_CONFIG
 
 
@@ -18,7 +18,7 @@ def coeffs():
 def test_bumpless_enable_from_last_applied_drive(coeffs, offset_form):
     c = ReferenceController(coeffs, offset_form=offset_form)
     c.enable_pd(100.0, 0.0)
-    u_pd = c.tick(100.0, 0.0)           # saturates: 0.008*100 + 0.12*0 = 0.8
+    u_pd = c.tick(100.0, 0.0)  # saturates: 0.008*100 + 0.12*0 = 0.8
     assert u_pd == pytest.approx(0.8)
     c.enable_adrc(0.0)
     assert c.observer_state() == pytest.approx([0.0, 0.0, -coeffs.b0 * 0.8])
@@ -42,20 +42,20 @@ def test_off_coasts_and_freezes_observer(coeffs):
     c.set_off()
     assert c.tick(900.0, 7.0) == 0.0 and c.observer_state() == x and c.u_last == 0.0
     c.enable_adrc(7.0)
-    assert c.observer_state() == [7.0, 0.0, 0.0]   # re-enable after off: u_last = 0
+    assert c.observer_state() == [7.0, 0.0, 0.0]  # re-enable after off: u_last = 0
 
 
 def test_hold_latch_engages_at_rest_and_keeps_the_load(coeffs):
     c = ReferenceController(coeffs)
-    c.u_last = 0.3                              # a load held with 0.3 drive ...
-    c.enable_adrc(0.0, 0.0)                     # ... bumpless: z3 = -b0*0.3, at the target
+    c.u_last = 0.3  # a load held with 0.3 drive ...
+    c.enable_adrc(0.0, 0.0)  # ... bumpless: z3 = -b0*0.3, at the target
     us = []
     for _ in range(coeffs.hold_settle_ticks + 5):
-        us.append(c.compute(0.0, 0.0))          # at rest on the target, the count never changes
+        us.append(c.compute(0.0, 0.0))  # at rest on the target, the count never changes
         c.commit(us[-1], 0.0)
     assert c.holding and us[-1] == us[-2] == c.u_hold
-    assert 0.25 < c.u_hold < 0.35               # the load estimate (0.3), not 0 as a dead band gives
-    assert c.compute(1.0, 0.0) != c.u_hold and not c.holding                 # new target: released
+    assert 0.25 < c.u_hold < 0.35  # the load estimate (0.3), not 0 as a dead band gives
+    assert c.compute(1.0, 0.0) != c.u_hold and not c.holding  # new target: released
     c.commit(c.u_last, 0.0)
 
 
@@ -64,22 +64,22 @@ def _latched_at(coeffs, y, load):
     c = ReferenceController(coeffs)
     c.u_last = load
     c.enable_adrc(y, y)
-    c.commit(c.compute(y, y), y)     # the count is on the reference: latched at once
+    c.commit(c.compute(y, y), y)  # the count is on the reference: latched at once
     assert c.holding and c.u_hold == pytest.approx(load)
     return c
 
 
 def test_hold_latch_engages_the_tick_the_count_arrives_even_while_shaping(coeffs):
     c = _latched_at(coeffs, 0.0, 0.0)
-    ys = [0.0] * 3 + [1.0] * 4 + [2.0] * 4 + [3.0] * 4 + [4.0] * 4   # ahead of the shaped reference
+    ys = [0.0] * 3 + [1.0] * 4 + [2.0] * 4 + [3.0] * 4 + [4.0] * 4  # ahead of the shaped reference
     for y in ys:
         c.commit(c.compute(5.0, y), y)
         assert not c.holding and not c.td_done
-    u = c.compute(5.0, 5.0)                      # arrives: latched this tick, shaping ends on r
+    u = c.compute(5.0, 5.0)  # arrives: latched this tick, shaping ends on r
     assert c.holding and c.td_done and c.r_hold == 5.0
     # latched: the load estimate plus PD on the error (0 here) and the observer's speed (brakes)
     assert u == pytest.approx(max(-1.0, c.u_hold - coeffs.kd * c.z[1] * coeffs.inv_b0))
-    assert c.z[1] > 0 and u < c.u_hold                          # moving up: the D term brakes
+    assert c.z[1] > 0 and u < c.u_hold  # moving up: the D term brakes
     c.commit(u, 5.0)
 
 
@@ -87,7 +87,7 @@ def test_hold_latch_releases_a_count_off_to_the_full_law(coeffs):
     c = _latched_at(coeffs, 0.0, 0.2)
     c.commit(c.compute(0.0, 0.0), 0.0)
     assert c.holding
-    c.compute(0.0, -1.0)                         # pushed a count off: the law takes over
+    c.compute(0.0, -1.0)  # pushed a count off: the law takes over
     assert not c.holding
 
 
@@ -96,11 +96,11 @@ def test_load_estimate_is_learnt_while_moving_not_at_rest(coeffs):
     for _ in range(3):
         c.commit(c.compute(0.0, 0.0), 0.0)
     before = c.load
-    for _ in range(50):                          # at rest under stiction z3 mirrors the drive:
-        c.commit(0.5, 0.0)                       # nothing to learn, whatever is applied
+    for _ in range(50):  # at rest under stiction z3 mirrors the drive:
+        c.commit(0.5, 0.0)  # nothing to learn, whatever is applied
         c.compute(0.0, 0.0)
     assert c.load == before and abs(before - 0.2) < 0.01
-    c.compute(0.0, 1.0)                          # the count changed, slowly: one filter step
+    c.compute(0.0, 1.0)  # the count changed, slowly: one filter step
     sample = -c.z[2] * coeffs.inv_b0 - 1.0 * coeffs.hold_friction_drive
     assert c.load == pytest.approx(before + LOAD_FILTER * (sample - before))
 
@@ -117,11 +117,11 @@ def test_saturation_is_what_the_observer_sees(coeffs):
     a, b = ReferenceController(coeffs), ReferenceController(coeffs)
     for c in (a, b):
         c.enable_adrc(0.0)
-    u = a.compute(5000.0, 0.0, r_dot=1.0)      # a profile far ahead: saturates
+    u = a.compute(5000.0, 0.0, r_dot=1.0)  # a profile far ahead: saturates
     assert u == coeffs.drive_limit
     a.commit(u, 0.0)
     b.compute(5000.0, 0.0, r_dot=1.0)
-    b.commit(0.25, 0.0)                        # the supervisor limited the drive
+    b.commit(0.25, 0.0)  # the supervisor limited the drive
     assert a.observer_state() != b.observer_state() and b.u_last == 0.25
 
 

@@ -1,18 +1,21 @@
 """The robustness bench behind `edarm demo --robustness` and `make bench-control`: the plant
 variants are what they say, the figures judge what they claim, and one variant runs end to end."""
 
-
 import pytest
 
 from edarm import control_bench as cb
 
 
 def test_variant_params_scale_what_they_name():
-    base = "rotor_inertia_kg_m2 = 1.0e-5\ncoulomb_nm = 0.008\nstiction_nm = 0.012\npayload_kg = 0.0\njoint_inertia = 0.2\n"
+    base = (
+        "rotor_inertia_kg_m2 = 1.0e-5\ncoulomb_nm = 0.008\nstiction_nm = 0.012\npayload_kg = 0.0\njoint_inertia = 0.2\n"
+    )
     heavy = cb.plant_text(cb.variant_by_name("inertia x1.5"), base)
     assert "rotor_inertia_kg_m2 = 1.5e-05" in heavy and "joint_inertia = 0.3" in heavy and "coulomb_nm = 0.008" in heavy
     sticky = cb.plant_text(cb.variant_by_name("friction x2"), base)
-    assert "coulomb_nm = 0.016" in sticky and "stiction_nm = 0.024" in sticky and "rotor_inertia_kg_m2 = 1.0e-5" in sticky
+    assert (
+        "coulomb_nm = 0.016" in sticky and "stiction_nm = 0.024" in sticky and "rotor_inertia_kg_m2 = 1.0e-5" in sticky
+    )
     assert "payload_kg = 1" in cb.plant_text(cb.variant_by_name("payload 1 kg"), base)
     # design b0 twice the plant's = the plant's inertia doubled
     assert "rotor_inertia_kg_m2 = 2e-05" in cb.plant_text(cb.variant_by_name("b0 design x2"), base)
@@ -29,27 +32,46 @@ def test_backlash_variant_reaches_the_emulated_plant():
         with bench.arm(v) as arm:
             plant = cb.emulator(arm).plant
             play = [plant.joint_params(n).backlash for n in cb.JOINTS]
-            assert all(p > 0 for p in play)    # 8 motor counts of play, in joint radians
+            assert all(p > 0 for p in play)  # 8 motor counts of play, in joint radians
     finally:
         bench.close()
 
 
 def _rec(**kw):
-    base = dict(variant="v", experiment="step", joint="base", controller="adrc", kind="large", mode="single",
-                delta_counts=100, fault=None, settling_time_s=0.1, overshoot_pct=0.0, steady_state_error_counts=0.0,
-                settling_over_optimal=1.0)
+    base = dict(
+        variant="v",
+        experiment="step",
+        joint="base",
+        controller="adrc",
+        kind="large",
+        mode="single",
+        delta_counts=100,
+        fault=None,
+        settling_time_s=0.1,
+        overshoot_pct=0.0,
+        steady_state_error_counts=0.0,
+        settling_over_optimal=1.0,
+    )
     base.update(kw)
     return base
 
 
 def test_figures_fail_what_misses_and_pass_what_meets():
-    good = [_rec(), _rec(kind="small", delta_counts=5, settling_over_optimal=2.0),
-            _rec(experiment="disturbance", kind="torque", peak_deviation_counts=2.0, back_within_1_count_s=0.1),
-            _rec(experiment="disturbance", kind="torque", controller="pd_zn", peak_deviation_counts=3.0,
-                 back_within_1_count_s=None),
-            _rec(experiment="tracking", rms_error_counts=1.0), _rec(experiment="tracking", controller="pd_zn",
-                                                                     rms_error_counts=2.0),
-            _rec(experiment="move")]
+    good = [
+        _rec(),
+        _rec(kind="small", delta_counts=5, settling_over_optimal=2.0),
+        _rec(experiment="disturbance", kind="torque", peak_deviation_counts=2.0, back_within_1_count_s=0.1),
+        _rec(
+            experiment="disturbance",
+            kind="torque",
+            controller="pd_zn",
+            peak_deviation_counts=3.0,
+            back_within_1_count_s=None,
+        ),
+        _rec(experiment="tracking", rms_error_counts=1.0),
+        _rec(experiment="tracking", controller="pd_zn", rms_error_counts=2.0),
+        _rec(experiment="move"),
+    ]
     assert all(f["pass"] for f in cb.figures({"records": good}))
     bad = good + [_rec(settling_over_optimal=None, settling_time_s=None), _rec(experiment="move", fault="FOLLOWING")]
     failed = {f["figure"] for f in cb.figures({"records": bad}) if not f["pass"]}

@@ -16,7 +16,7 @@ def test_step_sizes_follow_the_paper_and_share_one_angle():
     cfg = load_config(DEFAULT_CONFIG)
     sizes = demo.step_sizes(cfg)
     assert sizes["base"] == 1000
-    angle = 1000 / cfg.joint("base").counts_per_unit          # 20.7 deg (paper ch. 5.3)
+    angle = 1000 / cfg.joint("base").counts_per_unit  # 20.7 deg (paper ch. 5.3)
     assert angle == pytest.approx(20.67, abs=0.01)
     for name, counts in sizes.items():
         j = cfg.joint(name)
@@ -47,7 +47,7 @@ def demo_result(tmp_path_factory):
 def test_demo_adrc_meets_the_issue_targets(demo_result):
     _, result, _ = demo_result
     adrc = [r for r in result["runs"] if r["controller"] == "adrc"]
-    assert len(adrc) == 8                                  # 4 joints x (single, simultaneous)
+    assert len(adrc) == 8  # 4 joints x (single, simultaneous)
     for r in adrc:
         assert abs(r["steady_state_error_counts"]) <= demo.ADRC_MAX_SSE_COUNTS, r
         assert (r["overshoot_pct"] or 0.0) <= demo.ADRC_MAX_OVERSHOOT_PCT, r
@@ -57,13 +57,14 @@ def test_demo_adrc_meets_the_issue_targets(demo_result):
 def test_demo_reports_pd_and_the_bound_for_every_run(demo_result):
     out, result, lines = demo_result
     assert {(r["joint"], r["controller"], r["mode"]) for r in result["runs"]} == {
-        (j, c, m) for j in demo.DEMO_JOINTS for c in ("pd", "adrc") for m in ("single", "simultaneous")}
+        (j, c, m) for j in demo.DEMO_JOINTS for c in ("pd", "adrc") for m in ("single", "simultaneous")
+    }
     for r in result["runs"]:
         assert r["time_optimal_s"] > 0 and r["peak_drive"] > 0
         # Settling is measured to the 2 % band, T* to a full stop: the ratio may dip just below 1,
         # never far below it.
         assert r["settling_over_optimal"] is None or r["settling_over_optimal"] > 0.8
-    for _name, g in result["pd_gains"].items():                # measured on the arm, not Table 4.2
+    for _name, g in result["pd_gains"].items():  # measured on the arm, not Table 4.2
         assert g["kp"] == pytest.approx(0.8 * g["ku"]) and g["td_s"] == pytest.approx(g["tu_s"] / 8)
     assert set(result["conclusions"]) == set(demo.DEMO_JOINTS)
     assert any("Ziegler-Nichols" in line for line in lines)
@@ -72,8 +73,17 @@ def test_demo_reports_pd_and_the_bound_for_every_run(demo_result):
 def test_demo_writes_metrics_plots_and_csvs(demo_result):
     out, result, _ = demo_result
     metrics = json.loads((out / "metrics.json").read_text())
-    keys = {"joint", "controller", "mode", "delta_counts", "rise_time_s", "settling_time_s", "overshoot_pct",
-            "steady_state_error_counts", "time_optimal_s"}
+    keys = {
+        "joint",
+        "controller",
+        "mode",
+        "delta_counts",
+        "rise_time_s",
+        "settling_time_s",
+        "overshoot_pct",
+        "steady_state_error_counts",
+        "time_optimal_s",
+    }
     assert metrics["runs"] and all(keys <= set(r) for r in metrics["runs"])
     for name in demo.DEMO_JOINTS:
         assert (out / f"{name}.png").stat().st_size > 10_000
@@ -108,8 +118,9 @@ def test_readme_demo_table_is_what_the_demo_prints(demo_result):
     printed = {" ".join(line.split()) for line in demo.table(result["runs"]).splitlines()}
     readme = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
     block = readme.split("## What `make demo` shows", 1)[1].split("```", 2)[1]
-    quoted = [" ".join(line.split()) for line in block.splitlines()
-              if line.split() and line.split()[0] in demo.DEMO_JOINTS]
+    quoted = [
+        " ".join(line.split()) for line in block.splitlines() if line.split() and line.split()[0] in demo.DEMO_JOINTS
+    ]
     assert len(quoted) >= 4
     for row in quoted:
         assert row in printed, f"README row not in the demo's output: {row}"

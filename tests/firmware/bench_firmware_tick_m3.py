@@ -28,14 +28,14 @@ import pathlib
 import subprocess
 import sys
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))   # tests/: the shared harness
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # tests/: the shared harness
 from m3_unicorn import CPI, F_CPU, M3Runner, cycle_model, cycles, frame, micros, missing_tool  # noqa: E402,F401
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 ELF = REPO / "firmware" / "build" / "arm" / "edarm_bench.elf"
 MEM_SIZE = 0x200000
 PERIOD_US = 1000.0
-HOST_TIMEOUT_TICKS = 1000      # host_timeout_ms at 1 kHz (config/ed7220c.toml)
+HOST_TIMEOUT_TICKS = 1000  # host_timeout_ms at 1 kHz (config/ed7220c.toml)
 PARK6 = "move base=7500 shoulder=1000 elbow=1700 wrist_pitch=2250 wrist_roll=3115 gripper=750"
 MOVE6 = "move base=9000 shoulder=2000 elbow=2500 wrist_pitch=3000 wrist_roll=4000 gripper=1000"
 STEP6 = "step base=7600 shoulder=1100 elbow=1800 wrist_pitch=2350 wrist_roll=3215 gripper=850"
@@ -54,8 +54,11 @@ class Row:
 
 
 def build() -> None:
-    subprocess.run(["make", "--no-print-directory", "-s", "-C", str(REPO / "firmware"), "arm-bench"], check=True,
-                   stdout=subprocess.DEVNULL)
+    subprocess.run(
+        ["make", "--no-print-directory", "-s", "-C", str(REPO / "firmware"), "arm-bench"],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
 
 
 def measure() -> list[Row]:
@@ -116,7 +119,7 @@ def measure() -> list[Row]:
     m3.call("bench_adrc_all")
     m3.call("bench_home_all")
     worst_isr("homing, 6 joints seeking", 20)
-    m3.call("bench_home_complete", count=False)      # every joint homed and parked
+    m3.call("bench_home_complete", count=False)  # every joint homed and parked
     period(), period()
     worst_isr("hold, 6 joints ADRC (homed)", 20)
     idle = max((period()[1] for _ in range(5)), key=lambda r: r.instructions)
@@ -131,30 +134,42 @@ def measure() -> list[Row]:
     send("telem 200")
     period(), period()
     tel = [period() for _ in range(25)]
-    rows.append(dataclasses.replace(max((t[0] for t in tel), key=lambda r: r.instructions),
-                                    name="isr: moving, telemetry at 200 Hz"))
-    rows.append(dataclasses.replace(max((t[1] for t in tel), key=lambda r: r.instructions),
-                                    name="loop: one 6-joint telemetry line"))
+    rows.append(
+        dataclasses.replace(
+            max((t[0] for t in tel), key=lambda r: r.instructions), name="isr: moving, telemetry at 200 Hz"
+        )
+    )
+    rows.append(
+        dataclasses.replace(
+            max((t[1] for t in tel), key=lambda r: r.instructions), name="loop: one 6-joint telemetry line"
+        )
+    )
     send("telem 200 compact")
     period(), period()
     tel = [period() for _ in range(25)]
-    rows.append(dataclasses.replace(max((t[1] for t in tel), key=lambda r: r.instructions),
-                                    name="loop: one 6-joint compact telemetry line (T)"))
+    rows.append(
+        dataclasses.replace(
+            max((t[1] for t in tel), key=lambda r: r.instructions), name="loop: one 6-joint compact telemetry line (T)"
+        )
+    )
     send("telem 0")
     send("stop")
     run(300)
     send(PARK6)
     run(4000)
     worst_isr("hold after a move (homed)", 10)
+
     # Accelerating segments within each joint's limits (the board refuses a segment faster than
     # max_speed or whose speed change exceeds max_accel): counts per 20 ms segment grow by
     # `step` up to `cap` (shoulder / elbow: 170-190 counts/s, 2800-3000 counts/s^2).
     def pos(i: int, step: int, cap: int) -> int:
         return sum(min(step * k, cap) for k in range(1, i + 1))
 
-    q = [f"q 20 base={7500 + pos(i, 3, 24)} shoulder={1000 + pos(i, 1, 3)} elbow={1700 + pos(i, 1, 3)} "
-         f"wrist_pitch={2250 + pos(i, 3, 24)} wrist_roll={3115 + pos(i, 3, 24)} gripper={750 + pos(i, 2, 16)}"
-         for i in range(1, 9)]
+    q = [
+        f"q 20 base={7500 + pos(i, 3, 24)} shoulder={1000 + pos(i, 1, 3)} elbow={1700 + pos(i, 1, 3)} "
+        f"wrist_pitch={2250 + pos(i, 3, 24)} wrist_roll={3115 + pos(i, 3, 24)} gripper={750 + pos(i, 2, 16)}"
+        for i in range(1, 9)
+    ]
     loop_cost("step 6 joints (raw, shaped in the tick)", STEP6)
     worst_isr("raw step, 6 joints tracking differentiator", 40)
     run(1500)
@@ -169,7 +184,7 @@ def measure() -> list[Row]:
     run(1000)
     send(LONG6)
     period()
-    for _ in range(HOST_TIMEOUT_TICKS - 10):   # silence: no frame, no hostActivity
+    for _ in range(HOST_TIMEOUT_TICKS - 10):  # silence: no frame, no hostActivity
         for fn in ("bench_between", "bench_tick", "bench_service"):
             m3.call(fn, count=False)
     worst_isr("host watchdog fires (the loop plans the 6 stops)", 30)
@@ -179,16 +194,22 @@ def measure() -> list[Row]:
 
 
 def table(rows: list[Row]) -> str:
-    out = [f"{'Cortex-M3 -Os, isr = HAL + controlTick, loop = serviceHost':52s} {'instr':>7s} {'blocks':>6s} "
-           f"{'cycles':>7s} {'us@84MHz':>8s} {'% 1kHz':>6s} {'% 10kHz':>7s}"]
+    out = [
+        f"{'Cortex-M3 -Os, isr = HAL + controlTick, loop = serviceHost':52s} {'instr':>7s} {'blocks':>6s} "
+        f"{'cycles':>7s} {'us@84MHz':>8s} {'% 1kHz':>6s} {'% 10kHz':>7s}"
+    ]
     for r in rows:
         us = r.cycles / F_CPU * 1e6
-        out.append(f"{r.name:52s} {r.instructions:7d} {r.blocks:6d} {r.cycles:7.0f} {us:8.1f} "
-                   f"{100 * us / PERIOD_US:5.1f}% {100 * us / (PERIOD_US / 10):6.1f}%")
+        out.append(
+            f"{r.name:52s} {r.instructions:7d} {r.blocks:6d} {r.cycles:7.0f} {us:8.1f} "
+            f"{100 * us / PERIOD_US:5.1f}% {100 * us / (PERIOD_US / 10):6.1f}%"
+        )
     isr = max((r for r in rows if r.name.startswith("isr")), key=lambda r: r.instructions)
     loop = max((r for r in rows if r.name.startswith("loop")), key=lambda r: r.instructions)
-    out.append(f"worst control interrupt: {isr.instructions} instructions, ~{isr.cycles / F_CPU * 1e6:.0f} us; "
-               f"worst loop call: {loop.instructions} instructions ({loop.name[6:]}), ~{loop.cycles / F_CPU * 1e6:.0f} us")
+    out.append(
+        f"worst control interrupt: {isr.instructions} instructions, ~{isr.cycles / F_CPU * 1e6:.0f} us; "
+        f"worst loop call: {loop.instructions} instructions ({loop.name[6:]}), ~{loop.cycles / F_CPU * 1e6:.0f} us"
+    )
     out.append(cycle_model())
     return "\n".join(out)
 

@@ -38,7 +38,9 @@ def make(*targets: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
         fcntl.flock(lock, fcntl.LOCK_EX)
         return subprocess.run(
             ["make", "--no-print-directory", "-C", str(FIRMWARE), *targets],
-            capture_output=True, text=True, timeout=timeout,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
         )
 
 

@@ -35,6 +35,7 @@ def build_sil(config: pathlib.Path, dest: pathlib.Path) -> pathlib.Path:
     shutil.copy(config, src / "config" / "ed7220c.toml")
     header = src / "firmware" / "core" / "generated" / "edarm_gains.h"
     subprocess.run([str(DESIGN), "emit", str(config), "-o", str(header)], check=True, capture_output=True)
-    subprocess.run(["make", "--no-print-directory", "-s", "-C", str(src / "firmware"), "sil"], check=True,
-                   capture_output=True)
+    subprocess.run(
+        ["make", "--no-print-directory", "-s", "-C", str(src / "firmware"), "sil"], check=True, capture_output=True
+    )
     return src / "firmware" / "build" / "libedarm_sil.so"

@@ -19,8 +19,17 @@ from m3_unicorn import M3Runner  # noqa: E402
 
 SOURCES = [REPO / "firmware" / "tests" / "q_replay.cpp", REPO / "firmware" / "core" / "controller_q.cpp"]
 WARN = ["-Wall", "-Wextra", "-Werror", "-Wdouble-promotion"]
-ARM_FLAGS = ["-std=gnu++11", "-Os", "-mcpu=cortex-m3", "-mthumb", "-fno-exceptions", "-fno-rtti",
-             "-ffunction-sections", "-fdata-sections", *WARN]
+ARM_FLAGS = [
+    "-std=gnu++11",
+    "-Os",
+    "-mcpu=cortex-m3",
+    "-mthumb",
+    "-fno-exceptions",
+    "-fno-rtti",
+    "-ffunction-sections",
+    "-fdata-sections",
+    *WARN,
+]
 ARM_LINK = ["-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", "-Wl,--gc-sections", "-Wl,-e,q_entry"]
 BATCH = 256
 EVENTS = {"none": 0, "adrc": 1, "pd": 2, "off": 3, "reset": 4}
@@ -28,22 +37,43 @@ JOINT_SLOTS = 2
 
 
 class QPredict(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_int32) for n in ("a01", "a02", "g0", "a12", "g1")] + [("s0", ctypes.c_uint8),
-                                                                                   ("s1", ctypes.c_uint8)]
+    _fields_ = [(n, ctypes.c_int32) for n in ("a01", "a02", "g0", "a12", "g1")] + [
+        ("s0", ctypes.c_uint8),
+        ("s1", ctypes.c_uint8),
+    ]
 
 
 class QEso(ctypes.Structure):
-    _fields_ = [("phi", (ctypes.c_int32 * 3) * 3), ("gamma_u", ctypes.c_int32 * 3), ("lc", ctypes.c_int32 * 3),
-                ("shift", ctypes.c_uint8 * 3), ("lc_shift", ctypes.c_uint8 * 3), ("predict", QPredict)]
+    _fields_ = [
+        ("phi", (ctypes.c_int32 * 3) * 3),
+        ("gamma_u", ctypes.c_int32 * 3),
+        ("lc", ctypes.c_int32 * 3),
+        ("shift", ctypes.c_uint8 * 3),
+        ("lc_shift", ctypes.c_uint8 * 3),
+        ("predict", QPredict),
+    ]
 
 
 class QAdrc(ctypes.Structure):
-    _fields_ = [("kp_u", ctypes.c_int32), ("kd_u", ctypes.c_int32), ("inv_b0_u", ctypes.c_int32),
-                ("b0", ctypes.c_int32), ("drive_limit", ctypes.c_int32), ("hold_band", ctypes.c_int32),
-                ("hold_release", ctypes.c_int32), ("hold_friction", ctypes.c_int32), ("td_d", ctypes.c_int32),
-                ("td_done_velocity", ctypes.c_int32), ("rate", ctypes.c_int32), ("rate2", ctypes.c_int32),
-                ("inv_rate", ctypes.c_int32), ("hold_settle_ticks", ctypes.c_uint16),
-                ("law_shift", ctypes.c_uint8), ("method", ctypes.c_uint8), ("eso", QEso)]
+    _fields_ = [
+        ("kp_u", ctypes.c_int32),
+        ("kd_u", ctypes.c_int32),
+        ("inv_b0_u", ctypes.c_int32),
+        ("b0", ctypes.c_int32),
+        ("drive_limit", ctypes.c_int32),
+        ("hold_band", ctypes.c_int32),
+        ("hold_release", ctypes.c_int32),
+        ("hold_friction", ctypes.c_int32),
+        ("td_d", ctypes.c_int32),
+        ("td_done_velocity", ctypes.c_int32),
+        ("rate", ctypes.c_int32),
+        ("rate2", ctypes.c_int32),
+        ("inv_rate", ctypes.c_int32),
+        ("hold_settle_ticks", ctypes.c_uint16),
+        ("law_shift", ctypes.c_uint8),
+        ("method", ctypes.c_uint8),
+        ("eso", QEso),
+    ]
 
 
 class QPd(ctypes.Structure):
@@ -94,8 +124,16 @@ def golden_inputs() -> tuple[list[fp.QGains], list[tuple]]:
     qg = [fp.quantize(gains[j]) for j in slots]
     ticks = []
     for _k, j, event, r, y, *_rest, r_dot, r_ddot in golden.load_run(REPO / "tests" / "golden" / "controller_run.csv"):
-        ticks.append((slots.index(j), EVENTS[event], fp.to_q(r, fp.POS_Q), int(y), fp.to_q(r_dot, fp.POS_Q),
-                      fp.to_q(r_ddot, fp.ACC_Q)))
+        ticks.append(
+            (
+                slots.index(j),
+                EVENTS[event],
+                fp.to_q(r, fp.POS_Q),
+                int(y),
+                fp.to_q(r_dot, fp.POS_Q),
+                fp.to_q(r_ddot, fp.ACC_Q),
+            )
+        )
     return qg, ticks
 
 
@@ -127,8 +165,24 @@ def _unpack_out(data: bytes, n: int) -> list[tuple]:
 
 def build_native(tmp: pathlib.Path) -> pathlib.Path:
     lib = tmp / "libq_replay.so"
-    subprocess.run(["g++", "-std=c++11", "-fno-exceptions", "-fno-rtti", *WARN, "-pedantic", "-O2", "-fPIC",
-                    "-shared", f"-I{REPO / 'firmware' / 'core'}", "-o", str(lib), *map(str, SOURCES)], check=True)
+    subprocess.run(
+        [
+            "g++",
+            "-std=c++11",
+            "-fno-exceptions",
+            "-fno-rtti",
+            *WARN,
+            "-pedantic",
+            "-O2",
+            "-fPIC",
+            "-shared",
+            f"-I{REPO / 'firmware' / 'core'}",
+            "-o",
+            str(lib),
+            *map(str, SOURCES),
+        ],
+        check=True,
+    )
     return lib
 
 
@@ -143,7 +197,7 @@ def native_run(lib_path: pathlib.Path, qg, ticks) -> list[tuple]:
     n = ctypes.c_uint32.in_dll(lib, "q_n")
     out = []
     for start in range(0, len(ticks), BATCH):
-        chunk = ticks[start:start + BATCH]
+        chunk = ticks[start : start + BATCH]
         ctypes.memmove(q_in, _pack_in(chunk), len(chunk) * 24)
         n.value = len(chunk)
         lib.q_run()
@@ -156,8 +210,18 @@ def native_run(lib_path: pathlib.Path, qg, ticks) -> list[tuple]:
 
 def build_m3(tmp: pathlib.Path) -> pathlib.Path:
     elf = tmp / "q_replay.elf"
-    subprocess.run(["arm-none-eabi-g++", *ARM_FLAGS, f"-I{REPO / 'firmware' / 'core'}", *ARM_LINK, "-o", str(elf),
-                    *map(str, SOURCES)], check=True)
+    subprocess.run(
+        [
+            "arm-none-eabi-g++",
+            *ARM_FLAGS,
+            f"-I{REPO / 'firmware' / 'core'}",
+            *ARM_LINK,
+            "-o",
+            str(elf),
+            *map(str, SOURCES),
+        ],
+        check=True,
+    )
     return elf
 
 
@@ -173,7 +237,7 @@ def m3_run(m3: M3Runner, ticks, count: bool = False) -> tuple[list[tuple], list[
     out, cost = [], []
     step = 1 if count else BATCH
     for start in range(0, len(ticks), step):
-        chunk = ticks[start:start + step]
+        chunk = ticks[start : start + step]
         m3.write("q_in", _pack_in(chunk))
         m3.write("q_n", struct.pack("<I", len(chunk)))
         n = m3.call("q_run", count=count)

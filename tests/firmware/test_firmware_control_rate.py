@@ -44,12 +44,17 @@ def test_10khz_firmware_steps_on_the_emulator(tmp_path, fw):
     """The 10 kHz build on the emulator (sim://, the default seed: deterministic): a 1000-count
     base step under ADRC settles without a fault, with the 1 kHz build's quality."""
     fw.require_tool("g++", "g++")
-    config = control_rate.config_at(10000, None, tmp_path)   # the config's omega_o, w0*T 10x smaller
+    config = control_rate.config_at(10000, None, tmp_path)  # the config's omega_o, w0*T 10x smaller
     lib = control_rate.build_sil(config, tmp_path)
     env = dict(os.environ, EDARM_SIL_LIB=str(lib))
     edarm = str(control_rate.REPO / ".venv" / "bin" / "edarm")
-    proc = subprocess.run([edarm, "--port", f"sim://?config={config}", "--config", str(config), "--json",
-                           "step", "base", "1000"], capture_output=True, text=True, env=env, timeout=600)
+    proc = subprocess.run(
+        [edarm, "--port", f"sim://?config={config}", "--config", str(config), "--json", "step", "base", "1000"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     res = json.loads(proc.stdout)
     assert res["controller"] == "adrc" and res["delta_counts"] == 1000

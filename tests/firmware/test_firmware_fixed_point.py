@@ -53,9 +53,9 @@ def test_cortex_m3_replays_the_python_model_bit_for_bit(run, tmp_path):
 def test_the_golden_run_exercises_every_branch(run):
     _, ticks, out = run
     flags = [o[-1] for o in out]
-    assert any(f & 1 for f in flags) and any(f & 2 for f in flags)     # saturation, hold latch
+    assert any(f & 1 for f in flags) and any(f & 2 for f in flags)  # saturation, hold latch
     assert any(not f & 4 for f in flags) and any(f & 4 for f in flags)  # shaping raw steps, and done
-    assert {t[1] for t in ticks} == set(rp.EVENTS.values())           # every event
+    assert {t[1] for t in ticks} == set(rp.EVENTS.values())  # every event
 
 
 def test_observer_tracks_the_float64_golden_run_within_a_hundredth_of_a_count():
@@ -68,7 +68,8 @@ def test_observer_tracks_the_float64_golden_run_within_a_hundredth_of_a_count():
     worst = [0.0, 0.0, 0.0]
     n = 0
     for _k, j, event, r, y, u, z1, z2, z3, r_dot, r_ddot in golden.load_run(
-            rp.REPO / "tests" / "golden" / "controller_run.csv"):
+        rp.REPO / "tests" / "golden" / "controller_run.csv"
+    ):
         c = ctl[j]
         rq, yi = fp.to_q(r, fp.POS_Q), int(y)
         c.event(event, rq, yi)
@@ -98,7 +99,8 @@ def test_the_law_follows_the_float64_reference_along_the_golden_run():
     du = dr = dz = 0.0
     shaping = latch_ticks = 0
     for _k, j, event, r, y, _u, *_z, r_dot, r_ddot in golden.load_run(
-            rp.REPO / "tests" / "golden" / "controller_run.csv"):
+        rp.REPO / "tests" / "golden" / "controller_run.csv"
+    ):
         rq, yi = fp.to_q(r, fp.POS_Q), int(y)
         q[j].event(event, rq, yi)
         f[j].event(event, r, y)
@@ -141,7 +143,7 @@ def test_saturates_at_the_extremes_instead_of_wrapping(changes):
         c.commit(u, y)
         assert all(fp.I32_MIN <= v <= fp.I32_MAX for v in c.x + c.z)
         if k == 10:
-            y = fp.MAX_POSITION        # a jump of 2^23 counts: clamped to MAX_DY in the observer
+            y = fp.MAX_POSITION  # a jump of 2^23 counts: clamped to MAX_DY in the observer
     # A profile-fed reference (r_dot != 0: no shaping) far away: full drive with the error's sign.
     for sign in (1, -1):
         c2 = fp.QController(g)
@@ -163,7 +165,7 @@ def test_saturates_at_the_extremes_instead_of_wrapping(changes):
             assert -g.drive_limit <= u <= g.drive_limit
             c4.commit(u, y)
             assert abs(c4.td_v) < 1 << 50 and abs(c4.td_x1) <= (2 * fp.MAX_POSITION + 1) << 32
-        assert sign * u == g.drive_limit   # stuck far from the target: the observer's z3 has saturated it
+        assert sign * u == g.drive_limit  # stuck far from the target: the observer's z3 has saturated it
 
 
 def test_designs_the_formats_cannot_hold_are_refused():
@@ -175,9 +177,26 @@ def test_designs_the_formats_cannot_hold_are_refused():
 
 def _sqrt_inputs() -> list[int]:
     import random
+
     rng = random.Random(15)
-    edges = [0, 1, 2, 3, 4, 5, (1 << 30) - 1, 1 << 30, (1 << 32) - 1, 1 << 32, (1 << 62) - 1, 1 << 62,
-             ((1 << 32) - 1) ** 2, ((1 << 32) - 1) ** 2 - 1, ((1 << 32) - 1) ** 2 + 1, (1 << 64) - 1]
+    edges = [
+        0,
+        1,
+        2,
+        3,
+        4,
+        5,
+        (1 << 30) - 1,
+        1 << 30,
+        (1 << 32) - 1,
+        1 << 32,
+        (1 << 62) - 1,
+        1 << 62,
+        ((1 << 32) - 1) ** 2,
+        ((1 << 32) - 1) ** 2 - 1,
+        ((1 << 32) - 1) ** 2 + 1,
+        (1 << 64) - 1,
+    ]
     squares = [v for k in range(1, 32) for s in (rng.getrandbits(k) + 1,) for v in (s * s - 1, s * s, s * s + 1)]
     rand = [rng.getrandbits(rng.randint(1, 64)) for _ in range(400)]
     return [v for v in edges + squares + rand if 0 <= v < 1 << 64]
@@ -198,12 +217,12 @@ def test_integer_square_root_is_exact(tmp_path, fw):
     n = ctypes.c_uint32.in_dll(lib, "q_n")
     got = []
     for start in range(0, len(values), rp.BATCH):
-        chunk = values[start:start + rp.BATCH]
+        chunk = values[start : start + rp.BATCH]
         for i, v in enumerate(chunk):
             q_in[i] = v
         n.value = len(chunk)
         lib.q_sqrt()
-        got.extend(q_out[:len(chunk)])
+        got.extend(q_out[: len(chunk)])
     assert got == [math.isqrt(v) for v in values]
     if missing_tool():
         return
@@ -211,7 +230,7 @@ def test_integer_square_root_is_exact(tmp_path, fw):
     m3 = rp.m3_runner(rp.build_m3(tmp_path), qg)
     got = []
     for start in range(0, len(values), rp.BATCH):
-        chunk = values[start:start + rp.BATCH]
+        chunk = values[start : start + rp.BATCH]
         m3.write("q_sqrt_in", b"".join(st.pack("<Q", v) for v in chunk))
         m3.write("q_n", st.pack("<I", len(chunk)))
         m3.call("q_sqrt", count=False)
@@ -222,6 +241,7 @@ def test_integer_square_root_is_exact(tmp_path, fw):
 def test_run_time_pd_gains_match_the_python_conversion(tmp_path, fw):
     fw.require_tool("g++", "g++")
     import ctypes
+
     qg, _ = rp.golden_inputs()
     lib = ctypes.CDLL(str(rp.build_native(tmp_path)))
     gains = (rp.QJointGains * rp.JOINT_SLOTS).in_dll(lib, "q_gains")

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import re
+
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
@@ -79,7 +80,7 @@ def test_firmware_sil_hello_only_when_a_host_listens(sil_lib, fw):
     try:
         b.sensors.host_connected = 0
         b.tick(50)
-        assert b.rx == b""                     # nothing before a host opens the port
+        assert b.rx == b""  # nothing before a host opens the port
         b.sensors.host_connected = 1
         b.tick(2)
         hello = [line for line in b.lines() if line.startswith("hello")]
@@ -100,6 +101,7 @@ def test_firmware_sil_is_deterministic(sil_lib, fw):
             return bytes(b.rx), list(b.act.duty)
         finally:
             b.close()
+
     assert run() == run()
 
 
@@ -109,7 +111,7 @@ def test_firmware_sil_refuses_moves_before_homing_and_nothing_moves(board):
     text = board.rx.decode()
     assert re.search(r"^err 2 E_NOT_HOMED", text, re.M), text
     assert re.search(r"^err 3 E_NOT_HOMED", text, re.M), text
-    assert board.probe(0)[1] == 0.0            # reference unchanged
+    assert board.probe(0)[1] == 0.0  # reference unchanged
     assert all(abs(d) < 1e-6 for d in board.act.duty)
 
 
@@ -134,8 +136,8 @@ def test_firmware_sil_overcurrent_coasts_within_bound(board, fw):
     while board.probe(4)[6] == 0 and ticks < 1000:
         board.tick()
         ticks += 1
-    assert int(board.probe(4)[6]) & (1 << 3)   # kFaultOvercurrent
-    assert ticks == sup["overcurrent_ms"]      # 1 kHz ticks: the documented bound
+    assert int(board.probe(4)[6]) & (1 << 3)  # kFaultOvercurrent
+    assert ticks == sup["overcurrent_ms"]  # 1 kHz ticks: the documented bound
     assert board.act.mode[4] == COAST
 
 
@@ -166,13 +168,13 @@ class PlantBoard(Board):
 
 
 def test_firmware_sil_homes_refuses_out_of_range_and_moves(sil_lib, fw):
-    cfg = tomllib.loads((fw.repo / "config" / "ed7220c.toml").read_text())["joint"][5]   # gripper
+    cfg = tomllib.loads((fw.repo / "config" / "ed7220c.toml").read_text())["joint"][5]  # gripper
     b = PlantBoard(sil_lib, fw)
     try:
         b.pos[5] = 300.0
         b.send(frame(1, "hello") + frame(2, "home gripper"))
         seq = 2
-        for _ in range(100):                    # a host polls (else the host watchdog stops it)
+        for _ in range(100):  # a host polls (else the host watchdog stops it)
             b.tick(500)
             if b"event home gripper done" in b.rx:
                 break
@@ -190,7 +192,7 @@ def test_firmware_sil_homes_refuses_out_of_range_and_moves(sil_lib, fw):
         b.tick(2000)
         assert re.search(rb"^ok %d" % (seq + 2), b.rx, re.M)
         assert abs(b.probe(5)[0] - target) <= 2
-        assert int(b.probe(5)[6]) == 0          # no fault on the way
+        assert int(b.probe(5)[6]) == 0  # no fault on the way
     finally:
         b.close()
 

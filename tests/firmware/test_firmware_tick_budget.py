@@ -11,14 +11,14 @@ import sys
 import pytest
 
 BENCH = pathlib.Path(__file__).with_name("bench_firmware_tick_m3.py")
-CONTROL_TICK_BUDGET = 2000      # issued instructions, 6 joints, HAL included
+CONTROL_TICK_BUDGET = 2000  # issued instructions, 6 joints, HAL included
 WORST_ALL = "isr: worst over every period above (frames included)"
 
 
 def load_bench():
     spec = importlib.util.spec_from_file_location("edarm_bench_firmware_tick_m3", BENCH)
     module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module   # dataclasses look their module up
+    sys.modules[spec.name] = module  # dataclasses look their module up
     spec.loader.exec_module(module)
     return module
 
@@ -38,7 +38,7 @@ def test_bench_measures_real_work(rows):
     _, r = rows
     n = {k: v.instructions for k, v in r.items()}
     assert 1000 < n["isr: hold, 6 joints PD"] < n["isr: hold, 6 joints ADRC (homed)"]
-    assert n["isr: moving, 6 joints LSPB"] > n["isr: hold, 6 joints ADRC (homed)"]   # six LSPB samples
+    assert n["isr: moving, 6 joints LSPB"] > n["isr: hold, 6 joints ADRC (homed)"]  # six LSPB samples
     assert n["loop: status (~360-byte reply)"] > 5 * n["loop: nothing to do"]
     assert n["loop: one 6-joint telemetry line"] > 5 * n["loop: nothing to do"]
 
@@ -49,17 +49,22 @@ def test_the_control_interrupt_does_no_link_work(rows):
     import subprocess
 
     bench, _ = rows
-    dis = subprocess.run(["arm-none-eabi-objdump", "-d", "-C", "--no-show-raw-insn", str(bench.ELF)],
-                         capture_output=True, text=True, check=True).stdout
+    dis = subprocess.run(
+        ["arm-none-eabi-objdump", "-d", "-C", "--no-show-raw-insn", str(bench.ELF)],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     name, calls = None, {}
     for line in dis.splitlines():
         if line.endswith(">:") and "<" in line:
-            name = line[line.index("<") + 1:-2]
+            name = line[line.index("<") + 1 : -2]
             calls[name] = []
         elif name and "\tbl\t" in line or (name and "\tb.w\t" in line):
             calls[name].append(line)
-    isr = [k for k in calls if k.startswith(("edarm::Board::controlTick(", "edarm::Board::sense(",
-                                             "edarm::Board::act("))]
+    isr = [
+        k for k in calls if k.startswith(("edarm::Board::controlTick(", "edarm::Board::sense(", "edarm::Board::act("))
+    ]
     assert len(isr) >= 1
     for k in isr:
         assert not [c for c in calls[k] if "Protocol" in c], (k, [c for c in calls[k] if "Protocol" in c])
@@ -82,10 +87,13 @@ def test_control_interrupt_fits_the_1khz_period(rows):
     assert worst.cycles < bench.F_CPU / 1000, f"~{worst.cycles / bench.F_CPU * 1e6:.0f} us"
 
 
-@pytest.mark.xfail(strict=True, reason="the interrupt runs the fixed-point law with integer references, supervisor and "
-                                       "limiter, but costs ~4.4-5.8k instructions (hold / moving / streaming / raw "
-                                       "step; saturating 64-bit arithmetic of six observers and laws) and 10.0k while "
-                                       "homing (the homing machine is still float): `make bench`")
+@pytest.mark.xfail(
+    strict=True,
+    reason="the interrupt runs the fixed-point law with integer references, supervisor and "
+    "limiter, but costs ~4.4-5.8k instructions (hold / moving / streaming / raw "
+    "step; saturating 64-bit arithmetic of six observers and laws) and 10.0k while "
+    "homing (the homing machine is still float): `make bench`",
+)
 def test_control_interrupt_within_budget_and_10khz(rows):
     bench, r = rows
     worst = r[WORST_ALL]
@@ -99,12 +107,16 @@ def test_link_commands_mask_the_control_interrupt_on_the_m3(rows):
     import subprocess
 
     bench, _ = rows
-    dis = subprocess.run(["arm-none-eabi-objdump", "-d", "-C", "--no-show-raw-insn", str(bench.ELF)],
-                         capture_output=True, text=True, check=True).stdout
+    dis = subprocess.run(
+        ["arm-none-eabi-objdump", "-d", "-C", "--no-show-raw-insn", str(bench.ELF)],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     bodies, name = {}, None
     for line in dis.splitlines():
         if line.endswith(">:") and "<" in line:
-            name = line[line.index("<") + 1:-2]
+            name = line[line.index("<") + 1 : -2]
             bodies[name] = []
         elif name:
             bodies[name].append(line)
@@ -114,8 +126,13 @@ def test_link_commands_mask_the_control_interrupt_on_the_m3(rows):
         assert hits, f"{prefix} not in the image"
         return "\n".join(bodies[hits[0]])
 
-    for method in ("edarm::Board::moveTo(", "edarm::Board::queuePush(", "edarm::Board::setController(",
-                   "edarm::Board::status(", "edarm::Board::home("):
+    for method in (
+        "edarm::Board::moveTo(",
+        "edarm::Board::queuePush(",
+        "edarm::Board::setController(",
+        "edarm::Board::status(",
+        "edarm::Board::home(",
+    ):
         text = body(method)
         assert "cpsid\ti" in text and "msr\tPRIMASK" in text.replace("primask", "PRIMASK"), method
     assert "cpsid" not in body("edarm::Board::controlTick(")

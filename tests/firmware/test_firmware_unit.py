@@ -15,6 +15,5 @@ NAMES = sorted(p.stem for p in FIRMWARE_TESTS.glob("test_*.cpp"))
 @pytest.mark.parametrize("name", NAMES)
 def test_firmware_cpp_unit(fw, name):
     fw.make_ok(f"build/tests/{name}")
-    proc = subprocess.run([str(fw.build / "tests" / name)], cwd=fw.repo, capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run([str(fw.build / "tests" / name)], cwd=fw.repo, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-2000:]

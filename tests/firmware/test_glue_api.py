@@ -16,7 +16,11 @@ import re
 FW = pathlib.Path(__file__).resolve().parents[2] / "firmware"
 STUB = FW / "tests" / "arduino_stub" / "Arduino.h"
 API = FW / "tests" / "arduino_stub" / "core_api.txt"
-GLUE = sorted((FW / "edarm_due").glob("*.cpp")) + sorted((FW / "edarm_due").glob("*.h")) + [FW / "edarm_due" / "edarm_due.ino"]
+GLUE = (
+    sorted((FW / "edarm_due").glob("*.cpp"))
+    + sorted((FW / "edarm_due").glob("*.h"))
+    + [FW / "edarm_due" / "edarm_due.ino"]
+)
 
 IDENT = re.compile(r"\b[A-Za-z_][A-Za-z0-9_]*\b")
 
@@ -30,18 +34,37 @@ def strip_comments(text: str) -> str:
 def stub_declared_names() -> set[str]:
     text = strip_comments(STUB.read_text())
     names = set(re.findall(r"#define\s+([A-Za-z_]\w*)", text))
-    names |= set(re.findall(r"\}\s*([A-Za-z_]\w*)\s*;", text))                       # typedef struct {...} Name;
+    names |= set(re.findall(r"\}\s*([A-Za-z_]\w*)\s*;", text))  # typedef struct {...} Name;
     names |= set(re.findall(r"typedef\s+[\w\s\*]+?\b([A-Za-z_]\w*)\s*;", text))
     names |= set(re.findall(r"\b(?:class|struct|enum)\s+([A-Za-z_]\w*)", text))
-    for body in re.findall(r"enum\s*\w*\s*\{([^}]*)\}", text):                         # enumerators
+    for body in re.findall(r"enum\s*\w*\s*\{([^}]*)\}", text):  # enumerators
         names |= set(re.findall(r"([A-Za-z_]\w*)\s*(?:=|,|$)", body))
-    names |= set(re.findall(r"\b(?:RwReg|RoReg|WoReg|PwmCh_num|TcChannel|uint8_t|uint32_t|EPioType|EAnalogChannel|EPWMChannel|ETCChannel)\s+([A-Za-z_]\w*)\s*(?:\[|;|,)", text))
+    names |= set(
+        re.findall(
+            r"\b(?:RwReg|RoReg|WoReg|PwmCh_num|TcChannel|uint8_t|uint32_t|EPioType|EAnalogChannel|EPWMChannel|ETCChannel)\s+([A-Za-z_]\w*)\s*(?:\[|;|,)",
+            text,
+        )
+    )
     names |= set(re.findall(r"\bPio\s*\*\s*([A-Za-z_]\w*)\s*;", text))
-    names |= set(re.findall(r"\b([A-Za-z_]\w*)\s*\(", text))                            # functions and methods
+    names |= set(re.findall(r"\b([A-Za-z_]\w*)\s*\(", text))  # functions and methods
     names |= set(re.findall(r"extern\s+[\w\s]+?\b([A-Za-z_]\w*)\s*(?:\[\])?\s*;", text))
     # C++ words, and parameter / StubReg internals that are not core API
-    return names - {"if", "return", "sizeof", "operator", "defined", "extern", "uint32_t", "uint8_t", "int32_t",
-                    "bool", "void", "volatile", "pin", "raw"}
+    return names - {
+        "if",
+        "return",
+        "sizeof",
+        "operator",
+        "defined",
+        "extern",
+        "uint32_t",
+        "uint8_t",
+        "int32_t",
+        "bool",
+        "void",
+        "volatile",
+        "pin",
+        "raw",
+    }
 
 
 def glue_identifiers() -> set[str]:
@@ -65,10 +88,10 @@ def api_list() -> tuple[dict[str, str], dict[str, str]]:
 def test_every_core_name_the_glue_uses_is_attributed_to_the_real_core():
     allowed, _ = api_list()
     used = glue_identifiers() & stub_declared_names()
-    used.discard("EDARM_CORE_REGISTER")   # the glue's own by-address macro (the stand-in's test seam)
+    used.discard("EDARM_CORE_REGISTER")  # the glue's own by-address macro (the stand-in's test seam)
     missing = sorted(used - set(allowed))
     assert not missing, f"glue uses stand-in names not listed (with their real header) in {API.name}: {missing}"
-    assert len(used) > 60, sorted(used)   # the extraction works: the glue uses many core names
+    assert len(used) > 60, sorted(used)  # the extraction works: the glue uses many core names
 
 
 def test_the_list_names_only_what_the_stand_in_declares():
@@ -94,4 +117,6 @@ def test_the_check_is_not_vacuous(tmp_path):
     """A glue file using DWT or PWMC_SetDutyCycle is caught by the same extraction."""
     _, banned = api_list()
     bad = "void f() { DWT->CTRL |= DWT_CTRL_CYCCNTENA_Msk; PWMC_SetDutyCycle(PWM, 0, 0); }\n"
-    assert {"DWT", "DWT_CTRL_CYCCNTENA_Msk", "PWMC_SetDutyCycle"} <= set(IDENT.findall(strip_comments(bad))) & set(banned)
+    assert {"DWT", "DWT_CTRL_CYCCNTENA_Msk", "PWMC_SetDutyCycle"} <= set(IDENT.findall(strip_comments(bad))) & set(
+        banned
+    )

@@ -37,7 +37,9 @@ def _image(folder, elf=False):
 
     path = os.path.join(folder, "elf.bin" if elf else "fw.bin")
     with open(path, "wb") as fh:
-        fh.write(b"\x7fELF" + bytes(60) if elf else struct.pack("<4I", 0x20088000, 0x80101, 0x80181, 0x80185) + bytes(4080))
+        fh.write(
+            b"\x7fELF" + bytes(60) if elf else struct.pack("<4I", 0x20088000, 0x80101, 0x80181, 0x80185) + bytes(4080)
+        )
     return path
 
 
@@ -96,17 +98,33 @@ def in_process_cases(folder):
         ("`move base=1000 base=2000` (joint given twice)", 2, ("--port", homed, "move", "base=1000", "base=2000")),
         ("`move … --timeout -1`", 2, ("--port", homed, "move", "base=1000", "--wait", "--timeout", "-1")),
         ("`step elbow 300 --rate 0`", 2, ("--port", homed, "step", "elbow", "300", "--rate", "0")),
-        ("`step … --plot /nonexistent/x.png` (checked before moving)", 2,
-         ("--port", homed, "step", "elbow", "300", "--plot", "/nonexistent-dir/x.png")),
-        ("`record … --plot rec.xyz` (unknown image format)", 2,
-         ("--port", homed, "record", "--duration", "1", "--csv", os.path.join(folder, "r.csv"), "--plot", "rec.xyz")),
-        ("`demo --out` under a file (checked before moving)", 2, ("demo", "--out", os.path.join(_image(folder), "out"))),
-        ("`flash` of an ELF renamed .bin (before the port is touched)", 2,
-         ("--port", "sim://table-flash", "flash", _image(folder, elf=True), "--bossac", "/bin/true")),
+        (
+            "`step … --plot /nonexistent/x.png` (checked before moving)",
+            2,
+            ("--port", homed, "step", "elbow", "300", "--plot", "/nonexistent-dir/x.png"),
+        ),
+        (
+            "`record … --plot rec.xyz` (unknown image format)",
+            2,
+            ("--port", homed, "record", "--duration", "1", "--csv", os.path.join(folder, "r.csv"), "--plot", "rec.xyz"),
+        ),
+        (
+            "`demo --out` under a file (checked before moving)",
+            2,
+            ("demo", "--out", os.path.join(_image(folder), "out")),
+        ),
+        (
+            "`flash` of an ELF renamed .bin (before the port is touched)",
+            2,
+            ("--port", "sim://table-flash", "flash", _image(folder, elf=True), "--bossac", "/bin/true"),
+        ),
         ("config hash differs, no `--force`", 2, config_mismatch),
         ("`--port` names a device that does not exist", 3, ("--port", os.path.join(folder, "ttyACM9"), "status")),
-        ("`move … --wait --timeout 0.3` expires (stop sent)", 3,
-         ("--port", homed, "move", "base=1000", "--wait", "--timeout", "0.3")),
+        (
+            "`move … --wait --timeout 0.3` expires (stop sent)",
+            3,
+            ("--port", homed, "move", "base=1000", "--wait", "--timeout", "0.3"),
+        ),
     ]
 
 
@@ -133,6 +151,7 @@ def pty_cases(board, folder):
             _, err = proc.communicate(timeout=COMMAND_S)
             board.wait_for(" stop*")
             return proc.returncode, err.strip().splitlines()[-1]
+
         return run
 
     def busy():

@@ -11,7 +11,7 @@ import random
 
 from hil_sim import sil_abi
 
-BYTES_PER_TICK = 64          # like the emulator's native-USB model: one 64-byte packet per 1 ms
+BYTES_PER_TICK = 64  # like the emulator's native-USB model: one 64-byte packet per 1 ms
 
 Sensors, Actuators = sil_abi.Sensors, sil_abi.Actuators
 

@@ -16,22 +16,33 @@ import threading
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-BOARD_START_S = 120.0     # generous: homing the emulated arm, on a loaded 2-core machine
+BOARD_START_S = 120.0  # generous: homing the emulated arm, on a loaded 2-core machine
 COMMAND_S = 60.0
 
 
 def edarm(*argv, env_extra=None):
     """`python -m edarm ARGV` as a subprocess (stdout/stderr piped, no stdin)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1", **(env_extra or {}))
-    return subprocess.Popen([sys.executable, "-m", "edarm", *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, stdin=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [sys.executable, "-m", "edarm", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        stdin=subprocess.DEVNULL,
+    )
 
 
 class PtyBoard:
     def __init__(self):
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen([sys.executable, os.path.abspath(__file__)], stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, env=env)
+        self.proc = subprocess.Popen(
+            [sys.executable, os.path.abspath(__file__)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
         self.lines: queue.Queue = queue.Queue()
         self.error = None
         self.path = self._first_line()
@@ -75,9 +86,6 @@ class PtyBoard:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
-
-
-
 
 
 def main() -> int:

@@ -53,7 +53,7 @@ def test_info_and_status_json(capsys, homed_board):
     rc, out, _ = run(capsys, "--port", homed_board, "--json", "status")
     st = json.loads(out)
     assert rc == 0 and all(j["homed"] for j in st["joints"].values())
-    rc, out, _ = run(capsys, "status", "--port", homed_board)   # --port after the command too
+    rc, out, _ = run(capsys, "status", "--port", homed_board)  # --port after the command too
     assert rc == 0 and "base" in out and "homed" in out
 
 
@@ -86,15 +86,38 @@ def test_move_outside_soft_limits_exits_2_and_leaves_the_arm(capsys, homed_board
 
 def test_step_json_has_the_documented_keys(capsys, homed_board, tmp_path):
     png, csv_path = tmp_path / "step.png", tmp_path / "step.csv"
-    rc, out, _ = run(capsys, "--port", homed_board, "step", "shoulder", "200", "--controller", "adrc",
-                     "--duration", "1.5", "--json", "--plot", str(png), "--csv", str(csv_path))
+    rc, out, _ = run(
+        capsys,
+        "--port",
+        homed_board,
+        "step",
+        "shoulder",
+        "200",
+        "--controller",
+        "adrc",
+        "--duration",
+        "1.5",
+        "--json",
+        "--plot",
+        str(png),
+        "--csv",
+        str(csv_path),
+    )
     assert rc == 0
     m = json.loads(out)
-    assert set(m) == {"joint", "controller", "delta_counts", "rise_time_s", "settling_time_s",
-                      "overshoot_pct", "steady_state_error_counts", "steady_state_error_pct"}
+    assert set(m) == {
+        "joint",
+        "controller",
+        "delta_counts",
+        "rise_time_s",
+        "settling_time_s",
+        "overshoot_pct",
+        "steady_state_error_counts",
+        "steady_state_error_pct",
+    }
     assert m["joint"] == "shoulder" and m["controller"] == "adrc" and m["delta_counts"] == 200
     assert 0 < m["rise_time_s"] < m["settling_time_s"] < 1.5
-    assert abs(m["steady_state_error_counts"]) <= 2          # ADRC: "almost zero"
+    assert abs(m["steady_state_error_counts"]) <= 2  # ADRC: "almost zero"
     assert png.stat().st_size > 1000
     rows = list(csv.DictReader(open(csv_path)))
     assert set(rows[0]) == {"t", "position", "reference", "drive"} and len(rows) > 50
@@ -110,8 +133,21 @@ def test_pd_step_leaves_a_steady_state_error(capsys, homed_board):
 
 def test_record_writes_csv_and_plot(capsys, homed_board, tmp_path):
     out_csv, png = tmp_path / "rec.csv", tmp_path / "rec.png"
-    rc, out, _ = run(capsys, "--port", homed_board, "record", "--duration", "0.5", "--rate", "50",
-                     "--csv", str(out_csv), "--plot", str(png), "--json")
+    rc, out, _ = run(
+        capsys,
+        "--port",
+        homed_board,
+        "record",
+        "--duration",
+        "0.5",
+        "--rate",
+        "50",
+        "--csv",
+        str(out_csv),
+        "--plot",
+        str(png),
+        "--json",
+    )
     assert rc == 0
     summary = json.loads(out)
     assert 20 <= summary["samples"] <= 30
@@ -133,7 +169,7 @@ def test_stop_estop_clear_and_refusal_exit_code(capsys, homed_board):
 def test_exit_code_usage_errors(capsys):
     assert run(capsys, "--port", "sim://host-usage", "move", "base")[0] == EXIT_USAGE
     assert run(capsys, "--port", "sim://host-usage", "move", "nosuchjoint=5")[0] == EXIT_USAGE
-    rc, _, err = run(capsys, "move")       # argparse: missing JOINT=VALUE
+    rc, _, err = run(capsys, "move")  # argparse: missing JOINT=VALUE
     assert rc == EXIT_USAGE and "JOINT=VALUE" in err
 
 
@@ -163,12 +199,12 @@ def test_warns_when_the_board_restarted_between_commands(capsys):
 
     url = "sim://host-reboot"
     assert run(capsys, "--port", url, "info")[0] == 0
-    protocol_sim.board("host-reboot").reset()              # reset button: position lost
+    protocol_sim.board("host-reboot").reset()  # reset button: position lost
     rc, out, err = run(capsys, "--port", url, "info", "--json")
     assert rc == 0 and "restarted" in err and "home again" in err
     assert json.loads(out)["reset_cause"] == "user"
     rc, _, err = run(capsys, "--port", url, "info")
-    assert rc == 0 and "restarted" not in err               # warned once
+    assert rc == 0 and "restarted" not in err  # warned once
     protocol_sim.discard("host-reboot")
 
 
@@ -178,14 +214,14 @@ def test_stream_refuses_bad_points_before_sending(homed_board):
 
     with connect(homed_board) as arm:
         fa0 = arm.status_raw().frames_applied
-        too_fast = [(0.01, {"base": 7000}), (0.01, {"base": 7100})]       # 10,000 counts/s
+        too_fast = [(0.01, {"base": 7000}), (0.01, {"base": 7100})]  # 10,000 counts/s
         with pytest.raises(UsageError, match="speed limit"):
             arm.stream(too_fast)
         with pytest.raises(UsageError, match="setpoint 1: .*soft limits"):
             arm.stream([(0.01, {"base": 7000}), (0.01, {"base": -5})])
         with pytest.raises(UsageError, match="duration"):
             arm.stream([(0.0, {"base": 7000})])
-        assert arm.status_raw().frames_applied == fa0                       # nothing was sent
+        assert arm.status_raw().frames_applied == fa0  # nothing was sent
         here = arm.positions()["base"]
         summary = arm.stream([(0.01, {"base": here + i}) for i in range(1, 201)])
         assert summary["frames"] == 200 + summary["refused_probes"] and summary["retransmits"] == 0

@@ -18,5 +18,6 @@ def test_every_case_exits_as_documented_and_the_doc_has_the_measured_table():
     rows = exit_code_table.measure()
     wrong = [(case, documented, observed, last) for case, documented, observed, last in rows if documented != observed]
     assert not wrong, wrong
-    assert exit_code_table.markdown(rows) in DOC.read_text(), \
+    assert exit_code_table.markdown(rows) in DOC.read_text(), (
         "docs/cli.md's exit-code table is stale: run .venv/bin/python tests/host/exit_code_table.py"
+    )

@@ -38,7 +38,7 @@ def board_status(path):
 
     with connect(path) as arm:
         first = arm.status()
-        arm.link.wait(0.5)           # polling keeps the host watchdog fed, as a second client would
+        arm.link.wait(0.5)  # polling keeps the host watchdog fed, as a second client would
         return first, arm.status()
 
 
@@ -52,23 +52,24 @@ def far_target(path, joint="base", distance=3000):
 def test_signal_during_move_wait_sends_stop_and_exits_128_plus_n(pty_board, tmp_path, signum, code):
     target = far_target(pty_board.path)
     pty_board.drain()
-    proc = edarm("--port", pty_board.path, "move", f"base={target}", "--wait",
-                 env_extra={"EDARM_STATE_DIR": str(tmp_path)})
+    proc = edarm(
+        "--port", pty_board.path, "move", f"base={target}", "--wait", env_extra={"EDARM_STATE_DIR": str(tmp_path)}
+    )
     pty_board.wait_for(f"move base={target}")
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=COMMAND_S)
     assert proc.returncode == code, err
     assert f"terminated by {signal.Signals(signum).name}: sent stop" in err
-    pty_board.wait_for(" stop*")                               # the board saw the stop frame
+    pty_board.wait_for(" stop*")  # the board saw the stop frame
     first, later = board_status(pty_board.path)
     base_then, base_now = first["joints"]["base"], later["joints"]["base"]
     assert not base_now["moving"], "base still moving after the signal"
     assert abs(base_now["position"] - base_then["position"]) <= 2
-    assert abs(base_now["position"] - target) > 500            # it stopped, it did not arrive
+    assert abs(base_now["position"] - target) > 500  # it stopped, it did not arrive
 
 
 def test_busy_port_is_named_and_exits_3(pty_board, tmp_path):
-    fd = os.open(pty_board.path, os.O_RDWR | os.O_NOCTTY)     # like miniterm: open, no lock
+    fd = os.open(pty_board.path, os.O_RDWR | os.O_NOCTTY)  # like miniterm: open, no lock
     try:
         proc = edarm("--port", pty_board.path, "info", env_extra={"EDARM_STATE_DIR": str(tmp_path)})
         out, err = proc.communicate(timeout=COMMAND_S)
@@ -131,26 +132,29 @@ def test_timeout_expiry_stops_the_move_and_exits_3(capsys, homed):
         later = arm.status()
     assert not later["joints"]["base"]["moving"]
     assert abs(later["joints"]["base"]["position"] - 1000) > 1000
-    assert abs(later["joints"]["base"]["position"] - st["joints"]["base"]["position"]) <= 400   # only the deceleration
+    assert abs(later["joints"]["base"]["position"] - st["joints"]["base"]["position"]) <= 400  # only the deceleration
 
 
-@pytest.mark.parametrize("argv, words", [
-    (("move", "base=1000", "--wait", "--timeout", "-1"), "'-1'"),
-    (("move", "base=1000", "--wait", "--timeout", "nan"), "'nan'"),
-    (("move", "base=1000", "base=2000"), "'base=1000' and 'base=2000'"),
-    (("step", "elbow", "300", "--rate", "0"), "'0'"),
-    (("record", "--duration", "1", "--csv", "x.csv", "--rate", "0"), "'0'"),
-    (("record", "--duration", "-2", "--csv", "x.csv"), "'-2'"),
-    (("step", "elbow", "300", "--duration", "0"), "'0'"),
-    (("home", "--timeout", "-5"), "'-5'"),
-    (("jog", "base=+100", "--speed", "0"), "'0'"),
-    (("jog", "base=+100", "--speed", "1.5"), "'1.5'"),
-    (("step", "elbow", "0"), "must not be 0"),
-    (("step", "nosuch", "10"), "unknown joint 'nosuch'"),
-    (("ctl", "elbow", "fast"), "'fast'"),
-    (("pd", "elbow", "-1", "0.01"), "'-1'"),
-    (("relay", "elbow", "5", "4"), "relay amplitude 5"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (("move", "base=1000", "--wait", "--timeout", "-1"), "'-1'"),
+        (("move", "base=1000", "--wait", "--timeout", "nan"), "'nan'"),
+        (("move", "base=1000", "base=2000"), "'base=1000' and 'base=2000'"),
+        (("step", "elbow", "300", "--rate", "0"), "'0'"),
+        (("record", "--duration", "1", "--csv", "x.csv", "--rate", "0"), "'0'"),
+        (("record", "--duration", "-2", "--csv", "x.csv"), "'-2'"),
+        (("step", "elbow", "300", "--duration", "0"), "'0'"),
+        (("home", "--timeout", "-5"), "'-5'"),
+        (("jog", "base=+100", "--speed", "0"), "'0'"),
+        (("jog", "base=+100", "--speed", "1.5"), "'1.5'"),
+        (("step", "elbow", "0"), "must not be 0"),
+        (("step", "nosuch", "10"), "unknown joint 'nosuch'"),
+        (("ctl", "elbow", "fast"), "'fast'"),
+        (("pd", "elbow", "-1", "0.01"), "'-1'"),
+        (("relay", "elbow", "5", "4"), "relay amplitude 5"),
+    ],
+)
 def test_bad_input_exits_2_in_the_users_words_and_sends_nothing(capsys, homed, tmp_path, monkeypatch, argv, words):
     monkeypatch.chdir(tmp_path)
     url, _ = homed
@@ -158,7 +162,7 @@ def test_bad_input_exits_2_in_the_users_words_and_sends_nothing(capsys, homed, t
     rc, out, err = run(capsys, "--port", url, *argv)
     assert rc == EXIT_USAGE, err
     assert words in err
-    assert opened == []                 # refused before the port was even opened
+    assert opened == []  # refused before the port was even opened
     assert not list(tmp_path.iterdir())
 
 
@@ -177,13 +181,16 @@ def port_opens(monkeypatch) -> list:
     return opened
 
 
-@pytest.mark.parametrize("argv, words", [
-    (("step", "elbow", "300", "--plot", "/nonexistent-dir/step.png"), "does not exist"),
-    (("step", "elbow", "300", "--plot", "step.xyz"), "unknown image format .xyz"),
-    (("step", "elbow", "300", "--csv", "{tmp}"), "is a folder"),
-    (("record", "--duration", "1", "--csv", "/nonexistent-dir/r.csv"), "does not exist"),
-    (("record", "--duration", "1", "--csv", "r.csv", "--plot", "r"), "(no extension)"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (("step", "elbow", "300", "--plot", "/nonexistent-dir/step.png"), "does not exist"),
+        (("step", "elbow", "300", "--plot", "step.xyz"), "unknown image format .xyz"),
+        (("step", "elbow", "300", "--csv", "{tmp}"), "is a folder"),
+        (("record", "--duration", "1", "--csv", "/nonexistent-dir/r.csv"), "does not exist"),
+        (("record", "--duration", "1", "--csv", "r.csv", "--plot", "r"), "(no extension)"),
+    ],
+)
 def test_output_paths_are_checked_before_anything_moves(capsys, homed, tmp_path, monkeypatch, argv, words):
     monkeypatch.chdir(tmp_path)
     url, _ = homed
@@ -207,9 +214,9 @@ def test_fault_latched_during_step_exits_1_and_restores_the_controller(capsys, h
     url, board = homed
     from edarm.arm import connect
 
-    with connect(url) as arm:       # make sure the board exists before injecting
+    with connect(url) as arm:  # make sure the board exists before injecting
         arm.status()
-    board().inject("encoder_stuck:elbow@0.3")   # mid-step: the command records 0.05 s, then steps
+    board().inject("encoder_stuck:elbow@0.3")  # mid-step: the command records 0.05 s, then steps
     rc, out, err = run(capsys, "--port", url, "step", "elbow", "400", "--controller", "pd", "--json")
     assert rc == EXIT_REFUSED, err
     assert "fault latched" in err and "elbow" in err
@@ -242,6 +249,7 @@ def test_record_interrupted_keeps_what_was_recorded(capsys, homed, tmp_path, mon
             calls["n"] += 1
             if done >= 0.5:
                 raise KeyboardInterrupt
+
         return real_wait(self, duration, interrupting)
 
     monkeypatch.setattr(arm_mod.Arm, "_wait", wait_then_ctrl_c)
@@ -250,7 +258,7 @@ def test_record_interrupted_keeps_what_was_recorded(capsys, homed, tmp_path, mon
     assert rc == 130, err
     assert "interrupted: kept what was recorded" in out
     rows = csv_path.read_text().splitlines()
-    assert 20 <= len(rows) - 1 <= 40                 # ~0.5 s at 50 Hz, not 5 s
+    assert 20 <= len(rows) - 1 <= 40  # ~0.5 s at 50 Hz, not 5 s
     assert sim_status(url)["link"] is not None
 
 

@@ -33,17 +33,20 @@ def test_vector_table_check_accepts_a_due_image(tmp_path):
     assert flash_mod.check_image(str(cortex_m3_image(tmp_path / "fw.bin"))) == 4096
 
 
-@pytest.mark.parametrize("make, words", [
-    (lambda p: p.write_bytes(b"\x7fELF\x01\x01\x01" + bytes(200)), "ELF"),
-    (lambda p: p.write_text(":100000000088002001010800" + "0" * 40 + "\n"), "Intel HEX"),
-    (lambda p: cortex_m3_image(p, sp=0x00100000), "stack pointer"),
-    (lambda p: cortex_m3_image(p, sp=0x20090000), "stack pointer"),
-    (lambda p: cortex_m3_image(p, reset=0x00080100), "Thumb bit"),
-    (lambda p: cortex_m3_image(p, reset=0x00000101), "outside the image"),
-    (lambda p: cortex_m3_image(p, size=4096, hard=0x00090001), "outside the image"),
-    (lambda p: p.write_bytes(b""), "empty"),
-    (lambda p: p.write_bytes(b"\x00" * 8), "too short"),
-])
+@pytest.mark.parametrize(
+    "make, words",
+    [
+        (lambda p: p.write_bytes(b"\x7fELF\x01\x01\x01" + bytes(200)), "ELF"),
+        (lambda p: p.write_text(":100000000088002001010800" + "0" * 40 + "\n"), "Intel HEX"),
+        (lambda p: cortex_m3_image(p, sp=0x00100000), "stack pointer"),
+        (lambda p: cortex_m3_image(p, sp=0x20090000), "stack pointer"),
+        (lambda p: cortex_m3_image(p, reset=0x00080100), "Thumb bit"),
+        (lambda p: cortex_m3_image(p, reset=0x00000101), "outside the image"),
+        (lambda p: cortex_m3_image(p, size=4096, hard=0x00090001), "outside the image"),
+        (lambda p: p.write_bytes(b""), "empty"),
+        (lambda p: p.write_bytes(b"\x00" * 8), "too short"),
+    ],
+)
 def test_vector_table_check_refuses_what_is_not_a_due_image(tmp_path, make, words):
     image = tmp_path / "fw.bin"
     make(image)
@@ -71,21 +74,24 @@ def test_bad_image_is_refused_before_the_port_is_touched(capsys, tmp_path, monke
 # --------------------------------------------------------------------------- bossac's syntax
 
 
-@pytest.mark.parametrize("version, native, expected", [
-    ("1.6.1-arduino", True, ["-U", "true"]),
-    ("1.6.1-arduino", False, ["-U", "false"]),
-    ("1.9.1", True, ["-U"]),
-    ("1.9.1", False, ["--usb-port=0"]),
-])
+@pytest.mark.parametrize(
+    "version, native, expected",
+    [
+        ("1.6.1-arduino", True, ["-U", "true"]),
+        ("1.6.1-arduino", False, ["-U", "false"]),
+        ("1.9.1", True, ["-U"]),
+        ("1.9.1", False, ["--usb-port=0"]),
+    ],
+)
 def test_bossac_usb_option_per_version(tmp_path, version, native, expected):
     bossac, log = fake_bossac(tmp_path, version)
     text, numbers = flash_mod.bossac_version(str(bossac))
     assert text == version
     image = cortex_m3_image(tmp_path / "fw.bin")
     cmd = flash_mod.bossac_command(str(bossac), "/dev/ttyACM0", str(image), numbers, native_usb=native)
-    assert cmd[1] == "--port=ttyACM0"          # bossac 1.6 opens /dev/<name>
-    assert cmd[2:2 + len(expected)] == expected
-    assert flash_mod.run_tool(cmd, out=open(os.devnull, "w")) == 0   # the fake parses it as the real one
+    assert cmd[1] == "--port=ttyACM0"  # bossac 1.6 opens /dev/<name>
+    assert cmd[2 : 2 + len(expected)] == expected
+    assert flash_mod.run_tool(cmd, out=open(os.devnull, "w")) == 0  # the fake parses it as the real one
     assert runs(log)[-1] == cmd[1:]
 
 
@@ -95,10 +101,11 @@ def test_the_other_versions_syntax_fails_on_the_fake_as_on_the_real_bossac(tmp_p
     new, _ = fake_bossac(tmp_path, "1.9.1")
     old, _ = fake_bossac(tmp_path, "1.6.1-arduino")
     devnull = open(os.devnull, "w")
-    assert flash_mod.run_tool([str(new), "--port=ttyACM0", "-U", "true", "-e", "-w", "-v", "-b", image, "-R"],
-                              out=devnull) == 1
-    assert flash_mod.run_tool([str(old), "--port=ttyACM0", "-U", "-e", "-w", "-v", "-b", image, "-R"],
-                              out=devnull) == 1
+    assert (
+        flash_mod.run_tool([str(new), "--port=ttyACM0", "-U", "true", "-e", "-w", "-v", "-b", image, "-R"], out=devnull)
+        == 1
+    )
+    assert flash_mod.run_tool([str(old), "--port=ttyACM0", "-U", "-e", "-w", "-v", "-b", image, "-R"], out=devnull) == 1
 
 
 def test_not_a_bossac_is_refused(tmp_path):
@@ -113,8 +120,9 @@ def test_not_a_bossac_is_refused(tmp_path):
 
 
 def port(device, vid, pid, location="1-1.2:1.0", serial=None):
-    return types.SimpleNamespace(device=device, description="", vid=vid, pid=pid,
-                                 serial_number=serial, location=location)
+    return types.SimpleNamespace(
+        device=device, description="", vid=vid, pid=pid, serial_number=serial, location=location
+    )
 
 
 class UsbBus:
@@ -138,7 +146,7 @@ class UsbBus:
         if self.touched:
             self.polls_since_touch += 1
             if self.polls_since_touch <= self.delay_polls:
-                return []                          # off the bus while it re-enumerates
+                return []  # off the bus while it re-enumerates
             return [port(self.samba_name, 0x03EB, 0x6124)]
         return [port("/dev/ttyACM0", 0x2341, 0x003E), port("/dev/ttyUSB0", 0x0403, 0x6001, location="1-3")]
 
@@ -156,8 +164,13 @@ class FakeArm:
         return False
 
     def info(self):
-        return {"port": self.url, "firmware": "0.1.0", "boot_id": next(self.boot_ids), "config_hash": "x",
-                "reset_cause": "software"}
+        return {
+            "port": self.url,
+            "firmware": "0.1.0",
+            "boot_id": next(self.boot_ids),
+            "config_hash": "x",
+            "reset_cause": "software",
+        }
 
 
 class FakeClock:
@@ -176,7 +189,7 @@ def usb(tmp_path, monkeypatch):
     bus = UsbBus(tmp_path)
     monkeypatch.setattr(flash_mod, "touch", bus.touch)
     monkeypatch.setenv("FAKE_FLASHED_FLAG", str(bus.flag))
-    monkeypatch.setenv("PATH", str(tmp_path / "nopath"))     # no arduino-cli unless a test adds one
+    monkeypatch.setenv("PATH", str(tmp_path / "nopath"))  # no arduino-cli unless a test adds one
     FakeArm.boot_ids = iter(["11111111", "22222222"])
     import edarm.arm
 
@@ -189,10 +202,18 @@ def test_native_port_follows_samba_under_a_new_name(tmp_path, usb):
     image = cortex_m3_image(tmp_path / "fw.bin")
     clock = FakeClock()
     messages = []
-    result = flash_mod.flash("/dev/ttyACM0", str(image), bossac=str(bossac), comports=usb.comports,
-                             out=open(os.devnull, "w"), log=messages.append, sleep=clock.sleep, clock=clock)
+    result = flash_mod.flash(
+        "/dev/ttyACM0",
+        str(image),
+        bossac=str(bossac),
+        comports=usb.comports,
+        out=open(os.devnull, "w"),
+        log=messages.append,
+        sleep=clock.sleep,
+        clock=clock,
+    )
     assert usb.touched
-    assert result["upload_port"] == "/dev/ttyACM1"             # where SAM-BA appeared
+    assert result["upload_port"] == "/dev/ttyACM1"  # where SAM-BA appeared
     assert runs(log) == [["--port=ttyACM1", "-U", "true", "-e", "-w", "-v", "-b", str(image), "-R"]]
     assert result["before"]["boot_id"] == "11111111" and result["after"]["boot_id"] == "22222222"
     assert result["firmware_port"] == "/dev/ttyACM0"
@@ -200,14 +221,22 @@ def test_native_port_follows_samba_under_a_new_name(tmp_path, usb):
 
 
 def test_samba_that_never_appears_is_a_clear_link_error(tmp_path, usb):
-    usb.delay_polls = 10 ** 9
+    usb.delay_polls = 10**9
     bossac, log = fake_bossac(tmp_path, "1.9.1")
     image = cortex_m3_image(tmp_path / "fw.bin")
     clock = FakeClock()
     with pytest.raises(LinkError, match="03eb:6124"):
-        flash_mod.flash("/dev/ttyACM0", str(image), bossac=str(bossac), comports=usb.comports,
-                        out=open(os.devnull, "w"), log=lambda m: None, sleep=clock.sleep, clock=clock)
-    assert runs(log) == []                                    # bossac never ran
+        flash_mod.flash(
+            "/dev/ttyACM0",
+            str(image),
+            bossac=str(bossac),
+            comports=usb.comports,
+            out=open(os.devnull, "w"),
+            log=lambda m: None,
+            sleep=clock.sleep,
+            clock=clock,
+        )
+    assert runs(log) == []  # bossac never ran
 
 
 def test_programming_port_uses_rs232_mode_and_says_there_is_no_hello_check(tmp_path, monkeypatch):
@@ -221,9 +250,14 @@ def test_programming_port_uses_rs232_mode_and_says_there_is_no_hello_check(tmp_p
     bossac, log = fake_bossac(tmp_path, "1.9.1")
     image = cortex_m3_image(tmp_path / "fw.bin")
     messages = []
-    result = flash_mod.flash(str(dev), str(image), bossac=str(bossac),
-                             comports=lambda: [port(str(dev), 0x2341, 0x003D)],
-                             out=open(os.devnull, "w"), log=messages.append)
+    result = flash_mod.flash(
+        str(dev),
+        str(image),
+        bossac=str(bossac),
+        comports=lambda: [port(str(dev), 0x2341, 0x003D)],
+        out=open(os.devnull, "w"),
+        log=messages.append,
+    )
     assert runs(log)[0][1] == "--usb-port=0"
     assert result["after"] is None and "no hello check" in result["note"]
     assert any("programming port" in m and "no hello" in m for m in messages)
@@ -234,18 +268,41 @@ def test_arduino_cli_is_preferred_when_installed(tmp_path, usb, monkeypatch):
     bossac, bossac_log = fake_bossac(tmp_path, "1.9.1")
     monkeypatch.setenv("PATH", str(tmp_path / "bin"))
     image = cortex_m3_image(tmp_path / "fw.bin")
-    result = flash_mod.flash("/dev/ttyACM0", str(image), bossac=str(bossac), comports=usb.comports,
-                             out=open(os.devnull, "w"), log=lambda m: None)
+    result = flash_mod.flash(
+        "/dev/ttyACM0",
+        str(image),
+        bossac=str(bossac),
+        comports=usb.comports,
+        out=open(os.devnull, "w"),
+        log=lambda m: None,
+    )
     assert result["uploader"] == "arduino-cli"
-    assert runs(cli_log) == [["upload", "--fqbn", "arduino:sam:arduino_due_x", "--port", "/dev/ttyACM0",
-                              "--input-file", str(image), "--verify"]]
-    assert runs(bossac_log) == [] and not usb.touched          # arduino-cli touches the port itself
+    assert runs(cli_log) == [
+        [
+            "upload",
+            "--fqbn",
+            "arduino:sam:arduino_due_x",
+            "--port",
+            "/dev/ttyACM0",
+            "--input-file",
+            str(image),
+            "--verify",
+        ]
+    ]
+    assert runs(bossac_log) == [] and not usb.touched  # arduino-cli touches the port itself
     # --uploader bossac overrides the preference
     usb.flag.unlink()
     FakeArm.boot_ids = iter(["44444444", "55555555"])
-    result = flash_mod.flash("/dev/ttyACM0", str(image), bossac=str(bossac), uploader="bossac",
-                             comports=usb.comports, out=open(os.devnull, "w"), log=lambda m: None,
-                             sleep=FakeClock().sleep)
+    result = flash_mod.flash(
+        "/dev/ttyACM0",
+        str(image),
+        bossac=str(bossac),
+        uploader="bossac",
+        comports=usb.comports,
+        out=open(os.devnull, "w"),
+        log=lambda m: None,
+        sleep=FakeClock().sleep,
+    )
     assert result["uploader"] == "bossac" and runs(bossac_log)
 
 
@@ -269,7 +326,7 @@ def test_flash_end_to_end_on_the_emulator(capsys, tmp_path, monkeypatch):
     assert result["after"]["boot_id"] != boot_before
     assert result["after"]["reset_cause"] == "software"
     assert runs(log) == [[f"--port={url}", "-U", "-e", "-w", "-v", "-b", str(image), "-R"]]
-    assert "Verify successful" in err and "Write 1234 bytes" in err   # bossac's output, on stderr under --json
+    assert "Verify successful" in err and "Write 1234 bytes" in err  # bossac's output, on stderr under --json
     protocol_sim.discard("host-flash")
 
 

@@ -24,7 +24,7 @@ class ScriptPort:
     """Answers each host write with the board lines the vector expects after that step."""
 
     def __init__(self):
-        self.expected_writes = []   # [(bytes, [lines])]
+        self.expected_writes = []  # [(bytes, [lines])]
         self.rx = bytearray()
         self.timeout = 0.001
         self.t = 0.0
@@ -77,7 +77,7 @@ def producible_prefix(vector):
             ours = proto.encode_frame(seq, m.group(2).decode(), *m.group(3).decode().split())
         except proto.ProtocolError:
             break
-        if ours != step.data:     # e.g. a deliberately corrupted frame: not what a host sends
+        if ours != step.data:  # e.g. a deliberately corrupted frame: not what a host sends
             break
         steps.append(step)
         seq += 1
@@ -116,8 +116,7 @@ def test_link_replays_golden_vector(vector):
         port.expected_writes.append((step.data, list(step.expect_lines)))
         reply = link.request(command, *args, check=False)
         assert port.mismatch is None, f"link wrote {port.mismatch[0]!r}, golden {port.mismatch[1]!r}"
-        framed = [ln for ln in step.expect_lines
-                  if getattr(proto.parse_line(ln), "seq", None) == int(m.group(1))]
+        framed = [ln for ln in step.expect_lines if getattr(proto.parse_line(ln), "seq", None) == int(m.group(1))]
         assert reply is not None and reply.raw.rstrip(b"\r\n") == framed[-1]
         if isinstance(reply, proto.Hello):
             assert link.hello is not None and link.hello.seq == int(m.group(1))
@@ -135,7 +134,7 @@ def test_every_golden_board_line_is_understood():
         for line in list(v.boot_lines) + [ln for s in v.steps for ln in s.expect_lines]:
             msg = proto.parse_line(line)
             if isinstance(msg, proto.Unframed):
-                continue        # replies to unframed commands a person typed carry no CRC
+                continue  # replies to unframed commands a person typed carry no CRC
             link._dispatch(msg)
             n += 1
     assert n > 100

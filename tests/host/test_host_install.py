@@ -39,8 +39,9 @@ def installed(tmp_path_factory):
     # Build from a clean copy of the project's files (tracked and new, not ignored): a
     # setuptools build/ folder left in the checkout would put stale files into the wheel.
     source = root / "source"
-    listed = _run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
-                  env=dict(os.environ))
+    listed = _run(
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO, env=dict(os.environ)
+    )
     if listed.returncode != 0:
         pytest.skip("the wheel test builds from the git checkout's file list: git is needed")
     for name in filter(None, listed.stdout.split("\0")):
@@ -48,8 +49,11 @@ def installed(tmp_path_factory):
         if src.is_file():
             (source / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, source / name)
-    proc = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(dist), str(source)],
-                cwd=root, env=dict(os.environ))
+    proc = _run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(dist), str(source)],
+        cwd=root,
+        env=dict(os.environ),
+    )
     if proc.returncode != 0:
         pytest.fail(f"building the wheel failed:\n{proc.stdout}\n{proc.stderr}")
     [wheel] = list(dist.glob("edarm-*.whl"))
@@ -57,19 +61,22 @@ def installed(tmp_path_factory):
     proc = _run([sys.executable, "-m", "venv", str(venv)], cwd=root, env=dict(os.environ))
     assert proc.returncode == 0, proc.stderr
     py = venv / "bin" / "python"
-    proc = _run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", "--no-index", str(wheel)],
-                cwd=root, env=dict(os.environ))
+    proc = _run(
+        [str(py), "-m", "pip", "install", "--quiet", "--no-deps", "--no-index", str(wheel)],
+        cwd=root,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 0, proc.stderr
-    site = _run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                cwd=root, env=dict(os.environ)).stdout.strip()
+    site = _run(
+        [str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=root, env=dict(os.environ)
+    ).stdout.strip()
     ours = sysconfig.get_paths()["purelib"]
     pathlib.Path(site, "borrowed_deps.pth").write_text(ours + "\n")
     home = root / "home"
     home.mkdir()
-    work = root / "work"            # a folder outside the checkout, nothing in it
+    work = root / "work"  # a folder outside the checkout, nothing in it
     work.mkdir()
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith(("EDARM_", "XDG_", "PYTHON", "VIRTUAL_ENV"))}
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("EDARM_", "XDG_", "PYTHON", "VIRTUAL_ENV"))}
     env.update(HOME=str(home), PATH=f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}", OPENBLAS_NUM_THREADS="1")
     return {"wheel": wheel, "venv": venv, "py": py, "work": work, "env": env, "home": home}
 
@@ -88,8 +95,10 @@ def test_wheel_contents(installed):
 
 
 def test_nothing_comes_from_the_checkout(installed):
-    code = ("import edarm, edarm_codegen, hil_sim, edarm_config; "
-            "print('\\n'.join(m.__file__ for m in (edarm, edarm_codegen, hil_sim, edarm_config)))")
+    code = (
+        "import edarm, edarm_codegen, hil_sim, edarm_config; "
+        "print('\\n'.join(m.__file__ for m in (edarm, edarm_codegen, hil_sim, edarm_config)))"
+    )
     proc = _run([str(installed["py"]), "-c", code], installed["work"], installed["env"])
     assert proc.returncode == 0, proc.stderr
     for line in proc.stdout.split():
@@ -100,11 +109,13 @@ def test_versions_and_module_entry_points(installed):
     env, work, py = installed["env"], installed["work"], str(installed["py"])
     from edarm_config.version import __version__
 
-    for cmd, name in (([py, "-m", "edarm", "--version"], "edarm"),
-                      ([py, "-m", "edarm_codegen", "--version"], "edarm-design"),
-                      (["edarm-sim", "--version"], "edarm-sim"),
-                      (["edarm", "--version"], "edarm"),
-                      (["edarm-design", "--version"], "edarm-design")):
+    for cmd, name in (
+        ([py, "-m", "edarm", "--version"], "edarm"),
+        ([py, "-m", "edarm_codegen", "--version"], "edarm-design"),
+        (["edarm-sim", "--version"], "edarm-sim"),
+        (["edarm", "--version"], "edarm"),
+        (["edarm-design", "--version"], "edarm-design"),
+    ):
         proc = _run(cmd, work, env)
         assert proc.returncode == 0 and proc.stdout.strip() == f"{name} {__version__}", (cmd, proc.stdout, proc.stderr)
 
@@ -124,10 +135,12 @@ def test_status_on_the_emulator_builds_the_sil_from_shipped_sources(installed):
 
 
 def test_compiled_kinematics_build_from_shipped_sources(installed):
-    code = ("from edarm.robots import iik6, schunk_lwa; import numpy as np; "
-            "s = schunk_lwa.LWASolver(backend='native'); q = np.full(7, 0.3); "
-            "r = s.solve_within_limits(s.chain.fk(q), q); i = iik6.IIK6Solver(backend='native'); "
-            "print(len(r.solutions), len(i.solve(i.chain.fk(np.full(6, 0.3))).solutions))")
+    code = (
+        "from edarm.robots import iik6, schunk_lwa; import numpy as np; "
+        "s = schunk_lwa.LWASolver(backend='native'); q = np.full(7, 0.3); "
+        "r = s.solve_within_limits(s.chain.fk(q), q); i = iik6.IIK6Solver(backend='native'); "
+        "print(len(r.solutions), len(i.solve(i.chain.fk(np.full(6, 0.3))).solutions))"
+    )
     proc = _run([str(installed["py"]), "-c", code], installed["work"], installed["env"])
     assert proc.returncode == 0, proc.stderr
     lwa_count, iik_count = map(int, proc.stdout.split())

@@ -41,27 +41,27 @@ def test_noisy_link_applies_each_frame_exactly_once(silport, seed):
     port = silport(seed=seed)
     link = open_link(port)
     fa0 = link.request("status").status().frames_applied
-    port.corrupt, port.drop = 0.01, 0.005          # 1 % of bytes corrupted, 0.5 % dropped
+    port.corrupt, port.drop = 0.01, 0.005  # 1 % of bytes corrupted, 0.5 % dropped
     order = []
     link.exchange(toggling_ctl(1500), on_reply=lambda tag, r: order.append(tag))
     port.corrupt = port.drop = 0.0
     st = link.request("status").status()
-    assert order == list(range(1500))               # complete and in order
-    assert st.frames_applied - fa0 == 1500          # each applied exactly once (board's count)
+    assert order == list(range(1500))  # complete and in order
+    assert st.frames_applied - fa0 == 1500  # each applied exactly once (board's count)
     assert link.stats.retransmits > 0 and link.stats.corrupt_lines > 0
     assert st.link["dup"] > 0 or st.link["seqe"] > 0  # the board saw the retransmissions
 
 
 def test_lost_frame_triggers_go_back_not_a_timeout(silport):
     port = silport()
-    link = open_link(port, rto=10.0)     # a timeout would take 10 virtual seconds
+    link = open_link(port, rto=10.0)  # a timeout would take 10 virtual seconds
     fa0 = link.request("status").status().frames_applied
     real_write = port.write
     state = {"n": 0}
 
     def write(data):
         state["n"] += 1
-        if state["n"] == 3:               # lose the third frame of the window on the way out
+        if state["n"] == 3:  # lose the third frame of the window on the way out
             return len(data)
         return real_write(data)
 
@@ -158,7 +158,7 @@ def test_telemetry_is_demultiplexed_into_the_buffer(silport):
     link.wait(0.2)
     link.request("telem", 0)
     n = len(link.telemetry)
-    assert 15 <= n <= 25                  # 100 Hz for 0.2 s of virtual time
+    assert 15 <= n <= 25  # 100 Hz for 0.2 s of virtual time
     ticks = [t.tick for t in link.telemetry]
     assert ticks == sorted(ticks)
 
@@ -172,7 +172,7 @@ def test_board_restart_fails_the_frame_in_flight_then_resynchronises(silport):
     with pytest.raises(LinkError, match="restarted"):
         link.request("ctl", "base", "pd")
     assert warnings and "00000010 -> 00000020" in warnings[0]
-    st = link.request("status").status()        # a new session: works again
+    st = link.request("status").status()  # a new session: works again
     assert link.hello.boot_id == 0x20 and st.frames_applied == 0
     link.request("ctl", "base", "pd")
     assert link.request("status").status().frames_applied == 1

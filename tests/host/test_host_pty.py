@@ -14,7 +14,7 @@ def pty_board():
     from bench_latency import start_pty_emulator
 
     try:
-        proc, path = start_pty_emulator(speed=10)   # 10x: homing takes ~1.6 s of wall time
+        proc, path = start_pty_emulator(speed=10)  # 10x: homing takes ~1.6 s of wall time
     except (OSError, RuntimeError) as exc:
         pytest.skip(f"edarm-sim --pty unavailable ({exc}); build the emulator (hil_sim) first")
     yield path

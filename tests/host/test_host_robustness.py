@@ -22,22 +22,26 @@ def test_ten_thousand_setpoints_through_a_noisy_link():
         emu.inject("serial_drop,rate=0.005")
         # A smooth path (within the profile speed limits: even one count per 3 ms segment is
         # 333 counts/s, so two joints whose limits allow it) so the board accepts every point.
-        points = [(0.003, {"base": int(7500 + 300 * math.sin(i / 200)),
-                           "wrist_roll": int(3115 + 100 * math.sin(i / 100))}) for i in range(n)]
+        points = [
+            (0.003, {"base": int(7500 + 300 * math.sin(i / 200)), "wrist_roll": int(3115 + 100 * math.sin(i / 100))})
+            for i in range(n)
+        ]
         acked = []
         summary = arm.stream(points, wait=False, progress=lambda done, total: acked.append(done))
-        emu.clear_faults()      # status replies (~420 bytes) rarely survive the noise
+        emu.clear_faults()  # status replies (~420 bytes) rarely survive the noise
         st = arm.wait_queue_empty(timeout=60)
     protocol_sim.discard("host-robust")
 
-    assert acked == list(range(1, n + 1))                       # complete, in order
-    assert st.queue_applied - st0.queue_applied == n            # each setpoint played once
+    assert acked == list(range(1, n + 1))  # complete, in order
+    assert st.queue_applied - st0.queue_applied == n  # each setpoint played once
     assert st.frames_applied - st0.frames_applied == summary["frames"]  # each frame applied once
     assert summary["frames"] == n + summary["refused_probes"]
     assert summary["retransmits"] > 0 and summary["corrupt_lines"] > 0
-    assert st.link["crc"] > 0                                    # the board saw corruption too
-    print(f"\n10,000 setpoints: {summary['retransmits']} retransmits, {summary['go_backs']} go-backs, "
-          f"{summary['timeouts']} timeouts, {summary['send_time_s']:.1f} s virtual")
+    assert st.link["crc"] > 0  # the board saw corruption too
+    print(
+        f"\n10,000 setpoints: {summary['retransmits']} retransmits, {summary['go_backs']} go-backs, "
+        f"{summary['timeouts']} timeouts, {summary['send_time_s']:.1f} s virtual"
+    )
 
 
 def test_link_survives_the_port_going_quiet_and_coming_back():
@@ -56,6 +60,6 @@ def test_link_survives_the_port_going_quiet_and_coming_back():
         st = arm.status_raw()
         stats = arm.link.stats
     protocol_sim.discard("host-outage")
-    assert 1.0 <= waited < 3.0                                 # retried with backoff, then recovered
+    assert 1.0 <= waited < 3.0  # retried with backoff, then recovered
     assert stats.timeouts > 0 and stats.board_resets == 0
-    assert st.frames_applied - st0.frames_applied == 10        # nothing lost, nothing doubled
+    assert st.frames_applied - st0.frames_applied == 10  # nothing lost, nothing doubled

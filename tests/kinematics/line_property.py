@@ -21,8 +21,8 @@ import numpy as np
 from edarm.kinematics import ARM_JOINTS, BRANCHES, pitch_roll, wrap_deg
 from edarm.trajectory import PathError, cartesian_line, sample_plan, setpoint_rates
 
-DT = 0.02   # the CLI's default 50 Hz
-SINGULAR_DEG = 1e-6   # a joint this close to a branch boundary belongs to both labels
+DT = 0.02  # the CLI's default 50 Hz
+SINGULAR_DEG = 1e-6  # a joint this close to a branch boundary belongs to both labels
 
 
 def random_lines(kin, n, seed):
@@ -64,7 +64,7 @@ def check_lines(kin, limits, lines, timing, record=None):
         try:
             line = cartesian_line(kin, q0, p1, pitch, roll, vmax, amax, timing=timing)
             plan = sample_plan(line, DT, vmax=vmax, amax=amax)
-        except PathError as exc:          # the documented refusals (all PathError subclasses)
+        except PathError as exc:  # the documented refusals (all PathError subclasses)
             refused[exc.kind] = refused.get(exc.kind, 0) + 1
             if record is not None:
                 record.append((index, exc))
@@ -151,8 +151,7 @@ def _newton(kin, q, target, iters=12, tol=1e-7):
     return q, bool(np.abs(_residual(kin, q[None], target)[0]).max() < tol)
 
 
-def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_step=5.0, min_ds=1e-7,
-                       dense_near=None):
+def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_step=5.0, min_ds=1e-7, dense_near=None):
     """Continue the arm's solution from q0 along the line.  Returns (status, s, q_path):
     status "ok" (reached the goal), "limits" / "collision" (first path point outside the
     joint limits / hitting something, at s, located by bisection), "stuck" (no continuation
@@ -167,9 +166,9 @@ def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_s
     path = [q]
     s, ds0 = 0.0, step / max(extent, 1e-9)
     ds = ds0
-    velocity = np.zeros(5)                        # dq/ds of the last step
+    velocity = np.zeros(5)  # dq/ds of the last step
 
-    def fault(qq):   # limits to 1e-6 deg: Newton's own accuracy (a goal may sit on a limit)
+    def fault(qq):  # limits to 1e-6 deg: Newton's own accuracy (a goal may sit on a limit)
         inside = np.all((qq >= lo_lim - 1e-6) & (qq <= hi_lim + 1e-6))
         return "limits" if not inside else "collision" if not kin.clear(qq) else None
 
@@ -182,8 +181,10 @@ def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_s
                 return "stuck", s, np.array(path)
             continue
         near_limit = np.minimum(np.minimum(q, qn) - lo_lim, hi_lim - np.maximum(q, qn)).min() < 0.5
-        near_place = dense_near is not None and min(np.linalg.norm(at(s)[0] - dense_near),
-                                                     np.linalg.norm(at(s_next)[0] - dense_near)) < 5.0
+        near_place = (
+            dense_near is not None
+            and min(np.linalg.norm(at(s)[0] - dense_near), np.linalg.norm(at(s_next)[0] - dense_near)) < 5.0
+        )
         checks = [(s_next, qn)]
         if near_limit or near_place:
             checks, qs = [], q
@@ -194,7 +195,7 @@ def follow_numerically(kin, q0, p1, goal_pitch, goal_roll, step=2.0, max_joint_s
         for sub, qs in checks:
             bad = fault(qs)
             if bad:
-                lo_s, hi_s, q_lo, q_hi = prev_s, sub, prev_q, qs     # bisect to the first bad point
+                lo_s, hi_s, q_lo, q_hi = prev_s, sub, prev_q, qs  # bisect to the first bad point
                 for _ in range(12):
                     mid = 0.5 * (lo_s + hi_s)
                     qm, ok = _newton(kin, q_lo + velocity * (mid - lo_s), at(mid))
@@ -248,7 +249,7 @@ def verify_refusal(kin, line, exc, limits, timing):
     status, s_fail, path = follow_numerically(kin, q0, p1, pitch, roll)
     where = reported_place(exc)
     at, extent = line_targets(kin, q0, p1, pitch, roll)
-    tol = 0.0015 + 1.5 / max(extent, 1.0)     # 0.1 % rounding + the planner's 1 mm grid
+    tol = 0.0015 + 1.5 / max(extent, 1.0)  # 0.1 % rounding + the planner's 1 mm grid
     if exc.kind == "workspace":
         # some point has no usable solution at all: the arm's own one fails there or earlier
         assert status != "ok" and s_fail <= where + tol, (status, s_fail, where, text)
@@ -258,7 +259,7 @@ def verify_refusal(kin, line, exc, limits, timing):
         lo, hi = kin.limits_deg[:, 0], kin.limits_deg[:, 1]
         out = [ARM_JOINTS[j] for j in range(5) if not lo[j] - 1e-9 <= path[-1][j] <= hi[j] + 1e-9]
         assert set(out) & set(named), (out, named, text)
-    elif exc.kind == "branch":          # a jump at the finest step: the follower cannot pass either
+    elif exc.kind == "branch":  # a jump at the finest step: the follower cannot pass either
         assert status in ("stuck", "limits") and abs(s_fail - where) <= tol, (status, s_fail, where, text)
     elif exc.kind == "collision":
         assert status == "collision" and abs(s_fail - where) <= tol, (status, s_fail, where, text)
@@ -270,7 +271,7 @@ def verify_refusal(kin, line, exc, limits, timing):
         vmax = limits[0]
         status, _, path = follow_numerically(kin, q0, p1, pitch, roll, step=1.0, max_joint_step=1.0)
         sv = _path_parameters(kin, path, at)
-        rate = np.abs(np.diff(path, axis=0)) / np.maximum(np.diff(sv), 1e-15)[:, None]   # |q'(s)|
+        rate = np.abs(np.diff(path, axis=0)) / np.maximum(np.diff(sv), 1e-15)[:, None]  # |q'(s)|
         if timing == "uniform":
             # uniform timing: one rest-to-rest quintic over the line, T >= max |q'| σ'(τ(s)) / vmax
             tau = np.linspace(0.0, 1.0, 20001)
@@ -323,12 +324,22 @@ def refusal_classes(records):
         if isinstance(item, PathError):
             key = item.kind
             if " s in (tool at " in str(item):
-                key += ": a setpoint"          # found by the streamed-setpoint check
+                key += ": a setpoint"  # found by the streamed-setpoint check
             elif key == "branch":
                 key += ": leaves the limits" if "not in one IK solution" in str(item) else ": jump"
             out[key] = out.get(key, 0) + 1
     return out
 
 
-__all__ = ["DT", "check_lines", "follow_numerically", "line_targets", "random_lines", "refusal_classes",
-           "reported_place", "solution_labels", "verify_planned", "verify_refusal"]
+__all__ = [
+    "DT",
+    "check_lines",
+    "follow_numerically",
+    "line_targets",
+    "random_lines",
+    "refusal_classes",
+    "reported_place",
+    "solution_labels",
+    "verify_planned",
+    "verify_refusal",
+]

@@ -35,8 +35,18 @@ def test_ik_of_fk_output_gives_back_the_joints(capsys, q):
     _, out, _ = run(capsys, "fk", *map(str, q), "--json")
     d = json.loads(out)
     x, y, z = d["position_mm"]
-    rc, out, _ = run(capsys, "ik", repr(x), repr(y), repr(z), "--pitch", repr(d["pitch_deg"]),
-                     "--roll", repr(d["roll_deg"]), "--json")
+    rc, out, _ = run(
+        capsys,
+        "ik",
+        repr(x),
+        repr(y),
+        repr(z),
+        "--pitch",
+        repr(d["pitch_deg"]),
+        "--roll",
+        repr(d["roll_deg"]),
+        "--json",
+    )
     assert rc == 0
     sols = json.loads(out)["solutions"]
     assert {"branch", "joints_deg", "within_limits", "counts"} <= set(sols[0])
@@ -68,8 +78,23 @@ def test_fk_bad_number_exits_2(capsys):
 
 
 def test_goto_dry_run_plans_without_a_board(capsys):
-    rc, out, _ = run(capsys, "goto", "300", "0", "400", "--pitch", "-90", "--dry-run",
-                     "--from", "0", "30", "-60", "-60", "0", "--json")
+    rc, out, _ = run(
+        capsys,
+        "goto",
+        "300",
+        "0",
+        "400",
+        "--pitch",
+        "-90",
+        "--dry-run",
+        "--from",
+        "0",
+        "30",
+        "-60",
+        "-60",
+        "0",
+        "--json",
+    )
     assert rc == 0
     d = json.loads(out)
     assert d["branch"] == "front-up" and d["mode"] == "joint" and d["duration_s"] > 0
@@ -80,8 +105,23 @@ def test_goto_dry_run_plans_without_a_board(capsys):
 
 
 def test_goto_linear_problem_is_refused_before_moving(capsys):
-    rc, _, err = run(capsys, "goto", "-300", "200", "200", "--pitch", "-90", "--linear", "--dry-run",
-                     "--from", "-146.31", "29.93", "-69.37", "-50.56", "0")
+    rc, _, err = run(
+        capsys,
+        "goto",
+        "-300",
+        "200",
+        "200",
+        "--pitch",
+        "-90",
+        "--linear",
+        "--dry-run",
+        "--from",
+        "-146.31",
+        "29.93",
+        "-69.37",
+        "-50.56",
+        "0",
+    )
     assert rc == EXIT_USAGE and "leaves the workspace" in err
 
 
@@ -92,6 +132,7 @@ def test_goto_from_needs_dry_run(capsys):
 
 # ------------------------------------------------------------------ trajectory files
 
+
 def write(tmp_path, name, text):
     p = tmp_path / name
     p.write_text(text)
@@ -99,8 +140,11 @@ def write(tmp_path, name, text):
 
 
 def test_csv_joint_file(tmp_path, kin):
-    p = write(tmp_path, "j.csv", "# demo\nbase,shoulder,elbow,wrist_pitch,wrist_roll,gripper\n"
-                                 "0,30,-60,-60,0,20\n20, 40, -50, -60, 10, 40\n")
+    p = write(
+        tmp_path,
+        "j.csv",
+        "# demo\nbase,shoulder,elbow,wrist_pitch,wrist_roll,gripper\n0,30,-60,-60,0,20\n20, 40, -50, -60, 10, 40\n",
+    )
     pf = read_points_file(p)
     assert pf.space == "joint" and pf.names == ARM_JOINTS + ("gripper",) and pf.values.shape == (2, 6)
     cfg = load_config()
@@ -126,25 +170,31 @@ def test_csv_cartesian_file_with_times_and_lines(tmp_path, kin):
 
 
 def test_toml_file(tmp_path, kin):
-    p = write(tmp_path, "t.toml", 'profile = "lspb"\n[[point]]\njoints = [0, 30, -60, -60, 0]\n'
-                                  '[[point]]\njoints = [10, 35, -50, -60, 0]\n')
+    p = write(
+        tmp_path,
+        "t.toml",
+        'profile = "lspb"\n[[point]]\njoints = [0, 30, -60, -60, 0]\n[[point]]\njoints = [10, 35, -50, -60, 0]\n',
+    )
     pf = read_points_file(p)
     assert pf.profile == "lspb" and pf.values.shape == (2, 5)
 
 
-@pytest.mark.parametrize("name, text, msg", [
-    ("a.csv", "x,y,q\n1,2,3\n", "unknown column 'q'"),
-    ("b.csv", "x,y,z,base\n1,2,3,4\n", "mixes joint and Cartesian"),
-    ("c.csv", "x,y,z\n1,2\n", r"c\.csv:2: expected 3 values"),
-    ("d.csv", "x,y,z\n1,2,abc\n", "column 'z': 'abc' is not a number"),
-    ("e.csv", "x,y,z,t\n300,0,300,1\n300,0,310,1\n", "strictly increasing"),
-    ("f.csv", "base,shoulder,elbow\n1,2,3\n", "without column 'wrist_pitch'"),
-    ("g.toml", "[[point]]\njoints = [1, 2]\n", "joints must be a list of 5 numbers"),
-    ("h.toml", "[[point]]\njoints = [0,0,0,0,0]\n[[point]]\nposition = [1,2,3]\n", "mixes joint and Cartesian"),
-    ("i.toml", 'profile = "bang"\n[[point]]\njoints = [0,0,0,0,0]\n', "profile must be one of"),
-    ("j.txt", "x,y,z\n", "use .csv or .toml"),
-    ("k.csv", "# only a comment\n", "empty file"),
-])
+@pytest.mark.parametrize(
+    "name, text, msg",
+    [
+        ("a.csv", "x,y,q\n1,2,3\n", "unknown column 'q'"),
+        ("b.csv", "x,y,z,base\n1,2,3,4\n", "mixes joint and Cartesian"),
+        ("c.csv", "x,y,z\n1,2\n", r"c\.csv:2: expected 3 values"),
+        ("d.csv", "x,y,z\n1,2,abc\n", "column 'z': 'abc' is not a number"),
+        ("e.csv", "x,y,z,t\n300,0,300,1\n300,0,310,1\n", "strictly increasing"),
+        ("f.csv", "base,shoulder,elbow\n1,2,3\n", "without column 'wrist_pitch'"),
+        ("g.toml", "[[point]]\njoints = [1, 2]\n", "joints must be a list of 5 numbers"),
+        ("h.toml", "[[point]]\njoints = [0,0,0,0,0]\n[[point]]\nposition = [1,2,3]\n", "mixes joint and Cartesian"),
+        ("i.toml", 'profile = "bang"\n[[point]]\njoints = [0,0,0,0,0]\n', "profile must be one of"),
+        ("j.txt", "x,y,z\n", "use .csv or .toml"),
+        ("k.csv", "# only a comment\n", "empty file"),
+    ],
+)
 def test_bad_files_name_the_problem(tmp_path, name, text, msg):
     with pytest.raises(TrajectoryError, match=msg) as exc:
         read_points_file(write(tmp_path, name, text))
@@ -167,6 +217,7 @@ def test_traj_point_outside_limits_exits_2(tmp_path, capsys):
 
 # ------------------------------------------------------------------ against the emulator
 
+
 def _sim_or_skip(name):
     pytest.importorskip("hil_sim.protocol_sim", reason="emulator package hil_sim missing")
     from edarm.arm import connect
@@ -186,8 +237,9 @@ def test_goto_on_the_emulator_reaches_the_target_within_encoder_resolution(capsy
     with _sim_or_skip(name) as arm:
         arm.home()
     target = np.array([300.0, 80.0, 350.0])
-    rc, out, err = run(capsys, "--port", f"sim://{name}?seed=7", "goto", *map(str, target),
-                       "--pitch", "-90", *mode, "--json")
+    rc, out, err = run(
+        capsys, "--port", f"sim://{name}?seed=7", "goto", *map(str, target), "--pitch", "-90", *mode, "--json"
+    )
     assert rc == 0, err
     goal_counts = json.loads(out)["counts"]
     from edarm.arm import connect
@@ -203,7 +255,7 @@ def test_goto_on_the_emulator_reaches_the_target_within_encoder_resolution(capsy
         assert abs(pos[n] - goal_counts[n]) <= s, (n, pos[n], goal_counts[n])
     bound = kin.cartesian_resolution_mm(q, counts=max(slack))
     assert np.linalg.norm(reached - target) <= bound, (reached, target, bound)
-    assert bound < 2.0   # a couple of counts is a millimetre or two at this pose, not more
+    assert bound < 2.0  # a couple of counts is a millimetre or two at this pose, not more
 
 
 def test_traj_on_the_emulator_with_plot(tmp_path, capsys):
@@ -212,8 +264,9 @@ def test_traj_on_the_emulator_with_plot(tmp_path, capsys):
         arm.home()
     f = write(tmp_path, "c.csv", "x,y,z,pitch\n300,-60,350,-90\n300,60,350,-90\n")
     png = tmp_path / "traj.png"
-    rc, out, err = run(capsys, "--port", f"sim://{name}?seed=7", "traj", str(f), "--linear",
-                       "--plot", str(png), "--json")
+    rc, out, err = run(
+        capsys, "--port", f"sim://{name}?seed=7", "traj", str(f), "--linear", "--plot", str(png), "--json"
+    )
     assert rc == 0, err
     d = json.loads(out)
     np.testing.assert_allclose(d["final_measured"], d["final_planned"], atol=0.2)
@@ -221,6 +274,7 @@ def test_traj_on_the_emulator_with_plot(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ goto planning
+
 
 def test_plan_goto_duration_is_a_floor_and_limits_hold(kin):
     from edarm.commands.kinematics import plan_goto, stream_limits
@@ -262,7 +316,7 @@ def test_goto_linear_with_the_other_elbow_is_refused(kin):
     _, q_up = kin.solve([300, 0, 600], 0, elbow="up")
     with pytest.raises(BranchError, match="--elbow down with --linear: the arm is front-up"):
         plan_goto(kin, cfg, q_up, [300, 50, 600], elbow="down", linear=True)
-    plan, info = plan_goto(kin, cfg, q_up, [300, 0, 600], pitch=0, elbow="down")   # joint space may switch
+    plan, info = plan_goto(kin, cfg, q_up, [300, 0, 600], pitch=0, elbow="down")  # joint space may switch
     assert info["branch"] == "front-down" and plan.q[-1][2] > 0
 
 
@@ -284,8 +338,7 @@ def test_stream_durations_are_whole_ms_without_drift(kin, rate):
     from edarm.commands.kinematics import _stream_points, plan_goto
 
     cfg = load_config()
-    plan, _ = plan_goto(kin, cfg, np.array([0.0, 30.0, -60.0, -60.0, 0.0]), [300, 100, 300],
-                        pitch=-90, rate_hz=rate)
+    plan, _ = plan_goto(kin, cfg, np.array([0.0, 30.0, -60.0, -60.0, 0.0]), [300, 100, 300], pitch=-90, rate_hz=rate)
     points = _stream_points(cfg, plan)
     ms = [round(d * 1000) for d, _ in points]
     assert all(m >= 1 and abs(d * 1000 - m) < 1e-9 for m, (d, _) in zip(ms, points))

@@ -29,11 +29,13 @@ def test_analytic_jacobian_matches_finite_differences(kin):
 
 
 def test_manipulability_vanishes_at_the_singularities(kin):
-    assert kin.manipulability([0, 0, 0, 0, 0]) < 1e-6                     # full stretch
+    assert kin.manipulability([0, 0, 0, 0, 0]) < 1e-6  # full stretch
     assert kin.manipulability([0, 60, -120, 0, 0]) > 1e3
     # tool on the waist axis pointing down: the base only turns the gripper about itself
     _, q = kin.solve([1e-9, 0, 500], -90)
-    assert kin.manipulability(q, position_only=True) < 1e-3 * kin.manipulability([0, 60, -120, -30, 0], position_only=True)
+    assert kin.manipulability(q, position_only=True) < 1e-3 * kin.manipulability(
+        [0, 60, -120, -30, 0], position_only=True
+    )
 
 
 def test_resolved_rate_reproduces_a_feasible_twist_and_reports_the_rest(kin):
@@ -74,9 +76,15 @@ def test_urdf_chain_reproduces_fk(kin):
     assert [j.get("name") for j in joints] == ["base", "shoulder", "elbow", "wrist_pitch", "wrist_roll"]
 
     def rpy(r, p, y):
-        def rx(a): return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-        def ry(a): return np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
-        def rz(a): return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+        def rx(a):
+            return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+
+        def ry(a):
+            return np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+
+        def rz(a):
+            return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+
         return rz(y) @ ry(p) @ rx(r)
 
     rng = np.random.default_rng(2)

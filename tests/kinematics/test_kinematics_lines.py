@@ -8,20 +8,70 @@ import numpy as np
 import pytest
 
 from edarm.cli import main
-from edarm.trajectory import (BranchError, CollisionError, JointRateError, PathError, SampledPlan, WorkspaceError,
-                              cartesian_line, check_clear, sample_plan, setpoint_rates)
+from edarm.trajectory import (
+    BranchError,
+    CollisionError,
+    JointRateError,
+    PathError,
+    SampledPlan,
+    WorkspaceError,
+    cartesian_line,
+    check_clear,
+    sample_plan,
+    setpoint_rates,
+)
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from line_property import (DT, check_lines, random_lines, refusal_classes, verify_planned,  # noqa: E402
-                           verify_refusal)
+from line_property import (
+    DT,
+    check_lines,
+    random_lines,
+    refusal_classes,
+    verify_planned,  # noqa: E402
+    verify_refusal,
+)
 
 REPRODUCERS = [
     # the roll would have to turn past its end: used to flip the base 180 deg and then plan ~1e8 s
-    ["goto", "26.949", "-25.209", "434.035", "--pitch", "-80.924", "--roll", "142.053", "--linear",
-     "--dry-run", "--from", "-43.68", "52.187", "84.694", "125.537", "130.67"],
+    [
+        "goto",
+        "26.949",
+        "-25.209",
+        "434.035",
+        "--pitch",
+        "-80.924",
+        "--roll",
+        "142.053",
+        "--linear",
+        "--dry-run",
+        "--from",
+        "-43.68",
+        "52.187",
+        "84.694",
+        "125.537",
+        "130.67",
+    ],
     # passes the waist axis at the top of the reach with adaptive timing: used to end in a MemoryError
-    ["goto", "-0.574", "0.1474", "793.4086", "--pitch", "4.206", "--roll", "-165.525", "--linear",
-     "--timing", "adaptive", "--dry-run", "--from", "-31.937", "34.014", "33.271", "52.479", "12.395"],
+    [
+        "goto",
+        "-0.574",
+        "0.1474",
+        "793.4086",
+        "--pitch",
+        "4.206",
+        "--roll",
+        "-165.525",
+        "--linear",
+        "--timing",
+        "adaptive",
+        "--dry-run",
+        "--from",
+        "-31.937",
+        "34.014",
+        "33.271",
+        "52.479",
+        "12.395",
+    ],
 ]
 
 
@@ -44,8 +94,12 @@ def _property_run(kin, limits, lines, verify_per_class, seed):
         planned[timing], refused = check_lines(kin, limits, lines, timing, record=records[timing])
         assert set(refused) <= {"workspace", "branch", "collision", "joint-rate"}, refused
     kinds = {t: {i: (r.kind if isinstance(r, PathError) else "planned") for i, r in records[t]} for t in records}
-    differ = [i for i in kinds["uniform"] if kinds["uniform"][i] != kinds["adaptive"][i]
-              and "joint-rate" not in (kinds["uniform"][i], kinds["adaptive"][i])]
+    differ = [
+        i
+        for i in kinds["uniform"]
+        if kinds["uniform"][i] != kinds["adaptive"][i]
+        and "joint-rate" not in (kinds["uniform"][i], kinds["adaptive"][i])
+    ]
     assert not differ, differ
     classes = refusal_classes(records["uniform"])
     rng = np.random.default_rng(seed)
@@ -54,7 +108,7 @@ def _property_run(kin, limits, lines, verify_per_class, seed):
         for i, item in records[timing]:
             key = "planned" if not isinstance(item, PathError) else refusal_classes([(i, item)]).popitem()[0]
             if key != "planned" and timing == "adaptive" and key != "joint-rate":
-                continue                                   # the same refusal as with uniform timing
+                continue  # the same refusal as with uniform timing
             by_class.setdefault((key, timing if key in ("planned", "joint-rate") else "uniform"), []).append((i, item))
     checked = {}
     for (key, timing), items in sorted(by_class.items()):
@@ -87,14 +141,20 @@ def test_the_refusal_check_rejects_a_wrong_refusal(kin, limits):
     vmax, amax = limits
     line = random_lines(kin, 300, seed=3)[2]
     plan = sample_plan(cartesian_line(kin, *line, vmax, amax), DT, vmax=vmax, amax=amax)
-    fake_branch = BranchError("straight line to x: every point is reachable, but not in one IK solution: the arm "
-                              "starts front-up and following it elbow 131.00 deg outside [-130, 130] 40.0% of the way")
+    fake_branch = BranchError(
+        "straight line to x: every point is reachable, but not in one IK solution: the arm "
+        "starts front-up and following it elbow 131.00 deg outside [-130, 130] 40.0% of the way"
+    )
     fake_collision = CollisionError("straight line to x collides 40.0% of the way (tool at 0, 0, 0 mm): table")
-    for fake in (fake_branch, fake_collision, WorkspaceError("straight line to x leaves the workspace 40.0% of the way")):
+    for fake in (
+        fake_branch,
+        fake_collision,
+        WorkspaceError("straight line to x leaves the workspace 40.0% of the way"),
+    ):
         with pytest.raises(AssertionError):
             verify_refusal(kin, line, fake, limits, "uniform")
     verify_planned(kin, line, plan)
-    with pytest.raises(AssertionError):          # and a plan that ends elsewhere is caught
+    with pytest.raises(AssertionError):  # and a plan that ends elsewhere is caught
         verify_planned(kin, line, SampledPlan(plan.names, plan.t, plan.q + 0.01))
 
 
@@ -117,8 +177,11 @@ def test_line_across_the_waist_axis_is_refused_not_flipped(kin, limits):
     across it they turn over: the arm would have to spin base and roll by 180 deg at once."""
     vmax, amax = limits
     _, q0 = kin.solve([60, 0, 800], 90, elbow="down")
-    with pytest.raises(BranchError, match=r"cannot follow it 50\.0% of the way .*[+-]180\.0 deg.* in one step "
-                                          r".*crosses the waist axis"):
+    with pytest.raises(
+        BranchError,
+        match=r"cannot follow it 50\.0% of the way .*[+-]180\.0 deg.* in one step "
+        r".*crosses the waist axis",
+    ):
         cartesian_line(kin, q0, [-60, 0, 800], 90, None, vmax, amax, timing="adaptive")
 
 
@@ -130,7 +193,7 @@ def test_line_near_the_waist_axis_is_planned_slowly_inside_the_limits(kin, limit
         plan = sample_plan(line, DT, vmax=vmax, amax=amax)
         v, a = setpoint_rates(plan.q, DT)
         assert np.all(v <= vmax * (1 + 1e-9)) and np.all(a <= amax * (1 + 1e-9))
-        assert abs(plan.q[-1, 0] - plan.q[0, 0]) > 170      # the base swings round
+        assert abs(plan.q[-1, 0] - plan.q[0, 0]) > 170  # the base swings round
 
 
 def test_a_line_that_would_take_forever_is_refused_quickly(kin, limits):
@@ -172,7 +235,7 @@ def test_roll_plus_180_comes_back_as_plus_180(kin):
     assert kin.ik([300, 0, 400], -90, 180.0).joints_deg[0, 4] == 180.0
     assert kin.ik([300, 0, 400], -90, -180.0).joints_deg[0, 4] == -180.0
     _, q = kin.solve([300, 0, 400], -90, -180.0, current_deg=[0, 60, -80, -70, 179.06])
-    assert q[4] == pytest.approx(180.0)       # nearest representative, not the far end
+    assert q[4] == pytest.approx(180.0)  # nearest representative, not the far end
 
 
 def test_line_to_roll_180_is_not_a_false_branch_error(kin, limits):
@@ -227,14 +290,15 @@ def test_straight_line_into_the_table_is_refused(kin, limits):
 def test_joint_space_plans_are_checked_on_every_setpoint(kin):
     ok = kin.solve([250, 0, 60], -90)[1]
     bad = kin.ik([250, 0, -20], -90, 0.0, collisions=False).joints_deg[0]
-    plan = SampledPlan(("base", "shoulder", "elbow", "wrist_pitch", "wrist_roll"),
-                       np.array([0.0, 0.02, 0.04]), np.array([ok, bad, ok]))
+    plan = SampledPlan(
+        ("base", "shoulder", "elbow", "wrist_pitch", "wrist_roll"), np.array([0.0, 0.02, 0.04]), np.array([ok, bad, ok])
+    )
     with pytest.raises(CollisionError, match=r"collides 0\.02 s in .*into the table"):
         check_clear(kin, plan, "the move")
 
 
 def test_gripper_folded_onto_the_base_column_collides(kin):
-    q = np.array([0.0, 100.0, -130.0, -120.0, 0.0])     # arm folded back over the base
+    q = np.array([0.0, 100.0, -130.0, -120.0, 0.0])  # arm folded back over the base
     report = kin.collision_report(q)
     assert "base column" in report or "upper arm" in report, report
 
@@ -280,8 +344,8 @@ def test_stream_points_refuse_a_speed_step_like_the_firmware():
     cfg = load_config()
     j = cfg.joint("base")
     q0 = j.to_units(7500)
-    n = int(j.motion.max_speed_cps * 0.02) - 1     # inside the speed limit over 20 ms ...
-    assert n / 0.02 > j.motion.max_accel_cps2 * 0.01 + 2 / 0.02   # ... but not from rest in one step
+    n = int(j.motion.max_speed_cps * 0.02) - 1  # inside the speed limit over 20 ms ...
+    assert n / 0.02 > j.motion.max_accel_cps2 * 0.01 + 2 / 0.02  # ... but not from rest in one step
     step = j.to_units(7500 + n) - q0
     plan = SampledPlan(("base",), np.array([0.0, 0.02]), np.array([[q0], [q0 + step]]))
     with pytest.raises(TrajectoryError, match="changes base's speed"):

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from edarm_config.errors import UsageError
-from edarm.kinematics import (ARM_JOINTS, BRANCHES, Geometry, Kinematics, ReachError, pitch_roll,
-                              wrap_deg)
+from edarm.kinematics import ARM_JOINTS, BRANCHES, Geometry, Kinematics, ReachError, pitch_roll, wrap_deg
 
 from edarm_config import DEFAULT_CONFIG, load_config
 
@@ -42,13 +41,16 @@ def test_zero_pose_is_stretched_forward_with_the_documented_tool_frame(kin):
     np.testing.assert_allclose(T[:3, :3], [[0, 0, 1], [0, 1, 0], [-1, 0, 0]], atol=1e-12)
 
 
-@pytest.mark.parametrize("q, expect", [
-    ([0, 90, 0, 0, 0], lambda g: [0, 0, g.d1 + g.a2 + g.a3 + g.d5]),          # shoulder lifts
-    ([90, 0, 0, 0, 0], lambda g: [0, g.a2 + g.a3 + g.d5, g.d1]),              # base turns CCW
-    ([0, 0, 90, 0, 0], lambda g: [g.a2, 0, g.d1 + g.a3 + g.d5]),              # elbow lifts
-    ([0, 0, 0, 90, 0], lambda g: [g.a2 + g.a3, 0, g.d1 + g.d5]),              # wrist lifts
-    ([0, 0, 0, -90, 0], lambda g: [g.a2 + g.a3, 0, g.d1 - g.d5]),             # gripper down
-])
+@pytest.mark.parametrize(
+    "q, expect",
+    [
+        ([0, 90, 0, 0, 0], lambda g: [0, 0, g.d1 + g.a2 + g.a3 + g.d5]),  # shoulder lifts
+        ([90, 0, 0, 0, 0], lambda g: [0, g.a2 + g.a3 + g.d5, g.d1]),  # base turns CCW
+        ([0, 0, 90, 0, 0], lambda g: [g.a2, 0, g.d1 + g.a3 + g.d5]),  # elbow lifts
+        ([0, 0, 0, 90, 0], lambda g: [g.a2 + g.a3, 0, g.d1 + g.d5]),  # wrist lifts
+        ([0, 0, 0, -90, 0], lambda g: [g.a2 + g.a3, 0, g.d1 - g.d5]),  # gripper down
+    ],
+)
 def test_positive_directions(kin, q, expect):
     np.testing.assert_allclose(kin.fk(q)[:3, 3], expect(kin.geometry), atol=1e-9)
 
@@ -56,7 +58,7 @@ def test_positive_directions(kin, q, expect):
 def test_positive_roll_is_right_handed_about_the_gripper_axis(kin):
     R0 = kin.fk([0, 0, 0, 0, 0])[:3, :3]
     R1 = kin.fk([0, 0, 0, 0, 30])[:3, :3]
-    rel = R0.T @ R1   # rotation in the tool frame: about +z by +30 deg
+    rel = R0.T @ R1  # rotation in the tool frame: about +z by +30 deg
     c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
     np.testing.assert_allclose(rel, [[c, -s, 0], [s, c, 0], [0, 0, 1]], atol=1e-12)
 
@@ -83,7 +85,7 @@ def test_corrected_a_matrices_multiply_to_fk(kin):
     for k in range(2):
         T = np.linalg.multi_dot(list(A[k]))
         np.testing.assert_allclose(T, kin.fk(q[k]), atol=1e-9)
-        for Ai in A[k]:   # each is a proper rigid transform, unlike the printed ones
+        for Ai in A[k]:  # each is a proper rigid transform, unlike the printed ones
             np.testing.assert_allclose(Ai[:3, :3].T @ Ai[:3, :3], np.eye(3), atol=1e-12)
 
 
@@ -92,15 +94,15 @@ def test_uncorrected_table_2_1_puts_the_shoulder_positive_downwards(kin):
     rows = g.dh_rows()
     paper = [rows[0], (math.radians(-90), 0.0, 0.0, 0.0), rows[2], (0.0, g.a3, 0.0, 0.0), rows[4]]
     z_up = dh_product(paper, np.radians([0, 30, 0, 0, 0]))[2, 3]
-    assert z_up < g.d1   # +30 deg of shoulder lowers the arm: contradicts Table A.3's +130/-35
+    assert z_up < g.d1  # +30 deg of shoulder lowers the arm: contradicts Table A.3's +130/-35
 
 
 def test_printed_a_matrices_are_not_homogeneous_transforms():
     """Rotation blocks of eq. 2.11–2.15 as printed (θ = 30°): none is orthonormal."""
     c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
-    A1 = np.array([[c, -s, 0], [s, c, -c], [0, 0, 1]])       # eq. 2.11 (A3, A4 alike)
-    A2 = np.array([[c, 0, -s], [s, c, -c], [0, -1, 0]])      # eq. 2.12
-    A5 = np.array([[c, 0, -s], [s, 0, -c], [0, -1, 0]])      # eq. 2.15
+    A1 = np.array([[c, -s, 0], [s, c, -c], [0, 0, 1]])  # eq. 2.11 (A3, A4 alike)
+    A2 = np.array([[c, 0, -s], [s, c, -c], [0, -1, 0]])  # eq. 2.12
+    A5 = np.array([[c, 0, -s], [s, 0, -c], [0, -1, 0]])  # eq. 2.15
     for R in (A1, A2, A5):
         assert np.abs(R.T @ R - np.eye(3)).max() > 0.1
 
@@ -135,7 +137,7 @@ def test_throughput_is_measured_not_assumed(kin):
 
 
 def test_ik_of_fk_contains_q_also_when_reaching_over_the_top(kin):
-    q = np.array([30.0, 120.0, 20.0, 10.0, -50.0])   # tool behind the waist axis
+    q = np.array([30.0, 120.0, 20.0, 10.0, -50.0])  # tool behind the waist axis
     pose = kin.fk_pose(q)
     assert pose.position[0] * math.cos(math.radians(30)) + pose.position[1] * math.sin(math.radians(30)) < 0
     sol = kin.ik(pose.position, pose.pitch_deg, pose.roll_deg)
@@ -152,7 +154,10 @@ def test_elbow_up_means_theta3_negative(kin):
 
 
 def test_out_of_reach_says_by_how_much(kin):
-    with pytest.raises(ReachError, match=r"out of reach: the wrist axis would be 845\.0 mm from the shoulder axis \(405 mm too far\), the arm reaches 440 mm"):
+    with pytest.raises(
+        ReachError,
+        match=r"out of reach: the wrist axis would be 845\.0 mm from the shoulder axis \(405 mm too far\), the arm reaches 440 mm",
+    ):
         kin.solve([1000, 0, 385], 0)
 
 
@@ -179,7 +184,7 @@ def test_solve_respects_elbow_and_prefers_the_nearest(kin):
     b_up, q_up = kin.solve([300, 0, 600], 0, elbow="up")
     b_dn, q_dn = kin.solve([300, 0, 600], 0, elbow="down")
     assert (b_up, b_dn) == ("front-up", "front-down")
-    assert kin.solve([300, 0, 600], 0)[0] == "front-up"   # default order
+    assert kin.solve([300, 0, 600], 0)[0] == "front-up"  # default order
     b, q = kin.solve([300, 0, 600], 0, current_deg=q_dn + 1.0)
     assert b == "front-down"
     with pytest.raises(ReachError, match="no elbow-down solution inside the joint limits .*wrist_pitch"):

@@ -5,9 +5,19 @@ import numpy as np
 import pytest
 
 from edarm_config.errors import EXIT_USAGE
-from edarm.trajectory import (BranchError, JointRateError, LspbInfeasible, TrajectoryError,
-                              WorkspaceError, cartesian_line, cubic, joint_path, lspb, min_duration,
-                              quintic)
+from edarm.trajectory import (
+    BranchError,
+    JointRateError,
+    LspbInfeasible,
+    TrajectoryError,
+    WorkspaceError,
+    cartesian_line,
+    cubic,
+    joint_path,
+    lspb,
+    min_duration,
+    quintic,
+)
 
 
 def ends(seg):
@@ -56,7 +66,7 @@ def test_lspb_ends_at_rest_and_blends_continuously():
     _, qd_mid, _ = seg.evaluate(np.array([2.0]))
     np.testing.assert_allclose(np.abs(qd_mid[0]), [3.0, 2.0])
     q_mid, _, _ = seg.evaluate(np.array([2.0]))
-    np.testing.assert_allclose(q_mid[0], [5.0, 17.0])   # symmetric: midpoint at t_f/2
+    np.testing.assert_allclose(q_mid[0], [5.0, 17.0])  # symmetric: midpoint at t_f/2
 
 
 @pytest.mark.parametrize("speed", [2.5, 1.0, 5.0001])
@@ -67,7 +77,7 @@ def test_lspb_infeasible_speed_is_rejected(speed):
 
 
 def test_lspb_triangle_edge_is_allowed():
-    seg = lspb([0.0], [10.0], 4.0, [5.0])   # V = 2Δ/T: t_b = T/2
+    seg = lspb([0.0], [10.0], 4.0, [5.0])  # V = 2Δ/T: t_b = T/2
     assert seg.blend[0] == pytest.approx(2.0)
 
 
@@ -141,8 +151,10 @@ def test_cartesian_problem_1_intermediate_points_unreachable(kin, limits):
     """Both ends reachable, the middle lies in the 50 deg sector behind the base."""
     vmax, amax = limits
     _, q0 = kin.solve([-300, -200, 200], -90)
-    kin.solve([-300, 200, 200], -90)   # the goal itself is reachable
-    with pytest.raises(WorkspaceError, match=r"leaves the workspace [\d.]+% of the way.*base -?1\d\d\.\d\d deg outside \[-155, 155\]"):
+    kin.solve([-300, 200, 200], -90)  # the goal itself is reachable
+    with pytest.raises(
+        WorkspaceError, match=r"leaves the workspace [\d.]+% of the way.*base -?1\d\d\.\d\d deg outside \[-155, 155\]"
+    ):
         cartesian_line(kin, q0, [-300, 200, 200], -90, None, vmax, amax)
 
 
@@ -150,7 +162,9 @@ def test_cartesian_problem_2_joint_rates_near_the_waist_axis(kin, limits):
     """A line passing 10 mm from the waist axis: the base would have to spin."""
     vmax, amax = limits
     _, q0 = kin.solve([10, -150, 800], 90, elbow="down")
-    with pytest.raises(JointRateError, match=r"base would need \d+ deg/s .*near a singularity \(10\.0 mm from the waist axis\)") as exc:
+    with pytest.raises(
+        JointRateError, match=r"base would need \d+ deg/s .*near a singularity \(10\.0 mm from the waist axis\)"
+    ) as exc:
         cartesian_line(kin, q0, [10, 150, 800], 90, None, vmax, amax, duration=3.0)
     err = exc.value
     assert err.min_duration_s > 3.0
@@ -160,7 +174,7 @@ def test_cartesian_problem_2_joint_rates_near_the_waist_axis(kin, limits):
     t, q = plan.sample_uniform(plan.duration / 4000)
     qd = np.gradient(q, t, axis=0)
     assert np.abs(qd[:, 0]).max() <= vmax[0] * 1.02
-    assert np.abs(qd[:, 0]).max() >= vmax[0] * 0.9    # and it is not padded needlessly
+    assert np.abs(qd[:, 0]).max() >= vmax[0] * 0.9  # and it is not padded needlessly
     # away from the axis the same line is fast
     _, q0 = kin.solve([100, -150, 800], 90, elbow="down")
     assert cartesian_line(kin, q0, [100, 150, 800], 90, None, vmax, amax).duration < err.min_duration_s / 5
@@ -173,7 +187,10 @@ def test_cartesian_problem_3_start_and_goal_in_different_solutions(kin, limits):
     within_goal = kin.ik(goal, 45).within_limits
     assert within_start.tolist()[:2] == [True, False] and within_goal.tolist()[:2] == [False, True]
     _, q0 = kin.solve(start, 45)
-    with pytest.raises(BranchError, match=r"not in one IK solution .*starts front-up .*shoulder 130\.\d\d deg outside .*reachable as front-down"):
+    with pytest.raises(
+        BranchError,
+        match=r"not in one IK solution .*starts front-up .*shoulder 130\.\d\d deg outside .*reachable as front-down",
+    ):
         cartesian_line(kin, q0, goal, 45, None, vmax, amax)
 
 
@@ -183,7 +200,7 @@ def test_cartesian_roll_turns_the_way_the_joint_can(kin, limits):
     plan = cartesian_line(kin, q0, kin.fk(q0)[:3, 3] + [0, 0, 20], -90, -170, vmax, amax)
     _, q = plan.sample_uniform(plan.duration / 50)
     assert q[-1, 4] == pytest.approx(-170.0) and np.all(np.abs(q[:, 4]) <= 180.0)
-    assert np.all(np.diff(q[:, 4]) <= 1e-9)   # 170 -> -170 the long way, never across the stop
+    assert np.all(np.diff(q[:, 4]) <= 1e-9)  # 170 -> -170 the long way, never across the stop
 
 
 def test_adaptive_timing_slows_down_only_near_the_singularity(kin, limits):

@@ -50,11 +50,12 @@ def run(frames: int, fault: str, seed: int, name: str, literal: bool = False) ->
         link.handshake()
         before = link.request("status").status()
         emulator = protocol_sim.board(name)
-        emulator.inject(fault)                       # noise only while the stream runs
+        emulator.inject(fault)  # noise only while the stream runs
         sent0 = link.stats.frames_sent + link.stats.retransmits
         replies = []
-        link.exchange(((("qclear", (), i)) for i in range(frames)),
-                      on_reply=lambda tag, r: replies.append(r), timeout=600.0)
+        link.exchange(
+            ((("qclear", (), i)) for i in range(frames)), on_reply=lambda tag, r: replies.append(r), timeout=600.0
+        )
         sent = link.stats.frames_sent + link.stats.retransmits - sent0
         emulator.clear_faults()
         after = link.request("status").status()
@@ -63,26 +64,38 @@ def run(frames: int, fault: str, seed: int, name: str, literal: bool = False) ->
         protocol_sim.discard(name)
     applied = after.frames_applied - before.frames_applied
     s = link.stats
-    return {"frames": frames, "sent": sent, "retransmits": s.retransmits,
-            "crc_resends": s.crc_resends, "timeouts": s.timeouts, "go_backs": s.go_backs,
-            "applied": applied, "board_dup": after.link["dup"] - before.link["dup"],
-            "board_crc": after.link["crc"] - before.link["crc"]}
+    return {
+        "frames": frames,
+        "sent": sent,
+        "retransmits": s.retransmits,
+        "crc_resends": s.crc_resends,
+        "timeouts": s.timeouts,
+        "go_backs": s.go_backs,
+        "applied": applied,
+        "board_dup": after.link["dup"] - before.link["dup"],
+        "board_crc": after.link["crc"] - before.link["crc"],
+    }
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--literal", action="store_true",
-                    help="use the amplifying rule (resend on every seq-less E_CRC) for comparison")
+    ap.add_argument(
+        "--literal", action="store_true", help="use the amplifying rule (resend on every seq-less E_CRC) for comparison"
+    )
     args = ap.parse_args(argv)
-    print(f"{'noise':<20} {'frames':>6} {'sent':>7} {'per frame':>9} {'crc resends':>11} "
-          f"{'timeouts':>8} {'applied':>7} {'board dup':>9}")
+    print(
+        f"{'noise':<20} {'frames':>6} {'sent':>7} {'per frame':>9} {'crc resends':>11} "
+        f"{'timeouts':>8} {'applied':>7} {'board dup':>9}"
+    )
     ok = True
     for i, (label, fault) in enumerate(SCENARIOS):
         r = run(args.frames, fault, args.seed, f"recovery{i}", args.literal)
-        print(f"{label:<20} {r['frames']:>6} {r['sent']:>7} {r['sent'] / r['frames']:>9.2f} "
-              f"{r['crc_resends']:>11} {r['timeouts']:>8} {r['applied']:>7} {r['board_dup']:>9}")
+        print(
+            f"{label:<20} {r['frames']:>6} {r['sent']:>7} {r['sent'] / r['frames']:>9.2f} "
+            f"{r['crc_resends']:>11} {r['timeouts']:>8} {r['applied']:>7} {r['board_dup']:>9}"
+        )
         ok &= r["applied"] == r["frames"]
     if not ok:
         print("FAIL: the board applied a different number of frames than were sent", file=sys.stderr)

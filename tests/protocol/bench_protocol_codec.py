@@ -28,7 +28,9 @@ def rate(fn, n: int, rounds: int = 5) -> float:
 
 def main() -> int:
     golden = P.load_golden_file(GOLDEN_VECTORS)
-    status_line = next(l for v in golden.vectors for st in v.steps for l in st.expect_lines if l.startswith(b"ok 3 tick="))
+    status_line = next(
+        l for v in golden.vectors for st in v.steps for l in st.expect_lines if l.startswith(b"ok 3 tick=")
+    )
     ok_line = P.with_crc(b"ok 2")
 
     def encode(n):

@@ -74,7 +74,7 @@ def would_apply(line: bytes) -> bool:
 def damage(data: bytes, rng: np.random.Generator, p_corrupt: float, p_drop: float) -> bytes:
     a = np.frombuffer(data, dtype=np.uint8).copy()
     hit = rng.random(a.size) < p_corrupt
-    a[hit] ^= (np.uint8(1) << rng.integers(0, 8, int(hit.sum()), dtype=np.uint8))
+    a[hit] ^= np.uint8(1) << rng.integers(0, 8, int(hit.sum()), dtype=np.uint8)
     keep = rng.random(a.size) >= p_drop
     return a[keep].tobytes()
 
@@ -93,12 +93,12 @@ def run(version: int, frames: int, seed: int, p_corrupt: float, p_drop: float) -
                 continue
             counts["lines"] += 1
             star = line.rfind(b"*")
-            well_formed = star >= 0 and len(line) - star == 1 + digits and all(c in HEX for c in line[star + 1:])
+            well_formed = star >= 0 and len(line) - star == 1 + digits and all(c in HEX for c in line[star + 1 :])
             if well_formed and line[:star] + line[star:].upper() in sent:
-                continue   # intact (a CRC digit that only changed case has the same value)
+                continue  # intact (a CRC digit that only changed case has the same value)
             counts["damaged"] += 1
-            if not well_formed or int(line[star + 1:], 16) != crc(line[:star]):
-                continue   # detected: the board answers E_CRC
+            if not well_formed or int(line[star + 1 :], 16) != crc(line[:star]):
+                continue  # detected: the board answers E_CRC
             counts["passed_damaged"] += 1
             if would_apply(line):
                 counts["would_apply"] += 1
@@ -118,17 +118,23 @@ def main(argv: list[str] | None = None) -> int:
         print("bench_protocol_crc_noise: --frames must be >= 1 and the rates within 0..1", file=sys.stderr)
         return 2
     print(f"{a.frames:,} q frames per version, {a.corrupt:.2%} of bytes bit-flipped, {a.drop:.2%} lost, seed {a.seed}")
-    print(f"{'check':22s} {'damaged lines':>14s} {'passed CRC':>11s} {'would apply':>12s} {'per 10k-setpoint stream':>24s}")
+    print(
+        f"{'check':22s} {'damaged lines':>14s} {'passed CRC':>11s} {'would apply':>12s} {'per 10k-setpoint stream':>24s}"
+    )
     for version, (name, _, _) in VERSIONS.items():
         t0 = time.perf_counter()
         c = run(version, a.frames, a.seed, a.corrupt, a.drop)
         per_stream = c["passed_damaged"] / a.frames * 10_000
-        print(f"{name:22s} {c['damaged']:14,d} {c['passed_damaged']:11,d} {c['would_apply']:12,d} "
-              f"{per_stream:24.4f}   ({time.perf_counter() - t0:.1f} s)")
+        print(
+            f"{name:22s} {c['damaged']:14,d} {c['passed_damaged']:11,d} {c['would_apply']:12,d} "
+            f"{per_stream:24.4f}   ({time.perf_counter() - t0:.1f} s)"
+        )
         for ex in c["examples"]:
             print(f"    e.g. {ex}")
-    print("(a stream resends damaged frames, so it carries more frames than setpoints: the per-stream "
-          "figure is a lower bound)")
+    print(
+        "(a stream resends damaged frames, so it carries more frames than setpoints: the per-stream "
+        "figure is a lower bound)"
+    )
     return 0
 
 

@@ -20,14 +20,28 @@ import subprocess
 import sys
 import tempfile
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))   # tests/: the shared harness
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # tests/: the shared harness
 from m3_unicorn import CPI, F_CPU, M3Runner, frame, missing_tool  # noqa: E402
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-SOURCES = [REPO / "tests" / "protocol" / "m3_bench" / "protocol_m3_bench.cpp",
-           *sorted((REPO / "firmware" / "core").glob("protocol_*.cpp"))]
-FLAGS = ["-std=gnu++11", "-Os", "-mcpu=cortex-m3", "-mthumb", "-fno-exceptions", "-fno-rtti",
-         "-ffunction-sections", "-fdata-sections", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion"]
+SOURCES = [
+    REPO / "tests" / "protocol" / "m3_bench" / "protocol_m3_bench.cpp",
+    *sorted((REPO / "firmware" / "core").glob("protocol_*.cpp")),
+]
+FLAGS = [
+    "-std=gnu++11",
+    "-Os",
+    "-mcpu=cortex-m3",
+    "-mthumb",
+    "-fno-exceptions",
+    "-fno-rtti",
+    "-ffunction-sections",
+    "-fdata-sections",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-Wdouble-promotion",
+]
 LINK = ["-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", "-Wl,--gc-sections", "-Wl,-e,bench_entry"]
 MEM_SIZE = 0x100000
 
@@ -70,12 +84,20 @@ def _measure() -> list[tuple[str, int]]:
         rows = []
         rows.append(("tick, telemetry off", call("bench_tick")))
         rows.append(("frame: 2 q 20 base=7510 shoulder=1205", feed(frame("2 q 20 base=7510 shoulder=1205"))))
-        rows.append(("frame: 3 move (6 joints)", feed(frame("3 move base=7500 shoulder=1200 elbow=1700 "
-                                                               "wrist_pitch=2250 wrist_roll=3115 gripper=750"))))
+        rows.append(
+            (
+                "frame: 3 move (6 joints)",
+                feed(frame("3 move base=7500 shoulder=1200 elbow=1700 wrist_pitch=2250 wrist_roll=3115 gripper=750")),
+            )
+        )
         rows.append(("frame: 4 status (reply ~360 bytes)", feed(frame("4 status"))))
-        rows.append(("retransmission of 3 (history reply)", feed(frame("3 move base=7500 shoulder=1200 elbow=1700 "
-                                                                           "wrist_pitch=2250 wrist_roll=3115 gripper=750"))))
-        bad_crc = b"5 move base=" + b"0" * 137 + b"1*00000000"   # longest line the board reads
+        rows.append(
+            (
+                "retransmission of 3 (history reply)",
+                feed(frame("3 move base=7500 shoulder=1200 elbow=1700 wrist_pitch=2250 wrist_roll=3115 gripper=750")),
+            )
+        )
+        bad_crc = b"5 move base=" + b"0" * 137 + b"1*00000000"  # longest line the board reads
         assert len(bad_crc) == 159
         rows.append(("159-byte line, bad CRC", feed(bad_crc + b"\n")))
         rows.append(("200-byte over-long line", feed(b"A" * 200 + b"\n")))

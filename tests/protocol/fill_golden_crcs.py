@@ -44,7 +44,7 @@ def hex_text(text: str) -> bytes:
     for mark, case in ((b"*@@@@", str.upper), (b"*@lower@", str.lower)):
         i = data.find(mark)
         if i >= 0:
-            data = data[:i] + b"*" + case(crc(data[:i])).encode() + data[i + len(mark):]
+            data = data[:i] + b"*" + case(crc(data[:i])).encode() + data[i + len(mark) :]
     return data
 
 
@@ -59,8 +59,8 @@ def burst_replies(data: bytes) -> list[str]:
                 line = bytes(buf)
                 star = line.rfind(b"*")
                 if star >= 0:
-                    if len(line) - star == 1 + CRC_DIGITS and all(c in HEX for c in line[star + 1:]):
-                        if int(line[star + 1:], 16) == int(crc(line[:star]), 16):
+                    if len(line) - star == 1 + CRC_DIGITS and all(c in HEX for c in line[star + 1 :]):
+                        if int(line[star + 1 :], 16) == int(crc(line[:star]), 16):
                             raise SystemExit("burst holds a valid frame: pick another seed")
                         out.append(f"err - E_CRC reason=mismatch want={crc(line[:star])}")
                     else:
@@ -126,8 +126,11 @@ def fill(text: str) -> str:
 
 
 def main() -> int:
-    path = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else \
-        pathlib.Path(__file__).resolve().parents[1] / "golden" / "protocol_vectors.txt"
+    path = (
+        pathlib.Path(sys.argv[1])
+        if len(sys.argv) > 1
+        else pathlib.Path(__file__).resolve().parents[1] / "golden" / "protocol_vectors.txt"
+    )
     new = fill(path.read_text(encoding="latin-1"))
     tmp = path.with_suffix(".tmp")
     tmp.write_text(new, encoding="latin-1")

@@ -48,6 +48,7 @@ def board_lines(golden):
 
 # ---- CRC and frames ---------------------------------------------------------------------
 
+
 def test_crc_check_value_and_definition():
     assert P.crc32(b"123456789") == 0xCBF43926
     assert P.crc32(b"") == 0
@@ -55,7 +56,7 @@ def test_crc_check_value_and_definition():
     for n in range(0, 200, 7):
         data = bytes(rng.randrange(256) for _ in range(n))
         assert P.crc32(data) == bitwise_crc(data)
-        assert P.crc32(data[n // 2:], P.crc32(data[:n // 2])) == P.crc32(data)   # chainable
+        assert P.crc32(data[n // 2 :], P.crc32(data[: n // 2])) == P.crc32(data)  # chainable
     assert P.with_crc(b"2 stop") == b"2 stop*%08X" % bitwise_crc(b"2 stop")
     assert P.CRC_DIGITS == 8 and P.PROTOCOL_VERSION == 2
 
@@ -75,12 +76,12 @@ def test_encode_frame_reproduces_every_intact_golden_frame(golden):
             line = st.data.rstrip(b"\r\n")
             body, crc = P.split_crc(line)
             if crc is None or crc != P.crc32(body) or len(line) > P.MAX_HOST_LINE or line[-8:] != line[-8:].upper():
-                continue   # damaged, too long or lower-case hex (accepted, never written)
+                continue  # damaged, too long or lower-case hex (accepted, never written)
             tok = body.decode("ascii").split(" ")
             if not tok[0].isdigit() or not P.SEQ_MIN <= int(tok[0]) <= P.SEQ_MAX or len(tok) < 2:
                 continue
             if body.decode("ascii") != " ".join(tok) or "" in tok:
-                continue   # extra spaces: not what the encoder writes
+                continue  # extra spaces: not what the encoder writes
             assert P.encode_frame(int(tok[0]), tok[1], *tok[2:]) == line + b"\n", v.name
             checked += 1
     assert checked > 100
@@ -92,7 +93,7 @@ def test_longest_frame_of_the_shipped_config_fits_the_line():
     from edarm_config import load_config
 
     names = [j.name for j in load_config().joints]
-    worst = {name: -2**31 for name in names}
+    worst = {name: -(2**31) for name in names}
     for frame in (P.encode_frame(P.SEQ_MAX, "q", 65535, **worst), P.encode_frame(P.SEQ_MAX, "move", **worst)):
         assert len(frame) - 1 <= P.MAX_HOST_LINE, frame
 
@@ -104,10 +105,19 @@ def test_encode_frame_keyword_joints_and_numbers():
     assert P.next_seq(65535) == 1 and P.next_seq(1) == 2
 
 
-@pytest.mark.parametrize("args", [
-    (0, "stop"), (65536, "stop"), (1, "mo ve"), (1, "move", "base=1*"), (1, "move", ""),
-    (1, "move", float("nan")), (1, "move", True), (1, "move", "x" * 200),
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        (0, "stop"),
+        (65536, "stop"),
+        (1, "mo ve"),
+        (1, "move", "base=1*"),
+        (1, "move", ""),
+        (1, "move", float("nan")),
+        (1, "move", True),
+        (1, "move", "x" * 200),
+    ],
+)
 def test_encode_frame_refuses_what_the_board_would_refuse(args):
     with pytest.raises(P.ProtocolError):
         P.encode_frame(*args)
@@ -129,9 +139,17 @@ def test_longest_frame_accepted_is_159_bytes(golden):
 
 # ---- board lines -> typed objects --------------------------------------------------------
 
+
 def test_every_golden_board_line_parses(golden):
-    kinds = {"ok": P.Ok, "err": P.Err, "hello": P.Hello, "t": P.Telemetry, "T": P.CompactTelemetry,
-             "fault": P.Fault, "event": P.Event}
+    kinds = {
+        "ok": P.Ok,
+        "err": P.Err,
+        "hello": P.Hello,
+        "t": P.Telemetry,
+        "T": P.CompactTelemetry,
+        "fault": P.Fault,
+        "event": P.Event,
+    }
     n = 0
     for line in board_lines(golden):
         parsed = P.parse_line(line)
@@ -160,7 +178,10 @@ def test_compact_telemetry_golden_lines_decode(golden):
     one.names = tuple(names)
     assert one.tick == 6
     assert [(j.name, j.homing, j.controller, j.flags) for j in one.joints][:3] == [
-        ("base", "homed", "adrc", 1), ("shoulder", "homed", "adrc", 1), ("elbow", "not_homed", "adrc", 0)]
+        ("base", "homed", "adrc", 1),
+        ("shoulder", "homed", "adrc", 1),
+        ("elbow", "not_homed", "adrc", 0),
+    ]
 
 
 def test_compact_telemetry_values_round_trip_and_refusals():
@@ -168,10 +189,31 @@ def test_compact_telemetry_values_round_trip_and_refusals():
     CRC, a truncated record and mixed lengths are refused with a message."""
     import base64
     import struct
+
     fmt = "<IHHHBB" + "iihhHBB" * 2
-    rec = struct.pack(fmt, 4_000_000_000, 3, 65535, 7, 200, 2,
-                      -123456, -123450, -10000, 32767, 0x21, 0x3F, 3 | 6 << 3,
-                      2**31 - 1, -(2**31), 1234, -5, 0, 2, 2 | 1 << 3)
+    rec = struct.pack(
+        fmt,
+        4_000_000_000,
+        3,
+        65535,
+        7,
+        200,
+        2,
+        -123456,
+        -123450,
+        -10000,
+        32767,
+        0x21,
+        0x3F,
+        3 | 6 << 3,
+        2**31 - 1,
+        -(2**31),
+        1234,
+        -5,
+        0,
+        2,
+        2 | 1 << 3,
+    )
     line = P.with_crc(b"T " + base64.b64encode(rec))
     d = P.decode_compact([line, line], ["a", "b"])
     assert d["tick"].tolist() == [4_000_000_000] * 2 and d["overruns"][0] == 65535
@@ -203,8 +245,20 @@ def test_error_lines_use_known_codes(golden):
             assert p.meaning == P.ERROR_CODES[p.code]
             seen.add(p.code)
     # the vectors exercise the protocol's own codes and the board's refusals
-    assert {"E_CRC", "E_SEQ", "E_TOO_LONG", "E_SYNTAX", "E_UNKNOWN", "E_JOINT", "E_RANGE",
-            "E_NOT_HOMED", "E_FAULT", "E_ESTOP", "E_QUEUE_FULL", "E_VALUE"} <= seen
+    assert {
+        "E_CRC",
+        "E_SEQ",
+        "E_TOO_LONG",
+        "E_SYNTAX",
+        "E_UNKNOWN",
+        "E_JOINT",
+        "E_RANGE",
+        "E_NOT_HOMED",
+        "E_FAULT",
+        "E_ESTOP",
+        "E_QUEUE_FULL",
+        "E_VALUE",
+    } <= seen
 
 
 def test_hello_fields_match_fixture(golden):
@@ -245,8 +299,13 @@ def test_fault_and_event_lines(golden):
     assert ("base", "STALL") in faults and ("board", "ESTOP") in faults
     assert all(name in P.JOINT_FAULTS.values() or name in P.BOARD_FAULTS.values() for _, name in faults)
     events = {(e.name,) + e.args for e in lines if isinstance(e, P.Event)}
-    assert {("home", "elbow", "done"), ("home", "gripper", "failed"), ("idle", "base"),
-            ("watchdog", "hold"), ("watchdog", "resume")} <= events
+    assert {
+        ("home", "elbow", "done"),
+        ("home", "gripper", "failed"),
+        ("idle", "base"),
+        ("watchdog", "hold"),
+        ("watchdog", "resume"),
+    } <= events
 
 
 def test_any_single_byte_change_is_detected(golden):
@@ -258,7 +317,7 @@ def test_any_single_byte_change_is_detected(golden):
             damaged = bytearray(line)
             damaged[i] ^= rng.randrange(1, 256)
             if bytes(damaged).upper() == line.upper() and i >= len(line) - P.CRC_DIGITS:
-                continue   # a CRC digit in the other case: same value, accepted on purpose
+                continue  # a CRC digit in the other case: same value, accepted on purpose
             assert isinstance(P.parse_line(bytes(damaged)), (P.Corrupt, P.Unframed)), (line, i)
 
 
@@ -280,6 +339,7 @@ def test_unframed_and_corrupt():
 
 
 # ---- the spec is complete (the tables' agreement: test_protocol_tables.py) ---------------
+
 
 def test_spec_is_complete():
     spec = SPEC.read_text()
@@ -312,17 +372,28 @@ def test_spec_examples_are_valid_frames():
 
 # ---- golden file hygiene -----------------------------------------------------------------
 
+
 def test_golden_file_covers_the_required_cases(golden):
     names = [v.name for v in golden.vectors]
     assert len(names) == len(set(names))
-    for required in ("crc_corrupted_body", "crc_corrupted_checksum", "wrong_sequence",
-                     "duplicate_frame_replied_not_reapplied", "over_long_line", "unknown_command",
-                     "out_of_range_setpoint", "random_burst", "move_happy"):
+    for required in (
+        "crc_corrupted_body",
+        "crc_corrupted_checksum",
+        "wrong_sequence",
+        "duplicate_frame_replied_not_reapplied",
+        "over_long_line",
+        "unknown_command",
+        "out_of_range_setpoint",
+        "random_burst",
+        "move_happy",
+    ):
         assert required in names
 
 
 def test_golden_file_has_no_placeholders_left():
-    spec = importlib.util.spec_from_file_location("fill_golden_crcs", REPO / "tests" / "protocol" / "fill_golden_crcs.py")
+    spec = importlib.util.spec_from_file_location(
+        "fill_golden_crcs", REPO / "tests" / "protocol" / "fill_golden_crcs.py"
+    )
     fill = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(fill)
     text = GOLDEN.read_text(encoding="latin-1")
@@ -330,8 +401,9 @@ def test_golden_file_has_no_placeholders_left():
 
 
 def test_cli_prints_a_frame():
-    out = subprocess.run([sys.executable, "-m", "edarm_protocol", "2", "move", "base=1000"],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "edarm_protocol", "2", "move", "base=1000"], capture_output=True, text=True, check=True
+    ).stdout
     assert out == P.encode_frame(2, "move", "base=1000").decode()
     bad = subprocess.run([sys.executable, "-m", "edarm_protocol", "0", "stop"], capture_output=True, text=True)
     assert bad.returncode == 2 and "sequence number" in bad.stderr

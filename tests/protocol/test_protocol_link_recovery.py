@@ -21,13 +21,16 @@ def bench():
     return mod
 
 
-@pytest.mark.parametrize("fault,bound", [
-    ("serial_corrupt,rate=0.01,dir=both", 2.2),
-    ("serial_corrupt,rate=0.03,dir=rx", 3.3),
-])
+@pytest.mark.parametrize(
+    "fault,bound",
+    [
+        ("serial_corrupt,rate=0.01,dir=both", 2.2),
+        ("serial_corrupt,rate=0.03,dir=rx", 3.3),
+    ],
+)
 def test_seqless_crc_errors_do_not_amplify(bench, fault, bound):
     r = bench.run(600, fault, seed=3, name="recovery_test")
-    assert r["applied"] == r["frames"], r          # exactly once: the board's own count
+    assert r["applied"] == r["frames"], r  # exactly once: the board's own count
     assert r["crc_resends"] > 0, "the noise produced no seq-less error: the test shows nothing"
     assert r["sent"] <= bound * r["frames"], r
 

@@ -26,6 +26,7 @@ ANY_TEXT = st.text(max_size=40)
 
 # ---- the cases an independent client found -------------------------------------------
 
+
 def test_parse_line_of_text_outside_latin1_does_not_raise():
     assert isinstance(P.parse_line("€"), P.Unframed)
     assert isinstance(P.parse_line("ok 1*00000000€"), P.Unframed)
@@ -39,13 +40,14 @@ def test_only_plain_digits_in_range_are_a_seq(token):
 
 @pytest.mark.parametrize("field", ["tick=1_0", "qf=+4", "bf=1f", "qa=٣"])
 def test_status_numbers_use_the_wire_grammar(field):
-    good = P.parse_line(P.with_crc(
-        b"ok 1 tick=0 bf=0 ovr=0 qf=4 qd=0 qa=0 fa=0 crc=0 seqe=0 dup=0 long=0 rdrop=0 tskip=0"))
+    good = P.parse_line(
+        P.with_crc(b"ok 1 tick=0 bf=0 ovr=0 qf=4 qd=0 qa=0 fa=0 crc=0 seqe=0 dup=0 long=0 rdrop=0 tskip=0")
+    )
     assert isinstance(good, P.Ok) and good.status().tick == 0
     key = field.split("=")[0]
     text = re.sub(rf"\b{key}=[^ ]+", field, good.raw.decode().rsplit("*", 1)[0])
     bad = P.parse_line(P.with_crc(text.encode("utf-8")))
-    if not isinstance(bad, P.Unframed):   # non-ASCII is refused as a whole line already
+    if not isinstance(bad, P.Unframed):  # non-ASCII is refused as a whole line already
         with pytest.raises(ValueError):
             bad.status()
 
@@ -64,6 +66,7 @@ def test_encode_frame_refuses_control_bytes_and_non_ascii(word):
 
 # ---- properties --------------------------------------------------------------------------
 
+
 @SETTINGS
 @given(st.binary(max_size=200))
 def test_parse_line_never_raises_on_bytes(data):
@@ -79,17 +82,25 @@ def test_parse_line_never_raises_on_text(text):
 
 
 @SETTINGS
-@given(st.sampled_from(["ok", "err", "hello", "t", "fault", "event"]),
-       st.lists(st.text(WORD_ALPHABET, min_size=1, max_size=12), max_size=8))
+@given(
+    st.sampled_from(["ok", "err", "hello", "t", "fault", "event"]),
+    st.lists(st.text(WORD_ALPHABET, min_size=1, max_size=12), max_size=8),
+)
 def test_parse_line_never_raises_on_intact_lines_of_any_words(kind, words):
     P.parse_line(P.with_crc(" ".join([kind] + words).encode("ascii")))
 
 
 @SETTINGS
-@given(st.one_of(st.integers(-5, 70000), st.booleans()),
-       st.text(WORD_ALPHABET, min_size=1, max_size=10),
-       st.lists(st.one_of(st.integers(-2**31, 2**31 - 1), st.text(max_size=12),
-                          st.floats(allow_nan=True, allow_infinity=True)), max_size=6))
+@given(
+    st.one_of(st.integers(-5, 70000), st.booleans()),
+    st.text(WORD_ALPHABET, min_size=1, max_size=10),
+    st.lists(
+        st.one_of(
+            st.integers(-(2**31), 2**31 - 1), st.text(max_size=12), st.floats(allow_nan=True, allow_infinity=True)
+        ),
+        max_size=6,
+    ),
+)
 def test_encode_frame_gives_a_frame_the_board_reads_back_or_refuses(seq, command, args):
     try:
         frame = P.encode_frame(seq, command, *args)

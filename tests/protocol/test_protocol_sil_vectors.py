@@ -72,7 +72,7 @@ def _home(em):
     """Home every joint, polling status so the host watchdog stays fed; then let it settle."""
     em.host_write(P.encode_frame(1, "hello") + P.encode_frame(2, "home"))
     seq = 3
-    for _ in range(1000):   # 200 s of virtual time at most
+    for _ in range(1000):  # 200 s of virtual time at most
         em.run(200)
         em.host_write(P.encode_frame(seq, "status"))
         seq += 1
@@ -86,8 +86,11 @@ def _home(em):
 
 
 def _vectors():
-    return [v for v in P.load_golden_vectors(GOLDEN_VECTORS)
-            if "fake" not in v.tags and not any(st.kind == "set" for st in v.steps)]
+    return [
+        v
+        for v in P.load_golden_vectors(GOLDEN_VECTORS)
+        if "fake" not in v.tags and not any(st.kind == "set" for st in v.steps)
+    ]
 
 
 @pytest.mark.parametrize("vector", _vectors(), ids=lambda v: v.name)
@@ -102,12 +105,12 @@ def test_golden_vector_on_real_board(vector):
         first = vector.steps[0] if vector.steps else None
         if first and first.kind == "send" and b" hello*" in first.data:
             _home(em)
-        moving_allowed = False   # set once the board accepted a command that moves
+        moving_allowed = False  # set once the board accepted a command that moves
         for i, st in enumerate(vector.steps):
             before = _references(em)
             if st.kind == "send":
                 em.host_write(st.data)
-                em.run(40 + len(st.data))   # the link carries a few hundred bytes per tick
+                em.run(40 + len(st.data))  # the link carries a few hundred bytes per tick
             elif st.kind == "tick":
                 em.run(int(st.args[0]))
             elif st.kind == "connect":
@@ -124,13 +127,17 @@ def test_golden_vector_on_real_board(vector):
                 assert type(g) is type(w) or {type(g), type(w)} <= {P.Ok, P.Err}, f"{where}: {g.raw!r} vs {w.raw!r}"
                 assert g.seq == w.seq, f"{where}: {g.raw!r} vs {w.raw!r}"
                 if isinstance(w, P.Err) and w.code in PROTOCOL_LEVEL:
-                    assert isinstance(g, P.Err) and (g.code, g.detail) == (w.code, w.detail), \
+                    assert isinstance(g, P.Err) and (g.code, g.detail) == (w.code, w.detail), (
                         f"{where}: {g.raw!r} vs {w.raw!r}"
+                    )
                 elif isinstance(g, P.Err):
                     assert g.code not in PROTOCOL_ONLY, f"{where}: {g.raw!r} vs {w.raw!r}"
             words = st.data.split(b" ")
-            if len(words) > 1 and words[1].split(b"*")[0] in (b"move", b"step", b"home", b"q") \
-                    and any(isinstance(g, P.Ok) for g in got):
+            if (
+                len(words) > 1
+                and words[1].split(b"*")[0] in (b"move", b"step", b"home", b"q")
+                and any(isinstance(g, P.Ok) for g in got)
+            ):
                 moving_allowed = True
             if st.kind == "send" and all(isinstance(w, P.Err) for w in want) and not moving_allowed:
                 assert _references(em) == before, f"{where}: a reference moved"
@@ -156,8 +163,9 @@ def test_real_board_refusals_name_the_joint_and_the_reason():
         _home(em)
         base = round(em.probe("base")["reference"])
         assert isinstance(_exchange(em, 500, "hello", "00C0FFEE"), P.Hello)
-        too_fast = _exchange(em, 501, "q", 10, f"shoulder={round(em.probe('shoulder')['reference'])}",
-                             f"base={base + 5000}")
+        too_fast = _exchange(
+            em, 501, "q", 10, f"shoulder={round(em.probe('shoulder')['reference'])}", f"base={base + 5000}"
+        )
         assert isinstance(too_fast, P.Err) and too_fast.code == "E_VALUE", too_fast.raw
         assert too_fast.detail == {"joint": "base", "reason": "speed"}, too_fast.raw
         assert isinstance(_exchange(em, 502, "q", 2000, f"base={base + 100}"), P.Ok)

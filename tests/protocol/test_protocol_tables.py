@@ -34,14 +34,16 @@ def golden():
 
 # ---- freshness ----------------------------------------------------------------------------
 
+
 def test_generated_files_are_fresh():
     """Stale header, Python tables or spec tables = fail (like the gains header)."""
     assert G.stale() == [], "run: make protocol"
 
 
 def test_check_command_reports_fresh():
-    res = subprocess.run([sys.executable, "-m", "edarm_codegen.cli", "protocol", "--check"],
-                         capture_output=True, text=True, cwd=REPO)
+    res = subprocess.run(
+        [sys.executable, "-m", "edarm_codegen.cli", "protocol", "--check"], capture_output=True, text=True, cwd=REPO
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     assert "fresh" in res.stdout
 
@@ -55,15 +57,21 @@ def test_same_schema_same_bytes(schema):
 
 BAD_SCHEMAS = [
     (lambda s: s.replace('name = "E_SEQ"', 'name = "E_CRC"'), "error 'E_CRC' appears twice"),
-    (lambda s: s.replace("bit = 5, name = \"CURRENT_LIMITED\"", "bit = 0, name = \"CURRENT_LIMITED\""),
-     "bits.joint_flags: bit 0 appears twice"),
+    (
+        lambda s: s.replace('bit = 5, name = "CURRENT_LIMITED"', 'bit = 0, name = "CURRENT_LIMITED"'),
+        "bits.joint_flags: bit 0 appears twice",
+    ),
     (lambda s: s.replace("max_joints = 6", "max_joints = 9"), "joint masks are 8 bits"),
     (lambda s: s.replace('name = "qclear"', 'name = "q clear"'), "must be a lower-case word"),
-    (lambda s: s.replace("max_board_line = 800", "max_board_line = \"800\""), "limits.max_board_line: must be int"),
-    (lambda s: s.replace("[[status_keys]]\nkey = \"tick\"", "[[status_keys]]\nkeys = \"tick\""),
-     "status_keys[0]: unknown key(s) keys"),
-    (lambda s: s + "\n[[commands]]\nname = \"x\"\nargs = \"\"\nmin_args = 0\nunframed = true\nsummary = \"\"\n",
-     "only a read-only command may be accepted unframed"),
+    (lambda s: s.replace("max_board_line = 800", 'max_board_line = "800"'), "limits.max_board_line: must be int"),
+    (
+        lambda s: s.replace('[[status_keys]]\nkey = "tick"', '[[status_keys]]\nkeys = "tick"'),
+        "status_keys[0]: unknown key(s) keys",
+    ),
+    (
+        lambda s: s + '\n[[commands]]\nname = "x"\nargs = ""\nmin_args = 0\nunframed = true\nsummary = ""\n',
+        "only a read-only command may be accepted unframed",
+    ),
 ]
 
 
@@ -75,12 +83,17 @@ def test_bad_schema_is_refused_naming_the_problem(tmp_path, edit, message):
     with pytest.raises(G.SchemaError, match=re.escape(message)):
         G.run(schema_path=bad)
     assert {p: p.read_bytes() for p in before} == before, "a bad schema wrote a file"
-    res = subprocess.run([sys.executable, "-m", "edarm_codegen.protocol_tables", "--schema", str(bad)],
-                         capture_output=True, text=True, cwd=REPO)
+    res = subprocess.run(
+        [sys.executable, "-m", "edarm_codegen.protocol_tables", "--schema", str(bad)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert res.returncode == 2 and message in res.stderr
 
 
 # ---- the generated C++ agrees with the generated Python ----------------------------------
+
 
 def _cxx_strings(header: str, array: str) -> list:
     body = re.search(rf"{array}\[[^\]]*\] = \{{(.*?)\}};", header, re.S).group(1)
@@ -89,8 +102,8 @@ def _cxx_strings(header: str, array: str) -> list:
 
 def test_cxx_error_enum_and_names_match_python():
     header = HEADER.read_text()
-    enum = header[header.index("enum class ErrorCode"):]
-    enum = enum[:enum.index("};")]
+    enum = header[header.index("enum class ErrorCode") :]
+    enum = enum[: enum.index("};")]
     assert re.findall(r"//\s*(E_[A-Z_]+)", enum) == list(T.ERROR_CODES)
     assert _cxx_strings(header, "kErrorNames")[1:] == list(T.ERROR_CODES)
 
@@ -100,8 +113,11 @@ def test_cxx_enums_bits_and_commands_match_python():
     assert _cxx_strings(header, "kControllerKindNames") == list(T.CONTROLLERS)
     assert _cxx_strings(header, "kHomingStateNames") == list(T.HOMING_STATES)
     assert _cxx_strings(header, "kResetCauseNames") == list(T.RESET_CAUSES)
-    for array, table in (("kJointFaultNames", T.JOINT_FAULTS), ("kBoardFaultNames", T.BOARD_FAULTS),
-                         ("kJointFlagNames", T.JOINT_FLAGS)):
+    for array, table in (
+        ("kJointFaultNames", T.JOINT_FAULTS),
+        ("kBoardFaultNames", T.BOARD_FAULTS),
+        ("kJointFlagNames", T.JOINT_FLAGS),
+    ):
         names = _cxx_strings(header, array)
         assert len(names) == 16
         assert {1 << i: n for i, n in enumerate(names) if n} == table, array
@@ -115,16 +131,23 @@ def test_cxx_enums_bits_and_commands_match_python():
     assert [k for k, _ in keys] == list(T.STATUS_KEYS + T.LINK_KEYS)
     assert tuple(k for k, h in keys if h == "1") == T.HEX_STATUS_KEYS
     for name in ("kMaxJoints", "kMaxHostLine", "kMaxBoardLine", "kSeqHistory", "kNonceDigits"):
-        py = {"kMaxJoints": T.MAX_JOINTS, "kMaxHostLine": T.MAX_HOST_LINE, "kMaxBoardLine": T.MAX_BOARD_LINE,
-              "kSeqHistory": T.SEQ_HISTORY, "kNonceDigits": T.NONCE_DIGITS}[name]
+        py = {
+            "kMaxJoints": T.MAX_JOINTS,
+            "kMaxHostLine": T.MAX_HOST_LINE,
+            "kMaxBoardLine": T.MAX_BOARD_LINE,
+            "kSeqHistory": T.SEQ_HISTORY,
+            "kNonceDigits": T.NONCE_DIGITS,
+        }[name]
         assert re.search(rf"\b{name} = (\d+);", header).group(1) == str(py)
 
 
 # ---- ... and with what the board actually writes (golden vectors, run by the C++ tests) ---
 
+
 def test_help_lists_the_schema_commands(golden):
-    helps = [line for v in golden.vectors for st in v.steps for line in st.expect_lines
-             if line.startswith(b"ok - commands=")]
+    helps = [
+        line for v in golden.vectors for st in v.steps for line in st.expect_lines if line.startswith(b"ok - commands=")
+    ]
     assert helps, "a golden vector shows the help reply"
     for line in helps:
         assert P.parse_line(line).fields["commands"].split(",") == list(T.COMMANDS)
@@ -160,6 +183,7 @@ def test_error_lines_use_schema_codes_and_board_names(golden):
 
 # ---- the joint limit has one source: protocol.toml, and every copy is generated ----------
 
+
 def test_every_holder_of_the_joint_limit_takes_the_generated_value():
     """The C ABI, the emulator's ctypes binding and the config loader read the generated
     number; none states it by hand."""
@@ -176,8 +200,11 @@ def test_every_holder_of_the_joint_limit_takes_the_generated_value():
 
 # Where a hand-written board joint limit would look like one: the names the board's limit goes
 # by (MAX_JOINTS, EDARM_MAX_JOINTS, EDARM_SIL_MAX_JOINTS, kMaxJoints) given a literal number.
-_HAND_LIMIT = re.compile(r"^\s*(?:#define\s+(?:EDARM_(?:SIL_)?)?MAX_JOINTS\s+\d|MAX_JOINTS\s*(?::[^=]*)?=\s*\d"
-                         r"|static const \w+ kMaxJoints\s*=\s*\d)", re.M)
+_HAND_LIMIT = re.compile(
+    r"^\s*(?:#define\s+(?:EDARM_(?:SIL_)?)?MAX_JOINTS\s+\d|MAX_JOINTS\s*(?::[^=]*)?=\s*\d"
+    r"|static const \w+ kMaxJoints\s*=\s*\d)",
+    re.M,
+)
 _GENERATED = {G.HEADER, G.C_LIMITS, G.PYTHON, G.CONFIG_LIMITS}
 # edarm.robots (the other manipulators) has chains of its own length: not the board's fact.
 _OTHER_FACTS = (REPO / "host" / "edarm" / "robots",)
@@ -186,14 +213,20 @@ _OTHER_FACTS = (REPO / "host" / "edarm" / "robots",)
 def _tree_sources():
     for folder in ("config", "protocol", "firmware", "hil_sim", "host", "tools", "tests", "benchmarks"):
         for path in (REPO / folder).rglob("*"):
-            if (path.suffix in (".py", ".h", ".c", ".cpp", ".ino") and "build" not in path.parts
-                    and not any(root in path.parents for root in _OTHER_FACTS)):
+            if (
+                path.suffix in (".py", ".h", ".c", ".cpp", ".ino")
+                and "build" not in path.parts
+                and not any(root in path.parents for root in _OTHER_FACTS)
+            ):
                 yield path
 
 
 def test_no_file_states_the_joint_limit_by_hand():
-    hand = [str(p.relative_to(REPO)) for p in _tree_sources()
-            if p not in _GENERATED and _HAND_LIMIT.search(p.read_text(encoding="utf-8", errors="replace"))]
+    hand = [
+        str(p.relative_to(REPO))
+        for p in _tree_sources()
+        if p not in _GENERATED and _HAND_LIMIT.search(p.read_text(encoding="utf-8", errors="replace"))
+    ]
     assert not hand, f"joint limit written by hand (take it from the generated tables): {hand}"
 
 

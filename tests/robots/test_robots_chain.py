@@ -6,8 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from edarm.robots.chain import (DHLink, SerialChain, dls_pinv, evaluate_solutions, newton_ik,
-                                pose_error, rot_z)
+from edarm.robots.chain import DHLink, SerialChain, dls_pinv, evaluate_solutions, newton_ik, pose_error, rot_z
 
 
 def planar_rr(l1=0.7, l2=0.4, convention="standard"):
@@ -36,14 +35,23 @@ def numeric_jacobian(chain, q, h=1e-6):
 def puma_like(convention):
     # A 6R arm with offsets, twists and one prismatic joint to exercise every term.
     if convention == "standard":
-        links = [DHLink(0.0, math.pi / 2, 0.3), DHLink(0.43, 0, 0.15, 0.2),
-                 DHLink(0.02, -math.pi / 2, 0.0, kind="prismatic", qlim=(0, 0.5)),
-                 DHLink(0, math.pi / 2, 0.43), DHLink(0, -math.pi / 2, 0), DHLink(0, 0, 0.1)]
+        links = [
+            DHLink(0.0, math.pi / 2, 0.3),
+            DHLink(0.43, 0, 0.15, 0.2),
+            DHLink(0.02, -math.pi / 2, 0.0, kind="prismatic", qlim=(0, 0.5)),
+            DHLink(0, math.pi / 2, 0.43),
+            DHLink(0, -math.pi / 2, 0),
+            DHLink(0, 0, 0.1),
+        ]
     else:
-        links = [DHLink(0.0, 0, 0.3), DHLink(0.1, math.pi / 2, 0.15, 0.2),
-                 DHLink(0.43, 0, 0.0, kind="prismatic", qlim=(0, 0.5)),
-                 DHLink(0.02, -math.pi / 2, 0.43), DHLink(0, math.pi / 2, 0),
-                 DHLink(0, -math.pi / 2, 0.1)]
+        links = [
+            DHLink(0.0, 0, 0.3),
+            DHLink(0.1, math.pi / 2, 0.15, 0.2),
+            DHLink(0.43, 0, 0.0, kind="prismatic", qlim=(0, 0.5)),
+            DHLink(0.02, -math.pi / 2, 0.43),
+            DHLink(0, math.pi / 2, 0),
+            DHLink(0, -math.pi / 2, 0.1),
+        ]
     return SerialChain(links, convention)
 
 
@@ -105,8 +113,7 @@ def test_limits_flags_and_dedupe_in_evaluate_solutions():
     # Elbow-up and elbow-down; the second violates the limit on joint 1; a duplicate and
     # a miss are dropped.
     up, down = np.array([0.5, 0.5]), np.array([1.0, -0.5])
-    sols = evaluate_solutions(chain, [up, up + 1e-9, down, [0, 0]], target,
-                              tol_orientation=10)
+    sols = evaluate_solutions(chain, [up, up + 1e-9, down, [0, 0]], target, tol_orientation=10)
     assert len(sols) == 2
     assert sols[0].within_limits and sols[1].within_limits is True  # 1.0 is on the limit
     sols = evaluate_solutions(chain, [[0.5 + 2 * math.pi, 0.5]], target)
@@ -117,7 +124,7 @@ def test_dls_pinv_is_plain_pinv_outside_region_and_bounded_inside():
     J = np.diag([1.0, 0.5, 1e-8])
     P, smin, lam = dls_pinv(J, epsilon=0.05, lambda_max=0.1)
     assert lam == pytest.approx(0.1, rel=1e-6)
-    assert np.abs(P).max() <= 1 / (2 * 0.1) + 1e-9   # σ/(σ²+λ²) ≤ 1/(2λ)
+    assert np.abs(P).max() <= 1 / (2 * 0.1) + 1e-9  # σ/(σ²+λ²) ≤ 1/(2λ)
     P, _, lam = dls_pinv(np.diag([1.0, 0.5, 0.2]), epsilon=0.05, lambda_max=0.1)
     assert lam == 0 and P == pytest.approx(np.diag([1, 2, 5.0]))
 

@@ -41,7 +41,7 @@ def test_stage1_jacobian_matches_finite_differences():
 
 def test_paper_singular_start_pose_is_reproduced_and_singular():
     T = CHAIN.fk(SINGULAR_Q)
-    assert T == pytest.approx(ct.experiment2_pose(), abs=2e-3)   # paper prints 3 digits
+    assert T == pytest.approx(ct.experiment2_pose(), abs=2e-3)  # paper prints 3 digits
     _, J, _ = CLIK.stage1_terms(SINGULAR_Q, T[:3, 2])
     assert np.linalg.svd(J, compute_uv=False)[-1] < 1e-12
 
@@ -61,10 +61,10 @@ def test_dls_bounds_joint_rates_through_a_singularity_where_pinv_does_not():
     q0 = SINGULAR_Q - 0.5 * delta
     damped = CLIK.track(q0, pose_fn, duration, damped=True)
     plain = CLIK.track(q0, pose_fn, duration, damped=False)
-    assert damped["sigma_min"].min() < 1e-6          # the path really crosses it
-    assert np.abs(damped["qdot"]).max() < 2.0         # the needed rate is 0.4 rad/s
+    assert damped["sigma_min"].min() < 1e-6  # the path really crosses it
+    assert np.abs(damped["qdot"]).max() < 2.0  # the needed rate is 0.4 rad/s
     assert damped["ea_p"].max() < 1e-3
-    assert np.abs(plain["qdot"]).max() > 100.0        # pseudo-inverse blows up
+    assert np.abs(plain["qdot"]).max() > 100.0  # pseudo-inverse blows up
     assert damped["lambda"].max() > 0 and damped["lambda"].max() <= CLIK.gains.lambda_max
 
 
@@ -74,6 +74,7 @@ def test_regulation_converges_to_1e5_from_random_seeds():
     q, done, _ = CLIK.solve_batch(CHAIN.fk(Q), CHAIN.random_q(rng, 40), restarts=3, rng=rng)
     assert done.mean() >= 0.95
     from edarm.robots.chain import pose_error
+
     ep, eo = pose_error(CHAIN.fk(q[done]), CHAIN.fk(Q[done]))
     assert ep.max() <= 1e-5 and eo.max() <= 1e-5
 
@@ -81,11 +82,12 @@ def test_regulation_converges_to_1e5_from_random_seeds():
 @pytest.mark.slow
 def test_reconfiguration_out_of_the_singular_start():
     T0 = CHAIN.fk(SINGULAR_Q)
-    log = CLIK.track(SINGULAR_Q, lambda t: (T0, np.zeros((4, 4))), 6.0,
-                     constraint_fn=ct.joint_constraint(2, -2.5, -math.pi / 2, 6.0))
-    assert log["sigma_min"][0] < 1e-9 and log["sigma_min"][-1] > 0.1    # left the singularity
-    assert log["ea_p"].max() < 1e-3 and log["ea_o"].max() < 1e-2        # end effector held
-    assert abs(log["q"][-1, 2] - (-math.pi / 2)) < 0.1                    # constraint met
+    log = CLIK.track(
+        SINGULAR_Q, lambda t: (T0, np.zeros((4, 4))), 6.0, constraint_fn=ct.joint_constraint(2, -2.5, -math.pi / 2, 6.0)
+    )
+    assert log["sigma_min"][0] < 1e-9 and log["sigma_min"][-1] > 0.1  # left the singularity
+    assert log["ea_p"].max() < 1e-3 and log["ea_o"].max() < 1e-2  # end effector held
+    assert abs(log["q"][-1, 2] - (-math.pi / 2)) < 0.1  # constraint met
     assert np.abs(log["qdot"]).max() < 5.0
 
 
@@ -102,8 +104,9 @@ def test_quintic_straight_line_endpoints_and_rates():
 
 # ----------------------------------------------------------------------------- compiled twin
 
-needs_c = pytest.mark.skipif(not ct.native_available(),
-                             reason="the compiled CLIK needs a C compiler: install gcc (Debian: apt-get install gcc)")
+needs_c = pytest.mark.skipif(
+    not ct.native_available(), reason="the compiled CLIK needs a C compiler: install gcc (Debian: apt-get install gcc)"
+)
 
 
 @needs_c
@@ -117,27 +120,38 @@ def test_compiled_step_matches_numpy_at_end_stops_singularities_and_with_centrin
     rng = np.random.default_rng(42)
     Q = CHAIN.random_q(rng, 120)
     targets = CHAIN.fk(CHAIN.random_q(rng, 120))
-    Q[::4, 0] = CHAIN.qlim[0, 0]               # track on its lower stop ...
-    Q[1::4, 0] = CHAIN.qlim[0, 1]              # ... and its upper one, with targets beyond
-    beyond = Q + rng.normal(0.0, 0.05, Q.shape)   # the stop (its column drops out)
+    Q[::4, 0] = CHAIN.qlim[0, 0]  # track on its lower stop ...
+    Q[1::4, 0] = CHAIN.qlim[0, 1]  # ... and its upper one, with targets beyond
+    beyond = Q + rng.normal(0.0, 0.05, Q.shape)  # the stop (its column drops out)
     beyond[::4, 0] -= 0.3
     beyond[1::4, 0] += 0.3
     targets[::4] = CHAIN.fk(beyond[::4])
     targets[1::4] = CHAIN.fk(beyond[1::4])
-    Q[2::8] = SINGULAR_Q                       # σmin = 0: the damping is at λmax
+    Q[2::8] = SINGULAR_Q  # σmin = 0: the damping is at λmax
     locked = damped = 0
     for q, T in zip(Q, targets):
         for e_c in (0.0, 0.3):
             q_c, T_c = np.ascontiguousarray(q), np.ascontiguousarray(T)
             out, smin = np.zeros(7), np.zeros(1)
-            assert lib.comau_clik_step(ctypes.byref(c._c_chain), ctypes.byref(params), q_c.ctypes.data,
-                                       T_c.ctypes.data, int(e_c != 0), e_c, out.ctypes.data, smin.ctypes.data) == 0
+            assert (
+                lib.comau_clik_step(
+                    ctypes.byref(c._c_chain),
+                    ctypes.byref(params),
+                    q_c.ctypes.data,
+                    T_c.ctypes.data,
+                    int(e_c != 0),
+                    e_c,
+                    out.ctypes.data,
+                    smin.ctypes.data,
+                )
+                == 0
+            )
             cons = (np.array([[1.0, 0, 0, 0, 0]]), np.array([e_c])) if e_c else None
             ref, info = py._step_in_range(q[None], T[None], constraint=cons)
             assert np.abs(out - ref[0]).max() <= 1e-12 * max(1.0, np.abs(ref[0]).max())
             locked += e_c == 0 and q[0] in CHAIN.qlim[0] and abs(ref[0, 0]) < 1e-9
             damped += info["lambda"][0] > 0
-    assert locked >= 20 and damped >= 10          # the special cases were really exercised
+    assert locked >= 20 and damped >= 10  # the special cases were really exercised
 
 
 @needs_c
@@ -151,8 +165,9 @@ def test_compiled_restarts_draw_the_documented_samples():
         assert np.array_equal(q, want) and not done.any() and not iters.any()
         assert CHAIN.within_limits(want).all()
     # counter-based: another batch composition draws the same samples for the same pose index
-    assert np.array_equal(ct.restart_samples(CHAIN.qlim, 7, [3], 2)[0],
-                          ct.restart_samples(CHAIN.qlim, 7, [0, 1, 2, 3], 2)[3])
+    assert np.array_equal(
+        ct.restart_samples(CHAIN.qlim, 7, [3], 2)[0], ct.restart_samples(CHAIN.qlim, 7, [0, 1, 2, 3], 2)[3]
+    )
 
 
 @needs_c
@@ -169,6 +184,7 @@ def test_compiled_and_numpy_solves_agree(centre):
     dq = np.abs(ct.wrap_angle(qc - qp)).max(axis=1)
     assert np.mean(dq < 1e-8) >= 0.85 and np.mean(ic == ip) >= 0.85, (np.mean(dq < 1e-8), np.mean(ic == ip))
     from edarm.robots.chain import pose_error
+
     ep, eo = pose_error(CHAIN.fk(qc[dc]), T[dc])
     assert ep.max() <= 1e-5 and eo.max() <= 1e-5
 
@@ -223,6 +239,6 @@ def test_solve_without_a_compiler_falls_back_to_numpy(monkeypatch):
     assert c.solve(CHAIN.fk(q), q + 0.05).success
     with pytest.raises(native.NativeBuildError, match="C compiler"):
         ct.ComauTrackClik(backend="native")
-    monkeypatch.undo()                           # a compiler again, but switched off
+    monkeypatch.undo()  # a compiler again, but switched off
     monkeypatch.setenv("EDARM_KIN_NATIVE", "0")
     assert ct.ComauTrackClik().backend == "numpy"

@@ -36,12 +36,12 @@ def test_corrected_wrist_point_and_cosine_law():
     q = np.array([0.7, -0.4, 0.9, 1.1, -0.6, 0.3])
     (c1, _, _, c4, _, _), (s1, _, _, _, _, _), _, _ = trig(q)
     T = CHAIN.fk(q)
-    wrist = CHAIN.fk_all(q)[5, :3, 3]                       # joint-5 origin D
-    D = T[:3, 3] + P.l5 * T[:3, 2]                          # corrected: + l5·a
+    wrist = CHAIN.fk_all(q)[5, :3, 3]  # joint-5 origin D
+    D = T[:3, 3] + P.l5 * T[:3, 2]  # corrected: + l5·a
     assert D == pytest.approx(wrist, abs=1e-12)
     assert not np.allclose(T[:3, 3] - P.l5 * T[:3, 2], wrist)  # as printed: wrong
     xD, yD, zD = D[0], D[1], D[2] - P.l1
-    num = xD ** 2 + yD ** 2 + zD ** 2 + P.l2 ** 2 - P.l3 ** 2 - P.l4 ** 2
+    num = xD**2 + yD**2 + zD**2 + P.l2**2 - P.l3**2 - P.l4**2
     c4_fixed = (num - 2 * P.l2 * (xD * c1 + yD * s1)) / (2 * P.l3 * P.l4)
     c4_printed = (num - 2 * P.l2 * (xD * c1 - yD * s1)) / (2 * P.l3 * P.l4)
     assert c4_fixed == pytest.approx(c4)
@@ -58,8 +58,16 @@ def test_error_function_matches_paper_norm_E_expression():
         th1 = np.array([0.3])
         f, th2 = SOLVER._error_function(th1, D, E, branch)
         c1, s1, c2, s2 = math.cos(0.3), math.sin(0.3), math.cos(th2[0]), math.sin(th2[0])
-        paper = (xD ** 2 + yD ** 2 + zD ** 2 + P.l2 ** 2 + P.l3 ** 2 - P.l4 ** 2
-                 - 2 * (P.l2 + P.l3 * c2) * (xD * c1 + yD * s1) + 2 * P.l3 * (zD * s2 + P.l2 * c2))
+        paper = (
+            xD**2
+            + yD**2
+            + zD**2
+            + P.l2**2
+            + P.l3**2
+            - P.l4**2
+            - 2 * (P.l2 + P.l3 * c2) * (xD * c1 + yD * s1)
+            + 2 * P.l3 * (zD * s2 + P.l2 * c2)
+        )
         assert f[0] == pytest.approx(paper)
 
 
@@ -82,18 +90,23 @@ def test_same_solution_set_as_brute_force_multistart_newton():
         iik = [s.q for s in SOLVER.solve(T).solutions]
         brute = iik6.multistart_newton(CHAIN, T, starts=120, rng=rng)
         for b in brute:
-            assert any(np.linalg.norm(wrap_angle(b - s)) < 1e-5 for s in iik), \
+            assert any(np.linalg.norm(wrap_angle(b - s)) < 1e-5 for s in iik), (
                 f"Newton found a solution the IIK missed: {b}"
+            )
         for s in iik:
-            assert any(np.linalg.norm(wrap_angle(b - s)) < 1e-5 for b in brute), \
+            assert any(np.linalg.norm(wrap_angle(b - s)) < 1e-5 for b in brute), (
                 f"IIK solution not confirmed by Newton: {s}"
+            )
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("q, count", [
-    ([-0.915295, -1.53047773, -0.2773573, 1.23089653, -1.11888092, -2.81473318], 12),
-    ([-2.5207, 0.3675, 2.6158, -1.8104, 1.0794, -1.7049], 16),
-])
+@pytest.mark.parametrize(
+    "q, count",
+    [
+        ([-0.915295, -1.53047773, -0.2773573, 1.23089653, -1.11888092, -2.81473318], 12),
+        ([-2.5207, 0.3675, 2.6158, -1.8104, 1.0794, -1.7049], 16),
+    ],
+)
 def test_more_than_eight_solutions_exist_for_some_poses(q, count):
     # Documented deviation from the paper's "up to 8"; a multi-start Newton search agrees.
     T = CHAIN.fk(np.array(q))
@@ -148,8 +161,13 @@ def test_printed_eq1_s3_theta5_theta6_hold_with_the_corrected_wrist_point():
     T = CHAIN.fk(q)
     (r11, r12, r13), (r21, r22, r23), (r31, r32, r33) = T[:3, :3]
     xD, yD, zD = T[0, 3] + P.l5 * r13, T[1, 3] + P.l5 * r23, T[2, 3] - P.l1 + P.l5 * r33
-    eq1 = ((r23 * zD - r33 * yD) * c2 * c1 + (r33 * xD - r13 * zD) * c2 * s1
-           + (r23 * xD - r13 * yD) * s2 + r13 * P.l2 * s1 * s2 - r23 * P.l2 * c1 * s2)
+    eq1 = (
+        (r23 * zD - r33 * yD) * c2 * c1
+        + (r33 * xD - r13 * zD) * c2 * s1
+        + (r23 * xD - r13 * yD) * s2
+        + r13 * P.l2 * s1 * s2
+        - r23 * P.l2 * c1 * s2
+    )
     assert eq1 == pytest.approx(0.0, abs=1e-12)
     assert (s1 * xD - c1 * yD) / (P.l4 * s4) == pytest.approx(s3)
     assert r13 * c1 * s2 + r23 * s1 * s2 + r33 * c2 == pytest.approx(-c3 * s45)

@@ -12,15 +12,25 @@ def test_kin_bench_json_has_every_robot_and_the_documented_keys(capsys):
     rc = cli.main(["kin", "bench", "--poses", "15", "--extra-poses", "0", "--no-rtb", "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    keys = {"robot", "solver", "poses", "success_rate", "max_position_error_m",
-            "max_orientation_error_rad", "mean_solve_us"}
+    keys = {
+        "robot",
+        "solver",
+        "poses",
+        "success_rate",
+        "max_position_error_m",
+        "max_orientation_error_rad",
+        "mean_solve_us",
+    }
     robots = {r["robot"] for r in out["robots"]}
     assert robots == {"ed7220c", "schunk_lwa", "iik6", "comau_track", "ruu4"}
     for row in out["robots"]:
         assert keys <= set(row)
         assert row["poses"] == 15
-    closed = [r for r in out["robots"] if r["solver"].startswith(("algebraic-theta2", "iik-bisection", "closed-form"))
-              or r["robot"] == "ruu4"]
+    closed = [
+        r
+        for r in out["robots"]
+        if r["solver"].startswith(("algebraic-theta2", "iik-bisection", "closed-form")) or r["robot"] == "ruu4"
+    ]
     for row in closed:
         assert row["success_rate"] == 1.0 and row["max_position_error_m"] <= 1e-9
 
@@ -36,9 +46,9 @@ def test_kin_bench_refusal_and_completeness_rows(capsys):
     assert ("comau_track", "two-stage-clik-dls: out of reach refused") in names
     for r in rows:
         if "refused" in r["solver"]:
-            assert r["success_rate"] == 1.0, r          # nothing is "solved" that has no answer
+            assert r["success_rate"] == 1.0, r  # nothing is "solved" that has no answer
         else:
-            assert r["found"] == r["exist"] and r["exist"] >= r["poses"], r   # complete
+            assert r["found"] == r["exist"] and r["exist"] >= r["poses"], r  # complete
 
 
 def test_kin_bench_rejects_bad_pose_count(capsys):
@@ -67,8 +77,10 @@ def test_roboticstoolbox_comparison_solves_the_same_chains():
     import numpy as np
 
     if bench.rtb_interpreter() is None:
-        pytest.skip("roboticstoolbox-python not found: python3 -m venv /tmp/rtb && "
-                    "/tmp/rtb/bin/pip install roboticstoolbox-python (or set EDARM_RTB_PYTHON)")
+        pytest.skip(
+            "roboticstoolbox-python not found: python3 -m venv /tmp/rtb && "
+            "/tmp/rtb/bin/pip install roboticstoolbox-python (or set EDARM_RTB_PYTHON)"
+        )
     rng = np.random.default_rng(50)
     sets = []
     for name, ch in (("iik6", iik6.make_chain()), ("comau_track", comau_track.make_chain())):
@@ -78,7 +90,8 @@ def test_roboticstoolbox_comparison_solves_the_same_chains():
     # The script refuses to run if its FK of a chain differs from ours, so rows mean the
     # chains (modified DH, prismatic track) were transcribed identically.
     assert {(r["robot"], r["solver"]) for r in rows} == {
-        (n, f"rtb-{m}") for n in ("iik6", "comau_track") for m in ("ik_LM", "ik_NR")}
+        (n, f"rtb-{m}") for n in ("iik6", "comau_track") for m in ("ik_LM", "ik_NR")
+    }
     assert all(r["poses"] == 5 for r in rows)
 
 
@@ -88,7 +101,7 @@ def test_kin_urdf_writes_the_file_or_stdout(tmp_path, capsys):
     assert out.read_text().startswith('<?xml version="1.0"?>') and "wrist_roll" in out.read_text()
     capsys.readouterr()
     assert cli.main(["kin", "urdf"]) == 0
-    assert "<robot name=\"ed7220c\">" in capsys.readouterr().out
+    assert '<robot name="ed7220c">' in capsys.readouterr().out
     assert cli.main(["kin", "urdf", "--out", str(tmp_path / "no" / "dir.urdf")]) == 2
 
 
@@ -110,9 +123,11 @@ def test_kin_bench_says_rtb_not_installed_and_reports_the_backend(monkeypatch, c
 def test_kin_bench_ratio_is_over_ik_lm_of_the_same_robot():
     from edarm.robots import bench
 
-    rows = [{"robot": "iik6", "solver": "iik-bisection", "mean_solve_us": 30.0, "max_position_error_m": 0.0},
-            {"robot": "iik6", "solver": "rtb-ik_LM", "mean_solve_us": 120.0, "max_position_error_m": 0.0},
-            {"robot": "schunk_lwa", "solver": "algebraic-theta2", "mean_solve_us": 50.0, "max_position_error_m": 0.0}]
+    rows = [
+        {"robot": "iik6", "solver": "iik-bisection", "mean_solve_us": 30.0, "max_position_error_m": 0.0},
+        {"robot": "iik6", "solver": "rtb-ik_LM", "mean_solve_us": 120.0, "max_position_error_m": 0.0},
+        {"robot": "schunk_lwa", "solver": "algebraic-theta2", "mean_solve_us": 50.0, "max_position_error_m": 0.0},
+    ]
     out = bench.add_ratios({"robots": rows})
     assert out["robots"][0]["vs_rtb_ik_LM"] == 0.25
     assert "vs_rtb_ik_LM" not in out["robots"][1] and "vs_rtb_ik_LM" not in out["robots"][2]

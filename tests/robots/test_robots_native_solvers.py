@@ -27,8 +27,11 @@ def assert_same_result(got, ref, context=""):
         else:
             assert got.info[key] == value, (context, key, got.info[key], value)
     assert got.solver == ref.solver
-    assert len(got.solutions) == len(ref.solutions), (context, [s.q for s in got.solutions],
-                                                      [s.q for s in ref.solutions])
+    assert len(got.solutions) == len(ref.solutions), (
+        context,
+        [s.q for s in got.solutions],
+        [s.q for s in ref.solutions],
+    )
     for a, b in zip(got.solutions, ref.solutions):
         # Joints agree to rounding; where the Jacobian is near singular (a double root, e.g.
         # θ4 = 0 of the IIK arm) a pose error of ~1e-13 leaves ~1e-13/σmin of play in the
@@ -39,7 +42,8 @@ def assert_same_result(got, ref, context=""):
         # σ moves by at most |dJ/dq|·Δq (≲ the arm's length, < 2 m, per radian)
         assert a.sigma_min == pytest.approx(b.sigma_min, rel=1e-7, abs=1e-10 + 2 * play), context
         assert a.manipulability == pytest.approx(
-            b.manipulability, rel=1e-7, abs=1e-10 + 2 * play * b.manipulability / max(b.sigma_min, 1e-300)), context
+            b.manipulability, rel=1e-7, abs=1e-10 + 2 * play * b.manipulability / max(b.sigma_min, 1e-300)
+        ), context
         assert a.position_error == pytest.approx(b.position_error, abs=1e-12), context
         assert a.orientation_error == pytest.approx(b.orientation_error, abs=1e-12), context
 
@@ -103,7 +107,7 @@ def test_lwa_solve_with_given_and_chosen_theta2_equals_numpy():
         T = LWA_CHAIN.fk(q)
         assert_same_result(LWA_C.solve(T, q), LWA_NP.solve(T, q), "theta2 = current")
         assert_same_result(LWA_C.solve(T), LWA_NP.solve(T), "no current joints")
-        t2 = rng.uniform(-2.0, 2.0)                 # often outside the solvable interval
+        t2 = rng.uniform(-2.0, 2.0)  # often outside the solvable interval
         assert_same_result(LWA_C.solve(T, q, theta2=t2), LWA_NP.solve(T, q, theta2=t2), "theta2 given")
 
 
@@ -121,14 +125,14 @@ def test_lwa_batch_equals_one_pose_calls():
 
 def test_lwa_backend_is_reported():
     assert LWA_C.backend == "native" and LWA_NP.backend == "numpy"
-    assert schunk_lwa.LWASolver().backend == "native"     # auto, with a compiler here
+    assert schunk_lwa.LWASolver().backend == "native"  # auto, with a compiler here
     with pytest.raises(ValueError, match="backend must be one of"):
         schunk_lwa.LWASolver(backend="C")
 
 
 def test_lwa_edge_values():
     q = np.zeros(7)
-    T = LWA_CHAIN.fk(q)                                  # every singular case at once
+    T = LWA_CHAIN.fk(q)  # every singular case at once
     for seed in (np.zeros(7), np.full(7, 0.3), np.full(7, math.pi)):
         assert_same_result(LWA_C.solve_within_limits(T, seed), LWA_NP.solve_within_limits(T, seed), "home")
     bad = T.copy()
@@ -155,8 +159,10 @@ def _iik_cases():
                 poses.append(ch.fk(q))
                 what.append(f"q{joint + 1} = {value:g}")
     # more than eight solutions (documented poses), joints outside the limits, out of reach
-    for q in ([-0.915295, -1.53047773, -0.2773573, 1.23089653, -1.11888092, -2.81473318],
-              [-2.5207, 0.3675, 2.6158, -1.8104, 1.0794, -1.7049]):
+    for q in (
+        [-0.915295, -1.53047773, -0.2773573, 1.23089653, -1.11888092, -2.81473318],
+        [-2.5207, 0.3675, 2.6158, -1.8104, 1.0794, -1.7049],
+    ):
         poses.append(ch.fk(np.array(q)))
         what.append("many solutions")
     for q in ch.random_q(rng, 15):
@@ -239,7 +245,7 @@ def test_batches_are_cut_into_bounded_chunks(monkeypatch):
     seeds = np.array([c[1] for c in LWA_CASES[:17]])
     for got, T, seed in zip(LWA_C.solve_batch(Ts, seeds), Ts, seeds):
         assert_same_result(got, LWA_NP.solve_within_limits(T, seed), "lwa chunked")
-    assert len(LWA_C.solve_batch(Ts, seeds[0])) == 17          # one q_current for all
+    assert len(LWA_C.solve_batch(Ts, seeds[0])) == 17  # one q_current for all
 
 
 def test_one_solver_shared_by_threads():

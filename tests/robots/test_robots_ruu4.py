@@ -15,8 +15,9 @@ def sample_configs(rng, count):
     """(pose, θ) pairs from random reachable poses and random working modes."""
     out = []
     while len(out) < count:
-        X = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05),
-                      rng.uniform(0.03, 0.17), rng.uniform(-0.6, 0.6)])
+        X = np.array(
+            [rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(0.03, 0.17), rng.uniform(-0.6, 0.6)]
+        )
         th, ok = ROBOT.inverse(X)
         if ok.all():
             out.append((X, th[np.arange(4), rng.integers(0, 2, 4)]))
@@ -52,11 +53,11 @@ def test_forward_is_complete_against_multistart_newton():
     for _X, theta in sample_configs(rng, 3):
         modes = ROBOT.forward(theta)
         for _ in range(150):
-            Y = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3),
-                          rng.uniform(-0.2, 0.2), rng.uniform(-math.pi, math.pi)])
+            Y = np.array(
+                [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.2), rng.uniform(-math.pi, math.pi)]
+            )
             for _ in range(40):
-                g = 0.5 * (np.sum((ROBOT.platform_points(Y) - ROBOT.crank_points(theta)) ** 2, -1)
-                           - ROBOT.params.r ** 2)
+                g = 0.5 * (np.sum((ROBOT.platform_points(Y) - ROBOT.crank_points(theta)) ** 2, -1) - ROBOT.params.r**2)
                 A, _ = ROBOT.jacobians(Y, theta)
                 try:
                     Y = Y - np.linalg.lstsq(A, g, rcond=None)[0]
@@ -65,7 +66,8 @@ def test_forward_is_complete_against_multistart_newton():
             if np.abs(ROBOT.closure_error(Y, theta)).max() < 1e-10:
                 Y[3] = math.remainder(Y[3], 2 * math.pi)
                 dist = np.linalg.norm(modes[:, :3] - Y[:3], axis=1) + np.abs(
-                    np.remainder(modes[:, 3] - Y[3] + math.pi, 2 * math.pi) - math.pi)
+                    np.remainder(modes[:, 3] - Y[3] + math.pi, 2 * math.pi) - math.pi
+                )
                 assert dist.min() < 1e-7, f"missed assembly mode {Y}"
 
 
@@ -97,7 +99,7 @@ def test_velocity_jacobian_matches_finite_differences():
 
 
 def test_platform_in_base_plane_is_a_direct_singularity():
-    X = np.array([0.0, 0.0, 0.0, 0.5])           # z = 0: no leg can resist a vertical force
+    X = np.array([0.0, 0.0, 0.0, 0.5])  # z = 0: no leg can resist a vertical force
     theta, ok = ROBOT.inverse_mode(X, (1, -1, 1, -1))
     assert ok
     direct, inverse = ROBOT.singularity_measures(X, theta)
@@ -108,13 +110,13 @@ def test_platform_in_base_plane_is_a_direct_singularity():
 def test_stretched_leg_is_an_inverse_singularity():
     p = ROBOT.params
     z = 0.1
-    rho = math.sqrt(p.r ** 2 - z ** 2)
+    rho = math.sqrt(p.r**2 - z**2)
     # Leg 1 stretched in the base plane: |C1xy − A1| = l + ρ along x.
     x = p.a + p.l + rho - p.b
     X = np.array([x, 0.0, z, 0.0])
     theta, ok = ROBOT.inverse(X)
     assert ok[0]
-    assert theta[0, 0] == pytest.approx(theta[0, 1], abs=1e-6)   # the two modes merge
+    assert theta[0, 0] == pytest.approx(theta[0, 1], abs=1e-6)  # the two modes merge
     th = np.nan_to_num(theta[:, 0])
     _, inverse = ROBOT.singularity_measures(X, th)
     assert inverse < 1e-6

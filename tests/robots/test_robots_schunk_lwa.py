@@ -32,7 +32,7 @@ def test_paper_position_and_wrist_formulas_hold():
     assert pA[0] == pytest.approx(p.L3 * (S4 * (C1 * S3 + C2 * C3 * S1) + C4 * S1 * S2) + p.L2 * S1 * S2)
     assert pA[1] == pytest.approx(p.L3 * (S4 * (S1 * S3 - C1 * C2 * C3) - C1 * C4 * S2) - p.L2 * C1 * S2)
     assert pA[2] == pytest.approx(p.L3 * (C2 * C4 - C3 * S2 * S4) + p.L2 * C2)
-    assert pA @ pA == pytest.approx(p.L2 ** 2 + 2 * p.L2 * p.L3 * C4 + p.L3 ** 2)
+    assert pA @ pA == pytest.approx(p.L2**2 + 2 * p.L2 * p.L3 * C4 + p.L3**2)
 
 
 def test_every_random_reachable_pose_is_solved_to_1e9():
@@ -75,23 +75,26 @@ def test_theta2_is_kept_when_solvable_and_clamped_to_the_interval_otherwise():
     assert SOLVER.solve(T, theta2=hi + 1e-3).solutions == []
 
 
-@pytest.mark.parametrize("zero_joints, groups", [
-    ((1, 3, 5), [(0, 2, 4, 6)]),       # θ2 = θ4 = θ6 = 0: θ1+θ3+θ5+θ7
-    ((1, 3), [(0, 2, 4)]),             # θ2 = θ4 = 0, θ6 ≠ 0: θ1+θ3+θ5
-    ((1,), [(0, 2)]),                  # θ2 = 0, θ4 ≠ 0, θ6 ≠ 0: θ1+θ3
-    ((3, 5), [(2, 4, 6)]),             # θ2 ≠ 0, θ4 = θ6 = 0: θ3+θ5+θ7
-    ((5,), [(4, 6)]),                  # θ2 ≠ 0, θ4 ≠ 0, θ6 = 0: θ5+θ7
-    ((3,), [(2, 4)]),                  # θ2 ≠ 0, θ4 = 0, θ6 ≠ 0: θ3+θ5
-    ((1, 5), [(0, 2), (4, 6)]),        # θ2 = θ6 = 0 (not in the table): both pairs
-])
+@pytest.mark.parametrize(
+    "zero_joints, groups",
+    [
+        ((1, 3, 5), [(0, 2, 4, 6)]),  # θ2 = θ4 = θ6 = 0: θ1+θ3+θ5+θ7
+        ((1, 3), [(0, 2, 4)]),  # θ2 = θ4 = 0, θ6 ≠ 0: θ1+θ3+θ5
+        ((1,), [(0, 2)]),  # θ2 = 0, θ4 ≠ 0, θ6 ≠ 0: θ1+θ3
+        ((3, 5), [(2, 4, 6)]),  # θ2 ≠ 0, θ4 = θ6 = 0: θ3+θ5+θ7
+        ((5,), [(4, 6)]),  # θ2 ≠ 0, θ4 ≠ 0, θ6 = 0: θ5+θ7
+        ((3,), [(2, 4)]),  # θ2 ≠ 0, θ4 = 0, θ6 ≠ 0: θ3+θ5
+        ((1, 5), [(0, 2), (4, 6)]),  # θ2 = θ6 = 0 (not in the table): both pairs
+    ],
+)
 def test_table2_singular_cases_keep_proximal_joints_and_reach_the_pose(zero_joints, groups):
     rng = np.random.default_rng(14)
     q = rng.uniform(-1.0, 1.0, 7)
     q[list(zero_joints)] = 0.0
     T = CHAIN.fk(q)
     current = q + rng.uniform(-0.3, 0.3, 7)
-    current[1] = q[1]                         # θ2 is the chosen parameter
-    current[list(zero_joints)] = 0.0          # the arm sits in the singular configuration
+    current[1] = q[1]  # θ2 is the chosen parameter
+    current[list(zero_joints)] = 0.0  # the arm sits in the singular configuration
     res = SOLVER.solve(T, current)
     assert res.success
     # every zero joint of the pattern is reported singular (θ6 = 0 included)

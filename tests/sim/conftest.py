@@ -18,11 +18,14 @@ def pytest_collection_modifyitems(config, items):
     """The emulator compiles its plant (cc) and the firmware SIL (make, g++)."""
     if not _MISSING:
         return
-    skip = pytest.mark.skip(reason=f"emulator tests need {', '.join(_MISSING)}: "
-                                   "install gcc, g++ and make (Debian: apt-get install build-essential)")
+    skip = pytest.mark.skip(
+        reason=f"emulator tests need {', '.join(_MISSING)}: "
+        "install gcc, g++ and make (Debian: apt-get install build-essential)"
+    )
     for item in items:
         if _HERE in pathlib.Path(str(item.fspath)).resolve().parents:
             item.add_marker(skip)
+
 
 from edarm_config import load_config  # noqa: E402  (after the compiler check above)
 from hil_sim.params import load_params  # noqa: E402

@@ -10,9 +10,9 @@ class LinkClient:
     def __init__(self, port):
         self.port = port
         self.seq = 0
-        self.lines = []      # every parsed board line, in order
+        self.lines = []  # every parsed board line, in order
         self.async_lines = []
-        self.keepalive_s = 0.25   # under the board's host timeout: a framed status this often
+        self.keepalive_s = 0.25  # under the board's host timeout: a framed status this often
         self._last_sent = 0.0
 
     def clock(self) -> float:

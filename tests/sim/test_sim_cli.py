@@ -111,16 +111,19 @@ def test_sim_cli_bench_prints_the_figure():
     assert figure["simulated_s"] >= 2.0 and figure["faults"] == []
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--pty", "--fault", "bogus:elbow"], "unknown kind 'bogus'"),
-    (["--pty", "--fault", "jam:knee"], "unknown joint 'knee'"),
-    (["--pty", "--fault", "torque_step:base"], "needs nm=VALUE"),
-    (["--tcp", "192.0.2.1:5000"], "not a loopback address"),
-    (["--tcp", "127.0.0.1:notaport"], "is not a number"),
-    (["--pty", "--speed", "-3"], "must be > 0"),
-    (["--pty", "--params", "/nonexistent/plant.toml"], "file: not found"),
-    (["bench", "--duration", "0"], "must be > 0"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--pty", "--fault", "bogus:elbow"], "unknown kind 'bogus'"),
+        (["--pty", "--fault", "jam:knee"], "unknown joint 'knee'"),
+        (["--pty", "--fault", "torque_step:base"], "needs nm=VALUE"),
+        (["--tcp", "192.0.2.1:5000"], "not a loopback address"),
+        (["--tcp", "127.0.0.1:notaport"], "is not a number"),
+        (["--pty", "--speed", "-3"], "must be > 0"),
+        (["--pty", "--params", "/nonexistent/plant.toml"], "file: not found"),
+        (["bench", "--duration", "0"], "must be > 0"),
+    ],
+)
 def test_sim_cli_bad_input_one_line_exit_2(args, message):
     result = run_cli(*args, timeout=30)
     assert result.returncode == 2
@@ -140,13 +143,17 @@ def test_sim_cli_tcp_port_in_use_exit_2():
         stop(proc)
 
 
-@pytest.mark.parametrize("table, key, value, message", [
-    ("arm", "forearm_mass_kg", -1.5, "arm.forearm_mass_kg: must be > 0"),
-    ("motor", "encoder_counts_per_rev", 0, "motor.encoder_counts_per_rev: must be > 0"),
-    ("motor", "resistance_ohm", "nine", "expected a number"),
-])
+@pytest.mark.parametrize(
+    "table, key, value, message",
+    [
+        ("arm", "forearm_mass_kg", -1.5, "arm.forearm_mass_kg: must be > 0"),
+        ("motor", "encoder_counts_per_rev", 0, "motor.encoder_counts_per_rev: must be > 0"),
+        ("motor", "resistance_ohm", "nine", "expected a number"),
+    ],
+)
 def test_sim_cli_non_physical_params_exit_2(tmp_path, table, key, value, message):
     from hil_sim.params import DEFAULT_PARAMS
+
     text = DEFAULT_PARAMS.read_text()
     lines = [ln for ln in text.splitlines() if not ln.startswith(f"{key} ")]
     out = []
@@ -163,6 +170,7 @@ def test_sim_cli_non_physical_params_exit_2(tmp_path, table, key, value, message
 
 def test_sim_cli_missing_param_exit_2(tmp_path):
     from hil_sim.params import DEFAULT_PARAMS
+
     text = "\n".join(ln for ln in DEFAULT_PARAMS.read_text().splitlines() if not ln.startswith("kt_nm_per_a"))
     bad = tmp_path / "missing.toml"
     bad.write_text(text)

@@ -60,8 +60,8 @@ def test_sim_pd_step_leaves_gravity_error(sim_port, record_property):
     down = step_error(client, "shoulder", -STEP, "pd")
     record_property("pd_shoulder_error_up_counts", up)
     record_property("pd_shoulder_error_down_counts", down)
-    assert abs(up) >= 0.02 * STEP          # a visible steady-state error (paper: ~5 %)
-    assert abs(up) > abs(down)             # gravity makes lifting worse
+    assert abs(up) >= 0.02 * STEP  # a visible steady-state error (paper: ~5 %)
+    assert abs(up) > abs(down)  # gravity makes lifting worse
     adrc = step_error(client, "shoulder", +STEP, "adrc")
     assert abs(adrc) <= 1
 
@@ -167,6 +167,7 @@ def test_sim_link_byte_rate_is_bounded(sim_port):
 
 def test_sim_url_rejects_unknown_option(sim_port):
     import serial
+
     with pytest.raises(serial.SerialException, match="unknown option 'sed'"):
         sim_port("sed=1")
     with pytest.raises(serial.SerialException, match="unknown kind"):

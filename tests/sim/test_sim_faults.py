@@ -79,7 +79,7 @@ def test_sim_fault_encoder_stuck_during_step_is_stall(sim_port):
     start_motion(client, "elbow", "step", 600)
     line, dt = wait_fault(client, "elbow")
     assert line.name == "STALL"
-    assert sup.stall_ms / 1000 - 1e-9 <= dt <= (sup.stall_ms + 100) / 1000 + 0.05   # 1e-9: float time stamps
+    assert sup.stall_ms / 1000 - 1e-9 <= dt <= (sup.stall_ms + 100) / 1000 + 0.05  # 1e-9: float time stamps
     assert bridge_mode(emu, "elbow") == held_or_braked(emu, "elbow")
 
 
@@ -277,7 +277,7 @@ def test_sim_fault_estop_button_brakes_everything(sim_port):
     emu.inject("estop_button,for=1.0")
     line = client.wait_async(lambda l: isinstance(l, P.Fault) and l.scope == "board", 1.0)
     assert line is not None and line.name == "ESTOP"
-    assert all(m == BRIDGE_BRAKE for m in emu.plant.state.mode[:len(emu.names)])
+    assert all(m == BRIDGE_BRAKE for m in emu.plant.state.mode[: len(emu.names)])
     reply = client.request("clear")
     assert isinstance(reply, P.Err) and reply.code == "E_ESTOP"  # still pressed
     client.settle(1.2)
@@ -294,7 +294,9 @@ def test_sim_fault_scheduled_from_url_at_start_time(sim_port):
     emu.run(200)
     assert not emu.active_faults
     assert [text for _, text in emu.event_log][-2:] == [
-        "fault on: encoder_stuck:base@0.5,for=0.25", "fault off: encoder_stuck:base@0.5,for=0.25"]
+        "fault on: encoder_stuck:base@0.5,for=0.25",
+        "fault off: encoder_stuck:base@0.5,for=0.25",
+    ]
 
 
 # ---------------------------------------------------------------- rated payload: holds, pick-up, homing
@@ -318,7 +320,7 @@ def test_sim_fault_full_payload_hold_stays_within_a_count_no_stall(sim_port, joi
     emu.inject("payload,kg=1.0")
     rows = trace(client, joint, 3.0)
     assert all(f == 0 for _, _, f in rows)
-    assert max(abs(p - r) for p, r, _ in rows[10:]) <= 1      # after the pick-up transient
+    assert max(abs(p - r) for p, r, _ in rows[10:]) <= 1  # after the pick-up transient
     assert bridge_mode(emu, joint) != BRIDGE_BRAKE
 
 
@@ -342,7 +344,7 @@ def test_sim_fault_payload_picked_up_during_hold_is_rejected(sim_port):
     rows = trace(client, "elbow", 2.0, every=0.02)
     assert all(f == 0 for _, _, f in rows)
     assert max(abs(p - hold) for p, _, _ in rows) <= 3
-    assert all(abs(p - hold) <= 1 for p, _, _ in rows[15:])    # within +-1 count after 0.3 s
+    assert all(abs(p - hold) <= 1 for p, _, _ in rows[15:])  # within +-1 count after 0.3 s
 
 
 def test_sim_fault_push_at_horizontal_is_held(sim_port):
@@ -379,7 +381,7 @@ def test_sim_fault_gravity_axis_fault_holds_instead_of_falling(sim_port):
     start_motion(client, "shoulder", "step", 400)
     line, _ = wait_fault(client, "shoulder", timeout=3.0)
     assert line.name == "STALL"
-    client.settle(1.5)                       # the jam is gone: gravity pulls, the hold holds
+    client.settle(1.5)  # the jam is gone: gravity pulls, the hold holds
     where = client.status().joint("shoulder").position
     client.settle(2.0)
     js = client.status().joint("shoulder")

@@ -29,13 +29,13 @@ def test_sim_backlash_motor_moves_through_the_play_before_the_joint(robot_config
     p = plant(robot_config, plant_params, backlash_counts=lash)
     x = p.counts("wrist_roll")
     p.set_manual("wrist_roll", 0.3)
-    p.run(300)                                   # engaged, driving
-    forward = math.copysign(1.0, p.counts("wrist_roll") - x)     # count direction of a positive duty
+    p.run(300)  # engaged, driving
+    forward = math.copysign(1.0, p.counts("wrist_roll") - x)  # count direction of a positive duty
     p.set_manual("wrist_roll", 0.0, BRIDGE_COAST)
-    p.run(500)                                   # coast to rest (the link may overrun the motor)
+    p.run(500)  # coast to rest (the link may overrun the motor)
     joint0, motor0 = p.counts("wrist_roll"), p.motor_counts("wrist_roll")
-    assert abs(motor0 - joint0) == pytest.approx(lash / 2, abs=1e-6)   # resting against one side
-    across = -math.copysign(1.0, motor0 - joint0)                     # towards the other side
+    assert abs(motor0 - joint0) == pytest.approx(lash / 2, abs=1e-6)  # resting against one side
+    across = -math.copysign(1.0, motor0 - joint0)  # towards the other side
     p.set_manual("wrist_roll", 0.15 * across * forward)
     moved_motor_alone = None
     for _ in range(400):
@@ -73,7 +73,7 @@ def test_sim_encoder_edge_error_moves_edges_but_not_by_a_count(robot_config, pla
     ideal = plant(robot_config, plant_params, seed=3)
     diffs = set()
     for pl in (p, ideal):
-        pl.set_position("base", 7000.5)          # mid-count: both counters start at the same reading
+        pl.set_position("base", 7000.5)  # mid-count: both counters start at the same reading
         pl.board_reset()
         pl.set_manual("base", 0.3)
     for _ in range(1000):
@@ -92,13 +92,13 @@ def test_sim_encoder_edge_error_moves_edges_but_not_by_a_count(robot_config, pla
 
 def test_sim_encoder_noise_chatters_at_an_edge(robot_config, plant_params):
     p = plant(robot_config, plant_params, seed=1, encoder_noise_counts=0.2)
-    p.set_position("wrist_roll", 3000.02)        # just past an edge
+    p.set_position("wrist_roll", 3000.02)  # just past an edge
     p.board_reset()
     seen = []
     for _ in range(400):
         p.run(1)
         seen.append(p.encoder("wrist_roll"))
-    assert set(seen) == {-1, 0}                   # back and forth across the edge
+    assert set(seen) == {-1, 0}  # back and forth across the edge
     # the ideal encoder holds still
     q = plant(robot_config, plant_params, seed=1)
     q.set_position("wrist_roll", 3000.02)
@@ -110,7 +110,7 @@ def test_sim_encoder_noise_chatters_at_an_edge(robot_config, plant_params):
 def test_sim_current_adc_noise_and_quantum(robot_config, plant_params):
     sigma, lsb = 0.05, 0.01
     p = plant(robot_config, plant_params, seed=2, current_noise_a=sigma, current_lsb_a=lsb)
-    p.inputs.joint[5].jammed = 1                  # gripper jammed: a constant stall current
+    p.inputs.joint[5].jammed = 1  # gripper jammed: a constant stall current
     p.set_manual("gripper", 0.5)
     p.run(5)
     readings = []
@@ -118,7 +118,7 @@ def test_sim_current_adc_noise_and_quantum(robot_config, plant_params):
         p.run(1)
         readings.append(p.sensed.current_a[5])
     true = abs(p.current("gripper"))
-    assert statistics.mean(readings) == pytest.approx(true - lsb / 2, abs=0.01)   # floor() quantizer
+    assert statistics.mean(readings) == pytest.approx(true - lsb / 2, abs=0.01)  # floor() quantizer
     assert statistics.pstdev(readings) == pytest.approx(sigma, rel=0.15)
     assert all(abs(r / lsb - round(r / lsb)) < 1e-3 for r in readings)
     q = plant(robot_config, plant_params)
@@ -138,6 +138,7 @@ def test_sim_stribeck_friction_stops_a_coasting_joint_sooner(robot_config, plant
         p.run(1000)
         assert p.speed_cps("wrist_roll") == 0.0
         return p.counts("wrist_roll") - x0
+
     plain, stribeck = coast(), coast(stribeck_speed_cps=100.0)
     assert 0 < stribeck < plain
 
@@ -161,7 +162,7 @@ def test_sim_tick_jitter_moves_the_sampling_instants(robot_config, plant_params)
     q = plant(robot_config, plant_params, seed=5, tick_jitter_us=jitter_us)
     q.set_manual("base", 0.8)
     q.run(800)
-    assert q.counts("base") == p.counts("base")   # seeded: the same jitter sequence
+    assert q.counts("base") == p.counts("base")  # seeded: the same jitter sequence
 
 
 def test_sim_fidelity_from_the_parameter_file(robot_config, plant_params):
@@ -189,6 +190,7 @@ def test_sim_fidelity_on_the_sim_url(sim_port):
     port2 = sim_port("seed=1&fidelity=realistic")
     assert port2.emulator.params.fidelity == FIDELITY_PRESETS["realistic"]
     import serial
+
     with pytest.raises(serial.SerialException, match="not a number"):
         sim_port("backlash_counts=lots")
     with pytest.raises(serial.SerialException, match="unknown option 'blacklash'"):
@@ -197,7 +199,9 @@ def test_sim_fidelity_on_the_sim_url(sim_port):
 
 def test_sim_fidelity_on_the_cli():
     run = [sys.executable, "-m", "hil_sim.cli", "info", "--json"]
-    ok = subprocess.run(run + ["--fidelity", "realistic,backlash_counts.base=0"], capture_output=True, text=True, timeout=60)
+    ok = subprocess.run(
+        run + ["--fidelity", "realistic,backlash_counts.base=0"], capture_output=True, text=True, timeout=60
+    )
     assert ok.returncode == 0, ok.stderr
     bad = subprocess.run(run + ["--fidelity", "tick_jitter_us=800"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "tick_jitter_us" in bad.stderr and "half" in bad.stderr
@@ -208,6 +212,7 @@ def test_sim_realistic_plant_still_homes_and_holds_under_adrc(sim_port):
     """Closed loop with every effect on: the firmware homes and a step ends near the target
     without a fault (how close is the control design's business; the demo reports it)."""
     from sim_test_client import LinkClient
+
     port = sim_port("seed=2&fidelity=realistic")
     client = LinkClient(port)
     client.hello()

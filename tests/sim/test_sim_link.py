@@ -38,17 +38,17 @@ def test_sim_host_write_buffer_is_bounded_and_blocks(sim_port):
     port = sim_port("seed=1")
     emu = port.emulator
     cap = emu.params.host_write_buffer_bytes
-    junk = b"\n" * 64                                    # empty lines: the board ignores them
+    junk = b"\n" * 64  # empty lines: the board ignores them
     big = junk * (40_000_000 // len(junk))
     # non-blocking (write_timeout=0): only what fits in the host's output buffer is taken
     port.write_timeout = 0
     assert port.write(big) == cap
     assert emu.pending_to_board == cap
-    assert port.write(b"more") == 0                      # still full: nothing taken
+    assert port.write(b"more") == 0  # still full: nothing taken
     # blocking: virtual time passes while the board drains the buffer at the link byte rate
     port.reset_output_buffer()
     port.write_timeout = None
-    payload = junk * 400                                 # 25 KB
+    payload = junk * 400  # 25 KB
     t0 = port.clock()
     assert port.write(payload) == len(payload)
     per_s = emu.params.usb_bytes_per_frame / 0.001
@@ -65,8 +65,8 @@ def test_sim_boot_id_fresh_without_seed_and_fixed_with_one():
     a, b = Emulator(), Emulator()
     c, d = Emulator(seed=4), Emulator(seed=4)
     try:
-        assert a.boot_id != b.boot_id                    # two power-ups of the board
-        assert c.boot_id == d.boot_id                    # a seed makes the session repeatable
+        assert a.boot_id != b.boot_id  # two power-ups of the board
+        assert c.boot_id == d.boot_id  # a seed makes the session repeatable
     finally:
         for e in (a, b, c, d):
             e.close()
@@ -87,8 +87,12 @@ def test_sim_pty_close_and_immediate_reopen_is_a_new_host():
     """The emulator is stopped (SIGSTOP) while the host closes and reopens the port, so it
     never sees the pty hung up: it must still tell the new host from the old one (the Due
     sees DTR drop and rise) and greet it with a spontaneous hello."""
-    proc = subprocess.Popen([sys.executable, "-m", "hil_sim.cli", "--pty", "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil_sim.cli", "--pty", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         path = proc.stdout.readline().strip()
         assert path, proc.stderr.read()
@@ -111,14 +115,18 @@ def test_sim_pty_close_and_immediate_reopen_is_a_new_host():
 def test_sim_pty_writer_is_back_pressured():
     """A host writing faster than the link takes it waits (the pty fills) instead of the
     emulator buffering without limit."""
-    proc = subprocess.Popen([sys.executable, "-m", "hil_sim.cli", "--pty", "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil_sim.cli", "--pty", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         path = proc.stdout.readline().strip()
         with serial.Serial(path, 115200, timeout=0.1, write_timeout=0.5) as port:
             junk = b"\n" * 64
             with pytest.raises(serial.SerialTimeoutException):
-                port.write(junk * (8_000_000 // len(junk)))    # 8 MB: 2 minutes at 64 B/ms
+                port.write(junk * (8_000_000 // len(junk)))  # 8 MB: 2 minutes at 64 B/ms
     finally:
         proc.terminate()
         proc.wait(10)

@@ -45,20 +45,21 @@ def test_sim_time_optimal_is_the_bang_bang_bound(robot_config, plant_params):
         assert reach(hi)[1] == speed
         early = bang_bang_travel(cfg, plant_params, joint, start, duty, hi, ticks - 1)[1]
         assert early * delta > 0
-        assert speed * delta <= 0          # at rest (or just reversing) at T*
+        assert speed * delta <= 0  # at rest (or just reversing) at T*
         # a step may not be faster than travelling at the no-load speed all the way
         assert t >= abs(delta) / joint_facts(cfg, joint, params=plant_params)["no_load_cps"]
 
 
 def test_sim_time_optimal_follows_the_plant_variant(robot_config, plant_params):
     cfg, start = robot_config, park(robot_config)
-    t = lambda **kw: time_optimal_rest_to_rest(cfg, "shoulder", 300, drive_limit=0.8, start=start,
-                                               params=plant_params, **kw)
+    t = lambda **kw: time_optimal_rest_to_rest(
+        cfg, "shoulder", 300, drive_limit=0.8, start=start, params=plant_params, **kw
+    )
     nominal = t()
     assert time_optimal_rest_to_rest(cfg, "shoulder", 600, drive_limit=0.8, start=start) > nominal
     assert t(supply_v=0.8 * cfg.board.supply_voltage_v) > nominal
-    assert t(payload_kg=1.0) > nominal                     # lifting more
-    assert t(fidelity="backlash_counts=20") >= nominal     # the motor crosses the play first
+    assert t(payload_kg=1.0) > nominal  # lifting more
+    assert t(fidelity="backlash_counts=20") >= nominal  # the motor crosses the play first
     assert time_optimal_rest_to_rest(cfg, "shoulder", 0) == 0.0
 
 

@@ -65,6 +65,7 @@ def test_sim_plant_holds_against_gravity_unpowered(robot_config, plant_params):
 
 def test_sim_plant_gravity_needs_visible_drive_on_shoulder(robot_config, plant_params):
     """The least drive that lifts the shoulder is much larger than the one that lowers it."""
+
     def breakaway(sign):
         for step in range(1, 101):
             p = make(robot_config, plant_params)
@@ -73,6 +74,7 @@ def test_sim_plant_gravity_needs_visible_drive_on_shoulder(robot_config, plant_p
             if abs(p.counts("shoulder") - start_of(p, "shoulder")) > 1.0:
                 return step / 100
         return 1.0
+
     up, down = breakaway(+1), breakaway(-1)
     assert up >= 0.15, up
     assert up > 2 * down, (up, down)
@@ -120,13 +122,20 @@ def test_sim_plant_brake_stops_faster_than_coast(robot_config, plant_params):
         p.set_manual("wrist_roll", 0.0, mode)
         p.run(500)
         return p.counts("wrist_roll") - start
+
     assert coast_distance(BRIDGE_BRAKE) < 0.5 * coast_distance(BRIDGE_COAST)
 
 
 def test_sim_plant_joints_are_coupled(robot_config, plant_params):
     """Without friction, driving the elbow alone swings the unpowered shoulder (reaction)."""
-    frictionless = with_params(plant_params, motor__coulomb_nm=0.0, motor__stiction_nm=0.0,
-                               motor__load_coulomb_coeff=0.0, motor__load_stiction_coeff=0.0, environment__gravity_m_s2=0.0)
+    frictionless = with_params(
+        plant_params,
+        motor__coulomb_nm=0.0,
+        motor__stiction_nm=0.0,
+        motor__load_coulomb_coeff=0.0,
+        motor__load_stiction_coeff=0.0,
+        environment__gravity_m_s2=0.0,
+    )
     p = make(robot_config, frictionless)
     p.set_manual("shoulder", 0.0, BRIDGE_COAST)
     p.set_manual("elbow", 1.0)
@@ -146,6 +155,7 @@ def test_sim_plant_deterministic_for_a_seed(robot_config, plant_params):
         p.set_manual("base", 0.7)
         p.run(1000)
         return p.encoder("base"), p.counts("base")
+
     assert run(5) == run(5)
     assert run(5)[0] != run(6)[0]
 
@@ -201,11 +211,29 @@ def test_sim_plant_source_is_warning_free_c99(tmp_path):
     import subprocess
 
     from hil_sim.native_build import PLANT_SOURCES, SIL_HEADER_DIR
+
     cc = shutil.which("cc")
     if cc is None:
         pytest.skip("needs a C compiler: install gcc")
     for source in PLANT_SOURCES:
         out = tmp_path / (source.stem + ".o")
-        proc = subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-c",
-                               f"-I{SIL_HEADER_DIR}", str(source), "-o", str(out)], capture_output=True, text=True)
+        proc = subprocess.run(
+            [
+                cc,
+                "-std=c99",
+                "-pedantic",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                "-O2",
+                "-fPIC",
+                "-c",
+                f"-I{SIL_HEADER_DIR}",
+                str(source),
+                "-o",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+        )
         assert proc.returncode == 0, (source.name, proc.stderr)

@@ -17,8 +17,8 @@ def figures():
 def test_compact_telemetry_at_200_hz_skips_nothing(figures):
     c = figures["compact"]
     assert c["skipped"] == 0 and c["tick_gaps"] == 0
-    assert 399 <= c["lines"] <= 401           # 2 s at 200 Hz, read every 10 ms
-    assert c["line_bytes"] == 156             # "T " + 144 base64 + "*" + 8 hex + "\n" for six joints
+    assert 399 <= c["lines"] <= 401  # 2 s at 200 Hz, read every 10 ms
+    assert c["line_bytes"] == 156  # "T " + 144 base64 + "*" + 8 hex + "\n" for six joints
 
 
 def test_compact_telemetry_keeps_the_reply_latency(figures):
@@ -56,13 +56,13 @@ def test_host_telemetry_arrays_decode_compact_lines_like_the_readable_ones():
         emu.host_open()
         host.request("hello")
         host.home()
-        emu.advance(3.0)                       # settled on the park pose
+        emu.advance(3.0)  # settled on the park pose
         got = {}
         for fmt in ("text", "compact"):
             host.request("telem", 100, fmt)
             emu.host_read()
             data = b""
-            for _ in range(20):                # read every 10 ms, as a host does
+            for _ in range(20):  # read every 10 ms, as a host does
                 emu.advance(0.01)
                 data += emu.host_read()
             lines = []

@@ -46,9 +46,18 @@ void stub_register_write(struct StubReg *reg, uint32_t value);
 struct StubReg {
     uint32_t raw;
     operator uint32_t() const { return stub_register_read(this); }
-    StubReg &operator=(uint32_t v) { stub_register_write(this, v); return *this; }
-    StubReg &operator|=(uint32_t v) { stub_register_write(this, stub_register_read(this) | v); return *this; }
-    StubReg &operator&=(uint32_t v) { stub_register_write(this, stub_register_read(this) & v); return *this; }
+    StubReg &operator=(uint32_t v) {
+        stub_register_write(this, v);
+        return *this;
+    }
+    StubReg &operator|=(uint32_t v) {
+        stub_register_write(this, stub_register_read(this) | v);
+        return *this;
+    }
+    StubReg &operator&=(uint32_t v) {
+        stub_register_write(this, stub_register_read(this) & v);
+        return *this;
+    }
 };
 typedef StubReg RwReg;
 typedef StubReg RoReg;
@@ -234,12 +243,11 @@ RwReg *stub_core_register(uint32_t address);
 // CMSIS V2.11 NVIC_SetPriority: system handlers in SCB->SHP, device IRQs in NVIC->IP.
 static inline void NVIC_SetPriority(IRQn_Type IRQn, uint32_t priority) {
     if ((int32_t)IRQn < 0)
-        SCB->SHP[((uint32_t)(IRQn)&0xF) - 4] = (uint8_t)((priority << (8 - __NVIC_PRIO_BITS)) & 0xff);
-    else
-        NVIC->IP[(uint32_t)(IRQn)] = (uint8_t)((priority << (8 - __NVIC_PRIO_BITS)) & 0xff);
+        SCB->SHP[((uint32_t)(IRQn) & 0xF) - 4] = (uint8_t)((priority << (8 - __NVIC_PRIO_BITS)) & 0xff);
+    else NVIC->IP[(uint32_t)(IRQn)] = (uint8_t)((priority << (8 - __NVIC_PRIO_BITS)) & 0xff);
 }
 static inline uint32_t NVIC_GetPriority(IRQn_Type IRQn) {
-    if ((int32_t)IRQn < 0) return (uint32_t)(SCB->SHP[((uint32_t)(IRQn)&0xF) - 4] >> (8 - __NVIC_PRIO_BITS));
+    if ((int32_t)IRQn < 0) return (uint32_t)(SCB->SHP[((uint32_t)(IRQn) & 0xF) - 4] >> (8 - __NVIC_PRIO_BITS));
     return (uint32_t)(NVIC->IP[(uint32_t)(IRQn)] >> (8 - __NVIC_PRIO_BITS));
 }
 extern uint32_t SystemCoreClock;
@@ -255,8 +263,25 @@ void UsageFault_Handler(void);
 typedef enum _EPioType { PIO_NOT_A_PIN, PIO_PERIPH_A, PIO_PERIPH_B, PIO_INPUT, PIO_OUTPUT_0, PIO_OUTPUT_1 } EPioType;
 #define PIO_DEFAULT (0u << 0)
 #define PIO_PULLUP (1u << 0)
-typedef enum _EAnalogChannel { NO_ADC = -1, ADC0 = 0, ADC1, ADC2, ADC3, ADC4, ADC5, ADC6, ADC7, ADC8, ADC9, ADC10,
-                               ADC11, ADC12, ADC13, ADC14, ADC15 } EAnalogChannel;
+typedef enum _EAnalogChannel {
+    NO_ADC = -1,
+    ADC0 = 0,
+    ADC1,
+    ADC2,
+    ADC3,
+    ADC4,
+    ADC5,
+    ADC6,
+    ADC7,
+    ADC8,
+    ADC9,
+    ADC10,
+    ADC11,
+    ADC12,
+    ADC13,
+    ADC14,
+    ADC15
+} EAnalogChannel;
 typedef enum _EPWMChannel { NOT_ON_PWM = -1 } EPWMChannel;
 typedef enum _ETCChannel { NOT_ON_TIMER = -1 } ETCChannel;
 typedef struct _PinDescription {
@@ -281,15 +306,31 @@ void PWMC_SetPeriod(Pwm *pPwm, uint32_t ul_channel, uint16_t period);
 void PWMC_SetDutyCycle(Pwm *pPwm, uint32_t ul_channel, uint16_t duty);
 void PWMC_EnableChannel(Pwm *pPwm, uint32_t ul_channel);
 
-enum adc_channel_num_t { ADC_CHANNEL_0 = 0, ADC_CHANNEL_1, ADC_CHANNEL_2, ADC_CHANNEL_3, ADC_CHANNEL_4, ADC_CHANNEL_5,
-                         ADC_CHANNEL_6, ADC_CHANNEL_7, ADC_CHANNEL_8, ADC_CHANNEL_9, ADC_CHANNEL_10, ADC_CHANNEL_11,
-                         ADC_CHANNEL_12, ADC_CHANNEL_13, ADC_CHANNEL_14, ADC_TEMPERATURE_SENSOR = 15 };
+enum adc_channel_num_t {
+    ADC_CHANNEL_0 = 0,
+    ADC_CHANNEL_1,
+    ADC_CHANNEL_2,
+    ADC_CHANNEL_3,
+    ADC_CHANNEL_4,
+    ADC_CHANNEL_5,
+    ADC_CHANNEL_6,
+    ADC_CHANNEL_7,
+    ADC_CHANNEL_8,
+    ADC_CHANNEL_9,
+    ADC_CHANNEL_10,
+    ADC_CHANNEL_11,
+    ADC_CHANNEL_12,
+    ADC_CHANNEL_13,
+    ADC_CHANNEL_14,
+    ADC_TEMPERATURE_SENSOR = 15
+};
 enum adc_settling_time_t { ADC_SETTLING_TIME_0 = 0, ADC_SETTLING_TIME_1, ADC_SETTLING_TIME_2, ADC_SETTLING_TIME_3 };
 enum adc_trigger_t { ADC_TRIG_SW = 0 };
 #define ADC_FREQ_MAX 20000000
 #define ADC_STARTUP_FAST 12
 uint32_t adc_init(Adc *p_adc, const uint32_t ul_mck, const uint32_t ul_adc_clock, const uint8_t uc_startup);
-void adc_configure_timing(Adc *p_adc, const uint8_t uc_tracking, const enum adc_settling_time_t settling, const uint8_t uc_transfer);
+void adc_configure_timing(Adc *p_adc, const uint8_t uc_tracking, const enum adc_settling_time_t settling,
+                          const uint8_t uc_transfer);
 void adc_configure_trigger(Adc *p_adc, const enum adc_trigger_t trigger, const uint8_t uc_freerun);
 void adc_enable_channel(Adc *p_adc, const enum adc_channel_num_t adc_ch);
 void adc_start(Adc *p_adc);

@@ -42,16 +42,18 @@ USBDevice_ USBDevice;
 namespace {
 
 // Arduino Due pin -> port (0..3 = A..D) and bit, from the variant's pin table.
-struct PinMap { uint8_t port, bit; };
+struct PinMap {
+    uint8_t port, bit;
+};
 const PinMap kPinMap[fake::kPins] = {
-    {0, 8}, {0, 9}, {1, 25}, {2, 28}, {2, 26}, {2, 25}, {2, 24}, {2, 23}, {2, 22}, {2, 21},   // 0-9
-    {2, 29}, {3, 7}, {3, 8}, {1, 27}, {3, 4}, {3, 5}, {0, 13}, {0, 12}, {0, 11}, {0, 10},     // 10-19
-    {1, 12}, {1, 13}, {1, 26}, {0, 14}, {0, 15}, {3, 0}, {3, 1}, {3, 2}, {3, 3}, {3, 6},      // 20-29
-    {3, 9}, {0, 7}, {3, 10}, {2, 1}, {2, 2}, {2, 3}, {2, 4}, {2, 5}, {2, 6}, {2, 7},          // 30-39
-    {2, 8}, {2, 9}, {0, 19}, {0, 20}, {2, 19}, {2, 18}, {2, 17}, {2, 16}, {2, 15}, {2, 14},   // 40-49
-    {2, 13}, {2, 12}, {1, 21}, {1, 14}, {0, 16}, {0, 24}, {0, 23}, {0, 22}, {0, 6}, {0, 4},   // 50-59
-    {0, 3}, {0, 2}, {1, 17}, {1, 18}, {1, 19}, {1, 20}, {1, 15}, {1, 16}, {0, 1}, {0, 0},     // 60-69
-    {0, 17}, {0, 18}, {2, 30}, {0, 21}, {0, 25}, {0, 26}, {0, 27}, {0, 28}, {1, 23},          // 70-78
+    {0, 8},  {0, 9},  {1, 25}, {2, 28}, {2, 26}, {2, 25}, {2, 24}, {2, 23}, {2, 22}, {2, 21},   // 0-9
+    {2, 29}, {3, 7},  {3, 8},  {1, 27}, {3, 4},  {3, 5},  {0, 13}, {0, 12}, {0, 11}, {0, 10},   // 10-19
+    {1, 12}, {1, 13}, {1, 26}, {0, 14}, {0, 15}, {3, 0},  {3, 1},  {3, 2},  {3, 3},  {3, 6},    // 20-29
+    {3, 9},  {0, 7},  {3, 10}, {2, 1},  {2, 2},  {2, 3},  {2, 4},  {2, 5},  {2, 6},  {2, 7},    // 30-39
+    {2, 8},  {2, 9},  {0, 19}, {0, 20}, {2, 19}, {2, 18}, {2, 17}, {2, 16}, {2, 15}, {2, 14},   // 40-49
+    {2, 13}, {2, 12}, {1, 21}, {1, 14}, {0, 16}, {0, 24}, {0, 23}, {0, 22}, {0, 6},  {0, 4},    // 50-59
+    {0, 3},  {0, 2},  {1, 17}, {1, 18}, {1, 19}, {1, 20}, {1, 15}, {1, 16}, {0, 1},  {0, 0},    // 60-69
+    {0, 17}, {0, 18}, {2, 30}, {0, 21}, {0, 25}, {0, 26}, {0, 27}, {0, 28}, {1, 23},            // 70-78
 };
 Pio *const kPorts[4] = {&stub_pioa, &stub_piob, &stub_pioc, &stub_piod};
 
@@ -72,7 +74,10 @@ int portIndex(const Pio *pio) {
     return -1;
 }
 
-struct Qdec { uint32_t bmr, qisr; int32_t cv; };
+struct Qdec {
+    uint32_t bmr, qisr;
+    int32_t cv;
+};
 Qdec g_qdec[2];
 int qdecIndex(const Tc *tc) { return tc == &stub_tc0 ? 0 : tc == &stub_tc2 ? 1 : -1; }
 
@@ -81,8 +86,7 @@ uint32_t g_pending_os_set, g_pending_os_clear;
 uint64_t g_periph_clocks;
 bool g_pio_irq_initialised;
 
-template <typename T>
-bool inside(const void *p, const T &obj, uint32_t &offset) {
+template <typename T> bool inside(const void *p, const T &obj, uint32_t &offset) {
     const char *c = static_cast<const char *>(p);
     const char *base = reinterpret_cast<const char *>(&obj);
     if (c < base || c >= base + sizeof(T)) return false;
@@ -121,8 +125,13 @@ void portOutputsChanged(int port, uint32_t before_levels, uint32_t before_output
 int pwmhChannel(int port, int bitn) {
     if (port != 2) return -1;
     switch (bitn) {
-    case 3: return 0; case 5: return 1; case 7: return 2; case 9: return 3;
-    case 20: return 4; case 19: return 5; case 18: return 6;
+    case 3: return 0;
+    case 5: return 1;
+    case 7: return 2;
+    case 9: return 3;
+    case 20: return 4;
+    case 19: return 5;
+    case 18: return 6;
     default: return -1;
     }
 }
@@ -147,25 +156,25 @@ void pioWrite(int port, uint32_t offset, uint32_t v) {
     if (offset == 0x04) recordMux(port, v & m.psr);
     const uint32_t lv = m.odsr, out = m.osr & m.psr;
     switch (offset) {
-    case 0x00: m.psr |= v; break;                    // PER
-    case 0x04: m.psr &= ~v; break;                   // PDR
-    case 0x10: m.osr |= v; break;                    // OER
-    case 0x14: m.osr &= ~v; break;                   // ODR
-    case 0x20: m.ifsr |= v; break;                   // IFER
-    case 0x24: m.ifsr &= ~v; break;                  // IFDR
-    case 0x30: m.odsr |= v; break;                   // SODR
-    case 0x34: m.odsr &= ~v; break;                  // CODR
+    case 0x00: m.psr |= v; break;                                   // PER
+    case 0x04: m.psr &= ~v; break;                                  // PDR
+    case 0x10: m.osr |= v; break;                                   // OER
+    case 0x14: m.osr &= ~v; break;                                  // ODR
+    case 0x20: m.ifsr |= v; break;                                  // IFER
+    case 0x24: m.ifsr &= ~v; break;                                 // IFDR
+    case 0x30: m.odsr |= v; break;                                  // SODR
+    case 0x34: m.odsr &= ~v; break;                                 // CODR
     case 0x38: m.odsr = (m.odsr & ~m.owsr) | (v & m.owsr); break;   // ODSR (OWSR bits only)
-    case 0x40: m.imr |= v; break;                    // IER
-    case 0x44: m.imr &= ~v; break;                   // IDR
-    case 0x60: m.pusr &= ~v; break;                  // PUDR
-    case 0x64: m.pusr |= v; break;                   // PUER
-    case 0x70: m.absr = v; break;                    // ABSR
-    case 0x80: m.ifdgsr &= ~v; break;                // SCIFSR: glitch (MCK) filter
-    case 0x84: m.ifdgsr |= v; break;                 // DIFSR: debounce (slow clock) filter
-    case 0x8C: m.scdr = v & 0x3fffu; break;          // SCDR
-    case 0xA0: m.owsr |= v; break;                   // OWER
-    case 0xA4: m.owsr &= ~v; break;                  // OWDR
+    case 0x40: m.imr |= v; break;                                   // IER
+    case 0x44: m.imr &= ~v; break;                                  // IDR
+    case 0x60: m.pusr &= ~v; break;                                 // PUDR
+    case 0x64: m.pusr |= v; break;                                  // PUER
+    case 0x70: m.absr = v; break;                                   // ABSR
+    case 0x80: m.ifdgsr &= ~v; break;                               // SCIFSR: glitch (MCK) filter
+    case 0x84: m.ifdgsr |= v; break;                                // DIFSR: debounce (slow clock) filter
+    case 0x8C: m.scdr = v & 0x3fffu; break;                         // SCDR
+    case 0xA0: m.owsr |= v; break;                                  // OWER
+    case 0xA4: m.owsr &= ~v; break;                                 // OWDR
     default: break;
     }
     portOutputsChanged(port, lv, out);
@@ -198,9 +207,18 @@ void pwmWrite(uint32_t offset, uint32_t v) {
         fake::PwmChannel &c = fake::pwm[ch];
         switch ((offset - 0x200) % 0x20) {
         case 0x00: c.cmr = v; break;   // takes effect even on a running channel (the PWMC_ConfigureChannel bug)
-        case 0x04: if (c.enabled) ++fake::pwm_illegal_writes; else c.cdty = v; break;
-        case 0x08: c.cdtyupd = v; c.cdtyupd_pending = true; break;
-        case 0x0C: if (c.enabled) ++fake::pwm_illegal_writes; else c.cprd = v; break;
+        case 0x04:
+            if (c.enabled) ++fake::pwm_illegal_writes;
+            else c.cdty = v;
+            break;
+        case 0x08:
+            c.cdtyupd = v;
+            c.cdtyupd_pending = true;
+            break;
+        case 0x0C:
+            if (c.enabled) ++fake::pwm_illegal_writes;
+            else c.cprd = v;
+            break;
         default: break;
         }
         return;
@@ -209,7 +227,10 @@ void pwmWrite(uint32_t offset, uint32_t v) {
     case 0x04: {   // ENA
         bool any = false;
         for (int c = 0; c < 8; ++c)
-            if ((v & (1u << c)) && !fake::pwm[c].enabled) { fake::pwm[c].enabled = true; any = true; }
+            if ((v & (1u << c)) && !fake::pwm[c].enabled) {
+                fake::pwm[c].enabled = true;
+                any = true;
+            }
         if (any) ++fake::pwm_enable_writes;
         break;
     }
@@ -219,10 +240,10 @@ void pwmWrite(uint32_t offset, uint32_t v) {
         break;
     case 0x44: fake::pwm_oov = v; break;
     case 0x48: fake::pwm_os = v; break;
-    case 0x4C: fake::pwm_os |= v; break;             // OSS: override now
-    case 0x50: fake::pwm_os &= ~v; break;            // OSC: waveform now
-    case 0x54: g_pending_os_set |= v; break;         // OSSUPD: at the period end
-    case 0x58: g_pending_os_clear |= v; break;       // OSCUPD: at the period end
+    case 0x4C: fake::pwm_os |= v; break;         // OSS: override now
+    case 0x50: fake::pwm_os &= ~v; break;        // OSC: waveform now
+    case 0x54: g_pending_os_set |= v; break;     // OSSUPD: at the period end
+    case 0x58: g_pending_os_clear |= v; break;   // OSCUPD: at the period end
     default: break;
     }
 }
@@ -256,7 +277,7 @@ bool pinMuxed(int pin, bool periph_b) {
     return ((m.absr & bit) != 0) == periph_b;
 }
 
-} // namespace
+}   // namespace
 
 // ------------------------------------------------------------------ register hooks
 extern "C" uint32_t stub_register_read(const StubReg *reg) {
@@ -269,8 +290,12 @@ extern "C" uint32_t stub_register_read(const StubReg *reg) {
         Qdec &q = g_qdec[t];
         if (off == 0xC4) return q.bmr;
         // TC_QISR is read-clear
-        if (off == 0xD4) { const uint32_t v = q.qisr; q.qisr = 0; return v; }
-        if (off == 0x10) return static_cast<uint32_t>(q.cv);                      // channel 0 CV
+        if (off == 0xD4) {
+            const uint32_t v = q.qisr;
+            q.qisr = 0;
+            return v;
+        }
+        if (off == 0x10) return static_cast<uint32_t>(q.cv);   // channel 0 CV
         return reg->raw;
     }
     if (reg == &g_dwt_regs[1]) {
@@ -286,10 +311,24 @@ extern "C" uint32_t stub_register_read(const StubReg *reg) {
 extern "C" void stub_register_write(StubReg *reg, uint32_t value) {
     uint32_t off;
     for (int p = 0; p < 4; ++p)
-        if (inside(reg, *kPorts[p], off)) { pioWrite(p, off, value); return; }
-    if (inside(reg, stub_pwm, off)) { pwmWrite(off, value); return; }
-    if (inside(reg, stub_tc0, off)) { if (off == 0xC4) g_qdec[0].bmr = value; reg->raw = value; return; }
-    if (inside(reg, stub_tc2, off)) { if (off == 0xC4) g_qdec[1].bmr = value; reg->raw = value; return; }
+        if (inside(reg, *kPorts[p], off)) {
+            pioWrite(p, off, value);
+            return;
+        }
+    if (inside(reg, stub_pwm, off)) {
+        pwmWrite(off, value);
+        return;
+    }
+    if (inside(reg, stub_tc0, off)) {
+        if (off == 0xC4) g_qdec[0].bmr = value;
+        reg->raw = value;
+        return;
+    }
+    if (inside(reg, stub_tc2, off)) {
+        if (off == 0xC4) g_qdec[1].bmr = value;
+        reg->raw = value;
+        return;
+    }
     reg->raw = value;
 }
 
@@ -326,7 +365,7 @@ void reset() {
     mux_len = 0;
     memset(g_port, 0, sizeof g_port);
     for (int p = 0; p < 4; ++p) {
-        g_port[p].psr = 0xFFFFFFFFu;                 // every pin a PIO input after reset
+        g_port[p].psr = 0xFFFFFFFFu;   // every pin a PIO input after reset
         memset(kPorts[p], 0, sizeof(Pio));
     }
     // init(): pull-ups off on every pin; UART/USART/CAN/USB pins muxed to their peripheral.
@@ -350,8 +389,8 @@ void reset() {
     memset(&stub_scb, 0, sizeof stub_scb);
     memset(&stub_coredebug, 0, sizeof stub_coredebug);
     memset(g_dwt_regs, 0, sizeof g_dwt_regs);
-    NVIC_SetPriority(SysTick_IRQn, 15);              // SysTick_Config: lowest priority
-    NVIC_SetPriority(UOTGHS_IRQn, 0);                // UDD_Init (static constructor of USBDevice)
+    NVIC_SetPriority(SysTick_IRQn, 15);   // SysTick_Config: lowest priority
+    NVIC_SetPriority(UOTGHS_IRQn, 0);     // UDD_Init (static constructor of USBDevice)
     g_pio_irq_initialised = false;
     g_periph_clocks = 0;
     dwt_cycles_per_read = 0;
@@ -359,7 +398,7 @@ void reset() {
     watchdog_resets = 0;
     interrupts_disabled = 0;
     usb_line_dtr = false;
-    usb_configured = true;                           // enumerated before setup() in the normal case
+    usb_configured = true;   // enumerated before setup() in the normal case
     usb_free_banks = 2;
     usb_host_reading = true;
     usb_blocking_writes = 0;
@@ -450,7 +489,8 @@ void qdecSpike(Tc *tc, double pulse_ns) {
 
 bool dwtCounting() { return (stub_coredebug.DEMCR.raw & CoreDebug_DEMCR_TRCENA_Msk) && (g_dwt_regs[0].raw & 1u); }
 void setSysTickPending(bool pending) {
-    stub_scb.ICSR.raw = pending ? (stub_scb.ICSR.raw | SCB_ICSR_PENDSTSET_Msk) : (stub_scb.ICSR.raw & ~SCB_ICSR_PENDSTSET_Msk);
+    stub_scb.ICSR.raw =
+        pending ? (stub_scb.ICSR.raw | SCB_ICSR_PENDSTSET_Msk) : (stub_scb.ICSR.raw & ~SCB_ICSR_PENDSTSET_Msk);
 }
 bool peripheralClockEnabled(uint32_t id) { return (g_periph_clocks >> id) & 1u; }
 
@@ -464,7 +504,7 @@ void hostDrains() {
     usb_free_banks = 2;
     usb_host_reading = true;
 }
-} // namespace fake
+}   // namespace fake
 
 // ------------------------------------------------------------------ CMSIS / libsam / Arduino API
 extern "C" {
@@ -485,23 +525,26 @@ uint32_t PIO_Configure(Pio *pio, const EPioType type, const uint32_t mask, const
     case PIO_PERIPH_B:
         pio->PIO_ABSR = type == PIO_PERIPH_B ? (pio->PIO_ABSR | mask) : (pio->PIO_ABSR & ~mask);
         pio->PIO_PDR = mask;
-        if (attribute & PIO_PULLUP) pio->PIO_PUER = mask; else pio->PIO_PUDR = mask;
+        if (attribute & PIO_PULLUP) pio->PIO_PUER = mask;
+        else pio->PIO_PUDR = mask;
         return 1;
     case PIO_INPUT:
-        if (attribute & PIO_PULLUP) pio->PIO_PUER = mask; else pio->PIO_PUDR = mask;
+        if (attribute & PIO_PULLUP) pio->PIO_PUER = mask;
+        else pio->PIO_PUDR = mask;
         pio->PIO_IFDR = mask;   // PIO_SetInput: no PIO_DEGLITCH/PIO_DEBOUNCE attribute => filter off
         pio->PIO_ODR = mask;
         pio->PIO_PER = mask;
         return 1;
     case PIO_OUTPUT_0:
     case PIO_OUTPUT_1:
-        if (attribute & PIO_PULLUP) pio->PIO_PUER = mask; else pio->PIO_PUDR = mask;
-        if (type == PIO_OUTPUT_1) pio->PIO_SODR = mask; else pio->PIO_CODR = mask;
+        if (attribute & PIO_PULLUP) pio->PIO_PUER = mask;
+        else pio->PIO_PUDR = mask;
+        if (type == PIO_OUTPUT_1) pio->PIO_SODR = mask;
+        else pio->PIO_CODR = mask;
         pio->PIO_OER = mask;
         pio->PIO_PER = mask;
         return 1;
-    default:
-        return 0;
+    default: return 0;
     }
 }
 
@@ -558,7 +601,8 @@ size_t Serial_::write(const uint8_t *buffer, size_t size) {
         return size;
     }
     if (!fake::usb_host_reading) --fake::usb_free_banks;   // one packet per write takes one IN bank until read
-    for (size_t i = 0; i < size && fake::usb_tx_len + 1 < sizeof fake::usb_tx; ++i) fake::usb_tx[fake::usb_tx_len++] = static_cast<char>(buffer[i]);
+    for (size_t i = 0; i < size && fake::usb_tx_len + 1 < sizeof fake::usb_tx; ++i)
+        fake::usb_tx[fake::usb_tx_len++] = static_cast<char>(buffer[i]);
     fake::usb_tx[fake::usb_tx_len] = 0;
     return size;
 }
@@ -569,11 +613,20 @@ bool USBDevice_::configured() { return fake::usb_configured; }
 // Pin table: the real port and bit of every Due pin (variant.cpp); A0..A7 = pins 54..61
 // carry ADC channels 7..0.
 #define FAKE_ADC(n) ((n) >= 54 && (n) <= 61 ? static_cast<EAnalogChannel>(61 - (n)) : NO_ADC)
-#define FAKE_PIN(n) {kPorts[kPinMap[n].port], 1u << kPinMap[n].bit, static_cast<uint32_t>(ID_PIOA + kPinMap[n].port), \
-                     PIO_INPUT, 0u, 0u, NO_ADC, FAKE_ADC(n), NOT_ON_PWM, NOT_ON_TIMER}
+#define FAKE_PIN(n)                                                                                                    \
+    {kPorts[kPinMap[n].port],                                                                                          \
+     1u << kPinMap[n].bit,                                                                                             \
+     static_cast<uint32_t>(ID_PIOA + kPinMap[n].port),                                                                 \
+     PIO_INPUT,                                                                                                        \
+     0u,                                                                                                               \
+     0u,                                                                                                               \
+     NO_ADC,                                                                                                           \
+     FAKE_ADC(n),                                                                                                      \
+     NOT_ON_PWM,                                                                                                       \
+     NOT_ON_TIMER}
 extern const PinDescription g_APinDescription[fake::kPins] = {
-    FAKE_PIN(0), FAKE_PIN(1), FAKE_PIN(2), FAKE_PIN(3), FAKE_PIN(4), FAKE_PIN(5), FAKE_PIN(6), FAKE_PIN(7),
-    FAKE_PIN(8), FAKE_PIN(9), FAKE_PIN(10), FAKE_PIN(11), FAKE_PIN(12), FAKE_PIN(13), FAKE_PIN(14), FAKE_PIN(15),
+    FAKE_PIN(0),  FAKE_PIN(1),  FAKE_PIN(2),  FAKE_PIN(3),  FAKE_PIN(4),  FAKE_PIN(5),  FAKE_PIN(6),  FAKE_PIN(7),
+    FAKE_PIN(8),  FAKE_PIN(9),  FAKE_PIN(10), FAKE_PIN(11), FAKE_PIN(12), FAKE_PIN(13), FAKE_PIN(14), FAKE_PIN(15),
     FAKE_PIN(16), FAKE_PIN(17), FAKE_PIN(18), FAKE_PIN(19), FAKE_PIN(20), FAKE_PIN(21), FAKE_PIN(22), FAKE_PIN(23),
     FAKE_PIN(24), FAKE_PIN(25), FAKE_PIN(26), FAKE_PIN(27), FAKE_PIN(28), FAKE_PIN(29), FAKE_PIN(30), FAKE_PIN(31),
     FAKE_PIN(32), FAKE_PIN(33), FAKE_PIN(34), FAKE_PIN(35), FAKE_PIN(36), FAKE_PIN(37), FAKE_PIN(38), FAKE_PIN(39),

@@ -16,9 +16,11 @@ void pinMode(uint32_t pin, uint32_t mode) {
 void digitalWrite(uint32_t pin, uint32_t val) {
     const PinDescription &d = g_APinDescription[pin];
     if (d.pPort->PIO_OSR & d.ulPin) {
-        if (val) d.pPort->PIO_SODR = d.ulPin; else d.pPort->PIO_CODR = d.ulPin;
+        if (val) d.pPort->PIO_SODR = d.ulPin;
+        else d.pPort->PIO_CODR = d.ulPin;
     } else {
-        if (val) d.pPort->PIO_PUER = d.ulPin; else d.pPort->PIO_PUDR = d.ulPin;
+        if (val) d.pPort->PIO_PUER = d.ulPin;
+        else d.pPort->PIO_PUDR = d.ulPin;
     }
 }
 int digitalRead(uint32_t pin) {

@@ -29,16 +29,17 @@ void setup(void);
 void loop(void);
 
 namespace {
-struct PinMap { uint8_t port, bit; };
+struct PinMap {
+    uint8_t port, bit;
+};
 constexpr PinMap kPinMap[79] = {
-    {0, 8}, {0, 9}, {1, 25}, {2, 28}, {2, 26}, {2, 25}, {2, 24}, {2, 23}, {2, 22}, {2, 21},
-    {2, 29}, {3, 7}, {3, 8}, {1, 27}, {3, 4}, {3, 5}, {0, 13}, {0, 12}, {0, 11}, {0, 10},
-    {1, 12}, {1, 13}, {1, 26}, {0, 14}, {0, 15}, {3, 0}, {3, 1}, {3, 2}, {3, 3}, {3, 6},
-    {3, 9}, {0, 7}, {3, 10}, {2, 1}, {2, 2}, {2, 3}, {2, 4}, {2, 5}, {2, 6}, {2, 7},
-    {2, 8}, {2, 9}, {0, 19}, {0, 20}, {2, 19}, {2, 18}, {2, 17}, {2, 16}, {2, 15}, {2, 14},
-    {2, 13}, {2, 12}, {1, 21}, {1, 14}, {0, 16}, {0, 24}, {0, 23}, {0, 22}, {0, 6}, {0, 4},
-    {0, 3}, {0, 2}, {1, 17}, {1, 18}, {1, 19}, {1, 20}, {1, 15}, {1, 16}, {0, 1}, {0, 0},
-    {0, 17}, {0, 18}, {2, 30}, {0, 21}, {0, 25}, {0, 26}, {0, 27}, {0, 28}, {1, 23},
+    {0, 8},  {0, 9},  {1, 25}, {2, 28}, {2, 26}, {2, 25}, {2, 24}, {2, 23}, {2, 22}, {2, 21}, {2, 29}, {3, 7},
+    {3, 8},  {1, 27}, {3, 4},  {3, 5},  {0, 13}, {0, 12}, {0, 11}, {0, 10}, {1, 12}, {1, 13}, {1, 26}, {0, 14},
+    {0, 15}, {3, 0},  {3, 1},  {3, 2},  {3, 3},  {3, 6},  {3, 9},  {0, 7},  {3, 10}, {2, 1},  {2, 2},  {2, 3},
+    {2, 4},  {2, 5},  {2, 6},  {2, 7},  {2, 8},  {2, 9},  {0, 19}, {0, 20}, {2, 19}, {2, 18}, {2, 17}, {2, 16},
+    {2, 15}, {2, 14}, {2, 13}, {2, 12}, {1, 21}, {1, 14}, {0, 16}, {0, 24}, {0, 23}, {0, 22}, {0, 6},  {0, 4},
+    {0, 3},  {0, 2},  {1, 17}, {1, 18}, {1, 19}, {1, 20}, {1, 15}, {1, 16}, {0, 1},  {0, 0},  {0, 17}, {0, 18},
+    {2, 30}, {0, 21}, {0, 25}, {0, 26}, {0, 27}, {0, 28}, {1, 23},
 };
 volatile uint32_t g_ms;
 void (*g_callbacks[4][32])(void);
@@ -58,13 +59,13 @@ void dispatch(uint8_t p) {
     for (uint8_t i = 0; i < 32; ++i, isr >>= 1)
         if ((isr & 1u) && g_callbacks[p][i]) g_callbacks[p][i]();
 }
-} // namespace
+}   // namespace
 
 // The variant's pin table (port, bit, ADC channel of A0..A7), literal addresses so it
 // stays in flash like the real one.
 extern "C" const PinDescription g_APinDescription[79] = {
-    {(Pio *)0x400E0E00U, 1u << 8, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D0
-    {(Pio *)0x400E0E00U, 1u << 9, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D1
+    {(Pio *)0x400E0E00U, 1u << 8, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D0
+    {(Pio *)0x400E0E00U, 1u << 9, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D1
     {(Pio *)0x400E1000U, 1u << 25, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D2
     {(Pio *)0x400E1200U, 1u << 28, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D3
     {(Pio *)0x400E1200U, 1u << 26, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D4
@@ -74,11 +75,11 @@ extern "C" const PinDescription g_APinDescription[79] = {
     {(Pio *)0x400E1200U, 1u << 22, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D8
     {(Pio *)0x400E1200U, 1u << 21, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D9
     {(Pio *)0x400E1200U, 1u << 29, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D10
-    {(Pio *)0x400E1400U, 1u << 7, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D11
-    {(Pio *)0x400E1400U, 1u << 8, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D12
+    {(Pio *)0x400E1400U, 1u << 7, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D11
+    {(Pio *)0x400E1400U, 1u << 8, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D12
     {(Pio *)0x400E1000U, 1u << 27, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D13
-    {(Pio *)0x400E1400U, 1u << 4, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D14
-    {(Pio *)0x400E1400U, 1u << 5, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D15
+    {(Pio *)0x400E1400U, 1u << 4, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D14
+    {(Pio *)0x400E1400U, 1u << 5, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D15
     {(Pio *)0x400E0E00U, 1u << 13, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D16
     {(Pio *)0x400E0E00U, 1u << 12, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D17
     {(Pio *)0x400E0E00U, 1u << 11, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D18
@@ -88,23 +89,23 @@ extern "C" const PinDescription g_APinDescription[79] = {
     {(Pio *)0x400E1000U, 1u << 26, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D22
     {(Pio *)0x400E0E00U, 1u << 14, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D23
     {(Pio *)0x400E0E00U, 1u << 15, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D24
-    {(Pio *)0x400E1400U, 1u << 0, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D25
-    {(Pio *)0x400E1400U, 1u << 1, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D26
-    {(Pio *)0x400E1400U, 1u << 2, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D27
-    {(Pio *)0x400E1400U, 1u << 3, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D28
-    {(Pio *)0x400E1400U, 1u << 6, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D29
-    {(Pio *)0x400E1400U, 1u << 9, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D30
-    {(Pio *)0x400E0E00U, 1u << 7, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D31
+    {(Pio *)0x400E1400U, 1u << 0, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D25
+    {(Pio *)0x400E1400U, 1u << 1, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D26
+    {(Pio *)0x400E1400U, 1u << 2, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D27
+    {(Pio *)0x400E1400U, 1u << 3, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D28
+    {(Pio *)0x400E1400U, 1u << 6, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D29
+    {(Pio *)0x400E1400U, 1u << 9, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D30
+    {(Pio *)0x400E0E00U, 1u << 7, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D31
     {(Pio *)0x400E1400U, 1u << 10, 14u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D32
-    {(Pio *)0x400E1200U, 1u << 1, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D33
-    {(Pio *)0x400E1200U, 1u << 2, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D34
-    {(Pio *)0x400E1200U, 1u << 3, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D35
-    {(Pio *)0x400E1200U, 1u << 4, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D36
-    {(Pio *)0x400E1200U, 1u << 5, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D37
-    {(Pio *)0x400E1200U, 1u << 6, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D38
-    {(Pio *)0x400E1200U, 1u << 7, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D39
-    {(Pio *)0x400E1200U, 1u << 8, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D40
-    {(Pio *)0x400E1200U, 1u << 9, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D41
+    {(Pio *)0x400E1200U, 1u << 1, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D33
+    {(Pio *)0x400E1200U, 1u << 2, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D34
+    {(Pio *)0x400E1200U, 1u << 3, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D35
+    {(Pio *)0x400E1200U, 1u << 4, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D36
+    {(Pio *)0x400E1200U, 1u << 5, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D37
+    {(Pio *)0x400E1200U, 1u << 6, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D38
+    {(Pio *)0x400E1200U, 1u << 7, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D39
+    {(Pio *)0x400E1200U, 1u << 8, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D40
+    {(Pio *)0x400E1200U, 1u << 9, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D41
     {(Pio *)0x400E0E00U, 1u << 19, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D42
     {(Pio *)0x400E0E00U, 1u << 20, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D43
     {(Pio *)0x400E1200U, 1u << 19, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D44
@@ -117,22 +118,22 @@ extern "C" const PinDescription g_APinDescription[79] = {
     {(Pio *)0x400E1200U, 1u << 12, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D51
     {(Pio *)0x400E1000U, 1u << 21, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D52
     {(Pio *)0x400E1000U, 1u << 14, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D53
-    {(Pio *)0x400E0E00U, 1u << 16, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC7, NOT_ON_PWM, NOT_ON_TIMER},   // D54
-    {(Pio *)0x400E0E00U, 1u << 24, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC6, NOT_ON_PWM, NOT_ON_TIMER},   // D55
-    {(Pio *)0x400E0E00U, 1u << 23, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC5, NOT_ON_PWM, NOT_ON_TIMER},   // D56
-    {(Pio *)0x400E0E00U, 1u << 22, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC4, NOT_ON_PWM, NOT_ON_TIMER},   // D57
-    {(Pio *)0x400E0E00U, 1u << 6, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC3, NOT_ON_PWM, NOT_ON_TIMER},   // D58
-    {(Pio *)0x400E0E00U, 1u << 4, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC2, NOT_ON_PWM, NOT_ON_TIMER},   // D59
-    {(Pio *)0x400E0E00U, 1u << 3, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC1, NOT_ON_PWM, NOT_ON_TIMER},   // D60
-    {(Pio *)0x400E0E00U, 1u << 2, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC0, NOT_ON_PWM, NOT_ON_TIMER},   // D61
+    {(Pio *)0x400E0E00U, 1u << 16, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC7, NOT_ON_PWM, NOT_ON_TIMER},     // D54
+    {(Pio *)0x400E0E00U, 1u << 24, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC6, NOT_ON_PWM, NOT_ON_TIMER},     // D55
+    {(Pio *)0x400E0E00U, 1u << 23, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC5, NOT_ON_PWM, NOT_ON_TIMER},     // D56
+    {(Pio *)0x400E0E00U, 1u << 22, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC4, NOT_ON_PWM, NOT_ON_TIMER},     // D57
+    {(Pio *)0x400E0E00U, 1u << 6, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC3, NOT_ON_PWM, NOT_ON_TIMER},      // D58
+    {(Pio *)0x400E0E00U, 1u << 4, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC2, NOT_ON_PWM, NOT_ON_TIMER},      // D59
+    {(Pio *)0x400E0E00U, 1u << 3, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC1, NOT_ON_PWM, NOT_ON_TIMER},      // D60
+    {(Pio *)0x400E0E00U, 1u << 2, 11u, PIO_INPUT, 0u, 0u, NO_ADC, ADC0, NOT_ON_PWM, NOT_ON_TIMER},      // D61
     {(Pio *)0x400E1000U, 1u << 17, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D62
     {(Pio *)0x400E1000U, 1u << 18, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D63
     {(Pio *)0x400E1000U, 1u << 19, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D64
     {(Pio *)0x400E1000U, 1u << 20, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D65
     {(Pio *)0x400E1000U, 1u << 15, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D66
     {(Pio *)0x400E1000U, 1u << 16, 12u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D67
-    {(Pio *)0x400E0E00U, 1u << 1, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D68
-    {(Pio *)0x400E0E00U, 1u << 0, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D69
+    {(Pio *)0x400E0E00U, 1u << 1, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D68
+    {(Pio *)0x400E0E00U, 1u << 0, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},    // D69
     {(Pio *)0x400E0E00U, 1u << 17, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D70
     {(Pio *)0x400E0E00U, 1u << 18, 11u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D71
     {(Pio *)0x400E1200U, 1u << 30, 13u, PIO_INPUT, 0u, 0u, NO_ADC, NO_ADC, NOT_ON_PWM, NOT_ON_TIMER},   // D72
@@ -155,23 +156,43 @@ uint32_t pmc_enable_periph_clk(uint32_t id) {
 
 uint32_t PIO_Configure(Pio *pio, const EPioType type, const uint32_t mask, const uint32_t attribute) {
     pio->PIO_IDR = mask;
-    if (attribute & PIO_PULLUP) pio->PIO_PUER = mask; else pio->PIO_PUDR = mask;
+    if (attribute & PIO_PULLUP) pio->PIO_PUER = mask;
+    else pio->PIO_PUDR = mask;
     switch (type) {
-    case PIO_PERIPH_A: pio->PIO_ABSR = pio->PIO_ABSR & ~mask; pio->PIO_PDR = mask; return 1;
-    case PIO_PERIPH_B: pio->PIO_ABSR = pio->PIO_ABSR | mask; pio->PIO_PDR = mask; return 1;
-    case PIO_INPUT: pio->PIO_IFDR = mask; pio->PIO_ODR = mask; pio->PIO_PER = mask; return 1;
-    case PIO_OUTPUT_0: pio->PIO_CODR = mask; pio->PIO_OER = mask; pio->PIO_PER = mask; return 1;
-    case PIO_OUTPUT_1: pio->PIO_SODR = mask; pio->PIO_OER = mask; pio->PIO_PER = mask; return 1;
+    case PIO_PERIPH_A:
+        pio->PIO_ABSR = pio->PIO_ABSR & ~mask;
+        pio->PIO_PDR = mask;
+        return 1;
+    case PIO_PERIPH_B:
+        pio->PIO_ABSR = pio->PIO_ABSR | mask;
+        pio->PIO_PDR = mask;
+        return 1;
+    case PIO_INPUT:
+        pio->PIO_IFDR = mask;
+        pio->PIO_ODR = mask;
+        pio->PIO_PER = mask;
+        return 1;
+    case PIO_OUTPUT_0:
+        pio->PIO_CODR = mask;
+        pio->PIO_OER = mask;
+        pio->PIO_PER = mask;
+        return 1;
+    case PIO_OUTPUT_1:
+        pio->PIO_SODR = mask;
+        pio->PIO_OER = mask;
+        pio->PIO_PER = mask;
+        return 1;
     default: return 0;
     }
 }
 
 uint32_t adc_init(Adc *adc, const uint32_t mck, const uint32_t clock, const uint8_t) {
-    adc->ADC_CR = 1u;   // SWRST
+    adc->ADC_CR = 1u;                                                 // SWRST
     adc->ADC_MR = ((mck / (2u * clock)) & 0xFFu) << 8 | (8u << 16);   // PRESCAL, STARTUP
     return 0;
 }
-void adc_configure_timing(Adc *adc, const uint8_t tracking, const enum adc_settling_time_t settling, const uint8_t transfer) {
+void adc_configure_timing(Adc *adc, const uint8_t tracking, const enum adc_settling_time_t settling,
+                          const uint8_t transfer) {
     adc->ADC_MR = adc->ADC_MR | (static_cast<uint32_t>(transfer & 3u) << 28) | (static_cast<uint32_t>(settling) << 20) |
                   (static_cast<uint32_t>(tracking & 0xFu) << 24);
 }
@@ -200,8 +221,7 @@ void SysTick_Handler(void) {
     ++g_ms;
 }
 static void halt(void) {
-    for (;;) {
-    }
+    for (;;) {}
 }
 void NMI_Handler(void) __attribute__((weak, alias("halt")));
 void HardFault_Handler(void) __attribute__((weak, alias("halt")));
@@ -240,8 +260,7 @@ int Serial_::read(void) {
 int Serial_::availableForWrite(void) { return 511; }
 size_t Serial_::write(const uint8_t *buffer, size_t size) {
     if (g_cdc_line_state == 0 || !g_usb_configuration) return 0;
-    while (!(UOTGHS->UOTGHS_DEVEPTISR[CDC_TX] & UOTGHS_DEVEPTISR_TXINI)) {
-    }
+    while (!(UOTGHS->UOTGHS_DEVEPTISR[CDC_TX] & UOTGHS_DEVEPTISR_TXINI)) {}
     for (size_t i = 0; i < size; ++i) kUsbFifo[i] = buffer[i];
     return size;
 }
@@ -282,10 +301,10 @@ __attribute__((section(".isr_vector"), used)) const Vector g_vectors[16 + 45] = 
     BusFault_Handler, UsageFault_Handler, 0, 0, 0, 0, SVC_Handler, DebugMon_Handler, 0, PendSV_Handler, SysTick_Handler,
     // IRQ 0..44: PIOA..D at 11..14, UOTGHS at 40, everything else the halt loop
     Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler,
-    Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, PIOA_Handler, PIOB_Handler, PIOC_Handler,
-    PIOD_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler,
+    Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, PIOA_Handler, PIOB_Handler, PIOC_Handler, PIOD_Handler,
     Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler,
     Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler,
-    Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, UOTGHS_Handler, Dummy_Handler,
-    Dummy_Handler, Dummy_Handler, Dummy_Handler};
+    Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler,
+    Dummy_Handler, Dummy_Handler, Dummy_Handler, Dummy_Handler, UOTGHS_Handler, Dummy_Handler, Dummy_Handler,
+    Dummy_Handler, Dummy_Handler};
 }

@@ -10,72 +10,130 @@ from __future__ import annotations
 import sys
 
 from edarm_config.errors import UsageError
-from .common import (add_json_argument, add_port_argument, check_output_file, check_plot_file, examples,
-                     fraction, hertz, joint_help, load_local_config, open_arm, print_json, progress, seconds,
-                     want_progress)
+from .common import (
+    add_json_argument,
+    add_port_argument,
+    check_output_file,
+    check_plot_file,
+    examples,
+    fraction,
+    hertz,
+    joint_help,
+    load_local_config,
+    open_arm,
+    print_json,
+    progress,
+    seconds,
+    want_progress,
+)
 
 
 def register(sub) -> None:
-    p = sub.add_parser("ports", help="list serial ports (Arduino Dues first)",
-                       epilog=examples("edarm ports", "edarm ports --json"))
+    p = sub.add_parser(
+        "ports", help="list serial ports (Arduino Dues first)", epilog=examples("edarm ports", "edarm ports --json")
+    )
     add_json_argument(p)
     p.set_defaults(func=cmd_ports)
 
-    p = sub.add_parser("info", help="the board's hello: firmware, boot id, config hash, joints",
-                       epilog=examples("edarm --port sim:// info", "edarm --port /dev/ttyACM0 info --json"))
+    p = sub.add_parser(
+        "info",
+        help="the board's hello: firmware, boot id, config hash, joints",
+        epilog=examples("edarm --port sim:// info", "edarm --port /dev/ttyACM0 info --json"),
+    )
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("status", help="positions, controllers, homing, faults, queue, link counters",
-                       epilog=examples("edarm status", "edarm status --json | jq .joints.base"))
+    p = sub.add_parser(
+        "status",
+        help="positions, controllers, homing, faults, queue, link counters",
+        epilog=examples("edarm status", "edarm status --json | jq .joints.base"),
+    )
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_status)
 
-    p = sub.add_parser("home", help="home joints on their limit switches (all by default)",
-                       epilog=examples("edarm home", "edarm home base elbow --timeout 60"))
+    p = sub.add_parser(
+        "home",
+        help="home joints on their limit switches (all by default)",
+        epilog=examples("edarm home", "edarm home base elbow --timeout 60"),
+    )
     p.add_argument("joints", nargs="*", metavar="JOINT", help=joint_help("joints to home (default all)"))
     p.add_argument("--timeout", type=seconds, default=None, help="seconds (default from the config)")
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_home)
 
-    p = sub.add_parser("move", help="profiled move to absolute targets, e.g. move base=1000 elbow=1700",
-                       epilog=examples("edarm move base=1000 --wait", "edarm move base=-45 elbow=30 --deg --wait",
-                                       "edarm move gripper=20 --deg"))
-    p.add_argument("targets", nargs="+", metavar="JOINT=VALUE",
-                   help=joint_help("targets in counts (or the unit with --deg), joints"))
-    p.add_argument("--deg", action="store_true",
-                   help="values in the joint's unit (deg; mm for the gripper) instead of counts")
+    p = sub.add_parser(
+        "move",
+        help="profiled move to absolute targets, e.g. move base=1000 elbow=1700",
+        epilog=examples(
+            "edarm move base=1000 --wait", "edarm move base=-45 elbow=30 --deg --wait", "edarm move gripper=20 --deg"
+        ),
+    )
+    p.add_argument(
+        "targets",
+        nargs="+",
+        metavar="JOINT=VALUE",
+        help=joint_help("targets in counts (or the unit with --deg), joints"),
+    )
+    p.add_argument(
+        "--deg", action="store_true", help="values in the joint's unit (deg; mm for the gripper) instead of counts"
+    )
     p.add_argument("--wait", action="store_true", help="wait until the joints got there")
-    p.add_argument("--timeout", type=seconds, default=None,
-                   help="seconds to wait (default from the profile); on expiry the arm is stopped (exit 3)")
+    p.add_argument(
+        "--timeout",
+        type=seconds,
+        default=None,
+        help="seconds to wait (default from the profile); on expiry the arm is stopped (exit 3)",
+    )
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_move)
 
-    p = sub.add_parser("jog", help="relative move from the current targets, optionally slower",
-                       epilog=examples("edarm jog base=+500 --wait", "edarm jog elbow=-10 --deg --speed 0.25 --wait"))
-    p.add_argument("deltas", nargs="+", metavar="JOINT=DELTA",
-                   help=joint_help("signed offsets in counts (or the unit with --deg), joints"))
+    p = sub.add_parser(
+        "jog",
+        help="relative move from the current targets, optionally slower",
+        epilog=examples("edarm jog base=+500 --wait", "edarm jog elbow=-10 --deg --speed 0.25 --wait"),
+    )
+    p.add_argument(
+        "deltas",
+        nargs="+",
+        metavar="JOINT=DELTA",
+        help=joint_help("signed offsets in counts (or the unit with --deg), joints"),
+    )
     p.add_argument("--deg", action="store_true", help="offsets in the joint's unit (deg; mm for the gripper)")
-    p.add_argument("--speed", type=fraction, default=1.0, metavar="F",
-                   help="fraction of each joint's speed limit, 0 < F <= 1 (default 1: the board's own "
-                        "profile; below 1 the host plans the profile and streams it)")
+    p.add_argument(
+        "--speed",
+        type=fraction,
+        default=1.0,
+        metavar="F",
+        help="fraction of each joint's speed limit, 0 < F <= 1 (default 1: the board's own "
+        "profile; below 1 the host plans the profile and streams it)",
+    )
     p.add_argument("--wait", action="store_true", help="wait until the joints got there")
     p.add_argument("--timeout", type=seconds, default=None, help="seconds to wait; on expiry the arm is stopped")
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_jog)
 
-    p = sub.add_parser("step", help="step test: raw reference jump, recorded, with metrics",
-                       epilog=examples("edarm step elbow 300", "edarm step elbow -300 --controller pd --plot pd.svg",
-                                       "edarm step base 500 --duration 3 --csv base.csv --json"))
+    p = sub.add_parser(
+        "step",
+        help="step test: raw reference jump, recorded, with metrics",
+        epilog=examples(
+            "edarm step elbow 300",
+            "edarm step elbow -300 --controller pd --plot pd.svg",
+            "edarm step base 500 --duration 3 --csv base.csv --json",
+        ),
+    )
     p.add_argument("joint", metavar="JOINT", help=joint_help())
     p.add_argument("delta", metavar="DELTA", help="step size in counts (relative, may be negative)")
-    p.add_argument("--controller", choices=("adrc", "pd"), default="adrc",
-                   help="controller during the step (default adrc); the previous one is selected again after")
+    p.add_argument(
+        "--controller",
+        choices=("adrc", "pd"),
+        default="adrc",
+        help="controller during the step (default adrc); the previous one is selected again after",
+    )
     p.add_argument("--duration", type=seconds, default=2.0, help="seconds recorded after the step (default 2)")
     p.add_argument("--rate", type=hertz, default=None, help="telemetry rate in Hz (default: the board's maximum)")
     p.add_argument("--plot", metavar="FILE", help="write a plot of the response (.png, .svg, .pdf, ...)")
@@ -84,9 +142,14 @@ def register(sub) -> None:
     add_json_argument(p)
     p.set_defaults(func=cmd_step)
 
-    p = sub.add_parser("record", help="record telemetry to CSV (and a plot); Ctrl-C keeps what was recorded",
-                       epilog=examples("edarm record --duration 5 --csv rec.csv --plot rec.png",
-                                       "edarm record --duration 60 --csv long.csv --rate 50 --joints base,elbow"))
+    p = sub.add_parser(
+        "record",
+        help="record telemetry to CSV (and a plot); Ctrl-C keeps what was recorded",
+        epilog=examples(
+            "edarm record --duration 5 --csv rec.csv --plot rec.png",
+            "edarm record --duration 60 --csv long.csv --rate 50 --joints base,elbow",
+        ),
+    )
     p.add_argument("--duration", type=seconds, required=True, help="seconds")
     p.add_argument("--csv", metavar="CSV", required=True)
     p.add_argument("--plot", metavar="FILE", help="also write a plot (.png, .svg, .pdf, ...)")
@@ -96,22 +159,33 @@ def register(sub) -> None:
     add_json_argument(p)
     p.set_defaults(func=cmd_record)
 
-    for name, text in (("stop", "decelerate every joint and hold"),
-                       ("estop", "emergency stop: brake all bridges, latched until clear"),
-                       ("clear", "clear latched faults and e-stop")):
+    for name, text in (
+        ("stop", "decelerate every joint and hold"),
+        ("estop", "emergency stop: brake all bridges, latched until clear"),
+        ("clear", "clear latched faults and e-stop"),
+    ):
         p = sub.add_parser(name, help=text, epilog=examples(f"edarm {name}"))
         add_port_argument(p)
         add_json_argument(p)
         p.set_defaults(func=cmd_simple, action=name)
 
-    p = sub.add_parser("flash", help="flash FILE.bin: image check, 1200-baud touch, bossac, check the new hello",
-                       epilog=examples("edarm flash firmware/build/edarm_due.bin",
-                                       "edarm flash edarm_due.bin --port /dev/ttyACM1 --bossac ~/bin/bossac",
-                                       "edarm flash edarm_due.bin --uploader bossac   # even if arduino-cli is installed"))
+    p = sub.add_parser(
+        "flash",
+        help="flash FILE.bin: image check, 1200-baud touch, bossac, check the new hello",
+        epilog=examples(
+            "edarm flash firmware/build/edarm_due.bin",
+            "edarm flash edarm_due.bin --port /dev/ttyACM1 --bossac ~/bin/bossac",
+            "edarm flash edarm_due.bin --uploader bossac   # even if arduino-cli is installed",
+        ),
+    )
     p.add_argument("image", metavar="FILE.bin")
     p.add_argument("--bossac", metavar="PATH", default=None, help="bossac program (default: bossac on PATH)")
-    p.add_argument("--uploader", choices=("auto", "arduino-cli", "bossac"), default="auto",
-                   help="auto (default): arduino-cli upload when installed with the arduino:sam core, else bossac")
+    p.add_argument(
+        "--uploader",
+        choices=("auto", "arduino-cli", "bossac"),
+        default="auto",
+        help="auto (default): arduino-cli upload when installed with the arduino:sam core, else bossac",
+    )
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_flash)
@@ -134,8 +208,11 @@ def cmd_ports(args) -> int:
     if not ports:
         print("no serial ports found")
         return 0
-    mark = {"due-native": "Arduino Due (native USB)", "due-programming": "Arduino Due (programming port)",
-            "sam-ba": "SAM-BA boot loader (a Due after the 1200-baud touch)"}
+    mark = {
+        "due-native": "Arduino Due (native USB)",
+        "due-programming": "Arduino Due (programming port)",
+        "sam-ba": "SAM-BA boot loader (a Due after the 1200-baud touch)",
+    }
     for p in ports:
         d = p.as_dict()
         print(f"{p.device:20s} {d['usb_id'] or '-':10s} {mark.get(p.kind, p.description)}")
@@ -148,8 +225,18 @@ def cmd_info(args) -> int:
     if _json(args):
         print_json(info)
         return 0
-    for key in ("port", "firmware", "protocol", "boot_id", "reset_cause", "config_hash",
-                "config_matches", "sample_period_s", "telemetry_max_hz", "queue_capacity"):
+    for key in (
+        "port",
+        "firmware",
+        "protocol",
+        "boot_id",
+        "reset_cause",
+        "config_hash",
+        "config_matches",
+        "sample_period_s",
+        "telemetry_max_hz",
+        "queue_capacity",
+    ):
         print(f"{key:17s} {info[key]}")
     print(f"{'joints':17s} {', '.join(info['joints'])}")
     return 0
@@ -228,7 +315,7 @@ def cmd_move(args) -> int:
 
     targets = parse_assignments(args.targets)
     unit = "units" if args.deg else "counts"
-    counts = check_targets(load_local_config(args), targets, unit)   # refuse before opening the port
+    counts = check_targets(load_local_config(args), targets, unit)  # refuse before opening the port
     with open_arm(args) as arm:
         with progress(1, "moving", want_progress(args) and args.wait, unit=" counts") as bar:
             final = arm.move(targets, unit=unit, wait=args.wait, timeout=args.timeout, progress=bar)
@@ -243,11 +330,12 @@ def cmd_jog(args) -> int:
     cfg = load_local_config(args)
     unit = "units" if args.deg else "counts"
     for name, value in deltas.items():
-        offset_counts(cfg, name, value, unit)     # unknown joint, not a number, fractional counts
+        offset_counts(cfg, name, value, unit)  # unknown joint, not a number, fractional counts
     with open_arm(args) as arm:
         with progress(1, "jogging", want_progress(args) and args.wait, unit=" counts") as bar:
-            counts, final = arm.jog(deltas, unit=unit, speed=args.speed, wait=args.wait,
-                                    timeout=args.timeout, progress=bar)
+            counts, final = arm.jog(
+                deltas, unit=unit, speed=args.speed, wait=args.wait, timeout=args.timeout, progress=bar
+            )
     result = _motion_result(counts, final, args.wait)
     result["speed"] = args.speed
     _print_motion(args, result)
@@ -270,8 +358,15 @@ def cmd_step(args) -> int:
     check_plot_file(args.plot)
     with open_arm(args) as arm:
         with progress(args.duration, f"step {args.joint}", want_progress(args), unit=" s") as bar:
-            res = arm.step_test(args.joint, delta, controller=args.controller, duration=args.duration,
-                                rate_hz=args.rate, progress=bar, restore_controller=True)
+            res = arm.step_test(
+                args.joint,
+                delta,
+                controller=args.controller,
+                duration=args.duration,
+                rate_hz=args.rate,
+                progress=bar,
+                restore_controller=True,
+            )
     if args.csv:
         write_csv(args.csv, {"t": res.t, "position": res.y, "reference": res.r, "drive": res.u})
     if args.plot:
@@ -288,8 +383,9 @@ def cmd_step(args) -> int:
     print(f"  rise time (10-90 %)  {fmt(out['rise_time_s'], ' s')}")
     print(f"  settling time (2 %)  {fmt(out['settling_time_s'], ' s')}")
     print(f"  overshoot            {fmt(out['overshoot_pct'], ' %')}")
-    print(f"  steady-state error   {out['steady_state_error_counts']:+.1f} counts "
-          f"({out['steady_state_error_pct']:.2f} %)")
+    print(
+        f"  steady-state error   {out['steady_state_error_counts']:+.1f} counts ({out['steady_state_error_pct']:.2f} %)"
+    )
     return 0
 
 
@@ -317,14 +413,21 @@ def cmd_record(args) -> int:
     write_csv(args.csv, telemetry_columns(data, cfg.joint_names))
     if args.plot:
         plot_record(args.plot, data, [j for j in joints if j in data], title=f"recording {args.duration:g} s")
-    summary = {"samples": int(data["t"].size), "duration_s": float(data["t"][-1]) if data["t"].size else 0.0,
-               "csv": args.csv, "plot": args.plot, "interrupted": interrupted is not None}
+    summary = {
+        "samples": int(data["t"].size),
+        "duration_s": float(data["t"][-1]) if data["t"].size else 0.0,
+        "csv": args.csv,
+        "plot": args.plot,
+        "interrupted": interrupted is not None,
+    }
     if _json(args):
         print_json(summary)
     else:
-        print(f"{summary['samples']} samples over {summary['duration_s']:.3f} s -> {args.csv}"
-              + (f", {args.plot}" if args.plot else "")
-              + (" (interrupted: kept what was recorded)" if interrupted is not None else ""))
+        print(
+            f"{summary['samples']} samples over {summary['duration_s']:.3f} s -> {args.csv}"
+            + (f", {args.plot}" if args.plot else "")
+            + (" (interrupted: kept what was recorded)" if interrupted is not None else "")
+        )
     if interrupted is not None:
         code = interrupted.exit_code if isinstance(interrupted, Terminated) else 130
         print("edarm: recording interrupted", file=sys.stderr)
@@ -354,9 +457,16 @@ def cmd_flash(args) -> int:
 
     cfg = load_local_config(args)
     port = resolve_port(getattr(args, "port", None))
-    out = sys.stderr if _json(args) else sys.stdout   # the uploader's output never pollutes --json
-    result = flash(port, args.image, bossac=args.bossac, uploader=args.uploader, config=cfg,
-                   force=getattr(args, "force", False), out=out)
+    out = sys.stderr if _json(args) else sys.stdout  # the uploader's output never pollutes --json
+    result = flash(
+        port,
+        args.image,
+        bossac=args.bossac,
+        uploader=args.uploader,
+        config=cfg,
+        force=getattr(args, "force", False),
+        out=out,
+    )
     if _json(args):
         print_json(result)
     else:
@@ -364,6 +474,8 @@ def cmd_flash(args) -> int:
         if after is None:
             print(f"flashed {args.image} through the programming port; {result['note']}")
         else:
-            print(f"flashed {args.image}: firmware {after['firmware']}, boot id {after['boot_id']}, "
-                  f"config {after['config_hash']}")
+            print(
+                f"flashed {args.image}: firmware {after['firmware']}, boot id {after['boot_id']}, "
+                f"config {after['config_hash']}"
+            )
     return 0

@@ -15,9 +15,22 @@ from edarm_config.errors import UsageError
 
 from ..progress import Progress, progress as _progress
 
-__all__ = ["add_port_argument", "add_json_argument", "open_arm", "print_json", "progress",
-           "want_progress", "Progress", "seconds", "hertz", "joint_help", "check_output_file",
-           "check_output_dir", "check_plot_file", "examples"]
+__all__ = [
+    "add_port_argument",
+    "add_json_argument",
+    "open_arm",
+    "print_json",
+    "progress",
+    "want_progress",
+    "Progress",
+    "seconds",
+    "hertz",
+    "joint_help",
+    "check_output_file",
+    "check_output_dir",
+    "check_plot_file",
+    "examples",
+]
 
 JSON_SIGNIFICANT_DIGITS = 10  # floats in --json output: binary noise (0.30000000000000004) gone, 1e-10 relative kept
 
@@ -25,27 +38,52 @@ JSON_SIGNIFICANT_DIGITS = 10  # floats in --json output: binary noise (0.3000000
 def add_port_argument(parser: argparse.ArgumentParser) -> None:
     """--port URL (a device path, socket://HOST:PORT or sim://NAME); default $EDARM_PORT,
     else the auto-detected Arduino Due. Also accepted before the sub-command."""
-    parser.add_argument("--port", metavar="URL", default=argparse.SUPPRESS,
-                        help="serial port or pyserial URL (default: $EDARM_PORT, else auto-detect a Due)")
-    parser.add_argument("--force", action="store_true", default=argparse.SUPPRESS,
-                        help="talk to a board whose config hash differs from the local config")
+    parser.add_argument(
+        "--port",
+        metavar="URL",
+        default=argparse.SUPPRESS,
+        help="serial port or pyserial URL (default: $EDARM_PORT, else auto-detect a Due)",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="talk to a board whose config hash differs from the local config",
+    )
 
 
 def add_json_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
-                        help="machine-readable output on stdout (errors too: {\"error\", \"code\"})")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help='machine-readable output on stdout (errors too: {"error", "code"})',
+    )
 
 
 def add_global_arguments(parser: argparse.ArgumentParser) -> None:
     """The same options on the top-level parser, so `edarm --port URL move …` works too."""
-    parser.add_argument("--port", metavar="URL", default=None,
-                        help="serial port or pyserial URL (default: $EDARM_PORT, else auto-detect a Due)")
-    parser.add_argument("--config", metavar="TOML", default=None,
-                        help="robot config (default: the ED-7220C config shipped with edarm)")
-    parser.add_argument("--force", action="store_true", default=False,
-                        help="talk to a board whose config hash differs from the local config")
-    parser.add_argument("--json", action="store_true", default=False,
-                        help="machine-readable output on stdout (errors too: {\"error\", \"code\"})")
+    parser.add_argument(
+        "--port",
+        metavar="URL",
+        default=None,
+        help="serial port or pyserial URL (default: $EDARM_PORT, else auto-detect a Due)",
+    )
+    parser.add_argument(
+        "--config", metavar="TOML", default=None, help="robot config (default: the ED-7220C config shipped with edarm)"
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        default=False,
+        help="talk to a board whose config hash differs from the local config",
+    )
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        default=False,
+        help='machine-readable output on stdout (errors too: {"error", "code"})',
+    )
 
 
 def examples(*lines: str) -> str:
@@ -204,11 +242,11 @@ def _jsonable(obj):
     if isinstance(obj, BaseException):
         return type(obj).__name__
     if isinstance(obj, float):
-        return _round(obj) if math.isfinite(obj) else None   # JSON has no NaN/inf
+        return _round(obj) if math.isfinite(obj) else None  # JSON has no NaN/inf
     return obj
 
 
-documents_printed = 0   # JSON documents written to stdout by this process (see edarm.cli._fail)
+documents_printed = 0  # JSON documents written to stdout by this process (see edarm.cli._fail)
 
 
 def print_json(obj, stream=None) -> None:

@@ -9,19 +9,22 @@ from edarm_config.errors import BoardRefused, UsageError
 
 from .common import add_json_argument, add_port_argument, open_arm, print_json
 
-DEFAULT_AMPLITUDE = 0.5        # drive: breaks away the gravity-loaded joints (edarm.demo relay)
-DEFAULT_HYSTERESIS = 30.0      # counts: a swing of tens of counts, long against the telemetry period
+DEFAULT_AMPLITUDE = 0.5  # drive: breaks away the gravity-loaded joints (edarm.demo relay)
+DEFAULT_HYSTERESIS = 30.0  # counts: a swing of tens of counts, long against the telemetry period
 DEFAULT_DURATION_S = 1.5
-EXCURSION_LIMIT_COUNTS = 300   # the relay oscillates a few counts; more means something is wrong
+EXCURSION_LIMIT_COUNTS = 300  # the relay oscillates a few counts; more means something is wrong
 
 
 def register(sub) -> None:
-    p = sub.add_parser("identify", help="identify a joint's b0 (and friction, load) with a bounded relay experiment",
-                       description="Relay the joint +-AMPLITUDE drive about where it holds for DURATION "
-                                   "seconds (it oscillates a few counts), log the telemetry as CSV "
-                                   "(t, <joint>.pos, <joint>.ref, <joint>.drive) and fit q'' = b0*u + f - "
-                                   "fc*sign(q'). Refuses (exit 2) a start too close to a soft limit, b0 <= 0 "
-                                   "or a poor fit; the joint ends holding under its configured controller.")
+    p = sub.add_parser(
+        "identify",
+        help="identify a joint's b0 (and friction, load) with a bounded relay experiment",
+        description="Relay the joint +-AMPLITUDE drive about where it holds for DURATION "
+        "seconds (it oscillates a few counts), log the telemetry as CSV "
+        "(t, <joint>.pos, <joint>.ref, <joint>.drive) and fit q'' = b0*u + f - "
+        "fc*sign(q'). Refuses (exit 2) a start too close to a soft limit, b0 <= 0 "
+        "or a poor fit; the joint ends holding under its configured controller.",
+    )
     p.add_argument("joint", metavar="JOINT")
     p.add_argument("--csv", metavar="CSV", help="also keep the log here (the one telemetry CSV schema)")
     p.add_argument("--amplitude", type=float, default=DEFAULT_AMPLITUDE, help="relay drive (default %(default)s)")
@@ -31,8 +34,13 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_identify)
 
 
-def run_identification(arm, joint: str, amplitude: float = DEFAULT_AMPLITUDE,
-                       duration: float = DEFAULT_DURATION_S, csv_path: str | None = None):
+def run_identification(
+    arm,
+    joint: str,
+    amplitude: float = DEFAULT_AMPLITUDE,
+    duration: float = DEFAULT_DURATION_S,
+    csv_path: str | None = None,
+):
     """The experiment and the fit; returns (Identification, recording arrays). Raises
     UsageError (exit 2) for bad arguments, an unsafe start or an unusable fit, BoardRefused (exit
     1) when the board faults."""
@@ -49,8 +57,10 @@ def run_identification(arm, joint: str, amplitude: float = DEFAULT_AMPLITUDE,
     pos = st["position"]
     lo, hi = j.soft_limits
     if pos - EXCURSION_LIMIT_COUNTS < lo or pos + EXCURSION_LIMIT_COUNTS > hi:
-        raise UsageError(f"{joint}: at {pos} counts the experiment could pass a soft limit [{lo}, {hi}] "
-                         f"(it needs {EXCURSION_LIMIT_COUNTS} counts of room each way): move the joint inward first")
+        raise UsageError(
+            f"{joint}: at {pos} counts the experiment could pass a soft limit [{lo}, {hi}] "
+            f"(it needs {EXCURSION_LIMIT_COUNTS} counts of room each way): move the joint inward first"
+        )
     kind = j.controller if j.controller != "off" else "adrc"
     arm.set_relay(joint, amplitude, DEFAULT_HYSTERESIS)
     try:
@@ -64,13 +74,17 @@ def run_identification(arm, joint: str, amplitude: float = DEFAULT_AMPLITUDE,
     if t.size < 10:
         raise BoardRefused(f"{joint}: too little telemetry ({t.size} samples) to identify")
     if abs(q - pos).max() > EXCURSION_LIMIT_COUNTS:
-        raise UsageError(f"{joint}: the joint moved {abs(q - pos).max():.0f} counts during the experiment "
-                         f"(more than {EXCURSION_LIMIT_COUNTS}): no usable relay oscillation")
+        raise UsageError(
+            f"{joint}: the joint moved {abs(q - pos).max():.0f} counts during the experiment "
+            f"(more than {EXCURSION_LIMIT_COUNTS}): no usable relay oscillation"
+        )
     if csv_path:
         from ..plotting import write_csv
 
-        write_csv(csv_path, {"t": t, "tick": data["tick"], f"{joint}.pos": q, f"{joint}.ref": data[joint]["ref"],
-                             f"{joint}.drive": u})
+        write_csv(
+            csv_path,
+            {"t": t, "tick": data["tick"], f"{joint}.pos": q, f"{joint}.ref": data[joint]["ref"], f"{joint}.drive": u},
+        )
     res = identify_b0(t, q, u, friction=True)
     try:
         check_identification(res, f"joint {joint}")
@@ -90,15 +104,21 @@ def cmd_identify(args) -> int:
     if getattr(args, "json", False):
         print_json(out)
         return 0
-    print(f"{args.joint}: relay +-{args.amplitude:g} drive for {args.duration:g} s, {res.samples} samples"
-          + (f" -> {args.csv}" if args.csv else ""))
+    print(
+        f"{args.joint}: relay +-{args.amplitude:g} drive for {args.duration:g} s, {res.samples} samples"
+        + (f" -> {args.csv}" if args.csv else "")
+    )
     print(f"  b0 = {res.b0:.5g} counts/s^2 per unit drive      ([joint.adrc] b0)")
     print(f"  Coulomb friction = {res.friction_drive:.3g} drive     ([joint.adrc] hold_friction_drive)")
     print(f"  load = {res.load_cps2:.4g} counts/s^2 = {res.load_cps2 / res.b0:.3g} drive (gravity at this pose)")
     if res.damping_per_s > 0:
-        print(f"  speed damping = {res.damping_per_s:.3g} 1/s: full drive reaches ~{res.b0 / res.damping_per_s:.0f} counts/s")
+        print(
+            f"  speed damping = {res.damping_per_s:.3g} 1/s: full drive reaches ~{res.b0 / res.damping_per_s:.0f} counts/s"
+        )
     print(f"  fit residual {res.rms_residual_counts:.2g} counts rms of {res.motion_counts:.2g} counts rms of motion")
-    print(f"  profile limits if this is the rated payload, at {limits['supply_fraction']:.0%} supply: "
-          f"max_speed_cps <= {limits['max_speed_cps']:.0f}, max_accel_cps2 <= {limits['max_accel_cps2']:.0f}"
-          "   ([joint.motion]; identify with the rated payload held)")
+    print(
+        f"  profile limits if this is the rated payload, at {limits['supply_fraction']:.0%} supply: "
+        f"max_speed_cps <= {limits['max_speed_cps']:.0f}, max_accel_cps2 <= {limits['max_accel_cps2']:.0f}"
+        "   ([joint.motion]; identify with the rated payload held)"
+    )
     return 0

@@ -9,63 +9,107 @@ import math
 import numpy as np
 
 from edarm_config.errors import BoardRefused, UsageError
-from .common import examples, add_json_argument, add_port_argument, load_local_config, open_arm, print_json, progress, want_progress
+from .common import (
+    examples,
+    add_json_argument,
+    add_port_argument,
+    load_local_config,
+    open_arm,
+    print_json,
+    progress,
+    want_progress,
+)
 
-DEFAULT_RATE_HZ = 50.0   # setpoints per second streamed to the board's queue
-SETTLE_TIMEOUT_S = 5.0   # after the last setpoint, time allowed to settle onto it
+DEFAULT_RATE_HZ = 50.0  # setpoints per second streamed to the board's queue
+SETTLE_TIMEOUT_S = 5.0  # after the last setpoint, time allowed to settle onto it
 
 
 def register(sub) -> None:
-    p = sub.add_parser("fk", help="forward kinematics: tool pose for five joint angles (deg)",
-                       description="Tool position, rotation, pitch and roll for joint angles "
-                                   "base shoulder elbow wrist_pitch wrist_roll (degrees; see docs/kinematics.md).",
-                       epilog=examples("edarm fk 0 45 -30 -90 0", "edarm fk 7500 1200 900 2000 3115 --counts --json"))
+    p = sub.add_parser(
+        "fk",
+        help="forward kinematics: tool pose for five joint angles (deg)",
+        description="Tool position, rotation, pitch and roll for joint angles "
+        "base shoulder elbow wrist_pitch wrist_roll (degrees; see docs/kinematics.md).",
+        epilog=examples("edarm fk 0 45 -30 -90 0", "edarm fk 7500 1200 900 2000 3115 --counts --json"),
+    )
     p.add_argument("joints", nargs=5, metavar="Q", help="joint angles in degrees (or counts with --counts)")
     p.add_argument("--counts", action="store_true", help="the five values are encoder counts")
     add_json_argument(p)
     p.set_defaults(func=cmd_fk)
 
-    p = sub.add_parser("ik", help="inverse kinematics: every joint solution for a tool position + pitch",
-                       description="All four solutions (front/back base, elbow up/down) for tool position "
-                                   "X Y Z in mm, each flagged for the joint limits.",
-                       epilog=examples("edarm ik 300 0 400 --pitch -90", "edarm ik 300 0 400 --pitch -90 --roll 45 --json"))
+    p = sub.add_parser(
+        "ik",
+        help="inverse kinematics: every joint solution for a tool position + pitch",
+        description="All four solutions (front/back base, elbow up/down) for tool position "
+        "X Y Z in mm, each flagged for the joint limits.",
+        epilog=examples("edarm ik 300 0 400 --pitch -90", "edarm ik 300 0 400 --pitch -90 --roll 45 --json"),
+    )
     _add_xyz(p)
-    p.add_argument("--pitch", type=float, default=0.0, metavar="DEG",
-                   help="gripper angle above the horizontal (default 0; -90 = pointing down)")
+    p.add_argument(
+        "--pitch",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="gripper angle above the horizontal (default 0; -90 = pointing down)",
+    )
     p.add_argument("--roll", type=float, default=0.0, metavar="DEG", help="wrist roll (default 0)")
     add_json_argument(p)
     p.set_defaults(func=cmd_ik)
 
-    p = sub.add_parser("goto", help="move the tool to X Y Z (joint-space, or a straight line with --linear)",
-                       description="Move the tool to X Y Z (mm). Pitch and roll default to the arm's current "
-                                   "ones. Joint-space by default; --linear keeps the tool on a straight line "
-                                   "and refuses, before moving, lines that leave the workspace, pass a "
-                                   "singularity too fast, or need another IK solution.",
-                       epilog=examples("edarm --port sim:// goto 300 100 300", "edarm goto 300 100 300 --linear --dry-run --json"))
+    p = sub.add_parser(
+        "goto",
+        help="move the tool to X Y Z (joint-space, or a straight line with --linear)",
+        description="Move the tool to X Y Z (mm). Pitch and roll default to the arm's current "
+        "ones. Joint-space by default; --linear keeps the tool on a straight line "
+        "and refuses, before moving, lines that leave the workspace, pass a "
+        "singularity too fast, or need another IK solution.",
+        epilog=examples("edarm --port sim:// goto 300 100 300", "edarm goto 300 100 300 --linear --dry-run --json"),
+    )
     _add_xyz(p)
     p.add_argument("--pitch", type=float, default=None, metavar="DEG", help="gripper pitch (default: keep)")
     p.add_argument("--roll", type=float, default=None, metavar="DEG", help="wrist roll (default: keep)")
     p.add_argument("--elbow", choices=("up", "down"), default=None, help="IK branch (default: nearest to now)")
     p.add_argument("--linear", action="store_true", help="straight tool line (Cartesian path)")
     _add_motion_options(p)
-    p.add_argument("--from", dest="from_deg", nargs=5, type=float, metavar="Q", default=None,
-                   help="with --dry-run: plan from these joint angles (deg) instead of asking the board")
+    p.add_argument(
+        "--from",
+        dest="from_deg",
+        nargs=5,
+        type=float,
+        metavar="Q",
+        default=None,
+        help="with --dry-run: plan from these joint angles (deg) instead of asking the board",
+    )
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_goto)
 
-    p = sub.add_parser("traj", help="stream a trajectory file (CSV/TOML of joint or Cartesian points)",
-                       description="Plan the file's points from the arm's current position and stream them "
-                                   "through the board's setpoint queue. File format: docs/kinematics.md.",
-                       epilog=examples("edarm --port sim:// traj points.csv", "edarm traj points.toml --dry-run --json"))
+    p = sub.add_parser(
+        "traj",
+        help="stream a trajectory file (CSV/TOML of joint or Cartesian points)",
+        description="Plan the file's points from the arm's current position and stream them "
+        "through the board's setpoint queue. File format: docs/kinematics.md.",
+        epilog=examples("edarm --port sim:// traj points.csv", "edarm traj points.toml --dry-run --json"),
+    )
     p.add_argument("file", metavar="FILE", help=".csv or .toml")
-    p.add_argument("--linear", action="store_true", default=None,
-                   help="Cartesian points: straight lines between them (default: the file's `linear`, else off)")
+    p.add_argument(
+        "--linear",
+        action="store_true",
+        default=None,
+        help="Cartesian points: straight lines between them (default: the file's `linear`, else off)",
+    )
     p.add_argument("--elbow", choices=("up", "down"), default=None, help="IK branch for Cartesian points")
     p.add_argument("--plot", metavar="PNG", default=None, help="plot planned vs measured joints")
     _add_motion_options(p, duration=False)
-    p.add_argument("--from", dest="from_deg", nargs=5, type=float, metavar="Q", default=None,
-                   help="with --dry-run: plan from these joint angles (deg) instead of asking the board")
+    p.add_argument(
+        "--from",
+        dest="from_deg",
+        nargs=5,
+        type=float,
+        metavar="Q",
+        default=None,
+        help="with --dry-run: plan from these joint angles (deg) instead of asking the board",
+    )
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_traj)
@@ -77,18 +121,32 @@ def _add_xyz(p):
 
 
 def _add_motion_options(p, duration=True):
-    p.add_argument("--profile", choices=("cubic", "quintic", "lspb"), default=None,
-                   help="time profile (default quintic)")
+    p.add_argument(
+        "--profile", choices=("cubic", "quintic", "lspb"), default=None, help="time profile (default quintic)"
+    )
     if duration:
-        p.add_argument("--duration", type=float, default=None, metavar="S",
-                       help="duration in seconds (default: as fast as the joint limits allow)")
+        p.add_argument(
+            "--duration",
+            type=float,
+            default=None,
+            metavar="S",
+            help="duration in seconds (default: as fast as the joint limits allow)",
+        )
     else:
         p.set_defaults(duration=None)
-    p.add_argument("--timing", choices=("uniform", "adaptive"), default="uniform",
-                   help="straight lines: one speed scaling for the whole line (default), or "
-                        "slow down only near singularities")
-    p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
-                   help=f"setpoints per second (default {DEFAULT_RATE_HZ:g})")
+    p.add_argument(
+        "--timing",
+        choices=("uniform", "adaptive"),
+        default="uniform",
+        help="straight lines: one speed scaling for the whole line (default), or slow down only near singularities",
+    )
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=DEFAULT_RATE_HZ,
+        metavar="HZ",
+        help=f"setpoints per second (default {DEFAULT_RATE_HZ:g})",
+    )
     p.add_argument("--dry-run", action="store_true", help="plan and print, do not move")
 
 
@@ -150,7 +208,7 @@ def _stream_points(cfg, plan):
         if ms[k] > ms[keep[-1]]:
             keep.append(k)
         elif k == len(ms) - 1 and len(keep) > 1:
-            keep[-1] = k   # same millisecond as the previous sample: the final one wins
+            keep[-1] = k  # same millisecond as the previous sample: the final one wins
     cps = np.array([j.motion.max_speed_cps for j in joints])
     cps2 = np.array([j.motion.max_accel_cps2 for j in joints])
     points = []
@@ -162,17 +220,21 @@ def _stream_points(cfg, plan):
         bad = step > cps * sec + 0.5
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
-            raise TrajectoryError(f"planned setpoint {len(points)} moves {plan.names[j]} {step[j]} counts in {dur} ms, "
-                                  f"faster than its {cps[j]:g} counts/s (nothing was sent)")
+            raise TrajectoryError(
+                f"planned setpoint {len(points)} moves {plan.names[j]} {step[j]} counts in {dur} ms, "
+                f"faster than its {cps[j]:g} counts/s (nothing was sent)"
+            )
         # The firmware's acceleration rule for streamed segments (docs/kinematics.md).
         v = (counts[b] - counts[a]) / sec
         slack = 1.0 / sec + 1.0 / (s_prev if s_prev > 0 else sec)
         bad = np.abs(v - v_prev) > cps2 * 0.5 * (sec + s_prev) + slack
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
-            raise TrajectoryError(f"planned setpoint {len(points)} changes {plan.names[j]}'s speed by "
-                                  f"{abs(v[j] - v_prev[j]):.0f} counts/s in {dur} ms, beyond its "
-                                  f"{cps2[j]:g} counts/s² (nothing was sent)")
+            raise TrajectoryError(
+                f"planned setpoint {len(points)} changes {plan.names[j]}'s speed by "
+                f"{abs(v[j] - v_prev[j]):.0f} counts/s in {dur} ms, beyond its "
+                f"{cps2[j]:g} counts/s² (nothing was sent)"
+            )
         v_prev, s_prev = v, sec
         points.append((sec, {n: int(c) for n, c in zip(plan.names, counts[b])}))
     return points
@@ -188,8 +250,9 @@ def _current(arm, cfg, names, measured=False):
         if n not in joints:
             raise UsageError(f"board reported no joint {n!r}")
         if not joints[n].get("homed", True):
-            raise BoardRefused(f"joint {n} is not homed: its angle is unknown (run `edarm home` first)",
-                               code="E_NOT_HOMED")
+            raise BoardRefused(
+                f"joint {n} is not homed: its angle is unknown (run `edarm home` first)", code="E_NOT_HOMED"
+            )
         counts = joints[n]["position" if measured else "reference"]
         cur[n] = float(cfg.joint(n).to_units(counts))
     return cur
@@ -227,7 +290,7 @@ def _run(arm, cfg, plan, args, record=False):
         with recording as rec, bar:
             summary = arm.stream(points, progress=bar)
     except KeyboardInterrupt:
-        arm.stop()   # queued setpoints would keep the arm moving for a while: hold it now
+        arm.stop()  # queued setpoints would keep the arm moving for a while: hold it now
         raise
     if record:
         measured = rec.arrays()
@@ -277,9 +340,15 @@ def cmd_ik(args) -> int:
         if not sol.reachable[k]:
             continue
         q = sol.joints_deg[k]
-        solutions.append({"branch": name, "joints_deg": q.tolist(),
-                          "within_limits": bool(sol.within_limits[k]),
-                          "collision_free": bool(sol.collision_free[k]), "counts": kin.counts_dict(q)})
+        solutions.append(
+            {
+                "branch": name,
+                "joints_deg": q.tolist(),
+                "within_limits": bool(sol.within_limits[k]),
+                "collision_free": bool(sol.collision_free[k]),
+                "counts": kin.counts_dict(q),
+            }
+        )
     any_ok = bool(sol.usable.any())
     if getattr(args, "json", False):
         print_json({"solutions": solutions})
@@ -301,8 +370,20 @@ def cmd_ik(args) -> int:
 # ---------------------------------------------------------------------------- goto
 
 
-def plan_goto(kin, cfg, q_now, target, pitch=None, roll=None, elbow=None, linear=False,
-              duration=None, profile=None, rate_hz=DEFAULT_RATE_HZ, timing="uniform"):
+def plan_goto(
+    kin,
+    cfg,
+    q_now,
+    target,
+    pitch=None,
+    roll=None,
+    elbow=None,
+    linear=False,
+    duration=None,
+    profile=None,
+    rate_hz=DEFAULT_RATE_HZ,
+    timing="uniform",
+):
     """Plan a goto from joints q_now (deg). Returns (SampledPlan, info dict). Raises
     ReachError / TrajectoryError (exit 2) before anything could move."""
     from ..kinematics import ARM_JOINTS, BRANCHES
@@ -316,13 +397,21 @@ def plan_goto(kin, cfg, q_now, target, pitch=None, roll=None, elbow=None, linear
     dt = 1.0 / rate_hz
     if linear:
         if elbow is not None:
-            k = int(np.argmin(np.abs(kin.ik(pose.position, pose.pitch_deg, pose.roll_deg,
-                                            base_hint_deg=q_now[0]).joints_deg - q_now).max(axis=-1)))
+            k = int(
+                np.argmin(
+                    np.abs(
+                        kin.ik(pose.position, pose.pitch_deg, pose.roll_deg, base_hint_deg=q_now[0]).joints_deg - q_now
+                    ).max(axis=-1)
+                )
+            )
             if not BRANCHES[k].endswith(elbow):
-                raise BranchError(f"--elbow {elbow} with --linear: the arm is {BRANCHES[k]} and a straight "
-                                  f"line keeps its IK solution; move without --linear to change branch")
-        line = cartesian_line(kin, q_now, target, pitch, roll, vmax, amax, duration=duration,
-                              profile=profile, timing=timing)
+                raise BranchError(
+                    f"--elbow {elbow} with --linear: the arm is {BRANCHES[k]} and a straight "
+                    f"line keeps its IK solution; move without --linear to change branch"
+                )
+        line = cartesian_line(
+            kin, q_now, target, pitch, roll, vmax, amax, duration=duration, profile=profile, timing=timing
+        )
         plan = sample_plan(line, dt, ARM_JOINTS, f"straight line, {timing} timing", vmax=vmax, amax=amax)
         branch, q_goal = line.branches[-1], plan.q[-1]
     else:
@@ -333,15 +422,24 @@ def plan_goto(kin, cfg, q_now, target, pitch=None, roll=None, elbow=None, linear
         times = None if duration is None else [0.0, duration]
         if np.abs(q_goal - q_now).max() < 1e-9:
             times = None
-        traj = joint_path([q_now, q_goal], vmax, amax, profile, times=times) \
-            if np.abs(q_goal - q_now).max() > 1e-9 else None
+        traj = (
+            joint_path([q_now, q_goal], vmax, amax, profile, times=times)
+            if np.abs(q_goal - q_now).max() > 1e-9
+            else None
+        )
         plan = sample_plan(traj, dt, ARM_JOINTS, "joint space") if traj is not None else None
         check_clear(kin, plan, f"the joint-space move to ({target[0]:g}, {target[1]:g}, {target[2]:g}) mm")
-    info = {"target_mm": [float(v) for v in target], "pitch_deg": pitch,
-            "roll_deg": float(kin.fk_pose(q_goal).roll_deg), "branch": branch,
-            "mode": "linear" if linear else "joint", "profile": profile,
-            "duration_s": plan.duration if plan is not None else 0.0,
-            "joints_deg": [float(v) for v in q_goal], "counts": kin.counts_dict(q_goal)}
+    info = {
+        "target_mm": [float(v) for v in target],
+        "pitch_deg": pitch,
+        "roll_deg": float(kin.fk_pose(q_goal).roll_deg),
+        "branch": branch,
+        "mode": "linear" if linear else "joint",
+        "profile": profile,
+        "duration_s": plan.duration if plan is not None else 0.0,
+        "joints_deg": [float(v) for v in q_goal],
+        "counts": kin.counts_dict(q_goal),
+    }
     return plan, info
 
 
@@ -351,8 +449,16 @@ def cmd_goto(args) -> int:
     target = np.array([_finite("X", args.x), _finite("Y", args.y), _finite("Z", args.z)])
     _finite("--pitch", args.pitch)
     _finite("--roll", args.roll)
-    plan_args = dict(pitch=args.pitch, roll=args.roll, elbow=args.elbow, linear=args.linear,
-                     duration=args.duration, profile=args.profile, rate_hz=args.rate, timing=args.timing)
+    plan_args = dict(
+        pitch=args.pitch,
+        roll=args.roll,
+        elbow=args.elbow,
+        linear=args.linear,
+        duration=args.duration,
+        profile=args.profile,
+        rate_hz=args.rate,
+        timing=args.timing,
+    )
     if args.dry_run and args.from_deg is not None:
         q_now = np.asarray(args.from_deg, dtype=float)
         if not kin.within_limits(q_now):
@@ -374,10 +480,16 @@ def cmd_goto(args) -> int:
         end = _current(arm, cfg, ARM_JOINTS, measured=True)
         q_end = np.array([end[n] for n in ARM_JOINTS])
     reached = kin.fk(q_end)[:3, 3]
-    info.update({"setpoints": summary.get("setpoints", 0), "reached_mm": reached.tolist(),
-                 "reached_joints_deg": q_end.tolist(),
-                 "error_mm": float(np.linalg.norm(reached - target)),
-                 "resolution_mm": float(kin.cartesian_resolution_mm(q_end)), "stream": summary})
+    info.update(
+        {
+            "setpoints": summary.get("setpoints", 0),
+            "reached_mm": reached.tolist(),
+            "reached_joints_deg": q_end.tolist(),
+            "error_mm": float(np.linalg.norm(reached - target)),
+            "resolution_mm": float(kin.cartesian_resolution_mm(q_end)),
+            "stream": summary,
+        }
+    )
     return _report_goto(args, plan, info, moved=True)
 
 
@@ -388,14 +500,18 @@ def _report_goto(args, plan, info, moved=False) -> int:
     x, y, z = info["target_mm"]
     what = "would move" if not moved else "moved"
     n = 0 if plan is None else max(len(plan.t) - 1, 0)
-    print(f"goto ({x:g}, {y:g}, {z:g}) mm pitch {info['pitch_deg']:.2f} roll {info['roll_deg']:.2f} deg: "
-          f"{info['branch']}, {info['mode']} {info['profile']}, {info['duration_s']:.2f} s, {n} setpoints ({what})")
+    print(
+        f"goto ({x:g}, {y:g}, {z:g}) mm pitch {info['pitch_deg']:.2f} roll {info['roll_deg']:.2f} deg: "
+        f"{info['branch']}, {info['mode']} {info['profile']}, {info['duration_s']:.2f} s, {n} setpoints ({what})"
+    )
     print(f"joints  {_fmt_q(info['joints_deg'])} deg")
     print("counts  " + " ".join(f"{k}={v}" for k, v in info["counts"].items()))
     if moved:
         rx, ry, rz = info["reached_mm"]
-        print(f"reached ({rx:.3f}, {ry:.3f}, {rz:.3f}) mm: error {info['error_mm']:.3f} mm "
-              f"(one count per joint moves the tool up to {info['resolution_mm']:.3f} mm here)")
+        print(
+            f"reached ({rx:.3f}, {ry:.3f}, {rz:.3f}) mm: error {info['error_mm']:.3f} mm "
+            f"(one count per joint moves the tool up to {info['resolution_mm']:.3f} mm here)"
+        )
     return 0
 
 
@@ -410,8 +526,13 @@ def cmd_traj(args) -> int:
     _check_motion_args(args)
     pf = read_points_file(args.file)
     names = pf.names if pf.space == "joint" else ARM_JOINTS
-    plan_kw = dict(profile=args.profile, linear=args.linear, elbow=args.elbow,
-                   limits=stream_limits(cfg, names, args.rate), timing=args.timing)
+    plan_kw = dict(
+        profile=args.profile,
+        linear=args.linear,
+        elbow=args.elbow,
+        limits=stream_limits(cfg, names, args.rate),
+        timing=args.timing,
+    )
     dt = 1.0 / args.rate
     if args.dry_run and args.from_deg is not None:
         current = dict(zip(ARM_JOINTS, args.from_deg))
@@ -435,16 +556,23 @@ def cmd_traj(args) -> int:
 
 def _report_traj(args, plan, summary, final, cfg) -> int:
     end = plan.q[-1]
-    out = {"description": plan.description, "duration_s": plan.duration, "setpoints": max(len(plan.t) - 1, 0),
-           "joints": list(plan.names), "final_planned": end.tolist()}
+    out = {
+        "description": plan.description,
+        "duration_s": plan.duration,
+        "setpoints": max(len(plan.t) - 1, 0),
+        "joints": list(plan.names),
+        "final_planned": end.tolist(),
+    }
     if final is not None:
         out["final_measured"] = [final[n] for n in plan.names]
         out["stream"] = summary
     if getattr(args, "json", False):
         print_json(out)
         return 0
-    print(f"traj: {plan.description}: {plan.duration:.2f} s, {out['setpoints']} setpoints"
-          + ("" if final is not None else " (dry run, nothing moved)"))
+    print(
+        f"traj: {plan.description}: {plan.duration:.2f} s, {out['setpoints']} setpoints"
+        + ("" if final is not None else " (dry run, nothing moved)")
+    )
     print("end planned  " + _fmt_q(end))
     if final is not None:
         print("end measured " + _fmt_q(out["final_measured"]))
@@ -456,7 +584,7 @@ def _report_traj(args, plan, summary, final, cfg) -> int:
 def plot_planned_vs_measured(path, plan, measured, cfg) -> None:
     """One axis per joint: planned angle over time, measured position on top (if recorded)."""
     from ..plotting import atomic_path
-    from ..plotting import pyplot_free as plt   # no global backend switch
+    from ..plotting import pyplot_free as plt  # no global backend switch
 
     n = len(plan.names)
     fig, axes = plt.subplots(n, 1, figsize=(8, 1.8 * n + 0.6), sharex=True)
@@ -465,8 +593,9 @@ def plot_planned_vs_measured(path, plan, measured, cfg) -> None:
     if measured is not None and len(measured.get("t", [])):
         t_meas = measured["t"]
         # Align the recording with the plan: the plan starts where the reference first moves.
-        moved = np.flatnonzero(np.any([np.abs(measured[nm]["ref"] - measured[nm]["ref"][0]) > 0
-                                       for nm in plan.names], axis=0))
+        moved = np.flatnonzero(
+            np.any([np.abs(measured[nm]["ref"] - measured[nm]["ref"][0]) > 0 for nm in plan.names], axis=0)
+        )
         if moved.size:
             t_meas = t_meas - t_meas[max(moved[0] - 1, 0)]
     for ax, i, name in zip(axes, range(n), plan.names):
@@ -483,4 +612,3 @@ def plot_planned_vs_measured(path, plan, measured, cfg) -> None:
     with atomic_path(path, ".png") as tmp:
         fig.savefig(tmp, dpi=100, format="png")
     plt.close(fig)
-

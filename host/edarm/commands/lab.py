@@ -5,25 +5,50 @@ from __future__ import annotations
 
 import sys
 
-from .common import add_port_argument, check_output_file, examples, hertz, joint_help, load_local_config, open_arm, seconds
+from .common import (
+    add_port_argument,
+    check_output_file,
+    examples,
+    hertz,
+    joint_help,
+    load_local_config,
+    open_arm,
+    seconds,
+)
 
 REPLS = ("auto", "ipython", "ptpython", "plain")
 
 
 def register(sub) -> None:
-    p = sub.add_parser("shell", help="interactive Python with a connected `arm` (IPython/ptpython if installed)",
-                       epilog=examples("edarm --port sim:// shell",
-                                       "edarm shell --repl plain < script.py",
-                                       ">>> arm.status()['joints']['base']", ">>> arm.move({'base': 1000}, wait=True)",
-                                       ">>> arm.step_test('elbow', 300, controller='pd').metrics"))
-    p.add_argument("--repl", choices=REPLS, default="auto",
-                   help="auto (default): IPython, else ptpython, else the plain Python REPL")
+    p = sub.add_parser(
+        "shell",
+        help="interactive Python with a connected `arm` (IPython/ptpython if installed)",
+        epilog=examples(
+            "edarm --port sim:// shell",
+            "edarm shell --repl plain < script.py",
+            ">>> arm.status()['joints']['base']",
+            ">>> arm.move({'base': 1000}, wait=True)",
+            ">>> arm.step_test('elbow', 300, controller='pd').metrics",
+        ),
+    )
+    p.add_argument(
+        "--repl",
+        choices=REPLS,
+        default="auto",
+        help="auto (default): IPython, else ptpython, else the plain Python REPL",
+    )
     add_port_argument(p)
     p.set_defaults(func=cmd_shell)
 
-    p = sub.add_parser("scope", help="live plot of telemetry (position, reference, drive) in a window",
-                       epilog=examples("edarm scope", "edarm scope --joints base,elbow --window 10 --csv seen.csv",
-                                       "MPLBACKEND=TkAgg edarm --port socket://127.0.0.1:5555 scope"))
+    p = sub.add_parser(
+        "scope",
+        help="live plot of telemetry (position, reference, drive) in a window",
+        epilog=examples(
+            "edarm scope",
+            "edarm scope --joints base,elbow --window 10 --csv seen.csv",
+            "MPLBACKEND=TkAgg edarm --port socket://127.0.0.1:5555 scope",
+        ),
+    )
     p.add_argument("--joints", metavar="J1,J2", default=None, help=joint_help("joints to show (default all)"))
     p.add_argument("--rate", type=hertz, default=None, help="telemetry rate in Hz (default: the board's maximum)")
     p.add_argument("--window", type=seconds, default=5.0, help="seconds of history shown (default 5)")
@@ -36,16 +61,20 @@ def banner(arm, kind: str) -> str:
     from .. import __version__
 
     h = arm.hello
-    lines = [f"edarm {__version__} shell ({kind}): `arm` is connected to {arm.link.url} "
-             f"(firmware {h.firmware}, joints {', '.join(h.joints)}).",
-             "  arm.status()  arm.home()  arm.move({'base': 1000}, wait=True)  arm.jog({'elbow': -200}, speed=0.3)",
-             "  arm.step_test('elbow', 300, controller='pd')  arm.record(2.0)  arm.stop()   help(arm) for all",
-             "  Scope(arm).show()  opens a live plot.  Leaving (Ctrl-D) stops the arm if it was moved."]
+    lines = [
+        f"edarm {__version__} shell ({kind}): `arm` is connected to {arm.link.url} "
+        f"(firmware {h.firmware}, joints {', '.join(h.joints)}).",
+        "  arm.status()  arm.home()  arm.move({'base': 1000}, wait=True)  arm.jog({'elbow': -200}, speed=0.3)",
+        "  arm.step_test('elbow', 300, controller='pd')  arm.record(2.0)  arm.stop()   help(arm) for all",
+        "  Scope(arm).show()  opens a live plot.  Leaving (Ctrl-D) stops the arm if it was moved.",
+    ]
     if arm.link.url.startswith("sim://"):
         lines.append("  sim://: the emulated board's time passes only while a call waits (arm.link.wait(s)).")
     else:
-        lines.append(f"  The board's host watchdog holds a motion {arm.config.board.host_timeout_ms} ms after the last "
-                     "frame: use wait=True, or keep calling arm.status().")
+        lines.append(
+            f"  The board's host watchdog holds a motion {arm.config.board.host_timeout_ms} ms after the last "
+            "frame: use wait=True, or keep calling arm.status()."
+        )
     return "\n".join(lines)
 
 
@@ -81,7 +110,7 @@ def pick_repl(wanted: str) -> str:
 def cmd_shell(args) -> int:
     kind = pick_repl(args.repl)
     if kind != "plain" and not sys.stdin.isatty():
-        kind = "plain"          # a script on stdin: the plain REPL reads it line by line
+        kind = "plain"  # a script on stdin: the plain REPL reads it line by line
     with open_arm(args) as arm:
         ns = _namespace(arm)
         text = banner(arm, kind)

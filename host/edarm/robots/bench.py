@@ -30,11 +30,15 @@ RTB_DEFAULT = "/tmp/rtb/bin/python"
 def _row(robot, solver, poses, ok, ep, eo, elapsed, **extra):
     ep = [e for e, good in zip(ep, ok) if good]
     eo = [e for e, good in zip(eo, ok) if good]
-    row = {"robot": robot, "solver": solver, "poses": int(poses),
-           "success_rate": float(np.mean(ok)) if poses else 0.0,
-           "max_position_error_m": float(max(ep, default=0.0)),
-           "max_orientation_error_rad": float(max(eo, default=0.0)),
-           "mean_solve_us": elapsed / max(poses, 1) * 1e6}
+    row = {
+        "robot": robot,
+        "solver": solver,
+        "poses": int(poses),
+        "success_rate": float(np.mean(ok)) if poses else 0.0,
+        "max_position_error_m": float(max(ep, default=0.0)),
+        "max_orientation_error_rad": float(max(eo, default=0.0)),
+        "mean_solve_us": elapsed / max(poses, 1) * 1e6,
+    }
     row.update(extra)
     return row
 
@@ -56,8 +60,9 @@ def _serial_rows(robot, chain, solve, Q, seeds, label):
         # Report the worst error over every solution returned, not just the best one.
         ep.append(max((s.position_error for s in res.solutions), default=np.inf))
         eo.append(max((s.orientation_error for s in res.solutions), default=np.inf))
-    return _row(robot, label, len(Q), ok, ep, eo, elapsed, mean_solutions=float(np.mean(nsol)),
-                max_solutions=int(max(nsol)))
+    return _row(
+        robot, label, len(Q), ok, ep, eo, elapsed, mean_solutions=float(np.mean(nsol)), max_solutions=int(max(nsol))
+    )
 
 
 def bench_lwa(n, rng):
@@ -78,13 +83,24 @@ def bench_lwa(n, rng):
 
 def _results_row(robot, label, results, elapsed):
     """Row for a list of IKResults (as _serial_rows scores them)."""
-    ok = [bool(r.feasible()) and all(s.position_error <= TOL and s.orientation_error <= TOL for s in r.feasible())
-          for r in results]
+    ok = [
+        bool(r.feasible()) and all(s.position_error <= TOL and s.orientation_error <= TOL for s in r.feasible())
+        for r in results
+    ]
     ep = [max((s.position_error for s in r.solutions), default=np.inf) for r in results]
     eo = [max((s.orientation_error for s in r.solutions), default=np.inf) for r in results]
     nsol = [len(r.solutions) for r in results]
-    return _row(robot, label, len(results), ok, ep, eo, elapsed, mean_solutions=float(np.mean(nsol)),
-                max_solutions=int(max(nsol)))
+    return _row(
+        robot,
+        label,
+        len(results),
+        ok,
+        ep,
+        eo,
+        elapsed,
+        mean_solutions=float(np.mean(nsol)),
+        max_solutions=int(max(nsol)),
+    )
 
 
 def bench_iik6(n, rng):
@@ -111,17 +127,19 @@ def bench_comau(n, rng):
     ch = clik.chain
     Q, seeds = ch.random_q(rng, n), ch.random_q(rng, n)
     poses = ch.fk(Q)
-    impl = "" if clik.backend == "native" else ", numpy"       # compiled unless no C compiler
+    impl = "" if clik.backend == "native" else ", numpy"  # compiled unless no C compiler
     rows = [_serial_rows("comau_track", ch, clik.solve, Q, seeds, clik.name + f" (one pose per call{impl})")]
     for label, centre in ((f" (batched{impl})", False), (f" + track centring (batched{impl})", True)):
         t0 = time.perf_counter()
-        q, done, iters = clik.solve_batch(poses, seeds, tol=TOL, max_iter=300, restarts=10,
-                                          rng=np.random.default_rng(7), centre_track=centre)
+        q, done, iters = clik.solve_batch(
+            poses, seeds, tol=TOL, max_iter=300, restarts=10, rng=np.random.default_rng(7), centre_track=centre
+        )
         elapsed = time.perf_counter() - t0
         ep, eo = pose_error(ch.fk(q), poses)
         ok = done & ch.within_limits(q) & (ep <= TOL) & (eo <= TOL)
-        rows.append(_row("comau_track", clik.name + label, n, ok, ep, eo, elapsed,
-                         mean_iterations=float(np.mean(iters))))
+        rows.append(
+            _row("comau_track", clik.name + label, n, ok, ep, eo, elapsed, mean_iterations=float(np.mean(iters)))
+        )
     return rows, (ch, Q, seeds)
 
 
@@ -156,8 +174,17 @@ def _solutions_row(robot, ch, label, poses, raw, elapsed):
     any_in = np.zeros(len(poses), bool)
     np.logical_or.at(any_in, owner, inside)
     ok = any_in & (worst_p <= TOL) & (worst_o <= TOL)
-    return _row(robot, label, len(poses), ok, worst_p, worst_o, elapsed,
-                mean_solutions=float(counts.mean()), max_solutions=int(counts.max()))
+    return _row(
+        robot,
+        label,
+        len(poses),
+        ok,
+        worst_p,
+        worst_o,
+        elapsed,
+        mean_solutions=float(counts.mean()),
+        max_solutions=int(counts.max()),
+    )
 
 
 def _group_max(v, owner, n):
@@ -203,14 +230,14 @@ def numeric_search(ch, targets, seeds_per_pose, rng, iters=60, fixed=None):
         e = pose_error_vector(T, tgt)
         dq = (np.linalg.pinv(J * mask, rcond=1e-10) @ e[..., None])[..., 0]
         step = np.linalg.norm(dq, axis=-1, keepdims=True)
-        q = q + dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))   # bounded steps
+        q = q + dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))  # bounded steps
         q[:, ~pris] = wrap_angle(q[:, ~pris])
     ep, eo = pose_error(ch.fk(q), tgt)
     good = (ep < 1e-9) & (eo < 1e-9)
     out = []
     for k in range(n):
         sols = []
-        for qq in q[k * S:(k + 1) * S][good[k * S:(k + 1) * S]]:
+        for qq in q[k * S : (k + 1) * S][good[k * S : (k + 1) * S]]:
             if not any(np.max(np.abs(wrap_angle(qq - f))) < 1e-5 for f in sols):
                 sols.append(qq)
         out.append(sols)
@@ -239,9 +266,18 @@ def completeness_rows(n, rng):
         found += f
         exist += len(union)
         worse += f < len(union)
-    rows.append({"robot": "iik6", "solver": "iik-bisection: completeness", "poses": n,
-                 "found": found, "exist": exist, "poses_missing_some": worse,
-                 "success_rate": found / max(exist, 1), "seconds": time.perf_counter() - t0})
+    rows.append(
+        {
+            "robot": "iik6",
+            "solver": "iik-bisection: completeness",
+            "poses": n,
+            "found": found,
+            "exist": exist,
+            "poses_missing_some": worse,
+            "success_rate": found / max(exist, 1),
+            "seconds": time.perf_counter() - t0,
+        }
+    )
     ed = ed7220c.ED7220CSolver()
     ch = ed.chain
     poses = ch.fk(ch.random_q(rng, n))
@@ -257,9 +293,17 @@ def completeness_rows(n, rng):
         found += f
         exist += len(union)
         worse += f < len(union)
-    rows.append({"robot": "ed7220c", "solver": "closed-form: completeness", "poses": n,
-                 "found": found, "exist": exist, "poses_missing_some": worse,
-                 "success_rate": found / max(exist, 1)})
+    rows.append(
+        {
+            "robot": "ed7220c",
+            "solver": "closed-form: completeness",
+            "poses": n,
+            "found": found,
+            "exist": exist,
+            "poses_missing_some": worse,
+            "success_rate": found / max(exist, 1),
+        }
+    )
     lwa = schunk_lwa.LWASolver()
     ch = lwa.chain
     Q = ch.random_q(rng, n)
@@ -276,9 +320,17 @@ def completeness_rows(n, rng):
         found += f
         exist += len(union)
         worse += f < len(union)
-    rows.append({"robot": "schunk_lwa", "solver": "algebraic-theta2: completeness (theta2 fixed)",
-                 "poses": n, "found": found, "exist": exist, "poses_missing_some": worse,
-                 "success_rate": found / max(exist, 1)})
+    rows.append(
+        {
+            "robot": "schunk_lwa",
+            "solver": "algebraic-theta2: completeness (theta2 fixed)",
+            "poses": n,
+            "found": found,
+            "exist": exist,
+            "poses_missing_some": worse,
+            "success_rate": found / max(exist, 1),
+        }
+    )
     return rows
 
 
@@ -288,8 +340,7 @@ def refusal_rows(n, rng):
     kept when a many-seed search inside the limits finds nothing).  Success = the solver
     returns no in-limit solution."""
     rows = []
-    setups = [("ed7220c", ed7220c.ED7220CSolver()), ("schunk_lwa", schunk_lwa.LWASolver()),
-              ("iik6", iik6.IIK6Solver())]
+    setups = [("ed7220c", ed7220c.ED7220CSolver()), ("schunk_lwa", schunk_lwa.LWASolver()), ("iik6", iik6.IIK6Solver())]
     clik = comau_track.ComauTrackClik()
     for name, solver in setups + [("comau_track", clik)]:
         ch = solver.chain
@@ -300,11 +351,17 @@ def refusal_rows(n, rng):
         poses[:, :3, 3] = d / np.linalg.norm(d, axis=1, keepdims=True) * (reach + 1.0)
         t0 = time.perf_counter()
         got = _any_in_limit(name, solver, ch, poses, rng)
-        rows.append({"robot": name, "solver": f"{getattr(solver, 'name', name)}: out of reach refused",
-                     "poses": n, "success_rate": float(np.mean(~got)),
-                     "mean_solve_us": (time.perf_counter() - t0) / n * 1e6})
+        rows.append(
+            {
+                "robot": name,
+                "solver": f"{getattr(solver, 'name', name)}: out of reach refused",
+                "poses": n,
+                "success_rate": float(np.mean(~got)),
+                "mean_solve_us": (time.perf_counter() - t0) / n * 1e6,
+            }
+        )
         if name == "comau_track":
-            continue                     # ±π revolute ranges: nothing is reachable only outside them
+            continue  # ±π revolute ranges: nothing is reachable only outside them
         # reachable only outside the limits
         Q = ch.random_q(rng, 4 * n)
         j = rng.integers(0, ch.n, 4 * n)
@@ -320,15 +377,22 @@ def refusal_rows(n, rng):
         if not len(poses):
             continue
         got = _any_in_limit(name, solver, ch, poses, rng)
-        rows.append({"robot": name, "solver": f"{solver.name}: reachable only outside limits refused",
-                     "poses": int(len(poses)), "success_rate": float(np.mean(~got))})
+        rows.append(
+            {
+                "robot": name,
+                "solver": f"{solver.name}: reachable only outside limits refused",
+                "poses": int(len(poses)),
+                "success_rate": float(np.mean(~got)),
+            }
+        )
     return rows
 
 
 def _any_in_limit(name, solver, ch, poses, rng):
     if name == "comau_track":
-        q, done, _ = solver.solve_batch(poses, ch.random_q(rng, len(poses)), tol=TOL, restarts=10,
-                                        rng=np.random.default_rng(3))
+        q, done, _ = solver.solve_batch(
+            poses, ch.random_q(rng, len(poses)), tol=TOL, restarts=10, rng=np.random.default_rng(3)
+        )
         return done & ch.within_limits(q)
     if name == "ed7220c":
         qb, reach = solver.solve_batch(poses)
@@ -360,20 +424,20 @@ def bench_ruu4(n, rng):
             poses.append(modes[rng.integers(len(modes))])
     thetas, poses = np.array(thetas), np.array(poses)
     t0 = time.perf_counter()
-    both, reach = robot.inverse(poses)                       # vectorised over all poses
+    both, reach = robot.inverse(poses)  # vectorised over all poses
     elapsed = time.perf_counter() - t0
     diff = np.abs(np.angle(np.exp(1j * (both - thetas[..., None]))))
     recovered = np.all(reach, axis=-1) & np.all(np.min(diff, axis=-1) < 1e-8, axis=-1)
     best = np.where(diff[..., 0] <= diff[..., 1], both[..., 0], both[..., 1])
     closure = np.max(np.abs(robot.closure_error(poses, np.nan_to_num(best))), axis=-1)
     ok = recovered & (closure <= 1e-9)
-    rows.append(_row("ruu4", "ik-closed-form (vectorised)", n, ok, closure,
-                     np.zeros(n), elapsed))
+    rows.append(_row("ruu4", "ik-closed-form (vectorised)", n, ok, closure, np.zeros(n), elapsed))
     # FK: random reachable platform poses -> IK (random working mode) -> FK must contain them.
     Xs, ths = [], []
     while len(Xs) < n:
-        X = np.array([rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(0.0, 0.18),
-                      rng.uniform(-np.pi, np.pi)])
+        X = np.array(
+            [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(0.0, 0.18), rng.uniform(-np.pi, np.pi)]
+        )
         th, okk = robot.inverse(X)
         if okk.all():
             Xs.append(X)
@@ -395,17 +459,36 @@ def bench_ruu4(n, rng):
         ok.append(e_p <= 1e-9 and e_o <= 1e-9)
         ep.append(e_p)
         eo.append(e_o)
-    rows.append(_row("ruu4", "fk-sextic (all assembly modes)", n, ok, ep, eo, elapsed,
-                     mean_solutions=float(np.mean(nm)), max_solutions=int(max(nm))))
+    rows.append(
+        _row(
+            "ruu4",
+            "fk-sextic (all assembly modes)",
+            n,
+            ok,
+            ep,
+            eo,
+            elapsed,
+            mean_solutions=float(np.mean(nm)),
+            max_solutions=int(max(nm)),
+        )
+    )
     return rows
 
 
 def _chain_json(name, ch, Q, seeds):
-    links = [{"a": l.a, "alpha": l.alpha, "d": l.d, "offset": l.theta_offset, "kind": l.kind,
-              "qlim": list(l.qlim)} for l in ch.links]
-    return {"robot": name, "convention": ch.convention, "links": links,
-            "poses": ch.fk(Q).reshape(len(Q), 16).tolist(), "seeds": seeds.tolist(),
-            "check_q": Q[0].tolist(), "check_T": ch.fk(Q[0]).reshape(16).tolist()}
+    links = [
+        {"a": l.a, "alpha": l.alpha, "d": l.d, "offset": l.theta_offset, "kind": l.kind, "qlim": list(l.qlim)}
+        for l in ch.links
+    ]
+    return {
+        "robot": name,
+        "convention": ch.convention,
+        "links": links,
+        "poses": ch.fk(Q).reshape(len(Q), 16).tolist(),
+        "seeds": seeds.tolist(),
+        "check_q": Q[0].tolist(),
+        "check_T": ch.fk(Q[0]).reshape(16).tolist(),
+    }
 
 
 def rtb_interpreter():
@@ -423,8 +506,10 @@ def rtb_interpreter():
     return exe if probe.returncode == 0 else None
 
 
-RTB_MISSING = ("RTB not installed: roboticstoolbox-python is not importable here (pip install "
-               "roboticstoolbox-python, or set EDARM_RTB_PYTHON to a Python that has it)")
+RTB_MISSING = (
+    "RTB not installed: roboticstoolbox-python is not importable here (pip install "
+    "roboticstoolbox-python, or set EDARM_RTB_PYTHON to a Python that has it)"
+)
 
 
 def bench_rtb(serial_sets):
@@ -433,8 +518,7 @@ def bench_rtb(serial_sets):
         return [], RTB_MISSING
     req = {"tol": TOL, "robots": [_chain_json(*s) for s in serial_sets]}
     script = pathlib.Path(__file__).with_name("rtb_compare.py")
-    proc = subprocess.run([exe, str(script)], input=json.dumps(req), capture_output=True,
-                          text=True)
+    proc = subprocess.run([exe, str(script)], input=json.dumps(req), capture_output=True, text=True)
     if proc.returncode != 0:
         msg = (proc.stderr.strip().splitlines() or ["no output"])[-1]
         return [], f"roboticstoolbox-python comparison failed: {msg}"
@@ -445,14 +529,24 @@ def bench_rtb(serial_sets):
 ROBOTS = ("ed7220c", "schunk_lwa", "iik6", "comau_track", "ruu4")
 
 
-def run(poses: int = 10000, seed: int = 1, robots=ROBOTS,
-        compare_rtb: bool = True, progress=None, extra_poses: int | None = None):
+def run(
+    poses: int = 10000,
+    seed: int = 1,
+    robots=ROBOTS,
+    compare_rtb: bool = True,
+    progress=None,
+    extra_poses: int | None = None,
+):
     """All benchmark rows; progress(str) is called before each robot."""
     rng = np.random.default_rng(seed)
     rows, serial_sets = [], []
     say = progress or (lambda msg: None)
-    for name, fn in (("ed7220c", bench_ed), ("schunk_lwa", bench_lwa), ("iik6", bench_iik6),
-                     ("comau_track", bench_comau)):
+    for name, fn in (
+        ("ed7220c", bench_ed),
+        ("schunk_lwa", bench_lwa),
+        ("iik6", bench_iik6),
+        ("comau_track", bench_comau),
+    ):
         if name in robots:
             say(f"{name}: {poses} poses")
             r, (ch, Q, seeds) = fn(poses, rng)
@@ -471,40 +565,48 @@ def run(poses: int = 10000, seed: int = 1, robots=ROBOTS,
         say("roboticstoolbox-python on the same poses")
         rtb_rows, rtb_note = bench_rtb(serial_sets)
         rows += rtb_rows
-    return add_ratios({"robots": rows, "tolerance": TOL, "seed": seed, "rtb": rtb_note,
-                       "backend": native.backend_note("lwa")})
+    return add_ratios(
+        {"robots": rows, "tolerance": TOL, "seed": seed, "rtb": rtb_note, "backend": native.backend_note("lwa")}
+    )
 
 
 def add_ratios(result):
     """Per row: mean time over roboticstoolbox ik_LM's for the same robot in the same run."""
     lm = {r["robot"]: r["mean_solve_us"] for r in result["robots"] if r["solver"] == "rtb-ik_LM"}
     for r in result["robots"]:
-        if r["robot"] in lm and "mean_solve_us" in r and r["solver"] != "rtb-ik_LM" \
-                and "max_position_error_m" in r:
+        if r["robot"] in lm and "mean_solve_us" in r and r["solver"] != "rtb-ik_LM" and "max_position_error_m" in r:
             r["vs_rtb_ik_LM"] = r["mean_solve_us"] / lm[r["robot"]]
     return result
 
 
 def format_table(result) -> str:
-    head = f"{'robot':<12} {'solver':<46} {'poses':>6} {'success':>8} {'max pos err':>12} " \
-           f"{'max ori err':>12} {'mean us':>10} {'/ik_LM':>7}"
+    head = (
+        f"{'robot':<12} {'solver':<46} {'poses':>6} {'success':>8} {'max pos err':>12} "
+        f"{'max ori err':>12} {'mean us':>10} {'/ik_LM':>7}"
+    )
     lines = [head, "-" * len(head)]
     for r in result["robots"]:
         if "found" in r:
-            lines.append(f"{r['robot']:<12} {r['solver']:<46} {r['poses']:>6} "
-                         f"{100 * r['success_rate']:>7.2f}%  found {r['found']} / exist {r['exist']} "
-                         f"({r['poses_missing_some']} poses missing some)")
+            lines.append(
+                f"{r['robot']:<12} {r['solver']:<46} {r['poses']:>6} "
+                f"{100 * r['success_rate']:>7.2f}%  found {r['found']} / exist {r['exist']} "
+                f"({r['poses_missing_some']} poses missing some)"
+            )
             continue
         ep = f"{r['max_position_error_m']:>12.2e}" if "max_position_error_m" in r else f"{'-':>12}"
         eo = f"{r['max_orientation_error_rad']:>12.2e}" if "max_orientation_error_rad" in r else f"{'-':>12}"
         us = f"{r['mean_solve_us']:>10.1f}" if "mean_solve_us" in r else f"{'-':>10}"
         ratio = f"{r['vs_rtb_ik_LM']:>7.2f}" if "vs_rtb_ik_LM" in r else f"{'':>7}"
-        lines.append(f"{r['robot']:<12} {r['solver']:<46} {r['poses']:>6} "
-                     f"{100 * r['success_rate']:>7.2f}% {ep} {eo} {us} {ratio}")
+        lines.append(
+            f"{r['robot']:<12} {r['solver']:<46} {r['poses']:>6} "
+            f"{100 * r['success_rate']:>7.2f}% {ep} {eo} {us} {ratio}"
+        )
     lines.append(f"tolerance {result['tolerance']:g}; seed {result['seed']}; rtb: {result['rtb']}")
     if "backend" in result:
-        lines.append(f"LWA, IIK and Newton solvers: {result['backend']}; /ik_LM = mean us over roboticstoolbox "
-                     "ik_LM's on the same poses in this run")
+        lines.append(
+            f"LWA, IIK and Newton solvers: {result['backend']}; /ik_LM = mean us over roboticstoolbox "
+            "ik_LM's on the same poses in this run"
+        )
     return "\n".join(lines)
 
 

@@ -80,9 +80,14 @@ def _rot_trans(ct, st, ca, sa, a, d, convention):
 class SerialChain:
     """A serial manipulator described by DH links, with optional fixed base and tool frames."""
 
-    def __init__(self, links: Sequence[DHLink], convention: str = "standard",
-                 base: np.ndarray | None = None, tool: np.ndarray | None = None,
-                 name: str = "chain"):
+    def __init__(
+        self,
+        links: Sequence[DHLink],
+        convention: str = "standard",
+        base: np.ndarray | None = None,
+        tool: np.ndarray | None = None,
+        name: str = "chain",
+    ):
         if convention not in ("standard", "modified"):
             raise ValueError(f"convention must be 'standard' or 'modified', not {convention!r}")
         if not links:
@@ -112,8 +117,9 @@ class SerialChain:
         q = self._check_q(q)
         theta = self._offset + np.where(self._prismatic, 0.0, q)
         d = self._d + np.where(self._prismatic, q, 0.0)
-        return _rot_trans(np.cos(theta), np.sin(theta), np.cos(self._alpha),
-                          np.sin(self._alpha), self._a, d, self.convention)
+        return _rot_trans(
+            np.cos(theta), np.sin(theta), np.cos(self._alpha), np.sin(self._alpha), self._a, d, self.convention
+        )
 
     def fk_all(self, q) -> np.ndarray:
         """Frames 0..n in the world (base applied; tool not applied), shape (..., n+1, 4, 4)."""
@@ -139,8 +145,8 @@ class SerialChain:
         p_tool = T_tool[..., :3, 3]
         # Joint i's axis: z of frame i-1 (standard) or of frame i (modified).
         axis_frames = frames[..., :-1, :, :] if self.convention == "standard" else frames[..., 1:, :, :]
-        z = axis_frames[..., :3, 2]            # (..., n, 3)
-        o = axis_frames[..., :3, 3]            # (..., n, 3)
+        z = axis_frames[..., :3, 2]  # (..., n, 3)
+        o = axis_frames[..., :3, 3]  # (..., n, 3)
         lin_rev = np.cross(z, p_tool[..., None, :] - o)
         prism = self._prismatic[:, None]
         lin = np.where(prism, z, lin_rev)
@@ -199,8 +205,7 @@ def transl(x, y, z):
 def rotation_angle(R) -> np.ndarray:
     """Angle of a rotation matrix (..., 3, 3), robust near 0 and pi."""
     R = np.asarray(R)
-    skew = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                     R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    skew = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
     s = 0.5 * np.linalg.norm(skew, axis=-1)
     c = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
     return np.arctan2(s, c)
@@ -282,9 +287,14 @@ class IKResult:
         return min(pool, key=lambda s: float(np.linalg.norm(wrap_angle(s.q - q_prev))))
 
 
-def evaluate_solutions(chain: SerialChain, qs: Iterable, target: np.ndarray,
-                       tol_position: float = 1e-6, tol_orientation: float = 1e-6,
-                       dedupe_tol: float = 1e-6) -> list[IKSolution]:
+def evaluate_solutions(
+    chain: SerialChain,
+    qs: Iterable,
+    target: np.ndarray,
+    tol_position: float = 1e-6,
+    tol_orientation: float = 1e-6,
+    dedupe_tol: float = 1e-6,
+) -> list[IKSolution]:
     """Check candidate joint vectors against the target, drop duplicates and misses, and
     attach limit flags, σmin and manipulability. Shared by all serial-chain solvers."""
     qs = [np.asarray(q, dtype=float) for q in qs]
@@ -303,9 +313,16 @@ def evaluate_solutions(chain: SerialChain, qs: Iterable, target: np.ndarray,
     for i in range(len(Q)):
         if any(np.linalg.norm(wrap_angle(Q[i] - s.q)) < dedupe_tol for s in out):
             continue
-        out.append(IKSolution(q=Q[i], within_limits=bool(lim[i]), sigma_min=float(sv[i, -1]),
-                              manipulability=float(np.prod(sv[i])),
-                              position_error=float(ep[i]), orientation_error=float(eo[i])))
+        out.append(
+            IKSolution(
+                q=Q[i],
+                within_limits=bool(lim[i]),
+                sigma_min=float(sv[i, -1]),
+                manipulability=float(np.prod(sv[i])),
+                position_error=float(ep[i]),
+                orientation_error=float(eo[i]),
+            )
+        )
     return out
 
 
@@ -317,15 +334,22 @@ def dls_pinv(J: np.ndarray, epsilon: float, lambda_max: float):
     """
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
     smin = float(s[-1])
-    lam2 = (1.0 - (smin / epsilon) ** 2) * lambda_max ** 2 if smin < epsilon else 0.0
-    denom = s ** 2 + lam2
+    lam2 = (1.0 - (smin / epsilon) ** 2) * lambda_max**2 if smin < epsilon else 0.0
+    denom = s**2 + lam2
     with np.errstate(divide="ignore", invalid="ignore"):
         gain = np.where(denom > 1e-300, s / denom, 0.0)
     return (Vt.T * gain) @ U.T, smin, math.sqrt(lam2)
 
 
-def newton_ik(chain: SerialChain, target: np.ndarray, q0, tol: float = 1e-5,
-              max_iter: int = 100, damping: float = 0.0, step_limit: float = 0.5):
+def newton_ik(
+    chain: SerialChain,
+    target: np.ndarray,
+    q0,
+    tol: float = 1e-5,
+    max_iter: int = 100,
+    damping: float = 0.0,
+    step_limit: float = 0.5,
+):
     """Pseudo-inverse (or fixed-damping) Newton-Raphson on the full pose.
 
     Returns (q, converged, iterations). Convergence: position error and orientation
@@ -340,7 +364,7 @@ def newton_ik(chain: SerialChain, target: np.ndarray, q0, tol: float = 1e-5,
         if ep <= tol and eo <= tol:
             return q, True, it
         if damping > 0:
-            dq = J.T @ np.linalg.solve(J @ J.T + damping ** 2 * eye, e)
+            dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * eye, e)
         else:
             dq = np.linalg.lstsq(J, e, rcond=None)[0]
         norm = np.linalg.norm(dq)

@@ -32,7 +32,8 @@ from . import native
 
 PI = math.pi
 D7 = 0.103
-TRACK_RANGE = (0.0, 2.1)      # assumed: the paper calls 1.05 m "the centre of the track"
+TRACK_RANGE = (0.0, 2.1)  # assumed: the paper calls 1.05 m "the centre of the track"
+
 
 # Paper Table I, standard DH: (a, alpha, d, theta) with q1 = d1 (track) and q2..q7 = θ.
 def make_chain() -> SerialChain:
@@ -68,10 +69,10 @@ def batched_dls(J, epsilon, lambda_max):
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
     smin = s[..., -1]
     if lambda_max > 0:
-        lam2 = np.where(smin < epsilon, (1.0 - (smin / epsilon) ** 2) * lambda_max ** 2, 0.0)
+        lam2 = np.where(smin < epsilon, (1.0 - (smin / epsilon) ** 2) * lambda_max**2, 0.0)
     else:
         lam2 = np.zeros_like(smin)
-    denom = s ** 2 + lam2[..., None]
+    denom = s**2 + lam2[..., None]
     with np.errstate(divide="ignore", invalid="ignore"):
         gain = np.where(denom > 1e-300, s / denom, 0.0)
     Jd = np.swapaxes(Vt, -1, -2) @ (gain[..., :, None] * np.swapaxes(U, -1, -2))
@@ -115,10 +116,20 @@ def restart_samples(qlim, key: int, poses, attempt: int) -> np.ndarray:
 class _Params(ctypes.Structure):
     """Mirror of ComauClikParams in native/comau_track.c."""
 
-    _fields_ = [("d7", ctypes.c_double), ("Kp", ctypes.c_double), ("ko", ctypes.c_double), ("kc", ctypes.c_double),
-                ("epsilon", ctypes.c_double), ("lambda_max", ctypes.c_double), ("dt", ctypes.c_double),
-                ("tol", ctypes.c_double), ("max_iter", ctypes.c_int), ("restarts", ctypes.c_int),
-                ("stall_iter", ctypes.c_int), ("centre_track", ctypes.c_int)]
+    _fields_ = [
+        ("d7", ctypes.c_double),
+        ("Kp", ctypes.c_double),
+        ("ko", ctypes.c_double),
+        ("kc", ctypes.c_double),
+        ("epsilon", ctypes.c_double),
+        ("lambda_max", ctypes.c_double),
+        ("dt", ctypes.c_double),
+        ("tol", ctypes.c_double),
+        ("max_iter", ctypes.c_int),
+        ("restarts", ctypes.c_int),
+        ("stall_iter", ctypes.c_int),
+        ("centre_track", ctypes.c_int),
+    ]
 
 
 _native = None
@@ -168,7 +179,7 @@ class ComauTrackClik:
         key = (float(tol), int(max_iter), int(restarts), int(stall_iter), bool(centre_track))
         cached = self._param_cache.get(key)
         if cached is None:
-            g = self.gains                      # read here: replace the solver to change them
+            g = self.gains  # read here: replace the solver to change them
             cached = self._param_cache[key] = _Params(D7, g.Kp, g.ko, g.kc, g.epsilon, g.lambda_max, g.dt, *key)
         return cached
 
@@ -176,15 +187,15 @@ class ComauTrackClik:
     def stage1_terms(self, q, a_d):
         """x_p (…, 4) and J_p (…, 4, 5) for the current joints and desired approach a_d."""
         frames = self.chain.fk_all(q)
-        z = frames[..., :3, 2]                  # (…, 8, 3): z0..z7
+        z = frames[..., :3, 2]  # (…, 8, 3): z0..z7
         o = frames[..., :3, 3]
-        p_wrist = o[..., 6, :]                  # p' = origin of frame 6
+        p_wrist = o[..., 6, :]  # p' = origin of frame 6
         z5 = z[..., 5, :]
         x = np.concatenate([p_wrist, np.sum(a_d * z5, axis=-1)[..., None]], axis=-1)
         J = np.zeros(q.shape[:-1] + (4, 5))
-        J[..., :3, 0] = z[..., 0, :]            # prismatic track
+        J[..., :3, 0] = z[..., 0, :]  # prismatic track
         J[..., 3, 0] = 0.0
-        for i in range(1, 5):                   # joints 2..5 turn about z_{i}
+        for i in range(1, 5):  # joints 2..5 turn about z_{i}
             axis = z[..., i, :]
             J[..., :3, i] = np.cross(axis, p_wrist - o[..., i, :])
             J[..., 3, i] = np.sum(a_d * np.cross(axis, z5), axis=-1)
@@ -198,8 +209,7 @@ class ComauTrackClik:
         out = []
         for k in (5, 6):
             axis = frames[..., k, :3, 2]
-            out.append(np.sum(np.cross(axis, s) * s_d, axis=-1)
-                       + np.sum(np.cross(axis, a) * a_d, axis=-1))
+            out.append(np.sum(np.cross(axis, s) * s_d, axis=-1) + np.sum(np.cross(axis, a) * a_d, axis=-1))
         return np.stack(out, axis=-1)
 
     # ------------------------------------------------------------------ one step
@@ -225,8 +235,7 @@ class ComauTrackClik:
         if Tdot_d is not None:
             adot = Tdot_d[..., :3, 2]
             z5 = frames[..., 5, :3, 2]
-            xd_dot = np.concatenate([Tdot_d[..., :3, 3] - D7 * adot,
-                                     np.zeros(a_d.shape[:-1] + (1,))], axis=-1)
+            xd_dot = np.concatenate([Tdot_d[..., :3, 3] - D7 * adot, np.zeros(a_d.shape[:-1] + (1,))], axis=-1)
             eps_term = np.zeros_like(xd_dot)
             eps_term[..., 3] = np.sum(adot * z5, axis=-1)
             v = v + xd_dot - eps_term
@@ -238,8 +247,12 @@ class ComauTrackClik:
             N = np.eye(5) - Jd @ Jp
             qdot_p = qdot_p + g.kc * (N @ (Jc * ec[..., None])[..., None])[..., 0]
         qdot_o = g.ko * self.stage2_rate(frames, s_d, a_d)
-        return np.concatenate([qdot_p, qdot_o], axis=-1), {"sigma_min": smin, "lambda": lam,
-                                                          "stage1_error": e, "frames": frames}
+        return np.concatenate([qdot_p, qdot_o], axis=-1), {
+            "sigma_min": smin,
+            "lambda": lam,
+            "stage1_error": e,
+            "frames": frames,
+        }
 
     # ------------------------------------------------------------------ solvers
     def _advance(self, q, qdot):
@@ -261,8 +274,18 @@ class ComauTrackClik:
             qdot, info = self.step(q, T_d, Tdot_d, constraint, damped, track_locked=locked)
         return qdot, info
 
-    def solve_batch(self, T_targets, q_seeds, tol=1e-5, max_iter=300, restarts=10, seed=0,
-                    centre_track=False, stall_iter=60, rng=None):
+    def solve_batch(
+        self,
+        T_targets,
+        q_seeds,
+        tol=1e-5,
+        max_iter=300,
+        restarts=10,
+        seed=0,
+        centre_track=False,
+        stall_iter=60,
+        rng=None,
+    ):
         """Regulate every seed to its target (point-to-point CLIK, gains as configured).
 
         The stop test is the primary task only: position and orientation error ≤ tol.  A pose
@@ -294,9 +317,17 @@ class ComauTrackClik:
         done = np.zeros(n, dtype=np.uint8)
         iters = np.zeros(n, dtype=np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}"))
         params = self._params(tol, max_iter, restarts, stall_iter, centre_track)
-        rc = native_library().comau_clik_solve(ctypes.byref(self._c_chain), ctypes.byref(params), n,
-                                               T_targets.ctypes.data, q.ctypes.data, key, out.ctypes.data,
-                                               done.ctypes.data, iters.ctypes.data)
+        rc = native_library().comau_clik_solve(
+            ctypes.byref(self._c_chain),
+            ctypes.byref(params),
+            n,
+            T_targets.ctypes.data,
+            q.ctypes.data,
+            key,
+            out.ctypes.data,
+            done.ctypes.data,
+            iters.ctypes.data,
+        )
         if rc != 0:
             raise ValueError("comau_clik_solve refused its parameters")
         return out, done.astype(bool), iters.astype(int)
@@ -370,8 +401,9 @@ class ComauTrackClik:
         The compiled path reuses per-solver buffers: one solver per thread."""
         if self.backend != "native":
             T = np.asarray(T, dtype=float).reshape(1, 4, 4)
-            q, done, iters = self.solve_batch(T, np.asarray(q_seed, dtype=float).reshape(1, 7), tol, max_iter,
-                                              restarts, seed, rng=rng)
+            q, done, iters = self.solve_batch(
+                T, np.asarray(q_seed, dtype=float).reshape(1, 7), tol, max_iter, restarts, seed, rng=rng
+            )
             sols = evaluate_solutions(self.chain, [q[0]], T[0], tol, tol) if done[0] else []
             return IKResult(sols, solver=self.name, iterations=int(iters[0]))
         if rng is not None:
@@ -379,24 +411,47 @@ class ComauTrackClik:
         b = self._single
         if b is None:
             # numpy's .ctypes.data costs µs per array: keep buffers and their addresses
-            arrays = {"T": np.empty((1, 4, 4)), "q0": np.empty((1, 7)), "q": np.empty((1, 7)),
-                      "done": np.zeros(1, np.uint8), "iters": np.zeros(1, np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}")),
-                      "row": np.empty(7 + native.SOLUTION_EXTRA)}
+            arrays = {
+                "T": np.empty((1, 4, 4)),
+                "q0": np.empty((1, 7)),
+                "q": np.empty((1, 7)),
+                "done": np.zeros(1, np.uint8),
+                "iters": np.zeros(1, np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}")),
+                "row": np.empty(7 + native.SOLUTION_EXTRA),
+            }
             b = self._single = (arrays, {k: v.ctypes.data for k, v in arrays.items()}, ctypes.byref(self._c_chain))
         arrays, addr, chain = b
         arrays["T"][0] = T
         arrays["q0"][0] = q_seed
         params = self._params(tol, max_iter, restarts, 60, False)
         lib = native_library()
-        if lib.comau_clik_solve(chain, ctypes.byref(params), 1, addr["T"], addr["q0"], seed_key(seed), addr["q"],
-                                addr["done"], addr["iters"]) != 0:
+        if (
+            lib.comau_clik_solve(
+                chain,
+                ctypes.byref(params),
+                1,
+                addr["T"],
+                addr["q0"],
+                seed_key(seed),
+                addr["q"],
+                addr["done"],
+                addr["iters"],
+            )
+            != 0
+        ):
             raise ValueError("need 0 <= restarts <= 255, max_iter >= 0")
         iterations = int(arrays["iters"][0])
         if not arrays["done"][0] or not lib.comau_clik_evaluate(chain, addr["q"], addr["T"], tol, addr["row"]):
             return IKResult([], solver=self.name, iterations=iterations)
-        r = arrays["row"].tolist()     # q, within_limits, σmin, manipulability, ep, eo
-        sol = IKSolution(q=arrays["row"][:7].copy(), within_limits=r[7] != 0.0, sigma_min=r[8], manipulability=r[9],
-                         position_error=r[10], orientation_error=r[11])
+        r = arrays["row"].tolist()  # q, within_limits, σmin, manipulability, ep, eo
+        sol = IKSolution(
+            q=arrays["row"][:7].copy(),
+            within_limits=r[7] != 0.0,
+            sigma_min=r[8],
+            manipulability=r[9],
+            position_error=r[10],
+            orientation_error=r[11],
+        )
         return IKResult([sol], solver=self.name, iterations=iterations)
 
     # ------------------------------------------------------------------ trajectories
@@ -427,9 +482,9 @@ class ComauTrackClik:
             log["q"][k] = q
             log["ea_p"][k] = np.linalg.norm(T_d[:3, 3] - T[:3, 3])
             # Paper's algorithm orientation error ½(n × n_d + s × s_d + a × a_d).
-            log["ea_o"][k] = np.linalg.norm(0.5 * (np.cross(T[:3, 0], T_d[:3, 0])
-                                                   + np.cross(T[:3, 1], T_d[:3, 1])
-                                                   + np.cross(T[:3, 2], T_d[:3, 2])))
+            log["ea_o"][k] = np.linalg.norm(
+                0.5 * (np.cross(T[:3, 0], T_d[:3, 0]) + np.cross(T[:3, 1], T_d[:3, 1]) + np.cross(T[:3, 2], T_d[:3, 2]))
+            )
             log["qdot"][k] = qdot
             log["sigma_min"][k] = info["sigma_min"]
             log["lambda"][k] = info["lambda"]
@@ -449,9 +504,11 @@ def _pose(rot_rows, p):
 def experiment1_poses():
     """Start/end of the 6 s straight line (paper §5), rows reassembled from the garbled
     extraction: rotation by 7π/12 about y, −1.6 m along z."""
+
     def rot(ang):
         c, s = math.cos(ang), math.sin(ang)
         return np.array([[c, s, 0.0], [0.0, 0.0, -1.0], [-s, c, 0.0]])
+
     return _pose(rot(-PI / 3), (0.975, 1.288, 2.194)), _pose(rot(PI / 4), (0.975, 1.288, 0.594))
 
 
@@ -470,8 +527,8 @@ def _orthonormal(R):
 def quintic(s0, s1, duration, t):
     """Rest-to-rest 5th-order time law: value and rate."""
     tau = min(max(t / duration, 0.0), 1.0)
-    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
-    ds = (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / duration if 0 < t < duration else 0.0
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration if 0 < t < duration else 0.0
     return s0 + (s1 - s0) * s, (s1 - s0) * ds
 
 
@@ -483,8 +540,9 @@ def straight_line(T0, T1, duration):
     if angle < 1e-12:
         axis = np.array([0.0, 0.0, 1.0])
     else:
-        axis = np.array([Rrel[2, 1] - Rrel[1, 2], Rrel[0, 2] - Rrel[2, 0],
-                         Rrel[1, 0] - Rrel[0, 1]]) / (2 * math.sin(angle))
+        axis = np.array([Rrel[2, 1] - Rrel[1, 2], Rrel[0, 2] - Rrel[2, 0], Rrel[1, 0] - Rrel[0, 1]]) / (
+            2 * math.sin(angle)
+        )
 
     def rodrigues(th):
         K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])

@@ -52,8 +52,7 @@ class ED7220CSolver:
 
     def solve(self, T, q_seed=None, tol=1e-5) -> IKResult:
         q, reach = self.solve_batch(np.asarray(T)[None])
-        return IKResult(evaluate_solutions(self.chain, list(q[0][reach[0]]), np.asarray(T), tol, tol),
-                        solver=self.name)
+        return IKResult(evaluate_solutions(self.chain, list(q[0][reach[0]]), np.asarray(T), tol, tol), solver=self.name)
 
     def solve_one(self, T):
         """One pose per call, the fast scalar path (no numpy dispatch): every reachable
@@ -80,8 +79,10 @@ def ik_scalar(kin: Kinematics, T):
     gam = math.acos(max(-1.0, min(1.0, c)))
     beta = math.atan2(g.a3 * math.sin(gam), g.a2 + g.a3 * math.cos(gam))
     out = []
-    for base, alpha, ppsi, rl in ((u, math.atan2(z4, r4), psi, roll),
-                                  (u + math.pi, math.atan2(z4, -r4), math.pi - psi, roll + math.pi)):
+    for base, alpha, ppsi, rl in (
+        (u, math.atan2(z4, r4), psi, roll),
+        (u + math.pi, math.atan2(z4, -r4), math.pi - psi, roll + math.pi),
+    ):
         for sign in (1.0, -1.0):
             th2 = alpha + sign * beta
             out.append((base, th2, -sign * gam, ppsi - th2 + sign * gam, rl))
@@ -98,9 +99,13 @@ def urdf(kin: Kinematics | None = None, name: str = "ed7220c") -> str:
     joint 4 (−90°) is folded into that joint's origin rotation."""
     kin = kin or load_kinematics()
     ws = kin.workspace
-    radius = {1: getattr(ws, "base_radius_mm", 50.0), 2: getattr(ws, "upper_arm_radius_mm", 40.0),
-              3: getattr(ws, "forearm_radius_mm", 35.0), 4: getattr(ws, "gripper_radius_mm", 30.0),
-              5: getattr(ws, "gripper_radius_mm", 30.0)}
+    radius = {
+        1: getattr(ws, "base_radius_mm", 50.0),
+        2: getattr(ws, "upper_arm_radius_mm", 40.0),
+        3: getattr(ws, "forearm_radius_mm", 35.0),
+        4: getattr(ws, "gripper_radius_mm", 30.0),
+        5: getattr(ws, "gripper_radius_mm", 30.0),
+    }
     vel = {}
     if kin.joints is not None:
         for j in kin.joints:
@@ -110,8 +115,10 @@ def urdf(kin: Kinematics | None = None, name: str = "ed7220c") -> str:
     rows = kin.geometry.dh_rows()
     for i, ((alpha, a, d, off), (lo, hi), jname) in enumerate(zip(rows, kin.limits_deg, ARM_JOINTS), 1):
         child = f"link{i}"
-        lines.append(f'  <link name="{child}"><visual><geometry><cylinder radius="{radius[i] / 1000.0:.4f}" '
-                     f'length="0.02"/></geometry></visual></link>')
+        lines.append(
+            f'  <link name="{child}"><visual><geometry><cylinder radius="{radius[i] / 1000.0:.4f}" '
+            f'length="0.02"/></geometry></visual></link>'
+        )
         # origin: rpy is roll α about x, then yaw off about z (URDF rpy = Rz(y) Ry(p) Rx(r));
         # xyz = Tx(a) then Tz(d) in the rotated frame: (a, -sin α d, cos α d).
         xyz = (a / 1000.0, -math.sin(alpha) * d / 1000.0, math.cos(alpha) * d / 1000.0)
@@ -119,14 +126,18 @@ def urdf(kin: Kinematics | None = None, name: str = "ed7220c") -> str:
         lines.append(f'    <parent link="{parent}"/><child link="{child}"/>')
         lines.append(f'    <origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="{alpha:.9f} 0 {off:.9f}"/>')
         lines.append('    <axis xyz="0 0 1"/>')
-        lines.append(f'    <limit lower="{math.radians(lo):.6f}" upper="{math.radians(hi):.6f}" effort="10" '
-                     f'velocity="{vel.get(jname, 1.0):.6f}"/>')
-        lines.append('  </joint>')
+        lines.append(
+            f'    <limit lower="{math.radians(lo):.6f}" upper="{math.radians(hi):.6f}" effort="10" '
+            f'velocity="{vel.get(jname, 1.0):.6f}"/>'
+        )
+        lines.append("  </joint>")
         parent = child
     lines.append('  <link name="tool"/>')
-    lines.append('  <joint name="tool_fixed" type="fixed"><parent link="link5"/><child link="tool"/>'
-                 '<origin xyz="0 0 0" rpy="0 0 0"/></joint>')
-    lines.append('</robot>')
+    lines.append(
+        '  <joint name="tool_fixed" type="fixed"><parent link="link5"/><child link="tool"/>'
+        '<origin xyz="0 0 0" rpy="0 0 0"/></joint>'
+    )
+    lines.append("</robot>")
     return "\n".join(lines) + "\n"
 
 
@@ -135,11 +146,10 @@ def rtb_robot(kin: Kinematics | None = None):
     install it (it is not a project dependency)."""
     try:
         import roboticstoolbox as rtb
-    except ImportError as exc:   # pragma: no cover - depends on the environment
+    except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError("roboticstoolbox-python is not installed (pip install roboticstoolbox-python)") from exc
     ch = make_chain(kin)
-    links = [rtb.RevoluteMDH(a=l.a, alpha=l.alpha, d=l.d, offset=l.theta_offset, qlim=list(l.qlim))
-             for l in ch.links]
+    links = [rtb.RevoluteMDH(a=l.a, alpha=l.alpha, d=l.d, offset=l.theta_offset, qlim=list(l.qlim)) for l in ch.links]
     return rtb.DHRobot(links, name="ED-7220C")
 
 

@@ -26,8 +26,18 @@ import threading
 import numpy as np
 
 from . import native
-from .chain import (DHLink, IKResult, IKSolution, SerialChain, evaluate_solutions, newton_ik,
-                    pose_error, pose_error_vector, wrap_angle, wrap_into_limits)
+from .chain import (
+    DHLink,
+    IKResult,
+    IKSolution,
+    SerialChain,
+    evaluate_solutions,
+    newton_ik,
+    pose_error,
+    pose_error_vector,
+    wrap_angle,
+    wrap_into_limits,
+)
 
 DEG = math.pi / 180.0
 
@@ -39,11 +49,11 @@ JOINT_LIMITS_DEG = ((-160, 160), (-120, 95), (-160, 160), (-119, 119), (-119, 11
 class IIK6Params:
     """Link lengths in metres (assumed defaults: not printed in the paper)."""
 
-    l1: float = 0.35   # base to shoulder height
-    l2: float = 0.08   # shoulder offset (a1)
-    l3: float = 0.35   # upper arm (d3)
-    l4: float = 0.30   # forearm (a4)
-    l5: float = 0.10   # wrist to tool point (−d6)
+    l1: float = 0.35  # base to shoulder height
+    l2: float = 0.08  # shoulder offset (a1)
+    l3: float = 0.35  # upper arm (d3)
+    l4: float = 0.30  # forearm (a4)
+    l5: float = 0.10  # wrist to tool point (−d6)
 
 
 def make_chain(params: IIK6Params = IIK6Params()) -> SerialChain:
@@ -61,7 +71,7 @@ def make_chain(params: IIK6Params = IIK6Params()) -> SerialChain:
 
 
 def _rx_m90():
-    return np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])   # Rx(−90°)
+    return np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # Rx(−90°)
 
 
 class IIK6Solver:
@@ -72,11 +82,14 @@ class IIK6Solver:
 
     name = "iik-bisection"
 
-    def __init__(self, params: IIK6Params = IIK6Params(), scan_points: int = 360,
-                 bisect_iters: int = 18, backend: str = "auto"):
+    def __init__(
+        self, params: IIK6Params = IIK6Params(), scan_points: int = 360, bisect_iters: int = 18, backend: str = "auto"
+    ):
         if not 4 <= scan_points <= 100_000 or not 0 <= bisect_iters <= 200:
-            raise ValueError(f"iik6: scan_points must be in [4, 100000] and bisect_iters in [0, 200], "
-                             f"got {scan_points} and {bisect_iters}")
+            raise ValueError(
+                f"iik6: scan_points must be in [4, 100000] and bisect_iters in [0, 200], "
+                f"got {scan_points} and {bisect_iters}"
+            )
         self.params = params
         self.chain = make_chain(params)
         self.scan_points = scan_points
@@ -101,7 +114,7 @@ class IIK6Solver:
         theta2 = np.arctan2(sgn * num, sgn * wz)
         c2, s2 = np.cos(theta2), np.sin(theta2)
         ex, ey, ez = ux - p.l3 * c1 * c2, uy - p.l3 * s1 * c2, uz + p.l3 * s2
-        return ex * ex + ey * ey + ez * ez - p.l4 ** 2, theta2
+        return ex * ex + ey * ey + ez * ez - p.l4**2, theta2
 
     def _roots(self, D, E):
         """All (θ1, θ2) roots of eq. 1 + eq. 2 on both θ2 branches for poses D, E (N, 3).
@@ -113,16 +126,20 @@ class IIK6Solver:
         Returns (pose index, θ1, θ2) arrays."""
         n = self.scan_points
         grid1 = np.linspace(-math.pi, math.pi, n + 1)
-        scale = self.params.l4 ** 2
+        scale = self.params.l4**2
         branch_grid = np.array([[0.0], [1.0]])
         f, _ = self._error_function(grid1, D[:, None, None, :], E[:, None, None, :], branch_grid)
-        sign = np.sign(f)                                    # (N, 2, n+1)
+        sign = np.sign(f)  # (N, 2, n+1)
         pi, br, idx = np.nonzero(sign[..., :-1] * sign[..., 1:] <= 0)
         lo, hi, bb, pp = [grid1[idx]], [grid1[idx + 1]], [br.astype(float)], [pi]
         af = np.abs(f)
         k = np.arange(1, n)
-        mask = ((sign[..., k - 1] == sign[..., k]) & (sign[..., k] == sign[..., k + 1])
-                & (af[..., k] <= af[..., k - 1]) & (af[..., k] <= af[..., k + 1]))
+        mask = (
+            (sign[..., k - 1] == sign[..., k])
+            & (sign[..., k] == sign[..., k + 1])
+            & (af[..., k] <= af[..., k - 1])
+            & (af[..., k] <= af[..., k + 1])
+        )
         epi, eb, ek = np.nonzero(mask)
         if ek.size:
             ext = k[ek]
@@ -156,14 +173,12 @@ class IIK6Solver:
         # enough: finish those brackets by bisection to machine precision instead.
         slow = ~(np.abs(fr) < 1e-9 * scale)
         if slow.any():
-            lo_s, hi_s, _ = self._bisect(lo[slow], hi[slow], flo[slow], Dp[slow], Ep[slow],
-                                         bb[slow], 36)
+            lo_s, hi_s, _ = self._bisect(lo[slow], hi[slow], flo[slow], Dp[slow], Ep[slow], bb[slow], 36)
             t1[slow] = 0.5 * (lo_s + hi_s)
             fr[slow], t2[slow] = self._error_function(t1[slow], Dp[slow], Ep[slow], bb[slow])
         # A sign change across a branch discontinuity is not a root: |‖E‖| stays large.
         good = np.abs(fr) < 1e-9 * scale
-        return (np.concatenate([pp[good], t_pp]), np.concatenate([t1[good], t_t1]),
-                np.concatenate([t2[good], t_t2]))
+        return (np.concatenate([pp[good], t_pp]), np.concatenate([t1[good], t_t1]), np.concatenate([t2[good], t_t2]))
 
     def _bisect(self, lo, hi, flo, D, E, branch, iters):
         for _ in range(iters):
@@ -179,7 +194,7 @@ class IIK6Solver:
         for _ in range(steps):
             with np.errstate(divide="ignore", invalid="ignore"):
                 x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
-            x2 = np.where(np.isfinite(x2), x2, x1)        # converged: f equal
+            x2 = np.where(np.isfinite(x2), x2, x1)  # converged: f equal
             x0, f0, x1 = x1, f1, x2
             f1, _ = self._error_function(x1, D, E, branch)
         return x1
@@ -208,12 +223,12 @@ class IIK6Solver:
         q[:, 0], q[:, 1] = theta1, theta2
         A = chain.link_transforms(q)
         F = A[:, 0] @ A[:, 1]
-        RF = F[:, :3, :3] @ _rx_m90()                  # α2 = −90°, a2 = 0: frame before Rz(θ3)
+        RF = F[:, :3, :3] @ _rx_m90()  # α2 = −90°, a2 = 0: frame before Rz(θ3)
         D = T[:, :3, 3] + p.l5 * T[:, :3, 2]
         P = np.einsum("mji,mj->mi", RF, D - F[:, :3, 3])
         c4 = np.clip((P[:, 2] - p.l3) / p.l4, -1.0, 1.0)
         rho = np.hypot(P[:, 0], P[:, 1])
-        free = rho < 1e-12                             # D on the joint-3 axis: θ3 free
+        free = rho < 1e-12  # D on the joint-3 axis: θ3 free
         out = []
         for sgn in (1.0, -1.0):
             theta3 = np.where(free, theta3_free, np.arctan2(sgn * P[:, 1], sgn * P[:, 0]))
@@ -222,7 +237,7 @@ class IIK6Solver:
             A = chain.link_transforms(q)
             R04 = (A[:, 0] @ A[:, 1] @ A[:, 2] @ A[:, 3])[:, :3, :3]
             Mr = np.swapaxes(R04, -1, -2) @ T[:, :3, :3]
-            psi = np.arctan2(-Mr[:, 0, 2], Mr[:, 1, 2])      # ψ = θ5 + 90°
+            psi = np.arctan2(-Mr[:, 0, 2], Mr[:, 1, 2])  # ψ = θ5 + 90°
             cz, sz = np.cos(psi), np.sin(psi)
             RzT = np.zeros((M, 3, 3))
             RzT[:, 0, 0], RzT[:, 0, 1], RzT[:, 1, 0], RzT[:, 1, 1], RzT[:, 2, 2] = cz, sz, -sz, cz, 1.0
@@ -249,15 +264,15 @@ class IIK6Solver:
             R = math.hypot(v[0], v[1])
             if R < 1e-12 or abs(rhs) > R:
                 continue
-            phi = math.atan2(v[0], v[1])              # c1 vy − s1 vx = R cos(θ1 + φ)
+            phi = math.atan2(v[0], v[1])  # c1 vy − s1 vx = R cos(θ1 + φ)
             for t1 in (-phi + math.acos(rhs / R), -phi - math.acos(rhs / R)):
                 c1, s1 = math.cos(t1), math.sin(t1)
                 u = D[i] - np.array([p.l2 * c1, p.l2 * s1, p.l1])
                 w = np.cross(u, v)
                 if abs(c1 * w[0] + s1 * w[1]) > near * max(1.0, np.linalg.norm(w)):
                     continue
-                k = (u @ u + p.l3 ** 2 - p.l4 ** 2) / (2 * p.l3)
-                alpha, beta = c1 * u[0] + s1 * u[1], -u[2]   # u·z3 = α c2 + β s2
+                k = (u @ u + p.l3**2 - p.l4**2) / (2 * p.l3)
+                alpha, beta = c1 * u[0] + s1 * u[1], -u[2]  # u·z3 = α c2 + β s2
                 Rz = math.hypot(alpha, beta)
                 if Rz < 1e-12 or abs(k) > Rz * (1 + 1e-9):
                     continue
@@ -315,11 +330,16 @@ class IIK6Solver:
             res = results[owner[i]]
             if any(np.linalg.norm(wrap_angle(Q[i] - s.q)) < 1e-6 for s in res.solutions):
                 continue
-            res.solutions.append(IKSolution(q=Q[i], within_limits=bool(lim[i]),
-                                            sigma_min=float(sv[i, -1]),
-                                            manipulability=float(np.prod(sv[i])),
-                                            position_error=float(ep[i]),
-                                            orientation_error=float(eo[i])))
+            res.solutions.append(
+                IKSolution(
+                    q=Q[i],
+                    within_limits=bool(lim[i]),
+                    sigma_min=float(sv[i, -1]),
+                    manipulability=float(np.prod(sv[i])),
+                    position_error=float(ep[i]),
+                    orientation_error=float(eo[i]),
+                )
+            )
         for k, n_roots in zip(*np.unique(pp, return_counts=True)):
             results[k].info["roots"] = int(n_roots)
         return results
@@ -331,8 +351,8 @@ class IIK6Solver:
         return self._solve_batch_numpy(np.asarray(T, dtype=float)[None], qp)[0]
 
 
-_MAX_SOLUTIONS = 32       # rows per pose in the C output; a pose with more goes to numpy
-_CHUNK = 4096             # poses per C call in solve_batch
+_MAX_SOLUTIONS = 32  # rows per pose in the C output; a pose with more goes to numpy
+_CHUNK = 4096  # poses per C call in solve_batch
 _STRIDE = 6 + native.SOLUTION_EXTRA
 
 
@@ -344,39 +364,51 @@ class _NativeIIK6:
 
         lib = native.load("iik6")
         vp, i = ctypes.c_void_p, ctypes.c_int
-        self._fn = native.bind(lib, "iik6_solve_batch", i, vp, vp, i, i, vp, vp, vp, i, ctypes.c_double, vp, i,
-                               vp, vp)
+        self._fn = native.bind(lib, "iik6_solve_batch", i, vp, vp, i, i, vp, vp, vp, i, ctypes.c_double, vp, i, vp, vp)
         self.solver = solver
         p = solver.params
         self._chain = native.kin_chain(solver.chain)
         self._params = np.array([p.l1, p.l2, p.l3, p.l4, p.l5])
-        grid = np.linspace(-math.pi, math.pi, solver.scan_points + 1)   # the numpy scan's grid, bit for bit
+        grid = np.linspace(-math.pi, math.pi, solver.scan_points + 1)  # the numpy scan's grid, bit for bit
         self._grid = np.concatenate([grid, np.cos(grid), np.sin(grid)])
-        self._head = (ctypes.addressof(self._chain), native.address(self._params), solver.scan_points,
-                      solver.bisect_iters, native.address(self._grid))
+        self._head = (
+            ctypes.addressof(self._chain),
+            native.address(self._params),
+            solver.scan_points,
+            solver.bisect_iters,
+            native.address(self._grid),
+        )
         self._T = np.zeros((4, 4))
         self._qp = np.zeros(6)
         self._out = np.zeros((_MAX_SOLUTIONS, _STRIDE))
         self._count = np.zeros(1, dtype=np.int32)
         self._roots = np.zeros(1, dtype=np.int32)
-        self._one = tuple(native.address(a) for a in (self._out,)) + (_MAX_SOLUTIONS,) + tuple(
-            native.address(a) for a in (self._count, self._roots))
+        self._one = (
+            tuple(native.address(a) for a in (self._out,))
+            + (_MAX_SOLUTIONS,)
+            + tuple(native.address(a) for a in (self._count, self._roots))
+        )
         self._lock = threading.Lock()
 
     def _result(self, out, count, roots, T, q_prev, tol) -> IKResult:
-        if count < 0:     # more solutions than the C buffer holds (never seen): the numpy code
+        if count < 0:  # more solutions than the C buffer holds (never seen): the numpy code
             qp = None if q_prev is None else np.asarray(q_prev, dtype=float)[None]
             return self.solver._solve_batch_numpy(np.asarray(T)[None], qp, tol)[0]
-        return IKResult(native.solutions_from_buffer(out, count, 6), solver=self.solver.name,
-                        info={"roots": roots})
+        return IKResult(native.solutions_from_buffer(out, count, 6), solver=self.solver.name, info={"roots": roots})
 
     def solve(self, T, q_prev, tol=1e-7) -> IKResult:
-        with self._lock:            # the one-pose buffers are shared by the solver's callers
+        with self._lock:  # the one-pose buffers are shared by the solver's callers
             self._T[...] = T
             if q_prev is not None:
                 self._qp[:] = q_prev
-            rc = self._fn(*self._head, native.address(self._T),
-                          None if q_prev is None else native.address(self._qp), 1, tol, *self._one)
+            rc = self._fn(
+                *self._head,
+                native.address(self._T),
+                None if q_prev is None else native.address(self._qp),
+                1,
+                tol,
+                *self._one,
+            )
             if rc:
                 raise MemoryError("iik6: the compiled solver could not allocate its workspace")
             return self._result(self._out, int(self._count[0]), int(self._roots[0]), T, q_prev, tol)
@@ -386,19 +418,30 @@ class _NativeIIK6:
         n = len(Ts)
         qp = None if q_prev is None else np.ascontiguousarray(np.asarray(q_prev, dtype=float).reshape(n, 6))
         results: list[IKResult] = []
-        for start in range(0, n, _CHUNK):        # bounded output buffers, whatever n is
-            T = Ts[start:start + _CHUNK]
-            q = None if qp is None else qp[start:start + _CHUNK]
+        for start in range(0, n, _CHUNK):  # bounded output buffers, whatever n is
+            T = Ts[start : start + _CHUNK]
+            q = None if qp is None else qp[start : start + _CHUNK]
             m = len(T)
             out = np.empty((m, _MAX_SOLUTIONS, _STRIDE))
             counts = np.empty(m, dtype=np.int32)
             roots = np.empty(m, dtype=np.int32)
-            rc = self._fn(*self._head, native.address(T), None if q is None else native.address(q), m, tol,
-                          native.address(out), _MAX_SOLUTIONS, native.address(counts), native.address(roots))
+            rc = self._fn(
+                *self._head,
+                native.address(T),
+                None if q is None else native.address(q),
+                m,
+                tol,
+                native.address(out),
+                _MAX_SOLUTIONS,
+                native.address(counts),
+                native.address(roots),
+            )
             if rc:
                 raise MemoryError("iik6: the compiled solver could not allocate its workspace")
-            results += [self._result(out[k], int(counts[k]), int(roots[k]), T[k], None if q is None else q[k], tol)
-                        for k in range(m)]
+            results += [
+                self._result(out[k], int(counts[k]), int(roots[k]), T[k], None if q is None else q[k], tol)
+                for k in range(m)
+            ]
         return results
 
 
@@ -420,13 +463,13 @@ class NewtonSolver:
             sols, it = self._native.newton(T, q_seed, tol=self.tol, max_iter=self.max_iter)
             return IKResult(sols, solver=self.name, iterations=it)
         q, ok, it = newton_ik(self.chain, T, q_seed, tol=self.tol, max_iter=self.max_iter)
-        sols = evaluate_solutions(self.chain, [q], T, tol_position=self.tol,
-                                  tol_orientation=self.tol) if ok else []
+        sols = evaluate_solutions(self.chain, [q], T, tol_position=self.tol, tol_orientation=self.tol) if ok else []
         return IKResult(sols, solver=self.name, iterations=it)
 
 
-def multistart_newton(chain: SerialChain, T, starts: int, rng: np.random.Generator,
-                      tol: float = 1e-10) -> list[np.ndarray]:
+def multistart_newton(
+    chain: SerialChain, T, starts: int, rng: np.random.Generator, tol: float = 1e-10
+) -> list[np.ndarray]:
     """Brute force: Newton from many random seeds over the full circle, distinct solutions."""
     found: list[np.ndarray] = []
     for seed in rng.uniform(-math.pi, math.pi, size=(starts, chain.n)):

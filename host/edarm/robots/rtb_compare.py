@@ -16,6 +16,7 @@ import numpy as np
 
 def build(robot):
     import roboticstoolbox as rtb
+
     links = []
     for L in robot["links"]:
         kw = dict(a=L["a"], alpha=L["alpha"], offset=L["offset"], qlim=L["qlim"])
@@ -25,7 +26,7 @@ def build(robot):
             cls = rtb.PrismaticDH if L["kind"] == "prismatic" else rtb.RevoluteDH
         if L["kind"] == "prismatic":
             kw["theta"] = L["offset"]
-            kw["offset"] = L["d"]          # rtb adds a prismatic link's offset to q
+            kw["offset"] = L["d"]  # rtb adds a prismatic link's offset to q
         else:
             kw["d"] = L["d"]
         links.append(cls(**kw))
@@ -42,6 +43,7 @@ def pose_errors(T, Tt):
 
 def main():
     import roboticstoolbox as rtb
+
     req = json.load(sys.stdin)
     tol = req["tol"]
     rows = []
@@ -49,8 +51,7 @@ def main():
         dh = build(robot)
         ets = dh.ets()
         # The same chain in both libraries, or the comparison means nothing.
-        fk_gap = float(np.abs(ets.eval(np.array(robot["check_q"]))
-                              - np.array(robot["check_T"]).reshape(4, 4)).max())
+        fk_gap = float(np.abs(ets.eval(np.array(robot["check_q"])) - np.array(robot["check_T"]).reshape(4, 4)).max())
         if fk_gap > 1e-9:
             raise SystemExit(f"rtb_compare: {robot['robot']} FK differs from edarm by {fk_gap:g}")
         poses = [np.array(p).reshape(4, 4) for p in robot["poses"]]
@@ -70,10 +71,17 @@ def main():
                 if sol.success and inside and ep <= tol and eo <= tol:
                     ok += 1
                     worst_p, worst_o = max(worst_p, ep), max(worst_o, eo)
-            rows.append({"robot": robot["robot"], "solver": f"rtb-{method}",
-                         "poses": len(poses), "success_rate": ok / max(1, len(poses)),
-                         "max_position_error_m": worst_p, "max_orientation_error_rad": worst_o,
-                         "mean_solve_us": elapsed / max(1, len(poses)) * 1e6})
+            rows.append(
+                {
+                    "robot": robot["robot"],
+                    "solver": f"rtb-{method}",
+                    "poses": len(poses),
+                    "success_rate": ok / max(1, len(poses)),
+                    "max_position_error_m": worst_p,
+                    "max_orientation_error_rad": worst_o,
+                    "mean_solve_us": elapsed / max(1, len(poses)) * 1e6,
+                }
+            )
     json.dump({"rtb_version": rtb.__version__, "robots": rows}, sys.stdout)
 
 

@@ -31,8 +31,8 @@ import numpy as np
 from .chain import IKResult, IKSolution
 
 BETA = np.arange(4) * (math.pi / 2)
-E_DIR = np.stack([np.cos(BETA), np.sin(BETA)], axis=-1)        # e_i
-E_PERP = np.stack([-np.sin(BETA), np.cos(BETA)], axis=-1)      # z × e_i
+E_DIR = np.stack([np.cos(BETA), np.sin(BETA)], axis=-1)  # e_i
+E_PERP = np.stack([-np.sin(BETA), np.cos(BETA)], axis=-1)  # z × e_i
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,11 +40,11 @@ class RUUParams:
     """Design parameters (m). Defaults are assumptions sized like the paper's figures
     (cross-sections at z = 70..170 mm)."""
 
-    a: float = 0.12    # base radius O→A_i
-    b: float = 0.04    # platform radius P→C_i
-    l: float = 0.10    # crank A_i B_i
-    r: float = 0.18    # coupler B_i C_i
-    c: float = 0.0     # tool offset along the platform z axis
+    a: float = 0.12  # base radius O→A_i
+    b: float = 0.04  # platform radius P→C_i
+    l: float = 0.10  # crank A_i B_i
+    r: float = 0.18  # coupler B_i C_i
+    c: float = 0.0  # tool offset along the platform z axis
 
     def __post_init__(self):
         for name in ("a", "b", "l", "r"):
@@ -59,7 +59,7 @@ class RUU4:
 
     def __init__(self, params: RUUParams = RUUParams(), qlim=((-math.pi, math.pi),) * 4):
         self.params = params
-        self.qlim = np.array(qlim, dtype=float)      # actuated-joint limits (none in the paper)
+        self.qlim = np.array(qlim, dtype=float)  # actuated-joint limits (none in the paper)
 
     # ------------------------------------------------------------------ geometry
     def base_points(self):
@@ -79,7 +79,7 @@ class RUU4:
         X = np.asarray(X, dtype=float)
         p = self.params
         c, s = np.cos(X[..., 3])[..., None], np.sin(X[..., 3])[..., None]
-        u = c[..., None] * E_DIR + s[..., None] * E_PERP               # (..., 4, 2)
+        u = c[..., None] * E_DIR + s[..., None] * E_PERP  # (..., 4, 2)
         C = np.zeros(X.shape[:-1] + (4, 3))
         C[..., :2] = X[..., None, :2] + p.b * u
         C[..., 2] = (X[..., 2] - p.c)[..., None]
@@ -99,9 +99,9 @@ class RUU4:
         A = self.base_points()
         d = C[..., :2] - A[:, :2]
         dist = np.linalg.norm(d, axis=-1)
-        rho2 = p.r ** 2 - C[..., 2] ** 2
+        rho2 = p.r**2 - C[..., 2] ** 2
         with np.errstate(invalid="ignore", divide="ignore"):
-            k = (dist ** 2 + p.l ** 2 - rho2) / (2 * p.l * dist)
+            k = (dist**2 + p.l**2 - rho2) / (2 * p.l * dist)
             ok = (rho2 >= 0) & (np.abs(k) <= 1 + 1e-12) & (dist > 0)
             delta = np.arccos(np.clip(k, -1, 1))
         psi = np.arctan2(d[..., 1], d[..., 0])
@@ -124,24 +124,31 @@ class RUU4:
         X = np.asarray(X, dtype=float)
         theta, ok = self.inverse(X)
         if not ok.all():
-            return IKResult([], solver="ruu4-closed-form",
-                            info={"unreachable_legs": [i + 1 for i in range(4) if not ok[i]]})
+            return IKResult(
+                [], solver="ruu4-closed-form", info={"unreachable_legs": [i + 1 for i in range(4) if not ok[i]]}
+            )
         sols = []
         for code in range(16):
             pick = np.array([(code >> i) & 1 for i in range(4)])
             th = theta[np.arange(4), pick]
             if any(np.allclose(th, s.q, atol=1e-12) for s in sols):
-                continue                          # a leg on its inverse singularity: modes merge
+                continue  # a leg on its inverse singularity: modes merge
             direct, inverse = self.singularity_measures(X, th)
             A, B = self.jacobians(X, th)
             with np.errstate(all="ignore"):
                 detA = np.linalg.det(A)
                 manip = abs(np.prod(np.diagonal(B)) / detA) if abs(detA) > 1e-300 else float("nan")
             inside = bool(np.all((th >= self.qlim[:, 0]) & (th <= self.qlim[:, 1])))
-            sols.append(IKSolution(q=th, within_limits=inside,
-                                   sigma_min=float(min(direct, inverse)), manipulability=manip,
-                                   position_error=float(np.abs(self.closure_error(X, th)).max()),
-                                   orientation_error=0.0))
+            sols.append(
+                IKSolution(
+                    q=th,
+                    within_limits=inside,
+                    sigma_min=float(min(direct, inverse)),
+                    manipulability=manip,
+                    position_error=float(np.abs(self.closure_error(X, th)).max()),
+                    orientation_error=0.0,
+                )
+            )
         return IKResult(sols, solver="ruu4-closed-form")
 
     def working_mode(self, X, theta):
@@ -178,46 +185,57 @@ class RUU4:
         theta = np.asarray(theta, dtype=float)
         B = self.crank_points(theta)
         alpha, beta3 = self._linear_rows(B)
+
         # Entries e0 + e1 cos φ + e2 sin φ, times (1 + t²): e0(1 + t²) + e1(1 − t²) + e2·2t.
         def poly(e):
-            return np.array([e[0] - e[1], 2 * e[2], e[0] + e[1]])   # t², t, 1
+            return np.array([e[0] - e[1], 2 * e[2], e[0] + e[1]])  # t², t, 1
+
         M = [[poly(alpha[r, 0]), poly(alpha[r, 1]), poly(beta3[r])] for r in range(3)]
         det = np.zeros(1)
-        for perm, sign in (((0, 1, 2), 1), ((1, 2, 0), 1), ((2, 0, 1), 1),
-                           ((0, 2, 1), -1), ((2, 1, 0), -1), ((1, 0, 2), -1)):
+        for perm, sign in (
+            ((0, 1, 2), 1),
+            ((1, 2, 0), 1),
+            ((2, 0, 1), 1),
+            ((0, 2, 1), -1),
+            ((2, 1, 0), -1),
+            ((1, 0, 2), -1),
+        ):
             term = np.polymul(np.polymul(M[0][perm[0]], M[1][perm[1]]), M[2][perm[2]])
             det = np.polyadd(det, sign * term)
         scale = np.max(np.abs(det)) if det.size else 0.0
         if scale < 1e-300:
-            raise ValueError("4-RUU forward kinematics is degenerate for these joints "
-                             "(determinant vanishes identically)")
+            raise ValueError(
+                "4-RUU forward kinematics is degenerate for these joints (determinant vanishes identically)"
+            )
         det = np.trim_zeros(det / scale, "f")
         phis = []
         if det.size > 1:
             for t in np.roots(det):
                 if abs(t.imag) < 1e-7 * (1 + abs(t)):
                     phis.append(2 * math.atan(t.real))
-        phis.append(math.pi)                    # t = ∞, checked like any other candidate
+        phis.append(math.pi)  # t = ∞, checked like any other candidate
         out = []
         for phi in phis:
             c, s = math.cos(phi), math.sin(phi)
             basis = np.array([1.0, c, s])
-            Aphi = alpha @ basis                # (3, 2)
+            Aphi = alpha @ basis  # (3, 2)
             bphi = beta3 @ basis
             if np.linalg.matrix_rank(Aphi, tol=1e-10 * max(1.0, np.abs(Aphi).max())) < 2:
-                continue                        # (x, y) not unique: direct singular, skipped
+                continue  # (x, y) not unique: direct singular, skipped
             xy, *_ = np.linalg.lstsq(Aphi, bphi, rcond=None)
             u0 = c * E_DIR[0] + s * E_PERP[0]
             dxy = xy + p.b * u0 - B[0, :2]
-            z2 = p.r ** 2 - dxy @ dxy
+            z2 = p.r**2 - dxy @ dxy
             if z2 < -1e-12:
                 continue
             for zc in {math.sqrt(max(z2, 0.0)), -math.sqrt(max(z2, 0.0))}:
                 X = self._polish(np.array([xy[0], xy[1], zc + p.c, phi]), theta)
                 if X is None:
                     continue
-                if not any(np.linalg.norm(X[:3] - Y[:3]) < 1e-7
-                           and abs(math.remainder(X[3] - Y[3], 2 * math.pi)) < 1e-7 for Y in out):
+                if not any(
+                    np.linalg.norm(X[:3] - Y[:3]) < 1e-7 and abs(math.remainder(X[3] - Y[3], 2 * math.pi)) < 1e-7
+                    for Y in out
+                ):
                     out.append(X)
         out.sort(key=lambda X: -X[2])
         return np.array(out).reshape(-1, 4)
@@ -225,8 +243,7 @@ class RUU4:
     def _polish(self, X, theta, iters=3, tol=1e-10):
         """Newton on the four closure equations; None if the candidate is not a solution."""
         for _ in range(iters):
-            g = 0.5 * (np.sum((self.platform_points(X) - self.crank_points(theta)) ** 2, -1)
-                       - self.params.r ** 2)
+            g = 0.5 * (np.sum((self.platform_points(X) - self.crank_points(theta)) ** 2, -1) - self.params.r**2)
             A, _ = self.jacobians(X, theta)
             try:
                 X = X - np.linalg.solve(A, g)
@@ -241,11 +258,11 @@ class RUU4:
         X = np.asarray(X, dtype=float)
         C = self.platform_points(X)
         Bp = self.crank_points(theta)
-        d = C - Bp                                           # (..., 4, 3)
-        rel = C[..., :2] - X[..., None, :2]                  # b·u_i
+        d = C - Bp  # (..., 4, 3)
+        rel = C[..., :2] - X[..., None, :2]  # b·u_i
         A = np.zeros(X.shape[:-1] + (4, 4))
         A[..., :3] = d
-        A[..., 3] = d[..., 0] * (-rel[..., 1]) + d[..., 1] * rel[..., 0]     # d·(z × b u_i)
+        A[..., 3] = d[..., 0] * (-rel[..., 1]) + d[..., 1] * rel[..., 0]  # d·(z × b u_i)
         th = np.asarray(theta, dtype=float)
         dB = self.params.l * np.stack([-np.sin(th), np.cos(th)], axis=-1)
         Bm = np.zeros(X.shape[:-1] + (4, 4))
@@ -269,7 +286,7 @@ class RUU4:
         As = A / p.r
         As[..., 3] = As[..., 3] / p.b
         bad = ~np.all(np.isfinite(As), axis=(-2, -1))
-        As = np.where(bad[..., None, None], 0.0, As)     # unreachable: reported as NaN
+        As = np.where(bad[..., None, None], 0.0, As)  # unreachable: reported as NaN
         sv = np.linalg.svd(As, compute_uv=False)
         with np.errstate(invalid="ignore", divide="ignore"):
             direct = np.where(bad, np.nan, sv[..., -1] / sv[..., 0])

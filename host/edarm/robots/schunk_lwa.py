@@ -34,9 +34,8 @@ from .chain import DHLink, IKResult, SerialChain, evaluate_solutions, wrap_angle
 
 DEG = math.pi / 180.0
 # Table 1 ranges (degrees).
-JOINT_LIMITS_DEG = ((-180, 180), (-120, 120), (-180, 180), (-140, 140), (-180, 180),
-                    (-160, 160), (-180, 180))
-SINGULAR_EPS = 1e-9      # |sin θ2|, |sin θ6| below this: joint treated as singular (Table 2)
+JOINT_LIMITS_DEG = ((-180, 180), (-120, 120), (-180, 180), (-140, 140), (-180, 180), (-160, 160), (-180, 180))
+SINGULAR_EPS = 1e-9  # |sin θ2|, |sin θ6| below this: joint treated as singular (Table 2)
 # θ4 comes from C4 = cos θ4 via |pA|², which carries ~1e-16 relative rounding; sin θ4 =
 # sqrt(1 − C4²) then carries ~1e-8, so the θ4 test is coarser (the pose error this adds is
 # ~L·1e-12 m).
@@ -66,6 +65,7 @@ def make_chain(params: LWAParams = LWAParams()) -> SerialChain:
 
 def paper_fk(q, params: LWAParams = LWAParams()) -> np.ndarray:
     """The paper's frame product, literally (for tests: it must equal make_chain().fk)."""
+
     def rz(t):
         c, s = math.cos(t), math.sin(t)
         return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
@@ -82,9 +82,25 @@ def paper_fk(q, params: LWAParams = LWAParams()) -> np.ndarray:
     p = params
     t = list(q)
     r = 90 * DEG
-    return (rz(t[0]) @ tz(p.L1) @ ry(r) @ rz(t[1]) @ ry(-r) @ rz(t[2]) @ tz(p.L2) @ ry(r)
-            @ rz(t[3]) @ ry(-r) @ rz(t[4]) @ tz(p.L3) @ ry(r) @ rz(t[5]) @ ry(-r)
-            @ rz(t[6]) @ tz(p.L4))
+    return (
+        rz(t[0])
+        @ tz(p.L1)
+        @ ry(r)
+        @ rz(t[1])
+        @ ry(-r)
+        @ rz(t[2])
+        @ tz(p.L2)
+        @ ry(r)
+        @ rz(t[3])
+        @ ry(-r)
+        @ rz(t[4])
+        @ tz(p.L3)
+        @ ry(r)
+        @ rz(t[5])
+        @ ry(-r)
+        @ rz(t[6])
+        @ tz(p.L4)
+    )
 
 
 class LWASolver:
@@ -192,7 +208,7 @@ class LWASolver:
             return IKResult([], solver=self.name, info={"reason": "target pose or current joints not finite"})
         pA = self.wrist_point(T)
         r2 = float(pA @ pA)
-        C4 = (r2 - p.L2 ** 2 - p.L3 ** 2) / (2 * p.L2 * p.L3)
+        C4 = (r2 - p.L2**2 - p.L3**2) / (2 * p.L2 * p.L3)
         info = {"singular": []}
         if abs(C4) > 1 + 1e-12:
             return IKResult([], solver=self.name, info={"reason": "wrist point out of reach"})
@@ -209,8 +225,7 @@ class LWASolver:
                 return IKResult([], solver=self.name, info={"reason": "no solvable theta2"})
             t2 = self.choose_theta2(interval, qc[1]) if theta2 is None else float(theta2)
             if t2 is None:
-                return IKResult([], solver=self.name,
-                                info={"reason": "solvable theta2 outside joint limits"})
+                return IKResult([], solver=self.name, info={"reason": "solvable theta2 outside joint limits"})
             chosen_t2 = t2
             for s4 in (S4abs, -S4abs):
                 t4 = math.atan2(s4, C4)
@@ -220,8 +235,7 @@ class LWASolver:
         for j, name in ((1, "theta2"), (5, "theta6")):
             if any(abs(math.sin(c[j])) < SINGULAR_EPS for c in candidates) and name not in info["singular"]:
                 info["singular"].append(name)
-        sols = evaluate_solutions(self.chain, candidates, T, tol_position=1e-8,
-                                  tol_orientation=1e-8)
+        sols = evaluate_solutions(self.chain, candidates, T, tol_position=1e-8, tol_orientation=1e-8)
         info["theta2"] = chosen_t2
         return IKResult(sols, solver=self.name, info=info)
 
@@ -232,17 +246,17 @@ class LWASolver:
         if abs(S2) < SINGULAR_EPS:
             # θ2 = 0: axes 1 and 3 collinear; pA fixes θ1 + θ3 only. Keep θ1, move θ3.
             info["singular"].append("theta2")
-            ang = math.atan2(pA[0] / (p.L3 * S4), -pA[1] / (p.L3 * S4))   # θ1 + θ3
+            ang = math.atan2(pA[0] / (p.L3 * S4), -pA[1] / (p.L3 * S4))  # θ1 + θ3
             t1 = qc[0]
             qs = [(t1, t2, ang - t1)]
         else:
-            C3 = (C2 * (p.L3 * C4 + p.L2) - pA[2]) / (p.L3 * S2 * S4)      # eq. 5
+            C3 = (C2 * (p.L3 * C4 + p.L2) - pA[2]) / (p.L3 * S2 * S4)  # eq. 5
             if abs(C3) > 1 + 1e-9:
                 return []
             C3 = max(-1.0, min(1.0, C3))
             qs = []
             s3 = math.sqrt(1 - C3 * C3)
-            for S3 in ((s3, -s3) if s3 != 0.0 else (s3,)):
+            for S3 in (s3, -s3) if s3 != 0.0 else (s3,):
                 # pA_x = u·S1 + w·C1, pA_y = w·S1 − u·C1 (eqs. 7-8 rederived)
                 u = p.L3 * (C2 * C3 * S4 + C4 * S2) + p.L2 * S2
                 w = p.L3 * S3 * S4
@@ -263,7 +277,7 @@ class LWASolver:
         reach = p.L2 + p.L3 * C4
         if abs(reach) < 1e-12:
             return []
-        v = pA / reach                                     # (S1S2, −C1S2, C2)
+        v = pA / reach  # (S1S2, −C1S2, C2)
         out = []
         rho = math.hypot(v[0], v[1])
         for sgn in (1.0, -1.0):
@@ -282,7 +296,7 @@ class LWASolver:
             return res
         p = self.params
         pA = self.wrist_point(T)
-        C4 = max(-1.0, min(1.0, (pA @ pA - p.L2 ** 2 - p.L3 ** 2) / (2 * p.L2 * p.L3)))
+        C4 = max(-1.0, min(1.0, (pA @ pA - p.L2**2 - p.L3**2) / (2 * p.L2 * p.L3)))
         interval = self.theta2_interval(pA, C4)
         if interval is None:
             return res
@@ -299,12 +313,16 @@ class LWASolver:
         return res
 
 
-_REASONS = {1: "wrist point out of reach", 2: "no solvable theta2", 3: "solvable theta2 outside joint limits",
-            4: "target pose or current joints not finite"}
+_REASONS = {
+    1: "wrist point out of reach",
+    2: "no solvable theta2",
+    3: "solvable theta2 outside joint limits",
+    4: "target pose or current joints not finite",
+}
 _SINGULAR_NAMES = {2: "theta2", 4: "theta4", 6: "theta6"}
-_ROWS = 8                       # LWA_MAX_CANDIDATES in lwa.c
+_ROWS = 8  # LWA_MAX_CANDIDATES in lwa.c
 _STRIDE = 7 + native.SOLUTION_EXTRA
-_CHUNK = 4096                   # poses per C call in solve_batch
+_CHUNK = 4096  # poses per C call in solve_batch
 
 
 class _NativeLWA:
@@ -326,8 +344,12 @@ class _NativeLWA:
         self._out = np.zeros((_ROWS, _STRIDE))
         self._info = np.zeros(11, dtype=np.int32)
         self._t2 = np.zeros(1)
-        self._args = (ctypes.addressof(self._chain), native.address(self._L), native.address(self._T),
-                      native.address(self._qc))
+        self._args = (
+            ctypes.addressof(self._chain),
+            native.address(self._L),
+            native.address(self._T),
+            native.address(self._qc),
+        )
         self._outs = tuple(native.address(a) for a in (self._out, self._info, self._t2))
         self._lock = threading.Lock()
 
@@ -335,21 +357,24 @@ class _NativeLWA:
         status = int(info[0])
         if status:
             return IKResult([], solver=self.name, info={"reason": _REASONS[status]})
-        meta = {"singular": [_SINGULAR_NAMES[int(c)] for c in info[3:3 + info[2]]],
-                "theta2": None if math.isnan(t2) else float(t2)}
+        meta = {
+            "singular": [_SINGULAR_NAMES[int(c)] for c in info[3 : 3 + info[2]]],
+            "theta2": None if math.isnan(t2) else float(t2),
+        }
         if info[1]:
             meta["searched"] = True
         return IKResult(native.solutions_from_buffer(out, count, 7), solver=self.name, info=meta)
 
     def _call(self, T, q_current, theta2, within, samples) -> IKResult:
-        with self._lock:            # the one-pose buffers are shared by the solver's callers
+        with self._lock:  # the one-pose buffers are shared by the solver's callers
             self._T[...] = T
             if q_current is None:
                 self._qc[:] = 0.0
             else:
                 self._qc[:] = q_current
-            count = self._solve(*self._args, math.nan if theta2 is None else float(theta2), within, samples,
-                                *self._outs)
+            count = self._solve(
+                *self._args, math.nan if theta2 is None else float(theta2), within, samples, *self._outs
+            )
             return self._result(self._out, count, self._info, self._t2[0])
 
     def solve(self, T, q_current, theta2) -> IKResult:
@@ -362,14 +387,21 @@ class _NativeLWA:
         Ts = np.ascontiguousarray(Ts)
         qc = np.ascontiguousarray(qc)
         results: list[IKResult] = []
-        for start in range(0, len(Ts), _CHUNK):     # bounded output buffers, whatever the count
-            T, q = Ts[start:start + _CHUNK], qc[start:start + _CHUNK]
+        for start in range(0, len(Ts), _CHUNK):  # bounded output buffers, whatever the count
+            T, q = Ts[start : start + _CHUNK], qc[start : start + _CHUNK]
             n = len(T)
             out = np.empty((n, _ROWS, _STRIDE))
             counts = np.empty(n, dtype=np.int32)
             info = np.empty((n, 11), dtype=np.int32)
             t2 = np.empty(n)
-            self._batch(self._args[0], self._args[1], native.address(T), native.address(q), n, samples,
-                        *(native.address(a) for a in (out, counts, info, t2)))
+            self._batch(
+                self._args[0],
+                self._args[1],
+                native.address(T),
+                native.address(q),
+                n,
+                samples,
+                *(native.address(a) for a in (out, counts, info, t2)),
+            )
             results += [self._result(out[k], int(counts[k]), info[k], t2[k]) for k in range(n)]
         return results

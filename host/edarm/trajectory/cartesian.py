@@ -38,10 +38,10 @@ from ..kinematics import ARM_JOINTS, BRANCHES, IKSolutions, Kinematics, wrap_deg
 from .errors import BranchError, CollisionError, JointRateError, TrajectoryError, WorkspaceError
 from .profiles import PROFILES, _check_duration, scalar_profile
 
-MAX_LINE_S = 600.0       # a line slower than this passes too close to a singularity: refused
-_REFINE_DEG = 1.0        # halve an interval while a followed joint moves more than this across it
-_JUMP_DEG = 2.0          # ... and call it a branch change if it still moves more at the finest step
-_MIN_STEP_MM = 1e-4      # finest refinement, in mm of tool travel (or 1e-4 deg of pitch/roll)
+MAX_LINE_S = 600.0  # a line slower than this passes too close to a singularity: refused
+_REFINE_DEG = 1.0  # halve an interval while a followed joint moves more than this across it
+_JUMP_DEG = 2.0  # ... and call it a branch change if it still moves more at the finest step
+_MIN_STEP_MM = 1e-4  # finest refinement, in mm of tool travel (or 1e-4 deg of pitch/roll)
 _MAX_SAMPLES = 200_000
 _MAX_ROUNDS = 40
 _AXIS_TOL_MM = 1e-9
@@ -69,9 +69,9 @@ class CartesianPlan:
     branches: tuple
     duration: float
     profile: str = "quintic"
-    timing_t: np.ndarray | None = None    # adaptive: time at each s (for the fastest timing)
-    timing_sd: np.ndarray | None = None   # adaptive: ṡ at each s (same time base)
-    labels: np.ndarray | None = None      # branch index per sample
+    timing_t: np.ndarray | None = None  # adaptive: time at each s (for the fastest timing)
+    timing_sd: np.ndarray | None = None  # adaptive: ṡ at each s (same time base)
+    labels: np.ndarray | None = None  # branch index per sample
 
     @property
     def timing(self) -> str:
@@ -93,12 +93,12 @@ class CartesianPlan:
             seg = scalar_profile(self.profile, self.duration)
             s, sd, sdd = seg.evaluate(t)
             return np.clip(s[..., 0], 0.0, 1.0), sd[..., 0], sdd[..., 0]
-        k = self.duration / self.timing_t[-1]          # time stretch of the fastest timing
+        k = self.duration / self.timing_t[-1]  # time stretch of the fastest timing
         tau = np.clip(t / k, 0.0, self.timing_t[-1])
         tt, sd, s = self.timing_t, self.timing_sd, self.s
         i = np.clip(np.searchsorted(tt, tau, side="right") - 1, 0, len(tt) - 2)
         ds = s[i + 1] - s[i]
-        u = (sd[i + 1] ** 2 - sd[i] ** 2) / (2.0 * np.where(ds > 0, ds, 1.0))   # s̈ in the cell
+        u = (sd[i + 1] ** 2 - sd[i] ** 2) / (2.0 * np.where(ds > 0, ds, 1.0))  # s̈ in the cell
         x = tau - tt[i]
         si = np.minimum(s[i] + sd[i] * x + 0.5 * u * x * x, s[i + 1])
         return si, (sd[i] + u * x) / k, u / (k * k)
@@ -110,7 +110,7 @@ class CartesianPlan:
         p, pitch, roll = self.poses(s)
         sol = self.kin.ik(p, pitch, roll, base_hint_deg=ref[..., 0], collisions=False)
         e = int(self.labels[0]) & 1 if self.labels is not None else 0
-        cand = sol.joints_deg[..., [e, e | 2], :]                        # same elbow, both sides
+        cand = sol.joints_deg[..., [e, e | 2], :]  # same elbow, both sides
         d = np.abs(wrap_deg(cand - ref[..., None, :])).max(axis=-1)
         k = np.argmin(d, axis=-1)
         q = np.take_along_axis(cand, k[..., None, None], axis=-2)[..., 0, :]
@@ -132,7 +132,7 @@ def _follow(q, start_q, elbow_bit):
 
     Returns (q_followed (n, 5) unwrapped, labels (n,), jump (n-1,) largest joint move per
     interval)."""
-    qa, qb = q[:, elbow_bit], q[:, elbow_bit | 2]                     # front, back
+    qa, qb = q[:, elbow_bit], q[:, elbow_bit | 2]  # front, back
     d0 = np.abs(wrap_deg(qa[0] - start_q)).max()
     d1 = np.abs(wrap_deg(qb[0] - start_q)).max()
     side0 = 0 if d0 <= d1 else 1
@@ -144,9 +144,9 @@ def _follow(q, start_q, elbow_bit):
     n = len(q)
     side = np.empty(n, dtype=np.int64)
     cur, last = side0, 0
-    for i in np.flatnonzero(flip_a | flip_b):          # rare: only where the line passes the axis
-        side[last:i + 1] = cur
-        if (flip_a[i] if cur == 0 else flip_b[i]):
+    for i in np.flatnonzero(flip_a | flip_b):  # rare: only where the line passes the axis
+        side[last : i + 1] = cur
+        if flip_a[i] if cur == 0 else flip_b[i]:
             cur ^= 1
         last = i + 1
     side[last:] = cur
@@ -165,9 +165,21 @@ def _start_elbow(sol0, start_q):
 # =========================================================================== the planner
 
 
-def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, goal_roll_deg=None,
-                   vmax_deg=None, amax_deg=None, duration=None, profile="quintic",
-                   timing="uniform", step_mm=1.0, step_deg=1.0, max_samples=20000) -> CartesianPlan:
+def cartesian_line(
+    kin: Kinematics,
+    start_q_deg,
+    goal_position,
+    goal_pitch_deg,
+    goal_roll_deg=None,
+    vmax_deg=None,
+    amax_deg=None,
+    duration=None,
+    profile="quintic",
+    timing="uniform",
+    step_mm=1.0,
+    step_deg=1.0,
+    max_samples=20000,
+) -> CartesianPlan:
     """Plan a straight tool line from the arm's current joints to a goal pose.
 
     Raises, before anything moves (paper §3.2): WorkspaceError (a point of the line has no
@@ -205,10 +217,12 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
     goal_text = f"({p1[0]:g}, {p1[1]:g}, {p1[2]:g}) mm pitch {float(goal_pitch_deg):g} deg"
     length = float(np.linalg.norm(p1 - p0))
     extent = max(length, abs(d_pitch), abs(d_roll))
-    m = int(min(max(16, math.ceil(length / step_mm), math.ceil(max(abs(d_pitch), abs(d_roll)) / step_deg)),
-                max_samples))
-    plan = CartesianPlan(kin, p0, p1, pitch0, d_pitch, roll0, d_roll, np.linspace(0.0, 1.0, m + 1),
-                         np.empty((0, 5)), (), 1.0, profile)
+    m = int(
+        min(max(16, math.ceil(length / step_mm), math.ceil(max(abs(d_pitch), abs(d_roll)) / step_deg)), max_samples)
+    )
+    plan = CartesianPlan(
+        kin, p0, p1, pitch0, d_pitch, roll0, d_roll, np.linspace(0.0, 1.0, m + 1), np.empty((0, 5)), (), 1.0, profile
+    )
 
     def solve_at(s, hint):
         p, pitch, roll = plan.poses(s)
@@ -225,11 +239,13 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
         if none_ok.any():
             i = int(np.flatnonzero(none_ok)[np.argmin(s[none_ok])])
             p, pitch, roll = plan.poses(s[i])
-            sub = IKSolutions(sol.joints_deg[i], sol.reachable[i], sol.within_limits[i],
-                              collision_free=sol.collision_free[i])
+            sub = IKSolutions(
+                sol.joints_deg[i], sol.reachable[i], sol.within_limits[i], collision_free=sol.collision_free[i]
+            )
             raise WorkspaceError(
                 f"straight line to {goal_text} leaves the workspace {where_text(s[i])}: "
-                f"{kin.explain(p, pitch, roll, sub)}; use a joint-space move")
+                f"{kin.explain(p, pitch, roll, sub)}; use a joint-space move"
+            )
 
     # ---- sample, follow, refine (§3.2.1 and the branch check)
     s = plan.s
@@ -245,8 +261,9 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
         # A joint turning back within 1 deg of a limit: resolve its extremum, so a peak just
         # beyond the limit between two samples is seen.
         d = np.diff(qf, axis=0)
-        turn = (d[:-1] * d[1:] < 0) & (np.minimum(qf[1:-1] - kin.limits_deg[:, 0],
-                                                   kin.limits_deg[:, 1] - qf[1:-1]) < 1.0)
+        turn = (d[:-1] * d[1:] < 0) & (
+            np.minimum(qf[1:-1] - kin.limits_deg[:, 0], kin.limits_deg[:, 1] - qf[1:-1]) < 1.0
+        )
         turn = turn.any(axis=-1) & (np.maximum(np.abs(d[:-1]), np.abs(d[1:])).max(axis=-1) > 1e-7)
         need[:-1] |= turn
         need[1:] |= turn
@@ -255,8 +272,13 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
         # goal that sits on it.
         if len(s) > 2:
             g = np.gradient(qf, s, axis=0, edge_order=2)
-            near = np.minimum(np.minimum(qf[:-1], qf[1:]) - kin.limits_deg[:, 0],
-                              kin.limits_deg[:, 1] - np.maximum(qf[:-1], qf[1:])) < 1.0
+            near = (
+                np.minimum(
+                    np.minimum(qf[:-1], qf[1:]) - kin.limits_deg[:, 0],
+                    kin.limits_deg[:, 1] - np.maximum(qf[:-1], qf[1:]),
+                )
+                < 1.0
+            )
             peak = (g[:-1] * g[1:] < 0) & near & (np.maximum(np.abs(g[:-1]), np.abs(g[1:])) * ds[:, None] > 1e-7)
             need |= peak.any(axis=-1)
         need &= ds > 2.0 * min_ds
@@ -286,12 +308,15 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
         p_i = plan.poses(s[i])[0]
         why = "a change of IK branch"
         if np.hypot(p_i[0], p_i[1]) < 1.0:
-            why += (": the line crosses the waist axis, where pitch and roll (measured from the "
-                    "direction away from the axis) turn over")
+            why += (
+                ": the line crosses the waist axis, where pitch and roll (measured from the "
+                "direction away from the axis) turn over"
+            )
         raise BranchError(
             f"straight line to {goal_text}: the arm's {BRANCHES[labels[i]]} solution cannot follow it "
             f"{where_text(s[i])}: {jumps} in one step ({why}"
-            f"{_singularity_note(kin, *plan.poses(s[i])[:2])}); use a joint-space move")
+            f"{_singularity_note(kin, *plan.poses(s[i])[:2])}); use a joint-space move"
+        )
     # The first thing that goes wrong along the way is reported: a collision before the
     # followed solution leaves its limits, or the limit exit.
     inside = kin.within_limits(qf)
@@ -299,19 +324,22 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
     clear = kin.clear(qf[:i_out])
     if not clear.all():
         i = int(np.flatnonzero(~clear)[0])
-        raise CollisionError(f"straight line to {goal_text} collides {where_text(s[i])}: "
-                             f"{kin.collision_report(qf[i])}")
+        raise CollisionError(f"straight line to {goal_text} collides {where_text(s[i])}: {kin.collision_report(qf[i])}")
     if i_out < len(qf):
         i = i_out
         goal_ok = [BRANCHES[k] for k in range(4) if usable[-1, k]]
         whole = [BRANCHES[k] for k in range(4) if usable[:, k].all()]
-        advice = (f"the {'/'.join(whole)} solution covers the whole line: get there with a joint-space "
-                  f"move first" if whole else "no single solution covers it: use a joint-space move")
+        advice = (
+            f"the {'/'.join(whole)} solution covers the whole line: get there with a joint-space move first"
+            if whole
+            else "no single solution covers it: use a joint-space move"
+        )
         raise BranchError(
             f"straight line to {goal_text}: every point is reachable, but not in one IK solution "
             f"(paper 3.2.3): the arm starts {BRANCHES[labels[0]]} and following it "
             f"{'; '.join(kin.limit_violations(qf[i]))} {where_text(s[i])}; "
-            f"the goal is reachable as {'/'.join(goal_ok) or 'nothing'}; {advice}")
+            f"the goal is reachable as {'/'.join(goal_ok) or 'nothing'}; {advice}"
+        )
 
     plan.s, plan.q_deg, plan.labels = s, qf, labels
     plan.branches = tuple(BRANCHES[k] for k in labels)
@@ -337,7 +365,8 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
             f"straight line to {goal_text} would take {shown} inside the joint speed and "
             f"acceleration limits (more than {MAX_LINE_S:g} s): the slowest point is "
             f"{where_text(s[i])}{_singularity_note(kin, *plan.poses(s[i])[:2])}; use a joint-space move",
-            min_duration_s=t_min if math.isfinite(t_min) else None)
+            min_duration_s=t_min if math.isfinite(t_min) else None,
+        )
     if duration is None:
         plan.duration = t_min
         return plan
@@ -354,16 +383,21 @@ def cartesian_line(kin: Kinematics, start_q_deg, goal_position, goal_pitch_deg, 
         else:
             need = f"{acc_T2[i, j] / T**2:.0f} deg/s² (limit {amax[j]:.0f})"
         p_i, pitch_i, _ = plan.poses(s[i])
-        offer = (f"the slowest safe time scaling takes {t_uniform:.2f} s (use --duration "
-                 f"{math.ceil(t_uniform * 100) / 100:.2f}); slowing down only where needed takes "
-                 f"{t_adaptive:.2f} s (--timing adaptive)")
+        offer = (
+            f"the slowest safe time scaling takes {t_uniform:.2f} s (use --duration "
+            f"{math.ceil(t_uniform * 100) / 100:.2f}); slowing down only where needed takes "
+            f"{t_adaptive:.2f} s (--timing adaptive)"
+        )
         head = f"{ARM_JOINTS[j]} would need {need} {100 * s[i]:.0f}% of the way{_singularity_note(kin, p_i, pitch_i)}"
     else:
         i = int(np.argmax(np.max(np.abs(dq) / vmax, axis=1)))
-        offer = f"the fastest safe timing takes {t_adaptive:.2f} s (use --duration {math.ceil(t_adaptive * 100) / 100:.2f})"
+        offer = (
+            f"the fastest safe timing takes {t_adaptive:.2f} s (use --duration {math.ceil(t_adaptive * 100) / 100:.2f})"
+        )
         head = f"too short for the joint limits{_singularity_note(kin, *plan.poses(s[i])[:2])}"
-    raise JointRateError(f"straight line to {goal_text} in {T:g} s: {head}; {offer}",
-                         min_duration_s=t_min, retimed=retimed)
+    raise JointRateError(
+        f"straight line to {goal_text} in {T:g} s: {head}; {offer}", min_duration_s=t_min, retimed=retimed
+    )
 
 
 def _profile_inverse(profile, s):
@@ -385,8 +419,9 @@ def _adaptive_timing(s, dq, ddq, vmax, amax):
     """
     tiny = 1e-12
     with np.errstate(divide="ignore", invalid="ignore"):
-        x_lim = np.min(np.minimum(vmax**2 / np.maximum(dq**2, tiny),
-                                  0.5 * amax / np.maximum(np.abs(ddq), tiny)), axis=1)
+        x_lim = np.min(
+            np.minimum(vmax**2 / np.maximum(dq**2, tiny), 0.5 * amax / np.maximum(np.abs(ddq), tiny)), axis=1
+        )
         u_max = np.min(0.5 * amax / np.maximum(np.abs(dq), tiny), axis=1)
     x_lim = np.minimum(x_lim, 1e12)
     u_max = np.minimum(u_max, 1e6)

@@ -42,8 +42,7 @@ def _build(points, durations, profile, amax):
     return segs
 
 
-def joint_path(points, vmax, amax, profile="quintic", times=None, names=ARM_JOINTS,
-               min_segment_s=0.05) -> Trajectory:
+def joint_path(points, vmax, amax, profile="quintic", times=None, names=ARM_JOINTS, min_segment_s=0.05) -> Trajectory:
     """A rest-to-rest path through waypoints `points` (m, n) within per-joint limits.
 
     `times` (m,), optional: waypoint times from 0; the path is slowed down uniformly if those
@@ -66,8 +65,9 @@ def joint_path(points, vmax, amax, profile="quintic", times=None, names=ARM_JOIN
             raise TrajectoryError("waypoint times must start at 0 and increase strictly, one per point")
         durations = np.diff(tt)
     else:
-        durations = np.array([max(min_duration(P[k + 1] - P[k], vmax, amax, profile), min_segment_s)
-                              for k in range(P.shape[0] - 1)])
+        durations = np.array(
+            [max(min_duration(P[k + 1] - P[k], vmax, amax, profile), min_segment_s) for k in range(P.shape[0] - 1)]
+        )
     if profile == "lspb":
         # Each segment needs aT² ≥ 4Δ to be reachable with the limited acceleration.
         need = np.array([min_duration(P[k + 1] - P[k], vmax, amax, "lspb") for k in range(len(durations))])

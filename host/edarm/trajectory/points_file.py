@@ -64,9 +64,11 @@ def _classify(path, where, cols):
     cols = tuple(cols)
     unknown = [c for c in cols if c not in ARM_JOINTS + EXTRA_JOINTS + CARTESIAN_COLUMNS + TIME_COLUMNS]
     if unknown:
-        raise TrajectoryError(f"{path}:{where}: unknown column {unknown[0]!r} (joint columns: "
-                              f"{', '.join(ARM_JOINTS + EXTRA_JOINTS)}; Cartesian: {', '.join(CARTESIAN_COLUMNS)}; "
-                              f"optional time)")
+        raise TrajectoryError(
+            f"{path}:{where}: unknown column {unknown[0]!r} (joint columns: "
+            f"{', '.join(ARM_JOINTS + EXTRA_JOINTS)}; Cartesian: {', '.join(CARTESIAN_COLUMNS)}; "
+            f"optional time)"
+        )
     dup = [c for c in cols if cols.count(c) > 1]
     if dup:
         raise TrajectoryError(f"{path}:{where}: column {dup[0]!r} appears twice")
@@ -77,7 +79,9 @@ def _classify(path, where, cols):
     if has_joint:
         missing = [c for c in ARM_JOINTS if c not in cols]
         if missing:
-            raise TrajectoryError(f"{path}:{where}: joint file without column {missing[0]!r} (needs {', '.join(ARM_JOINTS)})")
+            raise TrajectoryError(
+                f"{path}:{where}: joint file without column {missing[0]!r} (needs {', '.join(ARM_JOINTS)})"
+            )
         return "joint", ARM_JOINTS + tuple(c for c in EXTRA_JOINTS if c in cols)
     if has_cart:
         missing = [c for c in ("x", "y", "z") if c not in cols]
@@ -109,7 +113,9 @@ def _parse_csv(path, text) -> PointsFile:
             header, header_line = [c.lower() for c in cells], lineno
             continue
         if len(cells) != len(header):
-            raise TrajectoryError(f"{path}:{lineno}: expected {len(header)} values ({', '.join(header)}), got {len(cells)}")
+            raise TrajectoryError(
+                f"{path}:{lineno}: expected {len(header)} values ({', '.join(header)}), got {len(cells)}"
+            )
         rows.append((lineno, cells))
     if header is None:
         raise TrajectoryError(f"{path}: empty file (needs a header line, e.g. x,y,z,pitch)")

@@ -46,8 +46,8 @@ class PolySegment(Segment):
         tau = np.asarray(tau, dtype=float)[..., None]  # (m, 1)
         c = self.coeffs
         k = np.arange(c.shape[1], dtype=float)
-        c1 = (c * k)[:, 1:]                  # coefficients of q̇
-        c2 = (c1 * k[:-1])[:, 1:]            # coefficients of q̈
+        c1 = (c * k)[:, 1:]  # coefficients of q̇
+        c2 = (c1 * k[:-1])[:, 1:]  # coefficients of q̈
         return _horner(c, tau), _horner(c1, tau), _horner(c2, tau)
 
 
@@ -104,9 +104,9 @@ class LspbSegment(Segment):
     q0: np.ndarray
     qf: np.ndarray
     duration: float
-    speed: np.ndarray    # |V| per joint (0 for joints that do not move)
-    blend: np.ndarray    # t_b per joint
-    accel: np.ndarray    # |α| = V / t_b per joint
+    speed: np.ndarray  # |V| per joint (0 for joints that do not move)
+    blend: np.ndarray  # t_b per joint
+    accel: np.ndarray  # |α| = V / t_b per joint
 
     def evaluate(self, tau):
         tau = np.clip(np.asarray(tau, dtype=float)[..., None], 0.0, self.duration)
@@ -116,9 +116,11 @@ class LspbSegment(Segment):
         q0, qf = self.q0, self.qf
         first = tau <= tb
         last = tau > T - tb
-        q = np.where(first, q0 + 0.5 * a * tau**2,
-                     np.where(last, qf - 0.5 * a * (T - tau) ** 2,
-                              0.5 * (q0 + qf - V * T) + V * tau))
+        q = np.where(
+            first,
+            q0 + 0.5 * a * tau**2,
+            np.where(last, qf - 0.5 * a * (T - tau) ** 2, 0.5 * (q0 + qf - V * T) + V * tau),
+        )
         qd = np.where(first, a * tau, np.where(last, a * (T - tau), V))
         qdd = np.where(first, a, np.where(last, -a, 0.0)) * np.ones_like(tau)
         return q, qd, qdd
@@ -142,10 +144,11 @@ def lspb(q0, qf, duration, speed) -> LspbSegment:
         j = int(np.flatnonzero(bad)[0])
         raise LspbInfeasible(
             f"LSPB infeasible for joint {j}: speed {V[j]:g} must satisfy {lo[j]:g} < V <= {hi[j]:g} "
-            f"to cover {dist[j]:g} in {T:g} s (paper eq. 3.27)")
+            f"to cover {dist[j]:g} in {T:g} s (paper eq. 3.27)"
+        )
     Vm = np.where(moving, V, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        tb = np.where(moving, (Vm * T - dist) / np.where(moving, Vm, 1.0), 0.0)   # eq. 3.25
+        tb = np.where(moving, (Vm * T - dist) / np.where(moving, Vm, 1.0), 0.0)  # eq. 3.25
         tb = np.minimum(tb, T / 2.0)
         acc = np.where(moving, Vm / np.where(tb > 0, tb, 1.0), 0.0)
     return LspbSegment(q0, qf, T, Vm, tb, acc)
@@ -170,7 +173,7 @@ def _lspb_speed_for(delta, T, amax):
     """Cruise speed for each joint so all finish together in T with |q̈| ≤ amax (if possible)."""
     d = np.abs(delta)
     disc = np.maximum(amax * amax * T * T - 4.0 * amax * d, 0.0)
-    return (amax * T - np.sqrt(disc)) / 2.0   # between d/T and 2d/T
+    return (amax * T - np.sqrt(disc)) / 2.0  # between d/T and 2d/T
 
 
 @dataclass
@@ -212,8 +215,10 @@ class Trajectory:
 
     def peak_rates(self):
         """Largest |q̇| and |q̈| per joint, from dense sampling of every segment."""
-        ts = [s0 + np.linspace(0.0, seg.duration, _DENSE_PER_SEGMENT + 1)
-              for s0, seg in zip(self.starts[:-1], self.segments)]
+        ts = [
+            s0 + np.linspace(0.0, seg.duration, _DENSE_PER_SEGMENT + 1)
+            for s0, seg in zip(self.starts[:-1], self.segments)
+        ]
         _, qd, qdd = self.sample(np.concatenate(ts))
         return np.abs(qd).max(axis=0), np.abs(qdd).max(axis=0)
 
@@ -221,7 +226,7 @@ class Trajectory:
 def scalar_profile(profile, T):
     """The rest-to-rest profile 0 -> 1 in T seconds (one "joint")."""
     if profile == "lspb":
-        return lspb([0.0], [1.0], T, [1.5 / T])   # t_b = T/3
+        return lspb([0.0], [1.0], T, [1.5 / T])  # t_b = T/3
     if profile == "cubic":
         return cubic([0.0], [1.0], T)
     return quintic([0.0], [1.0], T)

@@ -81,7 +81,8 @@ def _sample_line(plan, dt, vmax, amax, attempts=12):
     raise JointRateError(
         f"the straight line's setpoints cannot be brought inside the joint speed/acceleration "
         f"limits within {MAX_LINE_S:g} s (it passes too close to a singularity); use a joint-space move",
-        min_duration_s=None)
+        min_duration_s=None,
+    )
 
 
 def _check_line_setpoints(plan, t, q):
@@ -96,8 +97,10 @@ def _check_line_setpoints(plan, t, q):
     p = kin.fk(q[i])[:3, 3]
     where = f"{t[i]:.2f} s in (tool at {p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f} mm)"
     if not inside[i]:
-        raise BranchError(f"straight line: the followed solution leaves the joint limits {where}: "
-                          f"{'; '.join(kin.limit_violations(q[i]))}; use a joint-space move")
+        raise BranchError(
+            f"straight line: the followed solution leaves the joint limits {where}: "
+            f"{'; '.join(kin.limit_violations(q[i]))}; use a joint-space move"
+        )
     raise CollisionError(f"straight line collides {where}: {kin.collision_report(q[i])}")
 
 
@@ -109,15 +112,17 @@ def check_clear(kin, plan: SampledPlan, what: str) -> None:
     if clear.all():
         return
     i = int(np.flatnonzero(~clear)[0])
-    raise CollisionError(f"{what} collides {plan.t[i]:.2f} s in (joints {', '.join(f'{v:.1f}' for v in plan.q[i, :5])} "
-                         f"deg): {kin.collision_report(plan.q[i, :5])}; nothing was sent")
+    raise CollisionError(
+        f"{what} collides {plan.t[i]:.2f} s in (joints {', '.join(f'{v:.1f}' for v in plan.q[i, :5])} "
+        f"deg): {kin.collision_report(plan.q[i, :5])}; nothing was sent"
+    )
 
 
 def concatenate(plans: Sequence[SampledPlan], description="") -> SampledPlan:
     """Run plans one after the other (each starts where the previous ended)."""
     ts, qs, t0 = [], [], 0.0
     for k, pl in enumerate(plans):
-        skip = 1 if k else 0   # the first sample repeats the previous end
+        skip = 1 if k else 0  # the first sample repeats the previous end
         ts.append(pl.t[skip:] + t0)
         qs.append(pl.q[skip:])
         t0 += pl.duration
@@ -134,9 +139,18 @@ def limits_for(cfg, names):
     return np.array(v), np.array(a)
 
 
-def plan_points_file(pf: PointsFile, kin: Kinematics, cfg, current: dict, dt: float,
-                     profile: str | None = None, linear: bool | None = None,
-                     elbow: str | None = None, limits=None, timing: str = "uniform") -> SampledPlan:
+def plan_points_file(
+    pf: PointsFile,
+    kin: Kinematics,
+    cfg,
+    current: dict,
+    dt: float,
+    profile: str | None = None,
+    linear: bool | None = None,
+    elbow: str | None = None,
+    limits=None,
+    timing: str = "uniform",
+) -> SampledPlan:
     """Plan a file's points from the arm's current joint values `current` {name: value}.
 
     The arm first moves from where it is to the first point (a joint-space move of the same
@@ -156,8 +170,9 @@ def plan_points_file(pf: PointsFile, kin: Kinematics, cfg, current: dict, dt: fl
         qs = [points[i] for i in range(len(points))]
         for i, q in enumerate(qs):
             if not kin.within_limits(q[:5]):
-                raise TrajectoryError(f"{pf.path}: point {i + 1} outside the joint limits "
-                                      f"({'; '.join(kin.limit_violations(q[:5]))})")
+                raise TrajectoryError(
+                    f"{pf.path}: point {i + 1} outside the joint limits ({'; '.join(kin.limit_violations(q[:5]))})"
+                )
             if len(names) > 5:
                 _check_extra(cfg, names[5:], q[5:], pf.path, i)
     else:
@@ -219,8 +234,7 @@ def _plan_lines(pf, kin, start, cart, vmax, amax, profile, dt, elbow, timing="un
         p, pitch, roll = cart[i]
         T = None if pf.times is None else float(pf.times[i] - pf.times[i - 1])
         try:
-            line = cartesian_line(kin, q, p, pitch, roll, vmax, amax, duration=T, profile=profile,
-                                  timing=timing)
+            line = cartesian_line(kin, q, p, pitch, roll, vmax, amax, duration=T, profile=profile, timing=timing)
         except TrajectoryError as exc:
             raise type(exc)(f"{pf.path}: line to point {i + 1}: {exc}") from None
         pieces.append(sample_plan(line, dt, vmax=vmax, amax=amax))

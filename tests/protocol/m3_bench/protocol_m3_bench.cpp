@@ -63,7 +63,10 @@ public:
 class DiscardSink : public ByteSink {
 public:
     size_t space() const { return 4096; }
-    bool write(const uint8_t *, size_t len) { written += len; return true; }
+    bool write(const uint8_t *, size_t len) {
+        written += len;
+        return true;
+    }
     volatile uint32_t written;
 };
 
@@ -74,7 +77,7 @@ BoardInfo g_info;
 BenchBoard *g_board;
 Protocol *g_proto;
 
-} // namespace
+}   // namespace
 
 extern "C" {
 
@@ -90,7 +93,10 @@ void bench_setup(void) {
     g_info.sample_period_us = 1000;
     g_info.telemetry_max_hz = 200;
     g_info.queue_capacity = 64;
-    for (uint8_t j = 0; j < kMaxJoints; ++j) { g_info.soft_min[j] = 0; g_info.soft_max[j] = 15000; }
+    for (uint8_t j = 0; j < kMaxJoints; ++j) {
+        g_info.soft_min[j] = 0;
+        g_info.soft_max[j] = 15000;
+    }
     g_board = new (g_board_mem) BenchBoard();
     g_board->tick = 0;
     g_board->prepare();
@@ -116,4 +122,4 @@ void bench_entry(void) {
     }
 }
 
-} // extern "C"
+}   // extern "C"

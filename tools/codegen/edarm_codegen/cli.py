@@ -52,20 +52,27 @@ def cmd_design(args) -> int:
     designs = design_config(cfg)
     rows = _selected(cfg, designs, args.joint)
     if args.json:
-        out = {"Ts": cfg.board.sample_period_s, "config_hash": cfg.config_hash,
-               "joints": [{**d.to_json(), **d.analysis()} for _, d in rows]}
+        out = {
+            "Ts": cfg.board.sample_period_s,
+            "config_hash": cfg.config_hash,
+            "joints": [{**d.to_json(), **d.analysis()} for _, d in rows],
+        }
         print(json.dumps(out, indent=2))
         return EXIT_OK
     T = cfg.board.sample_period_s
     # Three tables, each within 100 columns (an 80-100 column terminal shows them unwrapped).
     print(f"{cfg.robot}  T = {T:g} s ({cfg.board.sample_rate_hz} Hz)  config hash {cfg.config_hash}")
-    hdr = (f"{'joint':<12} {'method':<11} {'w0':>6} {'wc':>5} {'b0':>9} {'beta1':>7} {'beta2':>9} {'beta3':>11}"
-           f" {'kp':>7} {'kd':>5}")
+    hdr = (
+        f"{'joint':<12} {'method':<11} {'w0':>6} {'wc':>5} {'b0':>9} {'beta1':>7} {'beta2':>9} {'beta3':>11}"
+        f" {'kp':>7} {'kd':>5}"
+    )
     print(hdr)
     print("-" * len(hdr))
     for j, d in rows:
-        print(f"{j.name:<12} {d.method:<11} {d.omega_o:>6g} {d.omega_c:>5g} {d.b0:>9g} {d.beta[0]:>7g} {d.beta[1]:>9g}"
-              f" {d.beta[2]:>11g} {d.kp:>7g} {d.kd:>5g}")
+        print(
+            f"{j.name:<12} {d.method:<11} {d.omega_o:>6g} {d.omega_c:>5g} {d.b0:>9g} {d.beta[0]:>7g} {d.beta[1]:>9g}"
+            f" {d.beta[2]:>11g} {d.kp:>7g} {d.kd:>5g}"
+        )
     print()
     hdr = f"{'joint':<12} {'w0*T':>6} {'observer pole (x3)':>18} {'Ts 2%':>7} {'PD kp':>8} {'PD td':>7}"
     print(hdr)
@@ -74,26 +81,41 @@ def cmd_design(args) -> int:
         poles = d.observer_poles
         triple = all(abs(p - poles[0]) < 1e-12 for p in poles)
         pole_txt = f"{poles[0].real:.9f}" if triple else " ".join(f"{p:.4g}" for p in poles)
-        print(f"{j.name:<12} {d.omega_o_T:>6.3g} {pole_txt:>18} {d.predicted_settling_s:>6.3f}s"
-              f" {d.pd_kp:>8.4g} {d.pd_td:>7.4g}")
+        print(
+            f"{j.name:<12} {d.omega_o_T:>6.3g} {pole_txt:>18} {d.predicted_settling_s:>6.3f}s"
+            f" {d.pd_kp:>8.4g} {d.pd_td:>7.4g}"
+        )
     print("Ts 2% = 5.83/wc (critically damped prediction); observer pole expected at")
     print("(1-w0T/2)/(1+w0T/2) for tustin, exp(-w0T) for zoh_current.")
     print()
-    print(f"{'joint':<12} {'discrete Ts 2%':>14} {'overshoot':>9} {'phase margin':>12} {'at':>10}"
-          f"   stable for b0_true/b0 in")
+    print(
+        f"{'joint':<12} {'discrete Ts 2%':>14} {'overshoot':>9} {'phase margin':>12} {'at':>10}"
+        f"   stable for b0_true/b0 in"
+    )
     for j, d in rows:
         a = d.analysis()
         lo, hi = a["b0_ratio_stable"]
-        print(f"{j.name:<12} {a['discrete_settling_s']:>13.3f}s {a['discrete_overshoot_pct']:>8.2f}%"
-              f" {a['phase_margin_deg']:>8.1f} deg {a['crossover_rad_s']:>6.1f}rad/s   [{lo:.3f}, {hi:.3f}]")
+        print(
+            f"{j.name:<12} {a['discrete_settling_s']:>13.3f}s {a['discrete_overshoot_pct']:>8.2f}%"
+            f" {a['phase_margin_deg']:>8.1f} deg {a['crossover_rad_s']:>6.1f}rad/s   [{lo:.3f}, {hi:.3f}]"
+        )
     print("(linear discrete loop on the double integrator: exact b0, no saturation, no dead band)")
     return EXIT_OK
 
 
 def cmd_tune(args) -> int:
     """The design rule (docs/design.md, "Choosing wc and w0") applied to the config's b0."""
-    from .design import (B0_RATIO_RANGE, MAX_DRIVE_PER_COUNT, MIN_PHASE_MARGIN_DEG, OMEGA_RATIO, TD_ACCEL_SHARE,
-                         choose_bandwidths, design_joint, margin_problem, margin_report)
+    from .design import (
+        B0_RATIO_RANGE,
+        MAX_DRIVE_PER_COUNT,
+        MIN_PHASE_MARGIN_DEG,
+        OMEGA_RATIO,
+        TD_ACCEL_SHARE,
+        choose_bandwidths,
+        design_joint,
+        margin_problem,
+        margin_report,
+    )
 
     cfg = _load(args.config, margins=False)
     T = cfg.board.sample_period_s
@@ -107,30 +129,52 @@ def cmd_tune(args) -> int:
         d = design_joint(dataclasses.replace(j, adrc=dataclasses.replace(j.adrc, omega_c=wc, omega_o=wo)), T)
         rep = margin_report(d)
         now = margin_problem(design_joint(j, T))
-        rows.append({"joint": j.name, "b0": j.adrc.b0, "omega_c": wc, "omega_o": wo,
-                     "td_accel_cps2": TD_ACCEL_SHARE * j.adrc.b0, **rep,
-                     "configured": {"omega_c": j.adrc.omega_c, "omega_o": j.adrc.omega_o,
-                                    "td_accel_cps2": j.adrc.td_accel_cps2, "meets_margin": now is None,
-                                    "problem": now}})
+        rows.append(
+            {
+                "joint": j.name,
+                "b0": j.adrc.b0,
+                "omega_c": wc,
+                "omega_o": wo,
+                "td_accel_cps2": TD_ACCEL_SHARE * j.adrc.b0,
+                **rep,
+                "configured": {
+                    "omega_c": j.adrc.omega_c,
+                    "omega_o": j.adrc.omega_o,
+                    "td_accel_cps2": j.adrc.td_accel_cps2,
+                    "meets_margin": now is None,
+                    "problem": now,
+                },
+            }
+        )
     if args.joint and not rows:
         raise _Usage(f"{cfg.path}: --joint: no joint named {args.joint!r} (joints: {', '.join(cfg.joint_names)})")
     if args.json:
         print(json.dumps(rows, indent=2))
         return EXIT_OK
     lo, hi = B0_RATIO_RANGE
-    print(f"design rule at T = {T:g} s: omega_o = {OMEGA_RATIO:g} x omega_c, the largest omega_c with <= "
-          f"{MAX_DRIVE_PER_COUNT:g} drive per count and >= {MIN_PHASE_MARGIN_DEG:g} deg phase margin for true b0 in "
-          f"[{lo:g}, {hi:g}] x design; td_accel = {TD_ACCEL_SHARE:g} x b0")
-    print(f"{'joint':<12}{'b0':>9}{'wc':>6}{'w0':>7}{'td_accel':>10}{'drive/count':>12}{'PM@lo':>7}{'PM@1':>7}{'PM@hi':>7}"
-          f"   configured")
+    print(
+        f"design rule at T = {T:g} s: omega_o = {OMEGA_RATIO:g} x omega_c, the largest omega_c with <= "
+        f"{MAX_DRIVE_PER_COUNT:g} drive per count and >= {MIN_PHASE_MARGIN_DEG:g} deg phase margin for true b0 in "
+        f"[{lo:g}, {hi:g}] x design; td_accel = {TD_ACCEL_SHARE:g} x b0"
+    )
+    print(
+        f"{'joint':<12}{'b0':>9}{'wc':>6}{'w0':>7}{'td_accel':>10}{'drive/count':>12}{'PM@lo':>7}{'PM@1':>7}{'PM@hi':>7}"
+        f"   configured"
+    )
     for r in rows:
         pm = list(r["phase_margin_deg"].values())
         c = r["configured"]
         same = (c["omega_c"], c["omega_o"], c["td_accel_cps2"]) == (r["omega_c"], r["omega_o"], r["td_accel_cps2"])
-        print(f"{r['joint']:<12}{r['b0']:>9g}{r['omega_c']:>6g}{r['omega_o']:>7g}{r['td_accel_cps2']:>10g}"
-              f"{r['drive_per_count']:>12.3f}{pm[0]:>7.1f}{pm[1]:>7.1f}{pm[2]:>7.1f}   "
-              + ("= rule" if same else f"wc {c['omega_c']:g}, w0 {c['omega_o']:g}, td {c['td_accel_cps2']:g}"
-                 + ("" if c["meets_margin"] else f" FAILS: {c['problem']}")))
+        print(
+            f"{r['joint']:<12}{r['b0']:>9g}{r['omega_c']:>6g}{r['omega_o']:>7g}{r['td_accel_cps2']:>10g}"
+            f"{r['drive_per_count']:>12.3f}{pm[0]:>7.1f}{pm[1]:>7.1f}{pm[2]:>7.1f}   "
+            + (
+                "= rule"
+                if same
+                else f"wc {c['omega_c']:g}, w0 {c['omega_o']:g}, td {c['td_accel_cps2']:g}"
+                + ("" if c["meets_margin"] else f" FAILS: {c['problem']}")
+            )
+        )
     return EXIT_OK
 
 
@@ -150,8 +194,11 @@ def cmd_emit(args) -> int:
             print(f"{PROG}: {out}: cannot read: {exc}", file=sys.stderr)
             return EXIT_REFUSED
         if current != text:
-            print(f"{PROG}: {out}: stale, differs from what {args.config} produces "
-                  f"(config hash {cfg.config_hash}; run: {PROG} emit {args.config} -o {out})", file=sys.stderr)
+            print(
+                f"{PROG}: {out}: stale, differs from what {args.config} produces "
+                f"(config hash {cfg.config_hash}; run: {PROG} emit {args.config} -o {out})",
+                file=sys.stderr,
+            )
             return EXIT_REFUSED
         print(f"{out}: up to date (config hash {cfg.config_hash})")
         return EXIT_OK
@@ -172,6 +219,7 @@ def _positive(name):
         if not math.isfinite(v) or v <= 0:
             raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
         return v
+
     return parse
 
 
@@ -180,8 +228,10 @@ def cmd_zn(args) -> int:
     if args.json:
         print(json.dumps({"kp": kp, "td": td}))
     else:
-        print(f"Ziegler-Nichols PD (Table 4.1): Ku = {args.ku:g}, Tu = {args.tu:g} s  =>  Kp = 0.8 Ku = {kp:g},"
-              f" Td = Tu/8 = {td:g} s")
+        print(
+            f"Ziegler-Nichols PD (Table 4.1): Ku = {args.ku:g}, Tu = {args.tu:g} s  =>  Kp = 0.8 Ku = {kp:g},"
+            f" Td = Tu/8 = {td:g} s"
+        )
     return EXIT_OK
 
 
@@ -245,8 +295,10 @@ def cmd_identify(args) -> int:
     print(f"  b0   = {res.b0:.6g} counts/s^2 per unit drive   (put this in [joint.adrc] b0)")
     print(f"  load = {res.load_cps2:.6g} counts/s^2 (constant part of f: gravity, friction bias)")
     if args.friction:
-        print(f"  Coulomb friction = {res.friction_cps2:.6g} counts/s^2 = {res.friction_drive:.3g} drive"
-              "   ([joint.adrc] hold_friction_drive)")
+        print(
+            f"  Coulomb friction = {res.friction_cps2:.6g} counts/s^2 = {res.friction_drive:.3g} drive"
+            "   ([joint.adrc] hold_friction_drive)"
+        )
     print(f"  fit residual {res.rms_residual_counts:.3g} counts rms of {res.motion_counts:.3g} counts rms of motion")
     return EXIT_OK
 
@@ -265,8 +317,10 @@ def cmd_relay(args) -> int:
     if args.json:
         print(json.dumps({**res.to_json(), "kp": kp, "td": td}, indent=2))
         return EXIT_OK
-    print(f"{args.log}: relay +-{res.relay_amplitude:.3g}, oscillation +-{res.amplitude_counts:.4g} counts over "
-          f"{res.cycles} cycles")
+    print(
+        f"{args.log}: relay +-{res.relay_amplitude:.3g}, oscillation +-{res.amplitude_counts:.4g} counts over "
+        f"{res.cycles} cycles"
+    )
     print(f"  Ku = 4d/(pi a) = {res.ku:.6g} drive/count, Tu = {res.tu:.6g} s   ([joint.pd] ku, tu)")
     print(f"  Ziegler-Nichols PD: Kp = {kp:.6g}, Td = {td:.6g} s")
     return EXIT_OK
@@ -289,12 +343,15 @@ def cmd_sweep(args) -> int:
     d = design_joint(j, cfg.board.sample_period_s)
     step = args.step if args.step is not None else 0.2 * (j.soft_limits[1] - j.soft_limits[0])
     say = (lambda *a, **k: None) if args.json else print
-    say(f"{j.name}: {d.method}, design b0 = {d.b0:g}; step of {step:g} counts with saturation, dead band and"
-        " whole-count feedback; 4 s")
+    say(
+        f"{j.name}: {d.method}, design b0 = {d.b0:g}; step of {step:g} counts with saturation, dead band and"
+        " whole-count feedback; 4 s"
+    )
     say(f"{'b0_true/b0':>10} {'stable':>7} {'settling 2%':>12} {'overshoot':>10} {'final error':>12}")
     rows = []
     for ratio in args.ratios:
         from .design import nominal_closed_loop
+
         stable = bool(spectral_radius(nominal_closed_loop(d, d.b0 * ratio).A) < 1.0)
         sim = simulate_step(d, step, 4.0, b0_plant=d.b0 * ratio, quantize=True)
         if not np.all(np.isfinite(sim.y)) or np.max(np.abs(sim.y)) > 100 * abs(step):
@@ -302,19 +359,30 @@ def cmd_sweep(args) -> int:
             rows.append({"b0_ratio": ratio, "stable": stable, "diverges": True})
             continue
         m = step_metrics(sim.t, sim.y, 0.0, step)
-        say(f"{ratio:>10g} {str(stable):>7} {m['settling_s']:>11.3f}s {m['overshoot_pct']:>9.1f}%"
-            f" {sim.y[-1] - step:>11.1f}")
-        rows.append({"b0_ratio": ratio, "stable": stable, "diverges": False,
-                     "settling_s": round(float(m["settling_s"]), 6), "overshoot_pct": round(float(m["overshoot_pct"]), 4),
-                     "final_error_counts": round(float(sim.y[-1] - step), 4)})
+        say(
+            f"{ratio:>10g} {str(stable):>7} {m['settling_s']:>11.3f}s {m['overshoot_pct']:>9.1f}%"
+            f" {sim.y[-1] - step:>11.1f}"
+        )
+        rows.append(
+            {
+                "b0_ratio": ratio,
+                "stable": stable,
+                "diverges": False,
+                "settling_s": round(float(m["settling_s"]), 6),
+                "overshoot_pct": round(float(m["overshoot_pct"]), 4),
+                "final_error_counts": round(float(sim.y[-1] - step), 4),
+            }
+        )
     if args.json:
-        print(json.dumps({"joint": j.name, "method": d.method, "b0": d.b0, "step_counts": step, "rows": rows},
-                         indent=2))
+        print(
+            json.dumps({"joint": j.name, "method": d.method, "b0": d.b0, "step_counts": step, "rows": rows}, indent=2)
+        )
     return EXIT_OK
 
 
 def cmd_protocol(args) -> int:
     from . import protocol_tables
+
     try:
         return protocol_tables.run(check=args.check)
     except protocol_tables.SchemaError as exc:
@@ -324,8 +392,10 @@ def cmd_protocol(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from edarm_config.version import __version__
 
-    p = argparse.ArgumentParser(prog=PROG, description="ESO/ADRC and PD gain design and C-header generation "
-                                "for the ED-7220C controller (docs/design.md).")
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="ESO/ADRC and PD gain design and C-header generation for the ED-7220C controller (docs/design.md).",
+    )
     p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -342,8 +412,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true", help="machine-readable summary of what was written")
     e.set_defaults(func=cmd_emit)
 
-    tu = sub.add_parser("tune", help="the design rule: omega_c, omega_o, td_accel from b0, the sample rate and "
-                        "the robustness margin (docs/design.md)")
+    tu = sub.add_parser(
+        "tune",
+        help="the design rule: omega_c, omega_o, td_accel from b0, the sample rate and "
+        "the robustness margin (docs/design.md)",
+    )
     tu.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="robot TOML (default: %(default)s)")
     tu.add_argument("--joint", help="only this joint")
     tu.add_argument("--json", action="store_true")
@@ -362,8 +435,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--json", action="store_true", help="list the files written as JSON")
     pl.set_defaults(func=cmd_plot)
 
-    i = sub.add_parser("identify", help="estimate b0 (and a constant load, Coulomb friction) from a telemetry CSV; "
-                       "refuses b0 <= 0 or a poor fit (exit 2)")
+    i = sub.add_parser(
+        "identify",
+        help="estimate b0 (and a constant load, Coulomb friction) from a telemetry CSV; "
+        "refuses b0 <= 0 or a poor fit (exit 2)",
+    )
     i.add_argument("log", help="CSV as `edarm record` / `edarm identify JOINT` write: t, <joint>.pos, <joint>.drive")
     i.add_argument("--joint", help="the joint to identify when the log holds several")
     i.add_argument("--friction", action="store_true", help="also fit Coulomb friction (needs reversals: a relay log)")
@@ -380,8 +456,13 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--joint", required=True)
     sw.add_argument("--method", choices=("tustin", "zoh_current"), help="override the joint's method")
     sw.add_argument("--step", type=float, help="step size in counts (default: 20 %% of the soft range)")
-    sw.add_argument("--ratios", type=_positive("--ratios"), nargs="+",
-                    default=[0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0], help="b0_true/b0 values")
+    sw.add_argument(
+        "--ratios",
+        type=_positive("--ratios"),
+        nargs="+",
+        default=[0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0],
+        help="b0_true/b0 values",
+    )
     sw.add_argument("--json", action="store_true")
     sw.set_defaults(func=cmd_sweep)
 
@@ -409,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
     except _Usage as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except BrokenPipeError:   # `edarm-design design | head`: not an error
+    except BrokenPipeError:  # `edarm-design design | head`: not an error
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

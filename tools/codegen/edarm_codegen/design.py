@@ -14,8 +14,7 @@ import control
 import numpy as np
 
 from edarm_config import Config, ConfigError, JointConfig
-from .discretize import (METHOD_CODES, EsoCoefficients, discretize_eso, eso_beta, expected_observer_pole,
-                         observer_poles)
+from .discretize import METHOD_CODES, EsoCoefficients, discretize_eso, eso_beta, expected_observer_pole, observer_poles
 
 # 2 % settling time of the critically damped loop ωc²/(s + ωc)²: 1 - (1 + x) e^-x = 0.98 at x = 5.834.
 CRITICAL_SETTLING_X = 5.834
@@ -76,11 +75,17 @@ class JointDesign:
 
     def to_json(self) -> dict:
         return {
-            "name": self.name, "method": self.method,
-            "omega_o": self.omega_o, "omega_c": self.omega_c, "b0": self.b0,
-            "beta": [float(b) for b in self.beta], "kp": self.kp, "kd": self.kd,
+            "name": self.name,
+            "method": self.method,
+            "omega_o": self.omega_o,
+            "omega_c": self.omega_c,
+            "b0": self.b0,
+            "beta": [float(b) for b in self.beta],
+            "kp": self.kp,
+            "kd": self.kd,
             "observer_poles": [[float(p.real), float(p.imag)] for p in self.observer_poles],
-            "omega_o_T": self.omega_o_T, "predicted_settling_s": self.predicted_settling_s,
+            "omega_o_T": self.omega_o_T,
+            "predicted_settling_s": self.predicted_settling_s,
             "pd": {"kp": self.pd_kp, "td": self.pd_td},
         }
 
@@ -88,9 +93,13 @@ class JointDesign:
         """Discrete linear loop: settling/overshoot, phase margin, stable b0 range."""
         m = margins(self)
         s = linear_step_metrics(self)
-        return {"discrete_settling_s": s["settling_s"], "discrete_overshoot_pct": s["overshoot_pct"],
-                "phase_margin_deg": m["phase_margin_deg"], "crossover_rad_s": m["crossover_rad_s"],
-                "b0_ratio_stable": list(m["b0_ratio_stable"])}
+        return {
+            "discrete_settling_s": s["settling_s"],
+            "discrete_overshoot_pct": s["overshoot_pct"],
+            "phase_margin_deg": m["phase_margin_deg"],
+            "crossover_rad_s": m["crossover_rad_s"],
+            "b0_ratio_stable": list(m["b0_ratio_stable"]),
+        }
 
 
 def design_joint(joint: JointConfig, T: float) -> JointDesign:
@@ -98,14 +107,28 @@ def design_joint(joint: JointConfig, T: float) -> JointDesign:
     eso = discretize_eso(a.omega_o, a.b0, T, a.method)
     kp, kd = control_gains(a.omega_c)
     return JointDesign(
-        name=joint.name, method=a.method, T=T, omega_o=a.omega_o, omega_c=a.omega_c, b0=a.b0,
-        beta=eso_beta(a.omega_o), kp=kp, kd=kd, inv_b0=1.0 / a.b0,
-        hold_band_counts=a.hold_band_counts, hold_release_counts=a.hold_release_counts,
+        name=joint.name,
+        method=a.method,
+        T=T,
+        omega_o=a.omega_o,
+        omega_c=a.omega_c,
+        b0=a.b0,
+        beta=eso_beta(a.omega_o),
+        kp=kp,
+        kd=kd,
+        inv_b0=1.0 / a.b0,
+        hold_band_counts=a.hold_band_counts,
+        hold_release_counts=a.hold_release_counts,
         hold_settle_ticks=max(1, int(round(a.hold_settle_ms * 1e-3 / T))),
-        hold_friction_drive=a.hold_friction_drive, td_accel=a.td_accel_cps2,
-        drive_limit=a.drive_limit, eso=eso,
-        observer_poles=observer_poles(eso), expected_pole=expected_observer_pole(a.omega_o, T, a.method),
-        pd_kp=joint.pd.kp, pd_td=joint.pd.td, pd_kd_discrete=joint.pd.kp * joint.pd.td / T,
+        hold_friction_drive=a.hold_friction_drive,
+        td_accel=a.td_accel_cps2,
+        drive_limit=a.drive_limit,
+        eso=eso,
+        observer_poles=observer_poles(eso),
+        expected_pole=expected_observer_pole(a.omega_o, T, a.method),
+        pd_kp=joint.pd.kp,
+        pd_td=joint.pd.td,
+        pd_kd_discrete=joint.pd.kp * joint.pd.td / T,
     )
 
 
@@ -123,8 +146,8 @@ def nominal_closed_loop(d: JointDesign, b0_plant: float) -> control.StateSpace:
     lc = d.eso.lc
     # z = Mx x + lc q ;  u = inv_b0 (kp r - K z)
     Mx = np.eye(3) - np.outer(lc, e1)
-    u_x = -d.inv_b0 * (K @ Mx)          # 3
-    u_q = -d.inv_b0 * float(K @ lc)     # scalar
+    u_x = -d.inv_b0 * (K @ Mx)  # 3
+    u_q = -d.inv_b0 * float(K @ lc)  # scalar
     u_r = d.inv_b0 * d.kp
     A = np.zeros((5, 5))
     A[0:2, 0:2] = Ap
@@ -146,10 +169,15 @@ def nominal_closed_loop(d: JointDesign, b0_plant: float) -> control.StateSpace:
 def step_metrics(t: np.ndarray, y: np.ndarray, y0: float, y_final: float) -> dict:
     """2 % settling time and overshoot (%) of a step from y0 to y_final, via control.step_info
     (which assumes the response starts at 0, so the start value is subtracted)."""
-    info = control.step_info(np.asarray(y) - y0, T=np.asarray(t), yfinal=y_final - y0,
-                             SettlingTimeThreshold=SETTLING_BAND)
-    return {"settling_s": float(info["SettlingTime"]), "overshoot_pct": float(info["Overshoot"]),
-            "rise_s": float(info["RiseTime"]), "peak": float(info["Peak"]) + y0}
+    info = control.step_info(
+        np.asarray(y) - y0, T=np.asarray(t), yfinal=y_final - y0, SettlingTimeThreshold=SETTLING_BAND
+    )
+    return {
+        "settling_s": float(info["SettlingTime"]),
+        "overshoot_pct": float(info["Overshoot"]),
+        "rise_s": float(info["RiseTime"]),
+        "peak": float(info["Peak"]) + y0,
+    }
 
 
 def linear_step_metrics(d: JointDesign, b0_plant: float | None = None, duration_s: float | None = None) -> dict:
@@ -174,12 +202,14 @@ def discrete_design_problem(joint: JointConfig, T: float) -> tuple[str, str] | N
         return "adrc.omega_o", f"discrete {d.method} observer is unstable: pole at |z| = {abs(worst):.6g} >= 1"
     for p in poles:
         if p.real <= 0.0 or abs(p.imag) > 1e-6:
-            return "adrc.omega_o", (f"discrete {d.method} observer rings: pole at z = {p.real:.4g}{p.imag:+.4g}j "
-                                    "(want real and in (0, 1))")
+            return "adrc.omega_o", (
+                f"discrete {d.method} observer rings: pole at z = {p.real:.4g}{p.imag:+.4g}j (want real and in (0, 1))"
+            )
     rho = spectral_radius(d.closed_loop().A)
     if rho >= 1.0:
         return "adrc.omega_c", f"nominal discrete closed loop is unstable (spectral radius {rho:.6g} >= 1)"
-    from .fixed_point import fixed_point_problem   # the firmware runs the design in fixed point
+    from .fixed_point import fixed_point_problem  # the firmware runs the design in fixed point
+
     return fixed_point_problem(joint, d)
 
 
@@ -203,7 +233,7 @@ def loop_gain(d: JointDesign, b0_plant: float | None = None) -> control.StateSpa
     B[0:2, 0] = Bp
     B[2:5, 0] = d.eso.gamma_u
     C = np.zeros((1, 5))
-    C[0, 0] = d.inv_b0 * float(K @ lc)   # -u_ctrl = inv_b0 * K (Mx x + lc y)
+    C[0, 0] = d.inv_b0 * float(K @ lc)  # -u_ctrl = inv_b0 * K (Mx x + lc y)
     C[0, 2:5] = d.inv_b0 * (K @ Mx)
     return control.ss(A, B, C, np.zeros((1, 1)), T)
 
@@ -224,6 +254,7 @@ def margins(d: JointDesign) -> dict:
 def b0_stability_range(d: JointDesign, lo: float = 1e-3, hi: float = 1e3) -> tuple[float, float]:
     """(min, max) of b0_true/b0 with a stable nominal loop, by bisection on the spectral radius
     around the design point (ratio 1 is stable for every validated design)."""
+
     def stable(ratio):
         return spectral_radius(nominal_closed_loop(d, d.b0 * ratio).A) < 1.0
 
@@ -234,6 +265,7 @@ def b0_stability_range(d: JointDesign, lo: float = 1e-3, hi: float = 1e3) -> tup
             m = float(np.sqrt(a * b))
             a, b = (m, b) if stable(m) else (a, m)
         return a
+
     return edge(1.0, lo), edge(1.0, hi)
 
 
@@ -264,7 +296,7 @@ MAX_DRIVE_PER_COUNT = 1.0
 B0_RATIO_RANGE = (0.5, 2.0)
 MIN_PHASE_MARGIN_DEG = 30.0
 MAX_OMEGA_O_T = 0.35
-TD_ACCEL_SHARE = 0.5   # raw steps shaped to half the drive's acceleration (the rest: load, friction)
+TD_ACCEL_SHARE = 0.5  # raw steps shaped to half the drive's acceleration (the rest: load, friction)
 
 
 def drive_per_count(d: JointDesign, ticks: int = 4) -> float:
@@ -272,8 +304,13 @@ def drive_per_count(d: JointDesign, ticks: int = 4) -> float:
     count, the reference and the drive fed back held (controller alone, linear, no latch)."""
     from .reference import ControllerCoefficients, ReferenceController
 
-    coeffs = dataclasses.replace(ControllerCoefficients.from_design(d), drive_limit=float("inf"),
-                                 hold_band_counts=0.0, hold_release_counts=0.0, td_accel=0.0)
+    coeffs = dataclasses.replace(
+        ControllerCoefficients.from_design(d),
+        drive_limit=float("inf"),
+        hold_band_counts=0.0,
+        hold_release_counts=0.0,
+        td_accel=0.0,
+    )
     c = ReferenceController(coeffs)
     c.enable_adrc(0.0, 0.0)
     u0 = c.compute(0.0, 0.0, r_dot=0.0)
@@ -282,7 +319,7 @@ def drive_per_count(d: JointDesign, ticks: int = 4) -> float:
     for _ in range(ticks):
         u = c.compute(0.0, 1.0)
         worst = max(worst, abs(u - u0))
-        c.commit(u0, 1.0)          # the plant's drive unchanged: the controller's own response
+        c.commit(u0, 1.0)  # the plant's drive unchanged: the controller's own response
     return worst
 
 
@@ -293,27 +330,34 @@ def phase_margin_at(d: JointDesign, ratio: float) -> float:
     import warnings
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")   # python-control's note when it falls back to 'frd'
+        warnings.simplefilter("ignore")  # python-control's note when it falls back to 'frd'
         _, pms, _, _, _ = control.stability_margins(loop_gain(d, d.b0 * ratio), returnall=True)[:5]
     return float(np.min(np.abs(pms))) if len(pms) else float("inf")
 
 
 def margin_report(d: JointDesign) -> dict:
     lo, hi = B0_RATIO_RANGE
-    return {"drive_per_count": drive_per_count(d), "omega_o_T": d.omega_o_T,
-            "phase_margin_deg": {f"{r:g}": phase_margin_at(d, r) for r in (lo, 1.0, hi)}}
+    return {
+        "drive_per_count": drive_per_count(d),
+        "omega_o_T": d.omega_o_T,
+        "phase_margin_deg": {f"{r:g}": phase_margin_at(d, r) for r in (lo, 1.0, hi)},
+    }
 
 
 def margin_problem(d: JointDesign) -> str | None:
     """Why this design fails the stated robustness margin, or None."""
     rep = margin_report(d)
     if rep["drive_per_count"] > MAX_DRIVE_PER_COUNT * (1 + 1e-9):
-        return (f"one count of measurement moves the drive by {rep['drive_per_count']:.3g} > "
-                f"{MAX_DRIVE_PER_COUNT:g} (lower omega_c/omega_o, or identify a larger b0)")
+        return (
+            f"one count of measurement moves the drive by {rep['drive_per_count']:.3g} > "
+            f"{MAX_DRIVE_PER_COUNT:g} (lower omega_c/omega_o, or identify a larger b0)"
+        )
     for r, pm in rep["phase_margin_deg"].items():
         if pm < MIN_PHASE_MARGIN_DEG:
-            return (f"phase margin {pm:.1f} deg < {MIN_PHASE_MARGIN_DEG:g} deg when the true b0 is {r} x the "
-                    "design's (lower omega_c)")
+            return (
+                f"phase margin {pm:.1f} deg < {MIN_PHASE_MARGIN_DEG:g} deg when the true b0 is {r} x the "
+                "design's (lower omega_c)"
+            )
     return None
 
 
@@ -321,6 +365,7 @@ def choose_bandwidths(joint: JointConfig, T: float) -> tuple[float, float]:
     """(omega_c, omega_o): the largest whole-number omega_c (omega_o = OMEGA_RATIO*omega_c) that
     meets the margin for this joint's b0 and method at sample period T (every omega_c up to the
     omega_o*T bound is checked: the phase margin is not monotonic)."""
+
     def design(wc):
         a = dataclasses.replace(joint.adrc, omega_c=wc, omega_o=OMEGA_RATIO * wc)
         return design_joint(dataclasses.replace(joint, adrc=a), T)

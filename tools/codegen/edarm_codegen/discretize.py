@@ -30,10 +30,10 @@ METHOD_CODES = {TUSTIN: 0, ZOH_CURRENT: 1}  # header enum Discretization
 
 @dataclass(frozen=True)
 class EsoCoefficients:
-    phi: np.ndarray      # 3x3
+    phi: np.ndarray  # 3x3
     gamma_u: np.ndarray  # 3
     gamma_y: np.ndarray  # 3
-    lc: np.ndarray       # 3 (zeros for Tustin)
+    lc: np.ndarray  # 3 (zeros for Tustin)
     method: str
 
     @property

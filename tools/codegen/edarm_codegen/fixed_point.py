@@ -68,28 +68,38 @@ import math
 import struct
 from dataclasses import dataclass
 
-from .reference import (ADRC, HOLD_AGREEMENT_DRIVE, LOAD_FILTER, LOAD_SPEED_CPS, LOAD_TICKS, OFF, PD, SHAPING_DONE_COUNTS,
-                        SHAPING_DONE_CPS, ControllerCoefficients)
+from .reference import (
+    ADRC,
+    HOLD_AGREEMENT_DRIVE,
+    LOAD_FILTER,
+    LOAD_SPEED_CPS,
+    LOAD_TICKS,
+    OFF,
+    PD,
+    SHAPING_DONE_COUNTS,
+    SHAPING_DONE_CPS,
+    ControllerCoefficients,
+)
 
 POS_Q, ACC_Q, U_Q = 8, 4, 16
 X_Q = (16, 8, 4)
-PD_SHIFT = 20                 # pd_kp, pd_kd in Q(U_Q - POS_Q + PD_SHIFT) = Q28: |gain| < 2
+PD_SHIFT = 20  # pd_kp, pd_kd in Q(U_Q - POS_Q + PD_SHIFT) = Q28: |gain| < 2
 COEF_LIMIT = 1 << 29
 MIN_SIGNIFICANT_BITS = 16
-MAX_DY = (1 << 15) - 1        # counts per tick the observer accepts (x0 is Q16 in an int32)
+MAX_DY = (1 << 15) - 1  # counts per tick the observer accepts (x0 is Q16 in an int32)
 MAX_POSITION = (1 << 21) - 1  # |count|: r - y_base*2^8 - z0/2^8 stays inside an int32
-MAX_SHIFT = 31                # the firmware's narrow() takes shifts 1..31
+MAX_SHIFT = 31  # the firmware's narrow() takes shifts 1..31
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 RELAY = "relay"
-TD_Q = 32                     # tracking differentiator: position, velocity per tick in Q32 counts
-TD_DONE_POSITION = int(SHAPING_DONE_COUNTS * 2.0**TD_Q + 0.5)   # the float law's constants in Q
+TD_Q = 32  # tracking differentiator: position, velocity per tick in Q32 counts
+TD_DONE_POSITION = int(SHAPING_DONE_COUNTS * 2.0**TD_Q + 0.5)  # the float law's constants in Q
 HOLD_AGREEMENT = int(HOLD_AGREEMENT_DRIVE * 2.0**U_Q + 0.5)
-LOAD_SPEED = int(LOAD_SPEED_CPS * 2.0**POS_Q + 0.5)   # |z2| bound of the load estimate, Q8
-LOAD_GAIN = int(LOAD_FILTER * 2.0**16 + 0.5)           # its filter gain, Q16
-ARRIVED_BAND = 1 << (POS_Q - 1)                        # |r - y| < 0.5 count: arrived (Q8)
-LOAD_Q = 24                                            # the load estimate's format
-MIN_RATE_HZ = 513             # inv_rate = 2^40/rate must fit an int32
-MAX_RATE_HZ = 46340           # rate^2 must fit an int32
+LOAD_SPEED = int(LOAD_SPEED_CPS * 2.0**POS_Q + 0.5)  # |z2| bound of the load estimate, Q8
+LOAD_GAIN = int(LOAD_FILTER * 2.0**16 + 0.5)  # its filter gain, Q16
+ARRIVED_BAND = 1 << (POS_Q - 1)  # |r - y| < 0.5 count: arrived (Q8)
+LOAD_Q = 24  # the load estimate's format
+MIN_RATE_HZ = 513  # inv_rate = 2^40/rate must fit an int32
+MAX_RATE_HZ = 46340  # rate^2 must fit an int32
 
 
 class QuantizationError(ValueError):
@@ -136,8 +146,10 @@ def _shift_for(values, what: str) -> int:
         raise QuantizationError(f"{what}: coefficient {peak:.6g} too large for the fixed-point format")
     for v in values:
         if v != 0.0 and abs(v) * 2.0**s < 2.0 ** (MIN_SIGNIFICANT_BITS - 1):
-            raise QuantizationError(f"{what}: coefficient {v:.6g} keeps fewer than {MIN_SIGNIFICANT_BITS} bits "
-                                    f"beside {peak:.6g} (shift {s})")
+            raise QuantizationError(
+                f"{what}: coefficient {v:.6g} keeps fewer than {MIN_SIGNIFICANT_BITS} bits "
+                f"beside {peak:.6g} (shift {s})"
+            )
     return s
 
 
@@ -165,29 +177,44 @@ class QGains:
     law_shift: int
     b0: int
     drive_limit: int
-    hold_band: int      # Q8
-    hold_release: int   # Q8
+    hold_band: int  # Q8
+    hold_release: int  # Q8
     hold_settle_ticks: int
     hold_friction: int  # Q16
-    td_d: int           # td_accel*T^2, Q32 counts (0: no shaping)
-    td_done_velocity: int   # SHAPING_DONE_CPS*T, Q32 counts per tick
-    rate: int           # 1/T, ticks per second
+    td_d: int  # td_accel*T^2, Q32 counts (0: no shaping)
+    td_done_velocity: int  # SHAPING_DONE_CPS*T, Q32 counts per tick
+    rate: int  # 1/T, ticks per second
     rate2: int
-    inv_rate: int       # round(2^40 / rate)
-    phi: tuple          # 3 x 3
+    inv_rate: int  # round(2^40 / rate)
+    phi: tuple  # 3 x 3
     gamma_u: tuple
     shift: tuple
     lc: tuple
     lc_shift: tuple
-    predict: tuple      # ZOH-current: (a01, a02, g0, a12, g1, s0, s1); zeros for Tustin
+    predict: tuple  # ZOH-current: (a01, a02, g0, a12, g1, s0, s1); zeros for Tustin
     pd_kp: int
     pd_kd: int
 
     def flat(self) -> list[int]:
         """Header order (see render_q_section)."""
-        out = [self.kp_u, self.kd_u, self.inv_b0_u, self.b0, self.drive_limit, self.hold_band, self.hold_release,
-               self.hold_friction, self.td_d, self.td_done_velocity, self.rate, self.rate2, self.inv_rate,
-               self.hold_settle_ticks, self.law_shift, self.method]
+        out = [
+            self.kp_u,
+            self.kd_u,
+            self.inv_b0_u,
+            self.b0,
+            self.drive_limit,
+            self.hold_band,
+            self.hold_release,
+            self.hold_friction,
+            self.td_d,
+            self.td_done_velocity,
+            self.rate,
+            self.rate2,
+            self.inv_rate,
+            self.hold_settle_ticks,
+            self.law_shift,
+            self.method,
+        ]
         for row in self.phi:
             out.extend(row)
         out.extend(self.gamma_u)
@@ -231,8 +258,11 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
         s = _shift_for([v], f"{what}: lc{i}")
         lc_s.append(s)
         lc_q.append(_round(v * 2.0**s))
-    law = [c.kp * c.inv_b0 * 2.0 ** (U_Q - POS_Q), c.kd * c.inv_b0 * 2.0 ** (U_Q - POS_Q),
-           c.inv_b0 * 2.0 ** (U_Q - ACC_Q)]
+    law = [
+        c.kp * c.inv_b0 * 2.0 ** (U_Q - POS_Q),
+        c.kd * c.inv_b0 * 2.0 ** (U_Q - POS_Q),
+        c.inv_b0 * 2.0 ** (U_Q - ACC_Q),
+    ]
     ls = _shift_for(law, f"{what}: control law")
     if ls <= LOAD_Q - U_Q:
         raise QuantizationError(f"{what}: control law shift {ls} leaves no room for the Q{LOAD_Q} load estimate")
@@ -246,24 +276,43 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
         raise QuantizationError(f"{what}: hold_settle_ticks {c.hold_settle_ticks} outside 1..65535")
     rate = _round(1.0 / c.sample_period_s)
     if abs(rate * c.sample_period_s - 1.0) > 1e-9 or not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
-        raise QuantizationError(f"{what}: sample rate 1/{c.sample_period_s:g} s is not a whole number of Hz in "
-                                f"{MIN_RATE_HZ}..{MAX_RATE_HZ}")
+        raise QuantizationError(
+            f"{what}: sample rate 1/{c.sample_period_s:g} s is not a whole number of Hz in {MIN_RATE_HZ}..{MAX_RATE_HZ}"
+        )
     td_d = _round(c.td_accel * c.sample_period_s**2 * 2.0**TD_Q) if c.td_accel > 0.0 else 0
     if td_d and not (1 << 10) <= td_d < (1 << 31):
-        raise QuantizationError(f"{what}: td_accel {c.td_accel:g} counts/s^2 outside what the tracking "
-                                f"differentiator's Q32 format holds at {rate} Hz")
+        raise QuantizationError(
+            f"{what}: td_accel {c.td_accel:g} counts/s^2 outside what the tracking "
+            f"differentiator's Q32 format holds at {rate} Hz"
+        )
     if not 0.0 <= c.hold_friction_drive <= 1.0:
         raise QuantizationError(f"{what}: hold_friction_drive {c.hold_friction_drive:g} outside 0..1")
-    return QGains(method=int(c.method), kp_u=_round(law[0] * 2.0**ls), kd_u=_round(law[1] * 2.0**ls),
-                  inv_b0_u=_round(law[2] * 2.0**ls), law_shift=ls, b0=b0,
-                  drive_limit=_round(c.drive_limit * 2.0**U_Q), hold_band=_round(c.hold_band_counts * 2.0**POS_Q),
-                  hold_release=_round(c.hold_release_counts * 2.0**POS_Q), hold_settle_ticks=int(c.hold_settle_ticks),
-                  hold_friction=_round(c.hold_friction_drive * 2.0**U_Q), td_d=td_d,
-                  td_done_velocity=_round(SHAPING_DONE_CPS * c.sample_period_s * 2.0**TD_Q), rate=rate,
-                  rate2=rate * rate, inv_rate=_round(2.0**40 / rate),
-                  phi=tuple(phi_q), gamma_u=tuple(gu_q), shift=tuple(shifts), lc=tuple(lc_q), lc_shift=tuple(lc_s),
-                  predict=predict,
-                  pd_kp=pd_kp, pd_kd=pd_kd)
+    return QGains(
+        method=int(c.method),
+        kp_u=_round(law[0] * 2.0**ls),
+        kd_u=_round(law[1] * 2.0**ls),
+        inv_b0_u=_round(law[2] * 2.0**ls),
+        law_shift=ls,
+        b0=b0,
+        drive_limit=_round(c.drive_limit * 2.0**U_Q),
+        hold_band=_round(c.hold_band_counts * 2.0**POS_Q),
+        hold_release=_round(c.hold_release_counts * 2.0**POS_Q),
+        hold_settle_ticks=int(c.hold_settle_ticks),
+        hold_friction=_round(c.hold_friction_drive * 2.0**U_Q),
+        td_d=td_d,
+        td_done_velocity=_round(SHAPING_DONE_CPS * c.sample_period_s * 2.0**TD_Q),
+        rate=rate,
+        rate2=rate * rate,
+        inv_rate=_round(2.0**40 / rate),
+        phi=tuple(phi_q),
+        gamma_u=tuple(gu_q),
+        shift=tuple(shifts),
+        lc=tuple(lc_q),
+        lc_shift=tuple(lc_s),
+        predict=predict,
+        pd_kp=pd_kp,
+        pd_kd=pd_kd,
+    )
 
 
 def _predictor(c: ControllerCoefficients, what: str) -> tuple:
@@ -275,8 +324,15 @@ def _predictor(c: ControllerCoefficients, what: str) -> tuple:
     def close(a, b):
         return abs(a - b) <= 1e-6 * max(1.0, abs(a), abs(b))
 
-    ok = (close(phi[1][1], 1.0) and close(phi[2][2], 1.0) and close(phi[2][1], 0.0) and close(gu[2], 0.0)
-          and close(phi[1][0], -gy[1]) and close(phi[2][0], -gy[2]) and close(phi[0][0], 1.0 - gy[0]))
+    ok = (
+        close(phi[1][1], 1.0)
+        and close(phi[2][2], 1.0)
+        and close(phi[2][1], 0.0)
+        and close(gu[2], 0.0)
+        and close(phi[1][0], -gy[1])
+        and close(phi[2][0], -gy[2])
+        and close(phi[0][0], 1.0 - gy[0])
+    )
     if not ok:
         raise QuantizationError(f"{what}: ZOH-current observer is not in predictor form (phi != A - A*L*e1')")
     F = X_Q
@@ -294,8 +350,9 @@ def fixed_point_problem(joint, d) -> tuple[str, str] | None:
     (part of the design check: edarm-design emits no header for such a config)."""
     lo, hi = joint.encoder_range
     if max(abs(lo), abs(hi)) > MAX_POSITION:
-        return "encoder_range", (f"{lo}..{hi} beyond +-{MAX_POSITION} counts, what the fixed-point "
-                                 "reference (Q8 in an int32) holds")
+        return "encoder_range", (
+            f"{lo}..{hi} beyond +-{MAX_POSITION} counts, what the fixed-point reference (Q8 in an int32) holds"
+        )
     try:
         quantize(ControllerCoefficients.from_design(d), "fixed point")
     except QuantizationError as exc:
@@ -342,9 +399,9 @@ class QController:
         self.g = g
         self.mode = OFF
         self.x = [0, 0, 0]
-        self.z = [0, 0, 0]       # z0 relative to y_base (Q16), z1 Q8, z2 Q4
+        self.z = [0, 0, 0]  # z0 relative to y_base (Q16), z1 Q8, z2 Q4
         self.y_base = 0
-        self.z_base = 0          # the y_base z0 was relative to when compute() ran
+        self.z_base = 0  # the y_base z0 was relative to when compute() ran
         self.e_prev = 0
         self.u_last = 0
         self.pd_kp, self.pd_kd = g.pd_kp, g.pd_kd
@@ -357,12 +414,12 @@ class QController:
         self.r_hold = 0
         self.u_hold = 0
         self.saturated = False
-        self.td_x1 = 0           # tracking differentiator: position - target (Q32 counts),
-        self.td_v = 0            # velocity (Q32 counts per tick), target (Q8), done
+        self.td_x1 = 0  # tracking differentiator: position - target (Q32 counts),
+        self.td_v = 0  # velocity (Q32 counts per tick), target (Q8), done
         self.td_target = 0
         self.td_done = True
         self.motion_sign = 0
-        self.load = 0            # load estimate, Q24
+        self.load = 0  # load estimate, Q24
 
     def _start_shaping(self, target: int, x1: int, v: int) -> None:
         self.td_target, self.td_x1, self.td_v, self.td_done = target, x1, v, False
@@ -441,8 +498,10 @@ class QController:
                 self.motion_sign = 1 if y > self.y_prev else -1
             self.y_prev = y
             if self.still <= LOAD_TICKS and abs(z[1]) < LOAD_SPEED:
-                sample = sat32(narrow(-(g.inv_b0_u * z[2]), g.law_shift - (LOAD_Q - U_Q))
-                               - self.motion_sign * (g.hold_friction << (LOAD_Q - U_Q)))
+                sample = sat32(
+                    narrow(-(g.inv_b0_u * z[2]), g.law_shift - (LOAD_Q - U_Q))
+                    - self.motion_sign * (g.hold_friction << (LOAD_Q - U_Q))
+                )
                 self.load = sat32(self.load + narrow(LOAD_GAIN * sat32(sample - self.load), 16))
             shift, rv, ra = 0, r_dot, r_ddot
             if r_dot == 0 and r_ddot == 0 and g.td_d > 0:
@@ -450,7 +509,8 @@ class QController:
                     self.td_x1 += (self.td_target - r) << 24
                     self.td_target, self.td_done = r, False
                 stuck_off = self.still >= g.hold_settle_ticks and (
-                    abs_err > g.hold_release if self.holding else abs_err >= g.hold_band)
+                    abs_err > g.hold_release if self.holding else abs_err >= g.hold_band
+                )
                 if self.td_done and stuck_off:
                     self._start_shaping(r, (y << 32) - (r << 24), 0)
                 if not self.td_done:
@@ -466,7 +526,7 @@ class QController:
             else:
                 self._start_shaping(r, 0, round_shift(r_dot * g.inv_rate, 16))
                 if r_dot == 0 and r_ddot == 0:
-                    self.td_done = True   # no shaping configured
+                    self.td_done = True  # no shaping configured
             ep = sat32(r - (self.y_base << POS_Q) - round_shift(z[0], X_Q[0] - POS_Q) + shift)
             ev = sat32(rv - z[1])
             ea = sat32(ra - z[2])
@@ -486,8 +546,9 @@ class QController:
                         self._start_shaping(r, 0, 0)
                         self.td_done = True
             if self.holding:
-                return self._clamp(sat32(self.u_hold + narrow(g.kp_u * (r - (y << POS_Q)) - g.kd_u * z[1],
-                                                              g.law_shift)))
+                return self._clamp(
+                    sat32(self.u_hold + narrow(g.kp_u * (r - (y << POS_Q)) - g.kd_u * z[1], g.law_shift))
+                )
             return self._clamp(narrow(g.kp_u * ep + g.kd_u * ev + g.inv_b0_u * ea, g.law_shift))
         self.z = [0, 0, 0]
         if self.mode == PD:
@@ -517,12 +578,17 @@ class QController:
             a01, a02, g0, a12, g1, s0, s1 = g.predict
             z = self.z
             w0 = sat32(z[0] - (dy << X_Q[0]))
-            self.x = [sat32(w0 + narrow(a01 * z[1] + a02 * z[2] + g0 * u, s0)),
-                      sat32(z[1] + narrow(a12 * z[2] + g1 * u, s1)), z[2]]
+            self.x = [
+                sat32(w0 + narrow(a01 * z[1] + a02 * z[2] + g0 * u, s0)),
+                sat32(z[1] + narrow(a12 * z[2] + g1 * u, s1)),
+                z[2],
+            ]
             return
         d = (sat32(x[0] - (dy << X_Q[0])), x[1], x[2])
-        self.x = [narrow(g.phi[i][0] * d[0] + g.phi[i][1] * d[1] + g.phi[i][2] * d[2] + g.gamma_u[i] * u, g.shift[i])
-                  for i in range(3)]
+        self.x = [
+            narrow(g.phi[i][0] * d[0] + g.phi[i][1] * d[1] + g.phi[i][2] * d[2] + g.gamma_u[i] * u, g.shift[i])
+            for i in range(3)
+        ]
 
     def estimate(self) -> tuple[float, float, float]:
         """z in float units (counts, counts/s, counts/s^2), absolute position."""
@@ -548,7 +614,8 @@ def render_q_section(designs) -> str:
             f"{q.hold_friction}, {q.td_d}, {q.td_done_velocity}, {q.rate}, {q.rate2}, {q.inv_rate}, "
             f"{q.hold_settle_ticks}, {q.law_shift}, {q.method},\n      {{ {phi}, {vec(q.gamma_u)}, {vec(q.lc)}, {vec(q.shift)}, {vec(q.lc_shift)},\n"
             f"        {{ {', '.join(str(v) for v in q.predict)} }} }} }},\n"
-            f"      {{ {q.pd_kp}, {q.pd_kd} }} }}")
+            f"      {{ {q.pd_kp}, {q.pd_kd} }} }}"
+        )
     body = ",\n".join(blocks)
     return f"""\
 // Fixed-point control path (firmware/core/controller_q.h; formats, rounding and saturation

@@ -26,16 +26,25 @@ import sys
 from edarm_config import DEFAULT_CONFIG, load_config
 from .design import check_discrete_designs, design_joint
 from .header import write_atomic
-from .reference import (ADRC, STATE_REL_TOL, U_ABS_TOL, U_REL_TOL, ControllerCoefficients, ReferenceController,
-                        state_tolerance)
+from .reference import (
+    ADRC,
+    STATE_REL_TOL,
+    U_ABS_TOL,
+    U_REL_TOL,
+    ControllerCoefficients,
+    ReferenceController,
+    state_tolerance,
+)
 from .simulate import DoubleIntegratorPlant
 
 SEED = 20261212
 TICKS_PER_JOINT = 6000
 CSV_COLUMNS = ("k", "joint", "event", "r", "y", "u_applied", "z1", "z2", "z3", "r_dot", "r_ddot")
-GAINS_COLUMNS = ("joint method kp kd b0 inv_b0 hold_band_counts hold_release_counts hold_settle_ticks drive_limit "
-                 "pd_kp pd_kd_discrete "
-                 "phi00 phi01 phi02 phi10 phi11 phi12 phi20 phi21 phi22 gu0 gu1 gu2 gy0 gy1 gy2 lc0 lc1 lc2")
+GAINS_COLUMNS = (
+    "joint method kp kd b0 inv_b0 hold_band_counts hold_release_counts hold_settle_ticks drive_limit "
+    "pd_kp pd_kd_discrete "
+    "phi00 phi01 phi02 phi10 phi11 phi12 phi20 phi21 phi22 gu0 gu1 gu2 gy0 gy1 gy2 lc0 lc1 lc2"
+)
 
 # Mode switches per joint, at tick k (the event happens before that tick's step).
 EVENTS = {0: "adrc", 2500: "pd", 3000: "adrc", 3300: "pd", 3600: "off", 4000: "adrc", 4800: "reset"}
@@ -43,20 +52,28 @@ EVENTS = {0: "adrc", 2500: "pd", 3000: "adrc", 3300: "pd", 3600: "off", 4000: "a
 
 @dataclasses.dataclass(frozen=True)
 class GoldenJoint:
-    index: int                  # joint index in the config (bridge order)
+    index: int  # joint index in the config (bridge order)
     method: str
-    overrides: dict             # AdrcConfig field changes for this run
-    b0_plant_ratio: float       # plant's true b0 / design b0 (the ESO absorbs the mismatch)
-    gravity_cps2: float         # constant load, counts/s²
-    friction_cps2: float        # Coulomb-like friction (smoothed), counts/s²
-    stiction_cps2: float        # breakaway at rest, counts/s²
-    method_swap: bool = False   # use the other discretization than the config's
+    overrides: dict  # AdrcConfig field changes for this run
+    b0_plant_ratio: float  # plant's true b0 / design b0 (the ESO absorbs the mismatch)
+    gravity_cps2: float  # constant load, counts/s²
+    friction_cps2: float  # Coulomb-like friction (smoothed), counts/s²
+    stiction_cps2: float  # breakaway at rest, counts/s²
+    method_swap: bool = False  # use the other discretization than the config's
 
 
 GOLDEN_JOINTS = (
     GoldenJoint(0, "", {}, 0.7, -1500.0, 600.0, 4000.0),
-    GoldenJoint(2, "", {"drive_limit": 0.8, "hold_band_counts": 2.5, "hold_release_counts": 3.5, "b0": 40000.0},
-                1.25, 2500.0, 900.0, 6000.0, method_swap=True),
+    GoldenJoint(
+        2,
+        "",
+        {"drive_limit": 0.8, "hold_band_counts": 2.5, "hold_release_counts": 3.5, "b0": 40000.0},
+        1.25,
+        2500.0,
+        900.0,
+        6000.0,
+        method_swap=True,
+    ),
 )
 OTHER_METHOD = {"tustin": "zoh_current", "zoh_current": "tustin"}
 
@@ -87,11 +104,11 @@ def _reference_profile(k: int, start: float, span: float, T: float) -> tuple[flo
     if k < 100:
         r = start
     elif k < 1000:
-        r = start + span                                  # saturates the drive, then holds
+        r = start + span  # saturates the drive, then holds
     elif k < 1300:
-        r = start + span + 0.4                            # fractional target inside the hold band
+        r = start + span + 0.4  # fractional target inside the hold band
     elif k < 1500:
-        r = start + span + 1.0                            # a 1-count nudge releases the latch
+        r = start + span + 1.0  # a 1-count nudge releases the latch
     elif k < 2000:
         # accelerate 0.15 s at 4000 counts/s^2, cruise 0.2 s at 600 counts/s, decelerate 0.15 s
         tau, a0, v0 = (k - 1500) * T, 4000.0, 600.0
@@ -109,12 +126,12 @@ def _reference_profile(k: int, start: float, span: float, T: float) -> tuple[flo
         v = 80.0 * w * math.cos(w * (t - 2.0))
         a = -80.0 * w * w * math.sin(w * (t - 2.0))
     elif k < 3600:
-        r = start + span - 0.25 * span                    # PD / ADRC / PD step (PD saturates)
+        r = start + span - 0.25 * span  # PD / ADRC / PD step (PD saturates)
     elif k < 4000:
         r = start + span - 0.25 * span + 300.0 * (t - 3.6)  # ignored: joint is off
         v = 300.0
     elif k < 4800:
-        r = start + 0.5 * span                            # re-enable with a large error
+        r = start + 0.5 * span  # re-enable with a large error
     else:
         w = 2 * math.pi * 0.8
         r = start + 0.5 * span + 150.0 * math.sin(w * (t - 4.8)) + 40.0 * (t - 4.8)
@@ -142,8 +159,14 @@ def generate(cfg=None, seed: int = SEED):
             k = min(int(round(t / T)), TICKS_PER_JOINT - 1)
             return gj.gravity_cps2 - gj.friction_cps2 * math.tanh(v / 50.0) + 300.0 * noise[k]
 
-        plant = DoubleIntegratorPlant(b0=coeffs.b0 * gj.b0_plant_ratio, T=T, q=start + 0.3, quantize=True,
-                                      disturbance=disturbance, stiction_cps2=gj.stiction_cps2)
+        plant = DoubleIntegratorPlant(
+            b0=coeffs.b0 * gj.b0_plant_ratio,
+            T=T,
+            q=start + 0.3,
+            quantize=True,
+            disturbance=disturbance,
+            stiction_cps2=gj.stiction_cps2,
+        )
         # The run of record is the firmware's own arithmetic: float32, offset-form observer
         # update. (In a float64 run the controller's integrating mode - y held, u from z - keeps
         # whatever rounding differences a long hold latch leaves in z3, ~2x the spec-B floor.)
@@ -157,7 +180,9 @@ def generate(cfg=None, seed: int = SEED):
             u = ctl.compute(r, y, r_dot, r_ddot)
             ctl.commit(u, y)
             z = ctl.z if ctl.mode == ADRC else (0.0, 0.0, 0.0)
-            rows.append((k, gj.index, event, r, y, u, z[0], z[1], z[2], r_dot, r_ddot, int(ctl.holding and ctl.mode == ADRC)))
+            rows.append(
+                (k, gj.index, event, r, y, u, z[0], z[1], z[2], r_dot, r_ddot, int(ctl.holding and ctl.mode == ADRC))
+            )
             plant.step(u)
         per_joint[gj.index] = rows
     # Interleave by tick so a replay can run all joints in lockstep.
@@ -168,8 +193,10 @@ def generate(cfg=None, seed: int = SEED):
 def render_csv(rows) -> str:
     lines = [",".join(CSV_COLUMNS)]
     for k, joint, event, r, y, u, z1, z2, z3, r_dot, r_ddot, _holding in rows:
-        lines.append(f"{k},{joint},{event},{_fmt(r)},{int(y)},{_fmt(u)},{_fmt(z1)},{_fmt(z2)},{_fmt(z3)},"
-                     f"{_fmt(r_dot)},{_fmt(r_ddot)}")
+        lines.append(
+            f"{k},{joint},{event},{_fmt(r)},{int(y)},{_fmt(u)},{_fmt(z1)},{_fmt(z2)},{_fmt(z3)},"
+            f"{_fmt(r_dot)},{_fmt(r_ddot)}"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -219,8 +246,21 @@ def load_run(path) -> list:
     rows = []
     for line in lines[1:]:
         f = line.split(",")
-        rows.append((int(f[0]), int(f[1]), f[2], float(f[3]), float(f[4]), float(f[5]),
-                     float(f[6]), float(f[7]), float(f[8]), float(f[9]), float(f[10])))
+        rows.append(
+            (
+                int(f[0]),
+                int(f[1]),
+                f[2],
+                float(f[3]),
+                float(f[4]),
+                float(f[5]),
+                float(f[6]),
+                float(f[7]),
+                float(f[8]),
+                float(f[9]),
+                float(f[10]),
+            )
+        )
     return rows
 
 
@@ -255,11 +295,15 @@ def main(argv=None) -> int:
     write_atomic(out, render_csv(rows))
     run, g = load_run(out), load_gains(gains_path_for(out))
     print(f"wrote {out} ({len(rows)} rows) and {gains_path_for(out)}")
-    for label, kw in (("float32 replay, offset form (phi*(x - y*e1) + gu*u + y*e1)", dict(float32=True, offset_form=True)),
-                      ("float32 replay, update as written (phi*x + gu*u + gy*y)", dict(float32=True)),
-                      ("float64 replay", dict(float32=False))):
+    for label, kw in (
+        ("float32 replay, offset form (phi*(x - y*e1) + gu*u + y*e1)", dict(float32=True, offset_form=True)),
+        ("float32 replay, update as written (phi*x + gu*u + gy*y)", dict(float32=True)),
+        ("float64 replay", dict(float32=False)),
+    ):
         check = replay(run, g, **kw)
-        print(f"  {label}: worst |du| = {check['u_ratio']:.3g} x tolerance, worst |dz| = {check['z_ratio']:.3g} x tolerance")
+        print(
+            f"  {label}: worst |du| = {check['u_ratio']:.3g} x tolerance, worst |dz| = {check['z_ratio']:.3g} x tolerance"
+        )
     return 0
 
 

@@ -26,8 +26,11 @@ def f32(value: float) -> str:
     v = np.float32(value)
     if not np.isfinite(v):
         raise ValueError(f"cannot emit non-finite coefficient {value!r}")
-    text = np.format_float_scientific(v, unique=True, trim="0") if (v != 0 and not 1e-4 <= abs(v) < 1e7) \
+    text = (
+        np.format_float_scientific(v, unique=True, trim="0")
+        if (v != 0 and not 1e-4 <= abs(v) < 1e7)
         else np.format_float_positional(v, unique=True, trim="0")
+    )
     if "e" in text:
         mant, exp = text.split("e")
         if "." not in mant:

@@ -39,9 +39,9 @@ class Identification:
     rms_residual_counts: float
     samples: int
     drive_span: float  # max |u| in the window: a tiny span cannot identify b0
-    friction_cps2: float = 0.0   # Coulomb friction (against the motion), when fitted
-    damping_per_s: float = 0.0   # q'' loses this times q' (back-EMF, viscous), when fitted
-    motion_counts: float = 0.0   # rms of the position about its mean: what the fit explains
+    friction_cps2: float = 0.0  # Coulomb friction (against the motion), when fitted
+    damping_per_s: float = 0.0  # q'' loses this times q' (back-EMF, viscous), when fitted
+    motion_counts: float = 0.0  # rms of the position about its mean: what the fit explains
 
     @property
     def friction_drive(self) -> float:
@@ -69,8 +69,10 @@ def _columns(header: list[str], joint: str | None, p) -> tuple[list[int], str | 
         return [header.index(c) for c in want], joint
     missing = [c for c in REQUIRED if c not in header and not (c == "time" and time_col)]
     if missing:
-        raise LogError(f"{p}: line 1: missing column(s) {', '.join(missing)} (have: {', '.join(header)}); "
-                       "expected t, <joint>.pos, <joint>.drive as `edarm record` writes")
+        raise LogError(
+            f"{p}: line 1: missing column(s) {', '.join(missing)} (have: {', '.join(header)}); "
+            "expected t, <joint>.pos, <joint>.drive as `edarm record` writes"
+        )
     return [header.index(time_col), header.index("position"), header.index("drive")], joint
 
 
@@ -111,7 +113,7 @@ def _double_integral(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(v_int[:-1] * dt + 0.5 * x[:-1] * dt * dt)])
 
 
-SEGMENT_S = 0.06   # with friction: each window of this length gets its own q0, v0
+SEGMENT_S = 0.06  # with friction: each window of this length gets its own q0, v0
 
 
 def identify_b0(t: np.ndarray, q: np.ndarray, u: np.ndarray, friction: bool = False) -> Identification:
@@ -127,9 +129,15 @@ def identify_b0(t: np.ndarray, q: np.ndarray, u: np.ndarray, friction: bool = Fa
         A = np.column_stack([np.ones_like(t), t, 0.5 * t * t, _double_integral(t, u)])
         coef, *_ = np.linalg.lstsq(A, q, rcond=None)
         resid = q - A @ coef
-        return Identification(b0=float(coef[3]), load_cps2=float(coef[2]), v0=float(coef[1]),
-                              rms_residual_counts=float(np.sqrt(np.mean(resid**2))), samples=len(t),
-                              drive_span=float(np.max(np.abs(u))), motion_counts=float(np.std(q - q.mean())))
+        return Identification(
+            b0=float(coef[3]),
+            load_cps2=float(coef[2]),
+            v0=float(coef[1]),
+            rms_residual_counts=float(np.sqrt(np.mean(resid**2))),
+            samples=len(t),
+            drive_span=float(np.max(np.abs(u))),
+            motion_counts=float(np.std(q - q.mean())),
+        )
     v = np.gradient(q, t)
     seg = np.floor(t / SEGMENT_S).astype(int)
     nseg = int(seg.max()) + 1
@@ -140,8 +148,14 @@ def identify_b0(t: np.ndarray, q: np.ndarray, u: np.ndarray, friction: bool = Fa
             continue
         ts, qs = t[idx] - t[idx[0]], q[idx]
         dq = qs - qs[0]
-        shared = np.column_stack([0.5 * ts * ts, _double_integral(ts, u[idx]), -_double_integral(ts, np.sign(v[idx])),
-                                  -np.concatenate([[0.0], np.cumsum(0.5 * (dq[1:] + dq[:-1]) * np.diff(ts))])])
+        shared = np.column_stack(
+            [
+                0.5 * ts * ts,
+                _double_integral(ts, u[idx]),
+                -_double_integral(ts, np.sign(v[idx])),
+                -np.concatenate([[0.0], np.cumsum(0.5 * (dq[1:] + dq[:-1]) * np.diff(ts))]),
+            ]
+        )
         own = np.zeros((idx.size, 2 * nseg))
         own[:, 2 * k] = 1.0
         own[:, 2 * k + 1] = ts
@@ -154,10 +168,17 @@ def identify_b0(t: np.ndarray, q: np.ndarray, u: np.ndarray, friction: bool = Fa
     coef = np.zeros(A.shape[1])
     coef[keep] = coef_k
     resid = y - A @ coef
-    return Identification(b0=float(coef[1]), load_cps2=float(coef[0]), v0=float(coef[5]) if keep[5] else 0.0,
-                          rms_residual_counts=float(np.sqrt(np.mean(resid**2))), samples=len(t),
-                          drive_span=float(np.max(np.abs(u))), friction_cps2=float(coef[2]),
-                          damping_per_s=float(coef[3]), motion_counts=float(np.std(q - q.mean())))
+    return Identification(
+        b0=float(coef[1]),
+        load_cps2=float(coef[0]),
+        v0=float(coef[5]) if keep[5] else 0.0,
+        rms_residual_counts=float(np.sqrt(np.mean(resid**2))),
+        samples=len(t),
+        drive_span=float(np.max(np.abs(u))),
+        friction_cps2=float(coef[2]),
+        damping_per_s=float(coef[3]),
+        motion_counts=float(np.std(q - q.mean())),
+    )
 
 
 def check_identification(res: Identification, what: str) -> None:
@@ -169,15 +190,17 @@ def check_identification(res: Identification, what: str) -> None:
     if res.motion_counts < 2.0:
         raise ValueError(f"{what}: the joint hardly moved ({res.motion_counts:.2g} counts rms): no fit possible")
     if res.rms_residual_counts > MAX_RESIDUAL_FRACTION * res.motion_counts:
-        raise ValueError(f"{what}: poor fit: residual {res.rms_residual_counts:.3g} counts rms is more than "
-                         f"{MAX_RESIDUAL_FRACTION:.0%} of the motion ({res.motion_counts:.3g} counts rms); "
-                         "the model q'' = b0*u + f does not explain this log")
+        raise ValueError(
+            f"{what}: poor fit: residual {res.rms_residual_counts:.3g} counts rms is more than "
+            f"{MAX_RESIDUAL_FRACTION:.0%} of the motion ({res.motion_counts:.3g} counts rms); "
+            "the model q'' = b0*u + f does not explain this log"
+        )
 
 
 @dataclass(frozen=True)
 class RelayResult:
-    ku: float            # ultimate gain, drive per count
-    tu: float            # ultimate period, s
+    ku: float  # ultimate gain, drive per count
+    tu: float  # ultimate period, s
     amplitude_counts: float
     relay_amplitude: float
     cycles: int
@@ -210,14 +233,19 @@ def relay_autotune(t: np.ndarray, q: np.ndarray, u: np.ndarray, settle_cycles: i
     a = 0.5 * (float(np.max(qw)) - float(np.min(qw)))
     if a <= 0:
         raise ValueError("the position does not oscillate")
-    return RelayResult(ku=4.0 * d / (math.pi * a), tu=float(np.mean(periods)), amplitude_counts=a,
-                       relay_amplitude=d, cycles=len(periods))
+    return RelayResult(
+        ku=4.0 * d / (math.pi * a),
+        tu=float(np.mean(periods)),
+        amplitude_counts=a,
+        relay_amplitude=d,
+        cycles=len(periods),
+    )
 
 
 # Profile limits from an identification at rated payload (docs/design.md, "Feasible profiles").
-MIN_SUPPLY_FRACTION = 0.8      # the supply may sag 20 %
-SPEED_MARGIN = 0.8             # cruise at 80 % of the speed the drive left over reaches
-ACCEL_SHARE = 0.5              # accelerate with half of the drive left over
+MIN_SUPPLY_FRACTION = 0.8  # the supply may sag 20 %
+SPEED_MARGIN = 0.8  # cruise at 80 % of the speed the drive left over reaches
+ACCEL_SHARE = 0.5  # accelerate with half of the drive left over
 
 
 def feasible_motion(res: Identification, supply_v: float, bridge_drop_v: float = 2.0) -> dict:
@@ -226,9 +254,13 @@ def feasible_motion(res: Identification, supply_v: float, bridge_drop_v: float =
     drive units at the nominal supply) is scaled to the minimum supply, what is left drives the
     speed (full drive reaches b0/damping counts/s at the nominal supply) and the acceleration."""
     sigma = (MIN_SUPPLY_FRACTION * supply_v - bridge_drop_v) / (supply_v - bridge_drop_v)
-    need = (abs(res.load_cps2) + max(res.friction_cps2, 0.0)) / res.b0 / sigma   # of the sagged supply
+    need = (abs(res.load_cps2) + max(res.friction_cps2, 0.0)) / res.b0 / sigma  # of the sagged supply
     left = max(0.0, 1.0 - need)
     v_noload = res.b0 / res.damping_per_s if res.damping_per_s > 0 else float("nan")
-    return {"supply_fraction": sigma, "drive_needed": need, "drive_left": left,
-            "max_speed_cps": SPEED_MARGIN * left * sigma * v_noload,
-            "max_accel_cps2": ACCEL_SHARE * left * sigma * res.b0}
+    return {
+        "supply_fraction": sigma,
+        "drive_needed": need,
+        "drive_left": left,
+        "max_speed_cps": SPEED_MARGIN * left * sigma * v_noload,
+        "max_accel_cps2": ACCEL_SHARE * left * sigma * res.b0,
+    }

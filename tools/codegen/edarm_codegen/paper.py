@@ -20,9 +20,7 @@ import numpy as np
 from .discretize import discretize_eso, expected_observer_pole
 
 OMEGA_O = 150.0  # paper ch. 4.5.2
-PAPER_PHI = np.array([[-0.4623, 0.05646, 0.0],
-                      [-5.085, 0.4241, 0.01495],
-                      [-807.9, -8.483, 0.9109]])
+PAPER_PHI = np.array([[-0.4623, 0.05646, 0.0], [-5.085, 0.4241, 0.01495], [-807.9, -8.483, 0.9109]])
 PAPER_GAMMA_U = np.array([0.0, 0.01495, 0.0])
 PAPER_GAMMA_Y = np.array([1.4623, 54.85, 807.9])
 
@@ -46,8 +44,11 @@ def analyse_eq427() -> dict:
             e = discretize_eso(OMEGA_O, 1.0, T, method)
             errs.append(_max_rel_error(e.phi, e.gamma_u, e.gamma_y))
         i = int(np.argmin(errs))
-        best[method] = {"T": float(Ts[i]), "max_rel_error": float(errs[i]),
-                        "pole": expected_observer_pole(OMEGA_O, float(Ts[i]), method)}
+        best[method] = {
+            "T": float(Ts[i]),
+            "max_rel_error": float(errs[i]),
+            "pole": expected_observer_pole(OMEGA_O, float(Ts[i]), method),
+        }
     return {
         "paper_eigenvalues": [[float(p.real), float(p.imag)] for p in eig],
         "paper_spectral_radius": float(np.max(np.abs(eig))),
@@ -73,8 +74,12 @@ def report_eq427(json_out: bool = False) -> str:
         "  3. best match over the sample period T:",
     ]
     for method, b in a["best_fit"].items():
-        lines.append(f"     {method:<11} T = {b['T'] * 1e3:.4g} ms: worst coefficient off by "
-                     f"{100 * b['max_rel_error']:.0f} % (pole there {b['pole']:.4f})")
-    lines.append("Conclusion: the printed coefficients are not a discretization of the printed observer for any T;"
-                 " edarm-design derives them instead (edarm-design design; docs/design.md).")
+        lines.append(
+            f"     {method:<11} T = {b['T'] * 1e3:.4g} ms: worst coefficient off by "
+            f"{100 * b['max_rel_error']:.0f} % (pole there {b['pole']:.4f})"
+        )
+    lines.append(
+        "Conclusion: the printed coefficients are not a discretization of the printed observer for any T;"
+        " edarm-design derives them instead (edarm-design design; docs/design.md)."
+    )
     return "\n".join(lines)

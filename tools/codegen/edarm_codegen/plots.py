@@ -7,7 +7,7 @@ import pathlib
 
 import control
 import numpy as np
-from matplotlib.figure import Figure   # files only: no pyplot, no global backend switch
+from matplotlib.figure import Figure  # files only: no pyplot, no global backend switch
 
 from .design import design_config, loop_gain, margins, step_metrics
 from .simulate import simulate_step
@@ -35,7 +35,7 @@ def plot_joint(cfg, d, outdir: pathlib.Path) -> list[pathlib.Path]:
     j = cfg.joint(d.name)
     ts = d.predicted_settling_s
     # Linear nominal loop (exact b0, no limits) and the real one (saturation, dead band, whole counts).
-    small = 0.5 * d.drive_limit * d.b0 / d.kp     # largest step that stays unsaturated, halved
+    small = 0.5 * d.drive_limit * d.b0 / d.kp  # largest step that stays unsaturated, halved
     big = 0.2 * (j.soft_limits[1] - j.soft_limits[0])
     lin = simulate_step(d, small, 3 * ts, drive_limit=math.inf, hold_band_counts=0.0)
     sat = simulate_step(d, big, 3 * ts, quantize=True)
@@ -43,18 +43,30 @@ def plot_joint(cfg, d, outdir: pathlib.Path) -> list[pathlib.Path]:
     m_sat = step_metrics(sat.t, sat.y, 0.0, big)
 
     fig, (ax_y, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
-    ax_y.plot(lin.t, lin.y / small, label=f"linear, {small:.0f} counts: Ts {m_lin['settling_s']:.3f} s, "
-                                          f"OS {m_lin['overshoot_pct']:.1f} %")
-    ax_y.plot(sat.t, sat.y / big, label=f"saturating, {big:.0f} counts: Ts {m_sat['settling_s']:.3f} s, "
-                                        f"OS {m_sat['overshoot_pct']:.1f} %")
+    ax_y.plot(
+        lin.t,
+        lin.y / small,
+        label=f"linear, {small:.0f} counts: Ts {m_lin['settling_s']:.3f} s, OS {m_lin['overshoot_pct']:.1f} %",
+    )
+    ax_y.plot(
+        sat.t,
+        sat.y / big,
+        label=f"saturating, {big:.0f} counts: Ts {m_sat['settling_s']:.3f} s, OS {m_sat['overshoot_pct']:.1f} %",
+    )
     t_ideal = lin.t
-    ax_y.plot(t_ideal, 1 - (1 + d.omega_c * t_ideal) * np.exp(-d.omega_c * t_ideal), "k:",
-              label=f"ideal wc^2/(s+wc)^2, Ts = 5.83/wc = {ts:.3f} s")
+    ax_y.plot(
+        t_ideal,
+        1 - (1 + d.omega_c * t_ideal) * np.exp(-d.omega_c * t_ideal),
+        "k:",
+        label=f"ideal wc^2/(s+wc)^2, Ts = 5.83/wc = {ts:.3f} s",
+    )
     ax_y.axhspan(0.98, 1.02, color="0.9")
     ax_y.set_ylabel("y / step")
     ax_y.legend(fontsize=8, loc="lower right")
-    ax_y.set_title(f"{d.name}: ADRC {d.method}, w0 = {d.omega_o:g}, wc = {d.omega_c:g}, b0 = {d.b0:g}, "
-                   f"T = {d.T * 1e3:g} ms", fontsize=9)
+    ax_y.set_title(
+        f"{d.name}: ADRC {d.method}, w0 = {d.omega_o:g}, wc = {d.omega_c:g}, b0 = {d.b0:g}, T = {d.T * 1e3:g} ms",
+        fontsize=9,
+    )
     ax_u.plot(lin.t, lin.u, label="linear")
     ax_u.plot(sat.t, sat.u, label="saturating")
     ax_u.set_ylabel("drive u")
@@ -74,8 +86,11 @@ def plot_joint(cfg, d, outdir: pathlib.Path) -> list[pathlib.Path]:
     ax_m.axhline(0, color="k", lw=0.5)
     ax_m.set_ylabel("|L| (dB)")
     lo, hi = mg["b0_ratio_stable"]
-    ax_m.set_title(f"{d.name}: loop gain at the plant input; PM {mg['phase_margin_deg']:.0f} deg at "
-                   f"{mg['crossover_rad_s']:.1f} rad/s; stable for b0_true/b0 in [{lo:.2f}, {hi:.2f}]", fontsize=9)
+    ax_m.set_title(
+        f"{d.name}: loop gain at the plant input; PM {mg['phase_margin_deg']:.0f} deg at "
+        f"{mg['crossover_rad_s']:.1f} rad/s; stable for b0_true/b0 in [{lo:.2f}, {hi:.2f}]",
+        fontsize=9,
+    )
     ax_p.semilogx(w, phase)
     ax_p.axhline(-180, color="k", lw=0.5)
     ax_p.set_ylabel("phase (deg)")
@@ -91,6 +106,7 @@ def plot_config(cfg, outdir: pathlib.Path, joint: str | None = None) -> list[pat
     if joint is not None:
         if joint not in cfg.joint_names:
             from edarm_config import ConfigError
+
             raise ConfigError(cfg.path, "--joint", f"no joint named {joint!r} (joints: {', '.join(cfg.joint_names)})")
         designs = [d for d in designs if d.name == joint]
     written = []

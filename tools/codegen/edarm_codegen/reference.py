@@ -72,9 +72,11 @@ def state_tolerance(coeffs: ControllerCoefficients, z_ref) -> tuple:
     (A pure relative bound is meaningless for z2 and z3, which cross zero; and an error of
     b0*du in z3 is what a du bias in the logged drive alone produces.)"""
     floor = coeffs.b0 * U_ABS_TOL
-    return (STATE_REL_TOL * abs(z_ref[0]) + floor / coeffs.kp,
-            STATE_REL_TOL * abs(z_ref[1]) + floor / coeffs.kd,
-            STATE_REL_TOL * abs(z_ref[2]) + floor)
+    return (
+        STATE_REL_TOL * abs(z_ref[0]) + floor / coeffs.kp,
+        STATE_REL_TOL * abs(z_ref[1]) + floor / coeffs.kd,
+        STATE_REL_TOL * abs(z_ref[2]) + floor,
+    )
 
 
 def _f32(v: float) -> float:
@@ -109,7 +111,7 @@ def _ident(v: float) -> float:
 class ControllerCoefficients:
     """Exactly what the firmware's AdrcGains + PdGains hold for one joint."""
 
-    method: int            # 0 Tustin, 1 ZOH-current
+    method: int  # 0 Tustin, 1 ZOH-current
     kp: float
     kd: float
     b0: float
@@ -123,28 +125,53 @@ class ControllerCoefficients:
     drive_limit: float
     pd_kp: float
     pd_kd_discrete: float
-    phi: tuple             # 3 rows of 3
+    phi: tuple  # 3 rows of 3
     gamma_u: tuple
     gamma_y: tuple
     lc: tuple
 
-    FIELDS = ("method", "kp", "kd", "b0", "inv_b0", "hold_band_counts", "hold_release_counts", "hold_settle_ticks",
-              "hold_friction_drive", "td_accel", "sample_period_s", "drive_limit", "pd_kp", "pd_kd_discrete")
+    FIELDS = (
+        "method",
+        "kp",
+        "kd",
+        "b0",
+        "inv_b0",
+        "hold_band_counts",
+        "hold_release_counts",
+        "hold_settle_ticks",
+        "hold_friction_drive",
+        "td_accel",
+        "sample_period_s",
+        "drive_limit",
+        "pd_kp",
+        "pd_kd_discrete",
+    )
     N_NUMBERS = len(FIELDS) + 18
 
     @classmethod
     def from_design(cls, d) -> ControllerCoefficients:
         """From a design.JointDesign."""
         e = d.eso
-        return cls(method=d.method_code, kp=float(d.kp), kd=float(d.kd), b0=float(d.b0), inv_b0=float(d.inv_b0),
-                   hold_band_counts=float(d.hold_band_counts), hold_release_counts=float(d.hold_release_counts),
-                   hold_settle_ticks=int(d.hold_settle_ticks), hold_friction_drive=float(d.hold_friction_drive),
-                   td_accel=float(d.td_accel),
-                   sample_period_s=float(d.T), drive_limit=float(d.drive_limit),
-                   pd_kp=float(d.pd_kp), pd_kd_discrete=float(d.pd_kd_discrete),
-                   phi=tuple(tuple(float(v) for v in row) for row in e.phi),
-                   gamma_u=tuple(float(v) for v in e.gamma_u), gamma_y=tuple(float(v) for v in e.gamma_y),
-                   lc=tuple(float(v) for v in e.lc))
+        return cls(
+            method=d.method_code,
+            kp=float(d.kp),
+            kd=float(d.kd),
+            b0=float(d.b0),
+            inv_b0=float(d.inv_b0),
+            hold_band_counts=float(d.hold_band_counts),
+            hold_release_counts=float(d.hold_release_counts),
+            hold_settle_ticks=int(d.hold_settle_ticks),
+            hold_friction_drive=float(d.hold_friction_drive),
+            td_accel=float(d.td_accel),
+            sample_period_s=float(d.T),
+            drive_limit=float(d.drive_limit),
+            pd_kp=float(d.pd_kp),
+            pd_kd_discrete=float(d.pd_kd_discrete),
+            phi=tuple(tuple(float(v) for v in row) for row in e.phi),
+            gamma_u=tuple(float(v) for v in e.gamma_u),
+            gamma_y=tuple(float(v) for v in e.gamma_y),
+            lc=tuple(float(v) for v in e.lc),
+        )
 
     def numbers(self) -> list[float]:
         """Gains-file order (after the joint column): method kp kd b0 inv_b0 hold_band_counts
@@ -173,13 +200,18 @@ class ControllerCoefficients:
             raise ValueError(f"hold_settle_ticks must be a whole number >= 1, got {head['hold_settle_ticks']:g}")
         head["hold_settle_ticks"] = int(head["hold_settle_ticks"])
         r = nums[nf:]
-        return cls(phi=(tuple(r[0:3]), tuple(r[3:6]), tuple(r[6:9])), gamma_u=tuple(r[9:12]),
-                   gamma_y=tuple(r[12:15]), lc=tuple(r[15:18]), **head)
+        return cls(
+            phi=(tuple(r[0:3]), tuple(r[3:6]), tuple(r[6:9])),
+            gamma_u=tuple(r[9:12]),
+            gamma_y=tuple(r[12:15]),
+            lc=tuple(r[15:18]),
+            **head,
+        )
 
     def rounded_to_float32(self) -> ControllerCoefficients:
         """What the firmware actually holds: every coefficient rounded to float32."""
         nums = self.numbers()
-        keep = {0, self.FIELDS.index("hold_settle_ticks")}   # integers in the firmware
+        keep = {0, self.FIELDS.index("hold_settle_ticks")}  # integers in the firmware
         return ControllerCoefficients.from_numbers([v if i in keep else _f32(v) for i, v in enumerate(nums)])
 
 
@@ -195,19 +227,19 @@ class ReferenceController:
         self.z = [0.0, 0.0, 0.0]
         self.e_prev = 0.0
         self.u_last = 0.0
-        self.y_base = 0.0   # offset form only: the measurement x[0] is relative to
-        self.holding = False   # hold latch
+        self.y_base = 0.0  # offset form only: the measurement x[0] is relative to
+        self.holding = False  # hold latch
         self.u_hold = 0.0
         self.r_hold = 0.0
         self.still = 0
         self.y_prev = 0.0
-        self.td_target = 0.0   # reference shaping (tracking differentiator): target, position
-        self.td_whole = 0.0    # as whole counts + a fraction in [0, 1), velocity, done
+        self.td_target = 0.0  # reference shaping (tracking differentiator): target, position
+        self.td_whole = 0.0  # as whole counts + a fraction in [0, 1), velocity, done
         self.td_frac = 0.0
         self.td_x2 = 0.0
         self.td_done = True
-        self.motion_sign = 0.0   # direction of the last change of the count
-        self.load = 0.0          # load estimate: the drive that holds the joint
+        self.motion_sign = 0.0  # direction of the last change of the count
+        self.load = 0.0  # load estimate: the drive that holds the joint
 
     # ---------------------------------------------------------------- mode changes
     def enable_adrc(self, y: float, r: float | None = None) -> None:
@@ -303,7 +335,8 @@ class ReferenceController:
                 if r != self.td_target:
                     self.td_target, self.td_done = r, False
                 stuck_off = self.still >= c.hold_settle_ticks and (
-                    abs_err > c.hold_release_counts if self.holding else abs_err >= c.hold_band_counts)
+                    abs_err > c.hold_release_counts if self.holding else abs_err >= c.hold_band_counts
+                )
                 if self.td_done and stuck_off:
                     self._start_shaping(r, y, 0.0)
                 if not self.td_done:
@@ -318,12 +351,12 @@ class ReferenceController:
                     self.td_frac = R(self.td_frac - whole)
                     left = R(R(self.td_whole - self.td_target) + self.td_frac)
                     if abs(left) < SHAPING_DONE_COUNTS and abs(self.td_x2) < SHAPING_DONE_CPS:
-                        self._start_shaping(self.td_target, self.td_target, 0.0)   # on the target, at rest
+                        self._start_shaping(self.td_target, self.td_target, 0.0)  # on the target, at rest
                         self.td_done = True
             else:
                 self._start_shaping(r, r, r_dot)
                 if r_dot == 0.0 and r_ddot == 0.0:
-                    self.td_done = True   # no shaping configured
+                    self.td_done = True  # no shaping configured
             law = R(R(R(R(c.kp * R(r_minus_z0 + shift)) + R(c.kd * R(rv - z[1]))) + R(ra - z[2])) * c.inv_b0)
             resting_input = r_dot == 0.0 and r_ddot == 0.0
             resting = resting_input and self.td_done
@@ -331,9 +364,14 @@ class ReferenceController:
                 self.holding = False
             disagreement = R(self.u_last + R(z[2] * c.inv_b0))
             arrived = resting_input and r == self.td_target and abs_err < 0.5
-            if (not self.holding and abs_err < c.hold_band_counts
-                    and (arrived or (resting and self.still >= c.hold_settle_ticks
-                                     and abs(disagreement) < HOLD_AGREEMENT_DRIVE))):
+            if (
+                not self.holding
+                and abs_err < c.hold_band_counts
+                and (
+                    arrived
+                    or (resting and self.still >= c.hold_settle_ticks and abs(disagreement) < HOLD_AGREEMENT_DRIVE)
+                )
+            ):
                 self.holding = True
                 self.r_hold = r
                 self.u_hold = clamp(self.load)

@@ -18,13 +18,13 @@ from .reference import ControllerCoefficients, ReferenceController
 
 @dataclass
 class DoubleIntegratorPlant:
-    b0: float                      # true input gain, counts/s² per unit drive
+    b0: float  # true input gain, counts/s² per unit drive
     T: float
-    q: float = 0.0                 # position, counts
-    v: float = 0.0                 # speed, counts/s
-    quantize: bool = False         # encoder returns whole counts (round to nearest)
+    q: float = 0.0  # position, counts
+    v: float = 0.0  # speed, counts/s
+    quantize: bool = False  # encoder returns whole counts (round to nearest)
     disturbance: Callable[[float, float, float], float] | None = None  # f(t, q, v) in counts/s²
-    stiction_cps2: float = 0.0     # at rest, |b0*u + f| below this does not move the joint
+    stiction_cps2: float = 0.0  # at rest, |b0*u + f| below this does not move the joint
     t: float = field(default=0.0, init=False)
 
     def measure(self) -> float:
@@ -56,8 +56,14 @@ class SimResult:
     z: np.ndarray  # (n, 3) estimate used by the control law
 
 
-def run_closed_loop(coeffs: ControllerCoefficients, T: float, reference: Callable[[int], float], n: int,
-                    plant: DoubleIntegratorPlant, mode: str = "adrc") -> SimResult:
+def run_closed_loop(
+    coeffs: ControllerCoefficients,
+    T: float,
+    reference: Callable[[int], float],
+    n: int,
+    plant: DoubleIntegratorPlant,
+    mode: str = "adrc",
+) -> SimResult:
     """Run n ticks; reference(k) gives r in counts. The controller starts bumplessly at the
     plant's measured position."""
     ctl = ReferenceController(coeffs)
@@ -78,11 +84,20 @@ def run_closed_loop(coeffs: ControllerCoefficients, T: float, reference: Callabl
     return SimResult(t=t, r=r, y=y, u=u, z=z)
 
 
-def simulate_step(design, step_counts: float, duration_s: float | None = None, *, b0_plant: float | None = None,
-                  drive_limit: float | None = None, hold_band_counts: float | None = None,
-                  td_accel: float | None = None,
-                  quantize: bool = False, disturbance=None, mode: str = "adrc",
-                  stiction_cps2: float = 0.0) -> SimResult:
+def simulate_step(
+    design,
+    step_counts: float,
+    duration_s: float | None = None,
+    *,
+    b0_plant: float | None = None,
+    drive_limit: float | None = None,
+    hold_band_counts: float | None = None,
+    td_accel: float | None = None,
+    quantize: bool = False,
+    disturbance=None,
+    mode: str = "adrc",
+    stiction_cps2: float = 0.0,
+) -> SimResult:
     """Step of `step_counts` from rest at 0, reference applied from tick 0.
 
     drive_limit / hold_band_counts override the design's values (use math.inf and 0.0 for the
@@ -101,8 +116,13 @@ def simulate_step(design, step_counts: float, duration_s: float | None = None, *
         coeffs = _replace(coeffs, **changes)
     T = design.T
     n = int(round((duration_s if duration_s is not None else 4.0 * design.predicted_settling_s) / T)) + 1
-    plant = DoubleIntegratorPlant(b0=design.b0 if b0_plant is None else b0_plant, T=T, quantize=quantize,
-                                  disturbance=disturbance, stiction_cps2=stiction_cps2)
+    plant = DoubleIntegratorPlant(
+        b0=design.b0 if b0_plant is None else b0_plant,
+        T=T,
+        quantize=quantize,
+        disturbance=disturbance,
+        stiction_cps2=stiction_cps2,
+    )
     return run_closed_loop(coeffs, T, lambda k: float(step_counts), n, plant, mode=mode)
 
 

@@ -39,8 +39,8 @@ void kin_export_wrap(const double *x, int count, double *out) {
 /* chain.newton_ik (no damping) + evaluate_solutions of its answer, one seed per target:
  * Ts (count x 16), seeds (count x n); out rows (count x (n + 5)); ok[k] 1 when target k was
  * reached and its solution row written; iterations[k]. */
-void kin_export_newton(const kin_chain *c, const double *Ts, const double *seeds, int count, double tol,
-                       int max_iter, double step_limit, double *out, int *ok, int *iterations) {
+void kin_export_newton(const kin_chain *c, const double *Ts, const double *seeds, int count, double tol, int max_iter,
+                       double step_limit, double *out, int *ok, int *iterations) {
     const int n = c->n;
     for (int k = 0; k < count; ++k) {
         double q[KIN_MAX_JOINTS];

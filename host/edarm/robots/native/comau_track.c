@@ -13,25 +13,24 @@
  */
 #include "kin_chain.h"
 
-#define NJ 7      /* joints: track + 6 revolute */
-#define NP 5      /* stage-1 joints q1..q5 */
-#define NT 4      /* stage-1 task: wrist point (3) + the a^T z5 constraint */
+#define NJ 7 /* joints: track + 6 revolute */
+#define NP 5 /* stage-1 joints q1..q5 */
+#define NT 4 /* stage-1 task: wrist point (3) + the a^T z5 constraint */
 #define MAX_STALL 4096
 
 /* Mirror of comau_track._Params. */
 typedef struct {
-    double d7;                   /* wrist point p' = p - d7 a */
+    double d7; /* wrist point p' = p - d7 a */
     double Kp, ko, kc, epsilon, lambda_max, dt;
-    double tol;                  /* stop test: position (m) and orientation (rad) error */
+    double tol; /* stop test: position (m) and orientation (rad) error */
     int max_iter, restarts, stall_iter, centre_track;
 } ComauClikParams;
 
-typedef double Frame[16];        /* row-major 4x4, as kin_fk_all writes them */
+typedef double Frame[16]; /* row-major 4x4, as kin_fk_all writes them */
 
 static inline double col(const Frame f, int c, int r) { return f[4 * r + c]; }
 
-static inline void cross(const double a[3], const double b[3], double out[3])
-{
+static inline void cross(const double a[3], const double b[3], double out[3]) {
     out[0] = a[1] * b[2] - a[2] * b[1];
     out[1] = a[2] * b[0] - a[0] * b[2];
     out[2] = a[0] * b[1] - a[1] * b[0];
@@ -41,8 +40,7 @@ static inline double dot3(const double a[3], const double b[3]) { return a[0] * 
 
 /* Smallest eigenvalue of a symmetric n x n matrix (n <= 6), cyclic Jacobi; A is destroyed.
  * All eigenvalues are left on the diagonal; returns the smallest. */
-static double jacobi_min_eig(double *A, int n)
-{
+static double jacobi_min_eig(double *A, int n) {
     for (int sweep = 0; sweep < 30; ++sweep) {
         double off = 0.0, diag = 0.0;
         for (int i = 0; i < n; ++i) {
@@ -57,7 +55,7 @@ static double jacobi_min_eig(double *A, int n)
                 const double theta = (A[q * n + q] - A[p * n + p]) / (2.0 * apq);
                 const double t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
                 const double c = 1.0 / sqrt(t * t + 1.0), s = t * c;
-                for (int k = 0; k < n; ++k) {            /* rows/cols p and q */
+                for (int k = 0; k < n; ++k) { /* rows/cols p and q */
                     const double akp = A[k * n + p], akq = A[k * n + q];
                     A[k * n + p] = c * akp - s * akq;
                     A[k * n + q] = s * akp + c * akq;
@@ -76,8 +74,7 @@ static double jacobi_min_eig(double *A, int n)
 }
 
 /* Cholesky factor (lower, in place) of the SPD 4x4 matrix M. */
-static void chol_factor4(double M[16])
-{
+static void chol_factor4(double M[16]) {
     for (int j = 0; j < NT; ++j) {
         double s = M[j * 4 + j];
         for (int k = 0; k < j; ++k) s -= M[j * 4 + k] * M[j * 4 + k];
@@ -92,8 +89,7 @@ static void chol_factor4(double M[16])
 }
 
 /* Whether the symmetric 4x4 M is positive definite (Cholesky succeeds); M is destroyed. */
-static int chol_positive4(double M[16])
-{
+static int chol_positive4(double M[16]) {
     for (int j = 0; j < NT; ++j) {
         double s = M[j * 4 + j];
         for (int k = 0; k < j; ++k) s -= M[j * 4 + k] * M[j * 4 + k];
@@ -110,8 +106,7 @@ static int chol_positive4(double M[16])
 }
 
 /* Solve L L^T y = b with the factor of chol_factor4. */
-static void chol_solve4(const double L[16], const double b[4], double y[4])
-{
+static void chol_solve4(const double L[16], const double b[4], double y[4]) {
     double z[4];
     for (int i = 0; i < NT; ++i) {
         double t = b[i];
@@ -128,12 +123,11 @@ static void chol_solve4(const double L[16], const double b[4], double y[4])
 /* The factored damped system of one stage-1 Jacobian. */
 typedef struct {
     double J[NT][NP];
-    double L[16];        /* Cholesky factor of J J^T + lambda^2 I */
+    double L[16]; /* Cholesky factor of J J^T + lambda^2 I */
     double sigma_min, lambda;
 } Dls;
 
-static void dls_factor(const ComauClikParams *p, Dls *s)
-{
+static void dls_factor(const ComauClikParams *p, Dls *s) {
     double E[16];
     for (int i = 0; i < NT; ++i)
         for (int j = 0; j < NT; ++j) {
@@ -147,7 +141,7 @@ static void dls_factor(const ComauClikParams *p, Dls *s)
     for (int k = 0; k < 16; ++k) S[k] = s->L[k];
     for (int i = 0; i < NT; ++i) S[i * 4 + i] -= p->epsilon * p->epsilon;
     if (chol_positive4(S)) {
-        s->sigma_min = p->epsilon;   /* a lower bound: sigma_min >= epsilon */
+        s->sigma_min = p->epsilon; /* a lower bound: sigma_min >= epsilon */
         s->lambda = 0.0;
         chol_factor4(s->L);
         return;
@@ -165,8 +159,7 @@ static void dls_factor(const ComauClikParams *p, Dls *s)
 }
 
 /* x = J# b  (J# = J^T (J J^T + lambda^2 I)^-1). */
-static void dls_apply(const Dls *s, const double b[NT], double x[NP])
-{
+static void dls_apply(const Dls *s, const double b[NT], double x[NP]) {
     double y[4];
     chol_solve4(s->L, b, y);
     for (int k = 0; k < NP; ++k) {
@@ -178,9 +171,8 @@ static void dls_apply(const Dls *s, const double b[NT], double x[NP])
 
 /* Joint velocities toward the 4x4 target T; centring: e_c for the track-centring task
  * (0: none).  track_locked: column 1 taken out of the stage-1 Jacobian. */
-static void clik_step(const ComauClikParams *p, const Frame F[NJ + 1], const double *T, int use_centring,
-                      double e_c, int track_locked, double qdot[NJ], double *sigma_min)
-{
+static void clik_step(const ComauClikParams *p, const Frame F[NJ + 1], const double *T, int use_centring, double e_c,
+                      int track_locked, double qdot[NJ], double *sigma_min) {
     const double a_d[3] = {T[2], T[6], T[10]};
     const double s_d[3] = {T[1], T[5], T[9]};
     const double pw[3] = {F[6][3], F[6][7], F[6][11]};
@@ -208,7 +200,7 @@ static void clik_step(const ComauClikParams *p, const Frame F[NJ + 1], const dou
     }
     dls_factor(p, &s);
     dls_apply(&s, v, qdot);
-    if (use_centring) {                      /* + kc (I - J# J) Jc^T e_c with Jc = (1, 0, 0, 0, 0) */
+    if (use_centring) { /* + kc (I - J# J) Jc^T e_c with Jc = (1, 0, 0, 0, 0) */
         double w[NP] = {e_c, 0.0, 0.0, 0.0, 0.0}, Jw[NT], back[NP];
         for (int i = 0; i < NT; ++i) Jw[i] = s.J[i][0] * e_c;
         dls_apply(&s, Jw, back);
@@ -227,8 +219,7 @@ static void clik_step(const ComauClikParams *p, const Frame F[NJ + 1], const dou
 
 /* clik_step with the track's end stops: redone without the track when it would push on one. */
 static void clik_step_in_range(const kin_chain *c, const ComauClikParams *p, const double *q, const Frame F[NJ + 1],
-                               const double *T, int use_centring, double e_c, double qdot[NJ], double *sigma_min)
-{
+                               const double *T, int use_centring, double e_c, double qdot[NJ], double *sigma_min) {
     clik_step(p, F, T, use_centring, e_c, 0, qdot, sigma_min);
     const int locked = (q[0] <= c->qlo[0] + 1e-12 && qdot[0] < 0.0) || (q[0] >= c->qhi[0] - 1e-12 && qdot[0] > 0.0);
     if (locked) clik_step(p, F, T, use_centring, e_c, 1, qdot, sigma_min);
@@ -236,22 +227,20 @@ static void clik_step_in_range(const kin_chain *c, const ComauClikParams *p, con
 
 /* Restart sample j of pose k, attempt a (>= 1): uniform in [lo, hi) from a counter-based
  * generator (SplitMix64 finaliser), so a pose's restarts do not depend on the others. */
-static unsigned long long mix64(unsigned long long z)
-{
+static unsigned long long mix64(unsigned long long z) {
     z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
     z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
     return z ^ (z >> 31);
 }
 
-static double restart_value(unsigned long long key, long k, int a, int j, double lo, double hi)
-{
-    const unsigned long long counter = (((unsigned long long)k * 256ULL + (unsigned long long)a) * 8ULL) + (unsigned long long)j;
+static double restart_value(unsigned long long key, long k, int a, int j, double lo, double hi) {
+    const unsigned long long counter =
+        (((unsigned long long)k * 256ULL + (unsigned long long)a) * 8ULL) + (unsigned long long)j;
     const double u = (double)(mix64(key + counter * 0x9E3779B97F4A7C15ULL) >> 11) * (1.0 / 9007199254740992.0);
     return lo + u * (hi - lo);
 }
 
-static int chain_ok(const kin_chain *c)
-{
+static int chain_ok(const kin_chain *c) {
     return c->n == NJ && !c->modified && c->prismatic[0] && c->base_is_identity && c->tool_is_identity;
 }
 
@@ -260,8 +249,7 @@ unsigned long long comau_clik_mix64(unsigned long long z) { return mix64(z); }
 /* One CLIK step (for the tests): joint velocities at q toward T, centring error e_c if
  * use_centring.  Returns -1 for a chain this solver is not written for. */
 int comau_clik_step(const kin_chain *c, const ComauClikParams *p, const double *q, const double *T, int use_centring,
-                    double e_c, double *qdot, double *sigma_min)
-{
+                    double e_c, double *qdot, double *sigma_min) {
     if (!chain_ok(c)) return -1;
     Frame F[NJ + 1];
     kin_fk_all(c, q, &F[0][0]);
@@ -274,8 +262,7 @@ int comau_clik_step(const kin_chain *c, const ComauClikParams *p, const double *
  * done (n), iters (n, total over attempts).  Returns 0, or -1 on bad parameters or a chain
  * this solver is not written for (nothing written). */
 int comau_clik_solve(const kin_chain *c, const ComauClikParams *p, long n, const double *targets, const double *seeds,
-                     unsigned long long seed_key, double *q_out, unsigned char *done, long *iters)
-{
+                     unsigned long long seed_key, double *q_out, unsigned char *done, long *iters) {
     if (!chain_ok(c) || p->stall_iter < 1 || p->stall_iter > MAX_STALL || p->max_iter < 0 || p->restarts < 0 ||
         p->restarts > 255 || n < 0)
         return -1;
@@ -308,7 +295,7 @@ int comau_clik_solve(const kin_chain *c, const ComauClikParams *p, long n, const
                         total += it;
                         break;
                     }
-                    centring = 0;      /* the centring keeps the error from falling: drop it */
+                    centring = 0; /* the centring keeps the error from falling: drop it */
                     since = it;
                 }
                 if (it == p->max_iter) {
@@ -340,7 +327,6 @@ int comau_clik_solve(const kin_chain *c, const ComauClikParams *p, long n, const
 /* chain.evaluate_solutions of one solution q (kin_evaluate): a row q, within_limits,
  * sigma_min, manipulability, position error, orientation error; returns 1, or 0 when q
  * misses the target by more than the tolerances. */
-int comau_clik_evaluate(const kin_chain *c, const double *q, const double *T, double tol, double *row)
-{
+int comau_clik_evaluate(const kin_chain *c, const double *q, const double *T, double tol, double *row) {
     return kin_evaluate(c, q, 1, T, tol, tol, 1e-6, row);
 }

@@ -88,8 +88,8 @@ typedef struct {
 } root;
 
 /* IIK6Solver._roots for one pose: returns the number of (theta1, theta2) roots in out. */
-static int find_roots(const iik_params *p, int n, int bisect_iters, const double *grid, const double D[3], const double E[3],
-                      double *f, bracket *brs, root *out, int max_out) {
+static int find_roots(const iik_params *p, int n, int bisect_iters, const double *grid, const double D[3],
+                      const double E[3], double *f, bracket *brs, root *out, int max_out) {
     const double scale = p->l4 * p->l4;
     const double *g = grid, *gc = grid + (n + 1), *gs = grid + 2 * (n + 1);
     for (int b = 0; b < 2; ++b)
@@ -278,8 +278,9 @@ static void polish(const kin_chain *c, double q[6], const double Tt[16]) {
 /* One pose: rows of 6 + 5 into out (at most max_out); *nroots the root count.  Returns the
  * solution count, or -1 when more than max_out distinct solutions exist (the caller falls
  * back to the numpy solver for that pose), or -2 when out of memory. */
-static int solve_one(const kin_chain *c, const iik_params *p, int n, int bisect_iters, const double *grid, const double T[16],
-                     const double *q_prev, double tol, double *out, int max_out, int *nroots, double *work) {
+static int solve_one(const kin_chain *c, const iik_params *p, int n, int bisect_iters, const double *grid,
+                     const double T[16], const double *q_prev, double tol, double *out, int max_out, int *nroots,
+                     double *work) {
     const double E[3] = {T[3], T[7], T[11]};
     const double D[3] = {E[0] + p->l5 * T[2], E[1] + p->l5 * T[6], E[2] + p->l5 * T[10]};
     root roots[IIK_MAX_ROOTS];
@@ -324,14 +325,16 @@ static int solve_one(const kin_chain *c, const iik_params *p, int n, int bisect_
 }
 
 /* Workspace doubles for scan_points n: f (2(n+1)), split arrays (7n), brackets (6n of 4). */
-static size_t work_size(int n) { return (size_t)(2 * (n + 1) + 7 * n) + (size_t)6 * n * (sizeof(bracket) / sizeof(double) + 1); }
+static size_t work_size(int n) {
+    return (size_t)(2 * (n + 1) + 7 * n) + (size_t)6 * n * (sizeof(bracket) / sizeof(double) + 1);
+}
 
 /* Exported.  params = (l1, l2, l3, l4, l5); n scan points, bisect_iters; grid = (n+1) theta1 values, then their cos, then
  * their sin; Ts (count x 16); q_prev (count x 6) or NULL; out (count x max_out rows of 11);
  * counts and nroots per pose.  Returns 0, or -2 when out of memory. */
-int iik6_solve_batch(const kin_chain *c, const double *params, int n, int bisect_iters, const double *grid, const double *Ts,
-                     const double *q_prev, int count, double tol, double *out, int max_out, int *counts,
-                     int *nroots) {
+int iik6_solve_batch(const kin_chain *c, const double *params, int n, int bisect_iters, const double *grid,
+                     const double *Ts, const double *q_prev, int count, double tol, double *out, int max_out,
+                     int *counts, int *nroots) {
     const iik_params p = {params[0], params[1], params[2], params[3], params[4]};
     double *work = (double *)malloc(work_size(n) * sizeof(double));
     if (!work) return -2;

@@ -41,8 +41,7 @@ static inline void kin_identity(double T[16]) {
 static inline void kin_mul(const double A[16], const double B[16], double C[16]) {
     for (int i = 0; i < 3; ++i) {
         const double a0 = A[4 * i], a1 = A[4 * i + 1], a2 = A[4 * i + 2], a3 = A[4 * i + 3];
-        for (int j = 0; j < 4; ++j)
-            C[4 * i + j] = a0 * B[j] + a1 * B[4 + j] + a2 * B[8 + j] + a3 * B[12 + j];
+        for (int j = 0; j < 4; ++j) C[4 * i + j] = a0 * B[j] + a1 * B[4 + j] + a2 * B[8 + j] + a3 * B[12 + j];
     }
     C[12] = C[13] = C[14] = 0.0;
     C[15] = 1.0;
@@ -54,13 +53,31 @@ static inline void kin_link(const kin_chain *c, int i, double q, double T[16]) {
     const double d = c->d[i] + (c->prismatic[i] ? q : 0.0);
     const double ct = cos(theta), st = sin(theta), ca = c->ca[i], sa = c->sa[i], a = c->a[i];
     if (!c->modified) {
-        T[0] = ct;  T[1] = -st * ca; T[2] = st * sa;   T[3] = a * ct;
-        T[4] = st;  T[5] = ct * ca;  T[6] = -ct * sa;  T[7] = a * st;
-        T[8] = 0.0; T[9] = sa;       T[10] = ca;       T[11] = d;
+        T[0] = ct;
+        T[1] = -st * ca;
+        T[2] = st * sa;
+        T[3] = a * ct;
+        T[4] = st;
+        T[5] = ct * ca;
+        T[6] = -ct * sa;
+        T[7] = a * st;
+        T[8] = 0.0;
+        T[9] = sa;
+        T[10] = ca;
+        T[11] = d;
     } else {
-        T[0] = ct;      T[1] = -st;     T[2] = 0.0;  T[3] = a;
-        T[4] = st * ca; T[5] = ct * ca; T[6] = -sa;  T[7] = -sa * d;
-        T[8] = st * sa; T[9] = ct * sa; T[10] = ca;  T[11] = ca * d;
+        T[0] = ct;
+        T[1] = -st;
+        T[2] = 0.0;
+        T[3] = a;
+        T[4] = st * ca;
+        T[5] = ct * ca;
+        T[6] = -sa;
+        T[7] = -sa * d;
+        T[8] = st * sa;
+        T[9] = ct * sa;
+        T[10] = ca;
+        T[11] = ca * d;
     }
     T[12] = T[13] = T[14] = 0.0;
     T[15] = 1.0;
@@ -94,14 +111,18 @@ static inline void kin_fk_jacobian(const kin_chain *c, const double *q, double T
         const double *F = frames + 16 * (c->modified ? i + 1 : i);
         const double zx = F[2], zy = F[6], zz = F[10];
         if (c->prismatic[i]) {
-            J[i] = zx; J[n + i] = zy; J[2 * n + i] = zz;
+            J[i] = zx;
+            J[n + i] = zy;
+            J[2 * n + i] = zz;
             J[3 * n + i] = J[4 * n + i] = J[5 * n + i] = 0.0;
         } else {
             const double rx = T[3] - F[3], ry = T[7] - F[7], rz = T[11] - F[11];
             J[i] = zy * rz - zz * ry;
             J[n + i] = zz * rx - zx * rz;
             J[2 * n + i] = zx * ry - zy * rx;
-            J[3 * n + i] = zx; J[4 * n + i] = zy; J[5 * n + i] = zz;
+            J[3 * n + i] = zx;
+            J[4 * n + i] = zy;
+            J[5 * n + i] = zz;
         }
     }
 }
@@ -112,8 +133,7 @@ static inline void kin_pose_error(const double Ta[16], const double Tt[16], doub
     const double dx = Ta[3] - Tt[3], dy = Ta[7] - Tt[7], dz = Ta[11] - Tt[11];
     double R[9]; /* Ra^T Rt */
     for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j)
-            R[3 * i + j] = Ta[i] * Tt[j] + Ta[4 + i] * Tt[4 + j] + Ta[8 + i] * Tt[8 + j];
+        for (int j = 0; j < 3; ++j) R[3 * i + j] = Ta[i] * Tt[j] + Ta[4 + i] * Tt[4 + j] + Ta[8 + i] * Tt[8 + j];
     const double sx = R[7] - R[5], sy = R[2] - R[6], sz = R[3] - R[1];
     const double s = 0.5 * sqrt(sx * sx + sy * sy + sz * sz);
     const double cc = 0.5 * (R[0] + R[4] + R[8] - 1.0);
@@ -292,8 +312,8 @@ static inline void kin_pinv_apply(const double *A, int m, int n, double rcond, c
 
 /* x = J# e with the damped pseudo-inverse of chain.dls_pinv: lambda^2 = (1 - (smin/eps)^2)
  * lambda_max^2 inside smin < eps, gain s/(s^2 + lambda^2).  Returns smin; *lambda out. */
-static inline double kin_dls_apply(const double *A, int m, int n, double epsilon, double lambda_max,
-                                   const double *e, double *x, double *lambda) {
+static inline double kin_dls_apply(const double *A, int m, int n, double epsilon, double lambda_max, const double *e,
+                                   double *x, double *lambda) {
     double s[KIN_MAX_JOINTS], U[KIN_MAX_JOINTS * KIN_MAX_JOINTS], V[KIN_MAX_JOINTS * KIN_MAX_JOINTS];
     const int k = m < n ? m : n;
     kin_svd(A, m, n, s, U, V);
@@ -362,8 +382,8 @@ static inline void kin_fill_singular(const kin_chain *c, double *rows, int count
 }
 
 /* chain.evaluate_solutions: kin_evaluate_nosvd + kin_fill_singular. */
-static inline int kin_evaluate(const kin_chain *c, const double *cands, int count, const double Tt[16],
-                               double tol_p, double tol_o, double dedupe_tol, double *out) {
+static inline int kin_evaluate(const kin_chain *c, const double *cands, int count, const double Tt[16], double tol_p,
+                               double tol_o, double dedupe_tol, double *out) {
     const int kept = kin_evaluate_nosvd(c, cands, count, Tt, tol_p, tol_o, dedupe_tol, out);
     kin_fill_singular(c, out, kept);
     return kept;

@@ -177,8 +177,8 @@ static int theta4_singular(const kin_chain *c, const double *L, const double pA[
 
 /* LWASolver.solve without the singular values (kin_fill_singular); theta2 NaN: chosen near qc[1].  Returns the number of solution rows in out
  * (stride 7 + KIN_SOLUTION_EXTRA); *chosen_t2 NaN when none was chosen. */
-static int solve(const kin_chain *c, const double *L, const double T[16], const double *qc, double theta2,
-                 double *out, lwa_info *info, double *chosen_t2) {
+static int solve(const kin_chain *c, const double *L, const double T[16], const double *qc, double theta2, double *out,
+                 lwa_info *info, double *chosen_t2) {
     double pA[3], cands[7 * LWA_MAX_CANDIDATES];
     int count = 0;
     memset(info, 0, sizeof *info);
@@ -240,8 +240,8 @@ static int any_within(const double *out, int count) {
 
 /* LWASolver.solve_within_limits: if the theta2 near qc[1] gives no in-limit solution, try
  * `samples` theta2 values across each sign of the solvable interval, nearest first. */
-static int solve_within_limits(const kin_chain *c, const double *L, const double T[16], const double *qc,
-                               int samples, double *out, lwa_info *info, double *chosen_t2) {
+static int solve_within_limits(const kin_chain *c, const double *L, const double T[16], const double *qc, int samples,
+                               double *out, lwa_info *info, double *chosen_t2) {
     int count = solve(c, L, T, qc, NAN, out, info, chosen_t2);
     if (any_within(out, count) || info->status != LWA_OK) return count;
     const int first = count;
@@ -293,8 +293,8 @@ static int solve_within_limits(const kin_chain *c, const double *L, const double
 
 /* Exported.  L = (L1, L2, L3, L4); out: LWA_MAX_CANDIDATES rows of 7 + 5; info: 11 ints;
  * theta2: NaN for "near qc[1]"; within_limits != 0: solve_within_limits with `samples`. */
-int lwa_solve(const kin_chain *c, const double *L, const double *T, const double *qc, double theta2,
-              int within_limits, int samples, double *out, int *info, double *chosen_t2) {
+int lwa_solve(const kin_chain *c, const double *L, const double *T, const double *qc, double theta2, int within_limits,
+              int samples, double *out, int *info, double *chosen_t2) {
     lwa_info li;
     const int n = within_limits ? solve_within_limits(c, L, T, qc, samples, out, &li, chosen_t2)
                                 : solve(c, L, T, qc, theta2, out, &li, chosen_t2);
@@ -308,10 +308,10 @@ int lwa_solve(const kin_chain *c, const double *L, const double *T, const double
 
 /* Many poses in one call (solve_within_limits each): counts[k] solutions of pose k at
  * out + k * LWA_MAX_CANDIDATES rows; info 11 ints and chosen_t2 one double per pose. */
-void lwa_solve_batch(const kin_chain *c, const double *L, const double *Ts, const double *qcs, int count,
-                     int samples, double *out, int *counts, int *info, double *chosen_t2) {
+void lwa_solve_batch(const kin_chain *c, const double *L, const double *Ts, const double *qcs, int count, int samples,
+                     double *out, int *counts, int *info, double *chosen_t2) {
     for (int k = 0; k < count; ++k)
-        counts[k] = lwa_solve(c, L, Ts + 16 * k, qcs + 7 * k, NAN, 1, samples,
-                              out + (size_t)k * LWA_MAX_CANDIDATES * (7 + KIN_SOLUTION_EXTRA), info + 11 * k,
-                              chosen_t2 + k);
+        counts[k] =
+            lwa_solve(c, L, Ts + 16 * k, qcs + 7 * k, NAN, 1, samples,
+                      out + (size_t)k * LWA_MAX_CANDIDATES * (7 + KIN_SOLUTION_EXTRA), info + 11 * k, chosen_t2 + k);
 }
