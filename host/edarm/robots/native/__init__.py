@@ -29,15 +29,14 @@ code when it builds and the numpy code otherwise (``EDARM_KIN_NATIVE=0`` forces 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
 import pathlib
-import shutil
-import subprocess
-import tempfile
 import threading
 
 import numpy as np
+
+import edarm_native_build as native_build
+from edarm_native_build import NativeBuildError
 
 from ..chain import IKSolution
 
@@ -48,47 +47,18 @@ IN_CHECKOUT = (NATIVE_DIR.parents[3] / "pyproject.toml").exists() and NATIVE_DIR
 # cached library may be loaded on another CPU of the same architecture.
 CFLAGS = ("-std=c99", "-O2", "-fno-math-errno", "-fPIC", "-shared", "-Wall", "-Wextra")
 BACKENDS = ("auto", "native", "numpy")
-MAX_JOINTS = 8  # KIN_MAX_JOINTS in kin_chain.h
-
-
-class NativeBuildError(RuntimeError):
-    """A compiled kinematics library could not be built or loaded (message is one line)."""
-
-
-def _compiler() -> str:
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise NativeBuildError(
-            "the compiled kinematics need a C compiler: install gcc (Debian: apt-get install gcc), "
-            "or set EDARM_KIN_NATIVE=0 to use the numpy solvers"
-        )
-    return cc
+MAX_JOINTS = 8          # KIN_MAX_JOINTS in kin_chain.h
 
 
 def user_cache_dir() -> pathlib.Path:
-    base = os.environ.get("EDARM_KIN_CACHE")
-    if base:
-        return pathlib.Path(base)
-    xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return pathlib.Path(xdg) / "edarm" / "kin"
+    return native_build.user_cache_dir("EDARM_KIN_CACHE", "edarm", "kin")
 
 
 def _build_dir() -> pathlib.Path:
     candidates = [user_cache_dir()]
     if IN_CHECKOUT and not os.environ.get("EDARM_KIN_CACHE"):
         candidates.insert(0, NATIVE_DIR / "build")
-    for candidate in candidates:
-        try:
-            candidate.mkdir(parents=True, exist_ok=True)
-            if os.access(candidate, os.W_OK):
-                return candidate
-        except OSError:
-            continue
-    raise NativeBuildError(
-        "no writable directory for the compiled kinematics (tried "
-        + ", ".join(str(c) for c in candidates)
-        + "; set EDARM_KIN_CACHE)"
-    )
+    return native_build.writable_dir(candidates, "the compiled kinematics", "EDARM_KIN_CACHE")
 
 
 def source_path(name: str) -> pathlib.Path:
@@ -101,35 +71,17 @@ def source_path(name: str) -> pathlib.Path:
 def library_path(name: str) -> pathlib.Path:
     """Build `<name>.c` if its library is missing or stale; return the library's path."""
     src = source_path(name)
-    digest = hashlib.sha256()
-    for part in (src, *sorted(NATIVE_DIR.glob("*.h"))):
-        digest.update(part.name.encode() + b"\0" + part.read_bytes() + b"\0")
-    digest.update(" ".join(CFLAGS).encode())
-    out_dir = _build_dir()
-    target = out_dir / f"libedarm_kin_{name}-{digest.hexdigest()[:12]}.so"
-    if target.exists():
-        return target
-    cc = _compiler()
-    fd, tmp = tempfile.mkstemp(prefix=f".kin_{name}-", suffix=".so", dir=out_dir)
-    os.close(fd)
-    cmd = [cc, *CFLAGS, f"-I{NATIVE_DIR}", str(src), "-o", tmp, "-lm"]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-    except OSError as exc:
-        os.unlink(tmp)
-        raise NativeBuildError(f"cannot run the C compiler {cc}: {exc.strerror or exc}") from exc
-    if proc.returncode != 0:
-        os.unlink(tmp)
-        lines = [ln for ln in proc.stderr.strip().splitlines() if "error" in ln] or proc.stderr.strip().splitlines()
-        raise NativeBuildError(f"compiling {src.name} failed: {(lines or ['(no output)'])[0]}")
-    os.replace(tmp, target)
-    for stale in out_dir.glob(f"libedarm_kin_{name}-*.so"):  # keep the directory small
-        if stale != target:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
-    return target
+    key = native_build.digest((src, *sorted(NATIVE_DIR.glob("*.h"))), CFLAGS)
+
+    def build(_work: pathlib.Path, output: pathlib.Path) -> None:
+        cc = native_build.find_tool(
+            ("cc", "gcc"), "CC",
+            "the compiled kinematics need a C compiler: install gcc (Debian: apt-get install gcc), "
+            "or set EDARM_KIN_NATIVE=0 to use the numpy solvers")
+        native_build.run_step([cc, *CFLAGS, f"-I{NATIVE_DIR}", str(src), "-o", str(output), "-lm"],
+                              f"compiling {src.name} failed")
+
+    return native_build.build_library(_build_dir(), f"libedarm_kin_{name}", key, build)
 
 
 _libs: dict[str, ctypes.CDLL] = {}
@@ -166,13 +118,13 @@ def available(name: str) -> tuple[bool, str]:
 
 
 def resolve_backend(backend: str, name: str) -> str:
-    """ "native" or "numpy" for a solver asked for `backend`, whose C file is `<name>.c`."""
+    """"native" or "numpy" for a solver asked for `backend`, whose C file is `<name>.c`."""
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
     if backend == "numpy":
         return "numpy"
     if backend == "native":
-        load(name)  # raises NativeBuildError with the reason
+        load(name)                     # raises NativeBuildError with the reason
         return "native"
     if os.environ.get("EDARM_KIN_NATIVE", "").strip() == "0":
         return "numpy"
@@ -248,15 +200,16 @@ def kin_chain(chain) -> KinChain:
     return c
 
 
-SOLUTION_EXTRA = 5  # per solution after q: within_limits, sigma_min, manipulability, ep, eo
+SOLUTION_EXTRA = 5      # per solution after q: within_limits, sigma_min, manipulability, ep, eo
 
 
 def solutions_from_buffer(buf: np.ndarray, count: int, n: int) -> list:
     """IKSolution objects from `count` rows of a C solution buffer (stride n + 5)."""
     if not count:
         return []
-    Q = buf[:count, :n].copy()  # one array; each solution's q is a row of it
-    return [IKSolution(q, row[0] != 0.0, row[1], row[2], row[3], row[4]) for q, row in zip(Q, buf[:count, n:].tolist())]
+    Q = buf[:count, :n].copy()          # one array; each solution's q is a row of it
+    return [IKSolution(q, row[0] != 0.0, row[1], row[2], row[3], row[4])
+            for q, row in zip(Q, buf[:count, n:].tolist())]
 
 
 class ChainLib:
@@ -272,20 +225,14 @@ class ChainLib:
         self._fk = bind(lib, "kin_export_fk", None, vp, vp, i, vp)
         self._fkj = bind(lib, "kin_export_fk_jacobian", None, vp, vp, i, vp, vp)
         self._sv = bind(lib, "kin_export_singular_values", None, vp, i, i, i, vp)
-        self._eval = bind(
-            lib, "kin_export_evaluate", i, vp, vp, i, vp, ctypes.c_double, ctypes.c_double, ctypes.c_double, vp
-        )
-        self._newton = bind(
-            lib, "kin_export_newton", None, vp, vp, vp, i, ctypes.c_double, i, ctypes.c_double, vp, vp, vp
-        )
+        self._eval = bind(lib, "kin_export_evaluate", i, vp, vp, i, vp, ctypes.c_double, ctypes.c_double,
+                          ctypes.c_double, vp)
+        self._newton = bind(lib, "kin_export_newton", None, vp, vp, vp, i, ctypes.c_double, i, ctypes.c_double,
+                            vp, vp, vp)
         self._lock = threading.Lock()
         n = chain.n
         self._T1, self._q1 = np.zeros((4, 4)), np.zeros(n)
-        self._out1, self._ok1, self._it1 = (
-            np.zeros((1, n + SOLUTION_EXTRA)),
-            np.zeros(1, np.int32),
-            np.zeros(1, np.int32),
-        )
+        self._out1, self._ok1, self._it1 = np.zeros((1, n + SOLUTION_EXTRA)), np.zeros(1, np.int32), np.zeros(1, np.int32)
         self._one = tuple(address(a) for a in (self._T1, self._q1))
         self._one_out = tuple(address(a) for a in (self._out1, self._ok1, self._it1))
 
@@ -327,7 +274,6 @@ class ChainLib:
         qs = np.ascontiguousarray(qs, dtype=float).reshape(-1, self.chain.n)
         target = np.ascontiguousarray(target, dtype=float)
         buf = np.empty((max(len(qs), 1), self.chain.n + SOLUTION_EXTRA))
-        count = self._eval(
-            self._cp, address(qs), len(qs), address(target), tol_position, tol_orientation, dedupe_tol, address(buf)
-        )
+        count = self._eval(self._cp, address(qs), len(qs), address(target), tol_position, tol_orientation,
+                           dedupe_tol, address(buf))
         return solutions_from_buffer(buf, count, self.chain.n)
