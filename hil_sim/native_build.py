@@ -26,7 +26,9 @@ from edarm_native_build import NativeBuildError
 PACKAGE_DIR = pathlib.Path(__file__).resolve().parent
 REPO_ROOT = PACKAGE_DIR.parent
 NATIVE_DIR = PACKAGE_DIR / "native"
-PLANT_SOURCES = tuple(NATIVE_DIR / name for name in ("plant_model.c", "plant_link.c", "plant_runner.c", "plant_layout.c"))
+PLANT_SOURCES = tuple(
+    NATIVE_DIR / name for name in ("plant_model.c", "plant_link.c", "plant_runner.c", "plant_layout.c")
+)
 PLANT_HEADER = NATIVE_DIR / "plant.h"
 # A checkout has firmware/Makefile next to hil_sim/; an installed wheel has the sources inside.
 IN_CHECKOUT = (REPO_ROOT / "firmware" / "Makefile").exists()
@@ -35,10 +37,29 @@ SIL_HEADER_DIR = FIRMWARE_DIR / "sil"
 SIL_LIBRARY = FIRMWARE_DIR / "build" / "libedarm_sil.so"
 # firmware/Makefile's SIL objects: HOST_STD + WARN (less -Werror: a user's compiler may warn
 # where ours does not) -O2 -fPIC; core with hidden visibility, the SIL ABI file exporting.
-SIL_CXXFLAGS = ("-std=c++11", "-fno-exceptions", "-fno-rtti", "-Wall", "-Wextra", "-Wdouble-promotion",
-                "-O3", "-g", "-fno-math-errno", "-fPIC")
+SIL_CXXFLAGS = (
+    "-std=c++11",
+    "-fno-exceptions",
+    "-fno-rtti",
+    "-Wall",
+    "-Wextra",
+    "-Wdouble-promotion",
+    "-O3",
+    "-g",
+    "-fno-math-errno",
+    "-fPIC",
+)
 
-CFLAGS = ("-std=c99", "-O3", "-g", "-fno-math-errno", "-fPIC", "-shared", "-Wall", "-Wextra")  # warning-free: tests/sim checks -Werror
+CFLAGS = (
+    "-std=c99",
+    "-O3",
+    "-g",
+    "-fno-math-errno",
+    "-fPIC",
+    "-shared",
+    "-Wall",
+    "-Wextra",
+)  # warning-free: tests/sim checks -Werror
 
 
 def user_cache_dir() -> pathlib.Path:
@@ -53,11 +74,13 @@ def _build_dir() -> pathlib.Path:
 def plant_library_path() -> pathlib.Path:
     """Build the plant library if needed and return its path."""
     header = SIL_HEADER_DIR / "edarm_sil.h"
-    limits = FIRMWARE_DIR / "core" / "generated" / "board_limits.h"   # EDARM_MAX_JOINTS, included by edarm_sil.h
+    limits = FIRMWARE_DIR / "core" / "generated" / "board_limits.h"  # EDARM_MAX_JOINTS, included by edarm_sil.h
     key = native_build.digest((*PLANT_SOURCES, PLANT_HEADER, header, limits), CFLAGS)
 
     def build(_work: pathlib.Path, output: pathlib.Path) -> None:
-        cc = native_build.find_tool(("cc", "gcc"), "CC", "no C compiler found: install gcc (Debian: apt-get install gcc)")
+        cc = native_build.find_tool(
+            ("cc", "gcc"), "CC", "no C compiler found: install gcc (Debian: apt-get install gcc)"
+        )
         cmd = [cc, *CFLAGS, f"-I{SIL_HEADER_DIR}", *map(str, PLANT_SOURCES), "-o", str(output), "-lm"]
         native_build.run_step(cmd, "building the plant library failed")
 
@@ -110,18 +133,23 @@ def _installed_sil_library() -> pathlib.Path:
 
     def build(work: pathlib.Path, output: pathlib.Path) -> None:
         cxx = native_build.find_tool(
-            ("g++", "c++", "clang++"), "CXX",
+            ("g++", "c++", "clang++"),
+            "CXX",
             "the emulator compiles the firmware core on first use and needs a C++ compiler: install g++ "
-            "(Debian: apt-get install g++), or point EDARM_SIL_LIB at a built libedarm_sil.so")
+            "(Debian: apt-get install g++), or point EDARM_SIL_LIB at a built libedarm_sil.so",
+        )
         objects = []
         for src in (*core, sil):
             obj = work / (src.stem + ".o")
             extra = ("-DEDARM_SIL_BUILD",) if src == sil else ("-fvisibility=hidden",)
-            native_build.run_step([cxx, *SIL_CXXFLAGS, *extra, "-c", str(src), "-o", str(obj)],
-                                  f"compiling the firmware core for the emulator failed ({src.name})")
+            native_build.run_step(
+                [cxx, *SIL_CXXFLAGS, *extra, "-c", str(src), "-o", str(obj)],
+                f"compiling the firmware core for the emulator failed ({src.name})",
+            )
             objects.append(str(obj))
-        native_build.run_step([cxx, "-shared", "-o", str(output), *objects],
-                              "linking the emulator's SIL library failed")
+        native_build.run_step(
+            [cxx, "-shared", "-o", str(output), *objects], "linking the emulator's SIL library failed"
+        )
 
     return native_build.build_library(_build_dir(), "libedarm_sil", key, build)
 

@@ -46,8 +46,9 @@ def writable_dir(candidates: Sequence[pathlib.Path], what: str, env_var: str) ->
                 return candidate
         except OSError:
             continue
-    raise NativeBuildError(f"no writable directory for {what} (tried "
-                           + ", ".join(str(c) for c in candidates) + f"; set {env_var})")
+    raise NativeBuildError(
+        f"no writable directory for {what} (tried " + ", ".join(str(c) for c in candidates) + f"; set {env_var})"
+    )
 
 
 def find_tool(names: Iterable[str], env_var: str, missing: str) -> str:
@@ -81,8 +82,9 @@ def run_step(cmd: Sequence[str], failure: str) -> None:
         raise NativeBuildError(f"{failure}: {(errors or ['(no output)'])[0]}")
 
 
-def build_library(out_dir: pathlib.Path, stem: str, key: str,
-                  build: Callable[[pathlib.Path, pathlib.Path], None]) -> pathlib.Path:
+def build_library(
+    out_dir: pathlib.Path, stem: str, key: str, build: Callable[[pathlib.Path, pathlib.Path], None]
+) -> pathlib.Path:
     """`out_dir/<stem>-<key>.so`, calling build(work_dir, output) when it is not there yet.
 
     build() writes the library to `output` (inside a private temporary directory, `work_dir`);
@@ -97,7 +99,7 @@ def build_library(out_dir: pathlib.Path, stem: str, key: str,
         os.replace(output, target)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    for stale in out_dir.glob(f"{stem}-*.so"):   # keep the directory small
+    for stale in out_dir.glob(f"{stem}-*.so"):  # keep the directory small
         if stale != target:
             try:
                 stale.unlink()

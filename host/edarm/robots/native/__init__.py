@@ -47,7 +47,7 @@ IN_CHECKOUT = (NATIVE_DIR.parents[3] / "pyproject.toml").exists() and NATIVE_DIR
 # cached library may be loaded on another CPU of the same architecture.
 CFLAGS = ("-std=c99", "-O2", "-fno-math-errno", "-fPIC", "-shared", "-Wall", "-Wextra")
 BACKENDS = ("auto", "native", "numpy")
-MAX_JOINTS = 8          # KIN_MAX_JOINTS in kin_chain.h
+MAX_JOINTS = 8  # KIN_MAX_JOINTS in kin_chain.h
 
 
 def user_cache_dir() -> pathlib.Path:
@@ -75,11 +75,14 @@ def library_path(name: str) -> pathlib.Path:
 
     def build(_work: pathlib.Path, output: pathlib.Path) -> None:
         cc = native_build.find_tool(
-            ("cc", "gcc"), "CC",
+            ("cc", "gcc"),
+            "CC",
             "the compiled kinematics need a C compiler: install gcc (Debian: apt-get install gcc), "
-            "or set EDARM_KIN_NATIVE=0 to use the numpy solvers")
-        native_build.run_step([cc, *CFLAGS, f"-I{NATIVE_DIR}", str(src), "-o", str(output), "-lm"],
-                              f"compiling {src.name} failed")
+            "or set EDARM_KIN_NATIVE=0 to use the numpy solvers",
+        )
+        native_build.run_step(
+            [cc, *CFLAGS, f"-I{NATIVE_DIR}", str(src), "-o", str(output), "-lm"], f"compiling {src.name} failed"
+        )
 
     return native_build.build_library(_build_dir(), f"libedarm_kin_{name}", key, build)
 
@@ -118,13 +121,13 @@ def available(name: str) -> tuple[bool, str]:
 
 
 def resolve_backend(backend: str, name: str) -> str:
-    """"native" or "numpy" for a solver asked for `backend`, whose C file is `<name>.c`."""
+    """ "native" or "numpy" for a solver asked for `backend`, whose C file is `<name>.c`."""
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
     if backend == "numpy":
         return "numpy"
     if backend == "native":
-        load(name)                     # raises NativeBuildError with the reason
+        load(name)  # raises NativeBuildError with the reason
         return "native"
     if os.environ.get("EDARM_KIN_NATIVE", "").strip() == "0":
         return "numpy"
@@ -200,16 +203,15 @@ def kin_chain(chain) -> KinChain:
     return c
 
 
-SOLUTION_EXTRA = 5      # per solution after q: within_limits, sigma_min, manipulability, ep, eo
+SOLUTION_EXTRA = 5  # per solution after q: within_limits, sigma_min, manipulability, ep, eo
 
 
 def solutions_from_buffer(buf: np.ndarray, count: int, n: int) -> list:
     """IKSolution objects from `count` rows of a C solution buffer (stride n + 5)."""
     if not count:
         return []
-    Q = buf[:count, :n].copy()          # one array; each solution's q is a row of it
-    return [IKSolution(q, row[0] != 0.0, row[1], row[2], row[3], row[4])
-            for q, row in zip(Q, buf[:count, n:].tolist())]
+    Q = buf[:count, :n].copy()  # one array; each solution's q is a row of it
+    return [IKSolution(q, row[0] != 0.0, row[1], row[2], row[3], row[4]) for q, row in zip(Q, buf[:count, n:].tolist())]
 
 
 class ChainLib:
@@ -225,14 +227,20 @@ class ChainLib:
         self._fk = bind(lib, "kin_export_fk", None, vp, vp, i, vp)
         self._fkj = bind(lib, "kin_export_fk_jacobian", None, vp, vp, i, vp, vp)
         self._sv = bind(lib, "kin_export_singular_values", None, vp, i, i, i, vp)
-        self._eval = bind(lib, "kin_export_evaluate", i, vp, vp, i, vp, ctypes.c_double, ctypes.c_double,
-                          ctypes.c_double, vp)
-        self._newton = bind(lib, "kin_export_newton", None, vp, vp, vp, i, ctypes.c_double, i, ctypes.c_double,
-                            vp, vp, vp)
+        self._eval = bind(
+            lib, "kin_export_evaluate", i, vp, vp, i, vp, ctypes.c_double, ctypes.c_double, ctypes.c_double, vp
+        )
+        self._newton = bind(
+            lib, "kin_export_newton", None, vp, vp, vp, i, ctypes.c_double, i, ctypes.c_double, vp, vp, vp
+        )
         self._lock = threading.Lock()
         n = chain.n
         self._T1, self._q1 = np.zeros((4, 4)), np.zeros(n)
-        self._out1, self._ok1, self._it1 = np.zeros((1, n + SOLUTION_EXTRA)), np.zeros(1, np.int32), np.zeros(1, np.int32)
+        self._out1, self._ok1, self._it1 = (
+            np.zeros((1, n + SOLUTION_EXTRA)),
+            np.zeros(1, np.int32),
+            np.zeros(1, np.int32),
+        )
         self._one = tuple(address(a) for a in (self._T1, self._q1))
         self._one_out = tuple(address(a) for a in (self._out1, self._ok1, self._it1))
 
@@ -274,6 +282,7 @@ class ChainLib:
         qs = np.ascontiguousarray(qs, dtype=float).reshape(-1, self.chain.n)
         target = np.ascontiguousarray(target, dtype=float)
         buf = np.empty((max(len(qs), 1), self.chain.n + SOLUTION_EXTRA))
-        count = self._eval(self._cp, address(qs), len(qs), address(target), tol_position, tol_orientation,
-                           dedupe_tol, address(buf))
+        count = self._eval(
+            self._cp, address(qs), len(qs), address(target), tol_position, tol_orientation, dedupe_tol, address(buf)
+        )
         return solutions_from_buffer(buf, count, self.chain.n)
