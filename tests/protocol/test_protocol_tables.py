@@ -1,6 +1,7 @@
 """protocol/protocol.toml is the one source of the protocol's facts: the generated C++ header,
 the generated Python tables and the spec's tables are fresh, agree with each other and with
-the golden vectors, and every other copy of a limit in the repository agrees with it."""
+the golden vectors, and the joint limit reaches the SIL ABI and the config loader only
+through generated files."""
 
 from __future__ import annotations
 
@@ -33,14 +34,16 @@ def golden():
 
 # ---- freshness ----------------------------------------------------------------------------
 
+
 def test_generated_files_are_fresh():
     """Stale header, Python tables or spec tables = fail (like the gains header)."""
     assert G.stale() == [], "run: make protocol"
 
 
 def test_check_command_reports_fresh():
-    res = subprocess.run([sys.executable, "-m", "edarm_codegen.cli", "protocol", "--check"],
-                         capture_output=True, text=True, cwd=REPO)
+    res = subprocess.run(
+        [sys.executable, "-m", "edarm_codegen.cli", "protocol", "--check"], capture_output=True, text=True, cwd=REPO
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     assert "fresh" in res.stdout
 
@@ -54,15 +57,21 @@ def test_same_schema_same_bytes(schema):
 
 BAD_SCHEMAS = [
     (lambda s: s.replace('name = "E_SEQ"', 'name = "E_CRC"'), "error 'E_CRC' appears twice"),
-    (lambda s: s.replace("bit = 5, name = \"CURRENT_LIMITED\"", "bit = 0, name = \"CURRENT_LIMITED\""),
-     "bits.joint_flags: bit 0 appears twice"),
+    (
+        lambda s: s.replace('bit = 5, name = "CURRENT_LIMITED"', 'bit = 0, name = "CURRENT_LIMITED"'),
+        "bits.joint_flags: bit 0 appears twice",
+    ),
     (lambda s: s.replace("max_joints = 6", "max_joints = 9"), "joint masks are 8 bits"),
     (lambda s: s.replace('name = "qclear"', 'name = "q clear"'), "must be a lower-case word"),
-    (lambda s: s.replace("max_board_line = 800", "max_board_line = \"800\""), "limits.max_board_line: must be int"),
-    (lambda s: s.replace("[[status_keys]]\nkey = \"tick\"", "[[status_keys]]\nkeys = \"tick\""),
-     "status_keys[0]: unknown key(s) keys"),
-    (lambda s: s + "\n[[commands]]\nname = \"x\"\nargs = \"\"\nmin_args = 0\nunframed = true\nsummary = \"\"\n",
-     "only a read-only command may be accepted unframed"),
+    (lambda s: s.replace("max_board_line = 800", 'max_board_line = "800"'), "limits.max_board_line: must be int"),
+    (
+        lambda s: s.replace('[[status_keys]]\nkey = "tick"', '[[status_keys]]\nkeys = "tick"'),
+        "status_keys[0]: unknown key(s) keys",
+    ),
+    (
+        lambda s: s + '\n[[commands]]\nname = "x"\nargs = ""\nmin_args = 0\nunframed = true\nsummary = ""\n',
+        "only a read-only command may be accepted unframed",
+    ),
 ]
 
 
@@ -70,16 +79,21 @@ BAD_SCHEMAS = [
 def test_bad_schema_is_refused_naming_the_problem(tmp_path, edit, message):
     bad = tmp_path / "protocol.toml"
     bad.write_text(edit(G.SCHEMA.read_text(encoding="utf-8")), encoding="utf-8")
-    before = {p: p.read_bytes() for p in (G.HEADER, G.PYTHON, G.DOC)}
+    before = {p: p.read_bytes() for p in G.outputs(G.load(), G.DOC.read_text(encoding="utf-8"))}
     with pytest.raises(G.SchemaError, match=re.escape(message)):
         G.run(schema_path=bad)
     assert {p: p.read_bytes() for p in before} == before, "a bad schema wrote a file"
-    res = subprocess.run([sys.executable, "-m", "edarm_codegen.protocol_tables", "--schema", str(bad)],
-                         capture_output=True, text=True, cwd=REPO)
+    res = subprocess.run(
+        [sys.executable, "-m", "edarm_codegen.protocol_tables", "--schema", str(bad)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert res.returncode == 2 and message in res.stderr
 
 
 # ---- the generated C++ agrees with the generated Python ----------------------------------
+
 
 def _cxx_strings(header: str, array: str) -> list:
     body = re.search(rf"{array}\[[^\]]*\] = \{{(.*?)\}};", header, re.S).group(1)
@@ -88,8 +102,8 @@ def _cxx_strings(header: str, array: str) -> list:
 
 def test_cxx_error_enum_and_names_match_python():
     header = HEADER.read_text()
-    enum = header[header.index("enum class ErrorCode"):]
-    enum = enum[:enum.index("};")]
+    enum = header[header.index("enum class ErrorCode") :]
+    enum = enum[: enum.index("};")]
     assert re.findall(r"//\s*(E_[A-Z_]+)", enum) == list(T.ERROR_CODES)
     assert _cxx_strings(header, "kErrorNames")[1:] == list(T.ERROR_CODES)
 
@@ -99,8 +113,11 @@ def test_cxx_enums_bits_and_commands_match_python():
     assert _cxx_strings(header, "kControllerKindNames") == list(T.CONTROLLERS)
     assert _cxx_strings(header, "kHomingStateNames") == list(T.HOMING_STATES)
     assert _cxx_strings(header, "kResetCauseNames") == list(T.RESET_CAUSES)
-    for array, table in (("kJointFaultNames", T.JOINT_FAULTS), ("kBoardFaultNames", T.BOARD_FAULTS),
-                         ("kJointFlagNames", T.JOINT_FLAGS)):
+    for array, table in (
+        ("kJointFaultNames", T.JOINT_FAULTS),
+        ("kBoardFaultNames", T.BOARD_FAULTS),
+        ("kJointFlagNames", T.JOINT_FLAGS),
+    ):
         names = _cxx_strings(header, array)
         assert len(names) == 16
         assert {1 << i: n for i, n in enumerate(names) if n} == table, array
@@ -114,16 +131,23 @@ def test_cxx_enums_bits_and_commands_match_python():
     assert [k for k, _ in keys] == list(T.STATUS_KEYS + T.LINK_KEYS)
     assert tuple(k for k, h in keys if h == "1") == T.HEX_STATUS_KEYS
     for name in ("kMaxJoints", "kMaxHostLine", "kMaxBoardLine", "kSeqHistory", "kNonceDigits"):
-        py = {"kMaxJoints": T.MAX_JOINTS, "kMaxHostLine": T.MAX_HOST_LINE, "kMaxBoardLine": T.MAX_BOARD_LINE,
-              "kSeqHistory": T.SEQ_HISTORY, "kNonceDigits": T.NONCE_DIGITS}[name]
+        py = {
+            "kMaxJoints": T.MAX_JOINTS,
+            "kMaxHostLine": T.MAX_HOST_LINE,
+            "kMaxBoardLine": T.MAX_BOARD_LINE,
+            "kSeqHistory": T.SEQ_HISTORY,
+            "kNonceDigits": T.NONCE_DIGITS,
+        }[name]
         assert re.search(rf"\b{name} = (\d+);", header).group(1) == str(py)
 
 
 # ---- ... and with what the board actually writes (golden vectors, run by the C++ tests) ---
 
+
 def test_help_lists_the_schema_commands(golden):
-    helps = [line for v in golden.vectors for st in v.steps for line in st.expect_lines
-             if line.startswith(b"ok - commands=")]
+    helps = [
+        line for v in golden.vectors for st in v.steps for line in st.expect_lines if line.startswith(b"ok - commands=")
+    ]
     assert helps, "a golden vector shows the help reply"
     for line in helps:
         assert P.parse_line(line).fields["commands"].split(",") == list(T.COMMANDS)
@@ -157,21 +181,62 @@ def test_error_lines_use_schema_codes_and_board_names(golden):
                     assert parsed.name in table.values(), line
 
 
-# ---- the other copies of schema facts in the repository agree ----------------------------
+# ---- the joint limit has one source: protocol.toml, and every copy is generated ----------
 
-def test_other_copies_of_max_joints_agree():
-    """Files outside the protocol state the joint limit for their own reasons (the SIL ABI's
-    arrays, the config loader's check); they must say the schema's number."""
-    sil = (REPO / "firmware" / "sil" / "edarm_sil.h").read_text()
-    assert int(re.search(r"#define EDARM_SIL_MAX_JOINTS (\d+)", sil).group(1)) == T.MAX_JOINTS
+
+def test_every_holder_of_the_joint_limit_takes_the_generated_value():
+    """The C ABI, the emulator's ctypes binding and the config loader read the generated
+    number; none states it by hand."""
+    limits_h = G.C_LIMITS.read_text(encoding="utf-8")
+    assert re.search(r"#define EDARM_MAX_JOINTS (\d+)", limits_h).group(1) == str(T.MAX_JOINTS)
+    sil = (REPO / "firmware" / "sil" / "edarm_sil.h").read_text(encoding="utf-8")
+    assert '#include "../core/generated/board_limits.h"' in sil
+    assert "#define EDARM_SIL_MAX_JOINTS EDARM_MAX_JOINTS" in sil
     from edarm_config import schema as config_schema
-    assert config_schema.MAX_JOINTS == T.MAX_JOINTS
-    for rel in ("hil_sim/plant.py", "tests/firmware/conftest.py", "tests/host/host_silport.py"):
-        path = REPO / rel
-        if path.exists():
-            m = re.search(r"^MAX_JOINTS = (\d+)", path.read_text(), re.M)
-            if m:
-                assert int(m.group(1)) == T.MAX_JOINTS, rel
+    from hil_sim import sil_abi
+
+    assert config_schema.MAX_JOINTS == sil_abi.MAX_JOINTS == T.MAX_JOINTS
+
+
+# Where a hand-written board joint limit would look like one: the names the board's limit goes
+# by (MAX_JOINTS, EDARM_MAX_JOINTS, EDARM_SIL_MAX_JOINTS, kMaxJoints) given a literal number.
+_HAND_LIMIT = re.compile(
+    r"^\s*(?:#define\s+(?:EDARM_(?:SIL_)?)?MAX_JOINTS\s+\d|MAX_JOINTS\s*(?::[^=]*)?=\s*\d"
+    r"|static const \w+ kMaxJoints\s*=\s*\d)",
+    re.M,
+)
+_GENERATED = {G.HEADER, G.C_LIMITS, G.PYTHON, G.CONFIG_LIMITS}
+# edarm.robots (the other manipulators) has chains of its own length: not the board's fact.
+_OTHER_FACTS = (REPO / "host" / "edarm" / "robots",)
+
+
+def _tree_sources():
+    for folder in ("config", "protocol", "firmware", "hil_sim", "host", "tools", "tests", "benchmarks"):
+        for path in (REPO / folder).rglob("*"):
+            if (
+                path.suffix in (".py", ".h", ".c", ".cpp", ".ino")
+                and "build" not in path.parts
+                and not any(root in path.parents for root in _OTHER_FACTS)
+            ):
+                yield path
+
+
+def test_no_file_states_the_joint_limit_by_hand():
+    hand = [
+        str(p.relative_to(REPO))
+        for p in _tree_sources()
+        if p not in _GENERATED and _HAND_LIMIT.search(p.read_text(encoding="utf-8", errors="replace"))
+    ]
+    assert not hand, f"joint limit written by hand (take it from the generated tables): {hand}"
+
+
+def test_the_hand_limit_scan_can_fail():
+    assert _HAND_LIMIT.search("MAX_JOINTS = 6  # one bridge each")
+    assert _HAND_LIMIT.search("#define EDARM_SIL_MAX_JOINTS 6")
+    assert _HAND_LIMIT.search("static const uint8_t kMaxJoints = 6;")
+    assert not _HAND_LIMIT.search("#define EDARM_SIL_MAX_JOINTS EDARM_MAX_JOINTS")
+    assert not _HAND_LIMIT.search("#define KIN_MAX_JOINTS 8")
+    assert any(_HAND_LIMIT.search(p.read_text(encoding="utf-8")) for p in _GENERATED if p.suffix != ".md")
 
 
 def test_sil_reset_causes_number_like_the_schema():
