@@ -379,7 +379,7 @@ def refusal_rows(n, rng):
         poses = poses[~_in_limit_solution_found(ch, poses, 32, rng)]
         # 32 seeds can miss the basin of the one in-limit solution; a pose is labelled
         # "outside limits only" after a second, 128-seed search also finds none.
-        poses = poses[:2 * n]
+        poses = poses[: 2 * n]
         poses = poses[~_in_limit_solution_found(ch, poses, 128, rng)][:n]
         if not len(poses):
             continue
@@ -398,8 +398,9 @@ def refusal_rows(n, rng):
 def _in_limit_solution_found(ch, poses, seeds, rng):
     """Per pose: does a many-seed numerical search find a solution inside the limits?"""
     ref = numeric_search(ch, poses, seeds, rng) if len(poses) else []
-    return np.array([any(ch.within_limits(wrap_into_limits_batch(ch, np.array([q])))[0] for q in r)
-                     for r in ref], dtype=bool)
+    return np.array(
+        [any(ch.within_limits(wrap_into_limits_batch(ch, np.array([q])))[0] for q in r) for r in ref], dtype=bool
+    )
 
 
 def _any_in_limit(name, solver, ch, poses, rng):
