@@ -106,6 +106,7 @@ class AdrcConfig:
     hold_settle_ms: int         # the count must be unchanged this long before the latch engages
     hold_friction_drive: float  # kinetic friction (drive) the latch takes off the load estimate
     td_accel_cps2: float        # tracking differentiator for resting references: |r_ddot| <= this (0: off)
+    td_speed_cps: float         # ... and |r_dot| <= this (0: no bound): the speed full drive reaches
     drive_limit: float      # |u| ≤ drive_limit (1 = full supply)
     method: str             # "tustin" | "zoh_current"
 
@@ -370,6 +371,10 @@ def _workspace(r: _Reader) -> WorkspaceConfig:
     return w
 
 
+def _or_zero(v: float | None) -> float:
+    return 0.0 if v is None else v
+
+
 def _adrc(r: _Reader, T: float, warn: Callable[[str, str], None]) -> AdrcConfig:
     a = AdrcConfig(
         omega_o=r.number("omega_o", positive=True),
@@ -380,6 +385,7 @@ def _adrc(r: _Reader, T: float, warn: Callable[[str, str], None]) -> AdrcConfig:
         hold_settle_ms=r.integer("hold_settle_ms", lo=1, hi=U16),
         hold_friction_drive=r.number("hold_friction_drive", lo=0.0, hi=1.0),
         td_accel_cps2=r.number("td_accel_cps2", lo=0.0),
+        td_speed_cps=_or_zero(r.number("td_speed_cps", lo=0.0, optional=True)),
         drive_limit=r.number("drive_limit", positive=True, hi=1.0),
         method=r.string("method", METHODS),
     )

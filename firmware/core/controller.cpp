@@ -35,6 +35,19 @@ float fhan(float x1, float x2, float r, float h) {
     const float sa = (signf(a + d) - signf(a - d)) * 0.5f;
     return -r * (a / d - signf(a)) * sa - r * signf(a);
 }
+
+// The shaping's acceleration a, cut so that the speed after this tick stays within +-vmax
+// (0: no bound): fhan alone asks for more speed than the motor reaches on a large step, the
+// shaped reference runs ahead and the joint arrives late and overshoots. Only speeding up is
+// cut, so the move cruises at vmax and fhan still brakes onto the target.
+// (edarm_codegen.reference.speed_bounded: the same operations.)
+float speedBounded(float a, float x2, float vmax, float h) {
+    if (vmax > 0.0f) {
+        if (a > 0.0f && x2 + h * a > vmax) return x2 >= vmax ? 0.0f : (vmax - x2) / h;
+        if (a < 0.0f && x2 + h * a < -vmax) return x2 <= -vmax ? 0.0f : (-vmax - x2) / h;
+    }
+    return a;
+}
 } // namespace
 
 JointController::JointController()
@@ -181,7 +194,8 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
             if (td_done_ && stuck_off) startShaping(r, y, 0.0f);
             if (!td_done_) {
                 const float x1 = (td_whole_ - td_target_) + td_frac_;
-                const float a = fhan(x1, td_x2_, adrc_->td_accel, gains::kSamplePeriodS);
+                const float a = speedBounded(fhan(x1, td_x2_, adrc_->td_accel, gains::kSamplePeriodS), td_x2_,
+                                             adrc_->td_speed, gains::kSamplePeriodS);
                 r_shift = x1;
                 rv = td_x2_;
                 ra = a;

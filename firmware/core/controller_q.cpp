@@ -41,6 +41,17 @@ int32_t fhanQ(int64_t x1, int64_t v, int32_t d) {
     if (fx::abs64(a) < d) return static_cast<int32_t>(-a);
     return a > 0 ? -d : d;
 }
+
+// fhan's acceleration acc cut so that the speed after this tick, v + acc, stays within +-vmax
+// (Q32 counts per tick; 0: no bound); only speeding up is cut (controller.cpp's speedBounded).
+// When it is cut, |vmax - v| < |acc|: the result fits an int32 (fixed_point.speed_bounded_q).
+int32_t speedBoundedQ(int32_t acc, int64_t v, int64_t vmax) {
+    if (vmax > 0) {
+        if (acc > 0 && v + acc > vmax) return v >= vmax ? 0 : static_cast<int32_t>(vmax - v);
+        if (acc < 0 && v + acc < -vmax) return v <= -vmax ? 0 : static_cast<int32_t>(-vmax - v);
+    }
+    return acc;
+}
 }  // namespace
 
 JointControllerQ::JointControllerQ()
@@ -191,7 +202,7 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
             if (td_done_ && stuck_off)
                 startShaping(r_q8, (static_cast<int64_t>(y) << 32) - (static_cast<int64_t>(r_q8) << 24), 0);
             if (!td_done_) {
-                const int32_t acc = fhanQ(td_x1_, td_v_, a.td_d);
+                const int32_t acc = speedBoundedQ(fhanQ(td_x1_, td_v_, a.td_d), td_v_, a.td_speed);
                 shift_q8 = narrow(td_x1_, 24);
                 rv = narrow(td_v_ * a.rate, 24);
                 ra = narrow(mul(acc, a.rate2), 28);

@@ -37,17 +37,17 @@ bool loadGains(GoldenJoint joints[kMaxJoints]) {
     int loaded = 0;
     while (fgets(line, sizeof line, f)) {
         if (line[0] == '#' || line[0] == '\n') continue;
-        double v[33];
+        double v[34];
         int n = 0;
         char *p = line;
-        while (n < 33) {
+        while (n < 34) {
             char *end;
             v[n] = strtod(p, &end);
             if (end == p) break;
             ++n;
             p = end;
         }
-        if (n != 33) {
+        if (n != 34) {
             printf("bad gains line (%d fields): %s\n", n, line);
             fclose(f);
             return false;
@@ -82,6 +82,7 @@ bool loadGains(GoldenJoint joints[kMaxJoints]) {
             g.adrc.eso.gamma_y[i] = static_cast<float>(v[27 + i]);
             g.adrc.eso.lc[i] = static_cast<float>(v[30 + i]);
         }
+        g.adrc.td_speed = static_cast<float>(v[33]);
         ++loaded;
     }
     fclose(f);

@@ -41,7 +41,7 @@ class QAdrc(ctypes.Structure):
     _fields_ = [("kp_u", ctypes.c_int32), ("kd_u", ctypes.c_int32), ("inv_b0_u", ctypes.c_int32),
                 ("b0", ctypes.c_int32), ("drive_limit", ctypes.c_int32), ("hold_band", ctypes.c_int32),
                 ("hold_release", ctypes.c_int32), ("hold_friction", ctypes.c_int32), ("td_d", ctypes.c_int32),
-                ("td_done_velocity", ctypes.c_int32), ("rate", ctypes.c_int32), ("rate2", ctypes.c_int32),
+                ("td_done_velocity", ctypes.c_int32), ("td_speed", ctypes.c_int64), ("rate", ctypes.c_int32), ("rate2", ctypes.c_int32),
                 ("inv_rate", ctypes.c_int32), ("hold_settle_ticks", ctypes.c_uint16),
                 ("law_shift", ctypes.c_uint8), ("method", ctypes.c_uint8), ("eso", QEso)]
 
@@ -72,6 +72,7 @@ def to_struct(g: fp.QGains) -> QJointGains:
     a.drive_limit, a.law_shift, a.method = g.drive_limit, g.law_shift, g.method
     a.hold_band, a.hold_release, a.hold_settle_ticks = g.hold_band, g.hold_release, g.hold_settle_ticks
     a.hold_friction, a.td_d, a.td_done_velocity = g.hold_friction, g.td_d, g.td_done_velocity
+    a.td_speed = g.td_speed
     a.rate, a.rate2, a.inv_rate = g.rate, g.rate2, g.inv_rate
     for i in range(3):
         for j in range(3):

@@ -48,6 +48,7 @@ class JointDesign:
     hold_settle_ticks: int
     hold_friction_drive: float
     td_accel: float
+    td_speed: float
     drive_limit: float
     eso: EsoCoefficients
     observer_poles: np.ndarray
@@ -102,7 +103,7 @@ def design_joint(joint: JointConfig, T: float) -> JointDesign:
         beta=eso_beta(a.omega_o), kp=kp, kd=kd, inv_b0=1.0 / a.b0,
         hold_band_counts=a.hold_band_counts, hold_release_counts=a.hold_release_counts,
         hold_settle_ticks=max(1, int(round(a.hold_settle_ms * 1e-3 / T))),
-        hold_friction_drive=a.hold_friction_drive, td_accel=a.td_accel_cps2,
+        hold_friction_drive=a.hold_friction_drive, td_accel=a.td_accel_cps2, td_speed=a.td_speed_cps,
         drive_limit=a.drive_limit, eso=eso,
         observer_poles=observer_poles(eso), expected_pole=expected_observer_pole(a.omega_o, T, a.method),
         pd_kp=joint.pd.kp, pd_td=joint.pd.td, pd_kd_discrete=joint.pd.kp * joint.pd.td / T,
@@ -273,7 +274,7 @@ def drive_per_count(d: JointDesign, ticks: int = 4) -> float:
     from .reference import ControllerCoefficients, ReferenceController
 
     coeffs = dataclasses.replace(ControllerCoefficients.from_design(d), drive_limit=float("inf"),
-                                 hold_band_counts=0.0, hold_release_counts=0.0, td_accel=0.0)
+                                 hold_band_counts=0.0, hold_release_counts=0.0, td_accel=0.0, td_speed=0.0)
     c = ReferenceController(coeffs)
     c.enable_adrc(0.0, 0.0)
     u0 = c.compute(0.0, 0.0, r_dot=0.0)

@@ -171,6 +171,8 @@ class QGains:
     hold_friction: int  # Q16
     td_d: int           # td_accel*T^2, Q32 counts (0: no shaping)
     td_done_velocity: int   # SHAPING_DONE_CPS*T, Q32 counts per tick
+    td_speed: int       # td_speed*T, Q32 counts per tick, int64 (0: no speed bound); Q24 would
+                        # be off by ~2e-5 counts/s, which the law integrates over a long cruise
     rate: int           # 1/T, ticks per second
     rate2: int
     inv_rate: int       # round(2^40 / rate)
@@ -186,7 +188,7 @@ class QGains:
     def flat(self) -> list[int]:
         """Header order (see render_q_section)."""
         out = [self.kp_u, self.kd_u, self.inv_b0_u, self.b0, self.drive_limit, self.hold_band, self.hold_release,
-               self.hold_friction, self.td_d, self.td_done_velocity, self.rate, self.rate2, self.inv_rate,
+               self.hold_friction, self.td_d, self.td_done_velocity, self.td_speed, self.rate, self.rate2, self.inv_rate,
                self.hold_settle_ticks, self.law_shift, self.method]
         for row in self.phi:
             out.extend(row)
@@ -252,6 +254,10 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
     if td_d and not (1 << 10) <= td_d < (1 << 31):
         raise QuantizationError(f"{what}: td_accel {c.td_accel:g} counts/s^2 outside what the tracking "
                                 f"differentiator's Q32 format holds at {rate} Hz")
+    td_speed = _round(c.td_speed * c.sample_period_s * 2.0**TD_Q) if c.td_speed > 0.0 else 0
+    if td_speed and not (1 << 16) <= td_speed < (1 << 40):
+        raise QuantizationError(f"{what}: td_speed {c.td_speed:g} counts/s outside what the tracking "
+                                f"differentiator's Q{TD_Q} format holds at {rate} Hz")
     if not 0.0 <= c.hold_friction_drive <= 1.0:
         raise QuantizationError(f"{what}: hold_friction_drive {c.hold_friction_drive:g} outside 0..1")
     return QGains(method=int(c.method), kp_u=_round(law[0] * 2.0**ls), kd_u=_round(law[1] * 2.0**ls),
@@ -259,7 +265,7 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
                   drive_limit=_round(c.drive_limit * 2.0**U_Q), hold_band=_round(c.hold_band_counts * 2.0**POS_Q),
                   hold_release=_round(c.hold_release_counts * 2.0**POS_Q), hold_settle_ticks=int(c.hold_settle_ticks),
                   hold_friction=_round(c.hold_friction_drive * 2.0**U_Q), td_d=td_d,
-                  td_done_velocity=_round(SHAPING_DONE_CPS * c.sample_period_s * 2.0**TD_Q), rate=rate,
+                  td_done_velocity=_round(SHAPING_DONE_CPS * c.sample_period_s * 2.0**TD_Q), td_speed=td_speed, rate=rate,
                   rate2=rate * rate, inv_rate=_round(2.0**40 / rate),
                   phi=tuple(phi_q), gamma_u=tuple(gu_q), shift=tuple(shifts), lc=tuple(lc_q), lc_shift=tuple(lc_s),
                   predict=predict,
@@ -307,6 +313,17 @@ def fixed_point_problem(joint, d) -> tuple[str, str] | None:
 def narrow(a: int, s: int) -> int:
     """fixed_point.h narrow(): round half up by s bits, saturate to int32."""
     return sat32(round_shift(a, s))
+
+
+def speed_bounded_q(acc: int, v: int, vmax: int) -> int:
+    """fhan_q's acc cut so that v + acc stays within +-vmax (Q32 counts per tick; 0: no bound):
+    only speeding up is cut. The firmware's speedBoundedQ, operation for operation."""
+    if vmax > 0:
+        if acc > 0 and v + acc > vmax:
+            return 0 if v >= vmax else vmax - v
+        if acc < 0 and v + acc < -vmax:
+            return 0 if v <= -vmax else -vmax - v
+    return acc
 
 
 def fhan_q(x1: int, v: int, d: int) -> int:
@@ -454,7 +471,7 @@ class QController:
                 if self.td_done and stuck_off:
                     self._start_shaping(r, (y << 32) - (r << 24), 0)
                 if not self.td_done:
-                    acc = fhan_q(self.td_x1, self.td_v, g.td_d)
+                    acc = speed_bounded_q(fhan_q(self.td_x1, self.td_v, g.td_d), self.td_v, g.td_speed)
                     shift = narrow(self.td_x1, 24)
                     rv = narrow(self.td_v * g.rate, 24)
                     ra = narrow(acc * g.rate2, 28)
@@ -545,7 +562,7 @@ def render_q_section(designs) -> str:
         blocks.append(
             f"    // [{d.name}] law shift {q.law_shift}, observer row shifts {q.shift}\n"
             f"    {{ {{ {q.kp_u}, {q.kd_u}, {q.inv_b0_u}, {q.b0}, {q.drive_limit}, {q.hold_band}, {q.hold_release}, "
-            f"{q.hold_friction}, {q.td_d}, {q.td_done_velocity}, {q.rate}, {q.rate2}, {q.inv_rate}, "
+            f"{q.hold_friction}, {q.td_d}, {q.td_done_velocity}, {q.td_speed}LL, {q.rate}, {q.rate2}, {q.inv_rate}, "
             f"{q.hold_settle_ticks}, {q.law_shift}, {q.method},\n      {{ {phi}, {vec(q.gamma_u)}, {vec(q.lc)}, {vec(q.shift)}, {vec(q.lc_shift)},\n"
             f"        {{ {', '.join(str(v) for v in q.predict)} }} }} }},\n"
             f"      {{ {q.pd_kp}, {q.pd_kd} }} }}")
@@ -573,6 +590,7 @@ struct QEso {{ int32_t phi[3][3]; int32_t gamma_u[3]; int32_t lc[3]; uint8_t shi
 struct QAdrc {{ int32_t kp_u, kd_u, inv_b0_u, b0, drive_limit, hold_band, hold_release;   // hold bands in Q8
                int32_t hold_friction;                 // Q16
                int32_t td_d, td_done_velocity;        // td_accel*T^2, 50 counts/s*T: Q32 counts (per tick)
+               int64_t td_speed;                      // td_speed*T: Q32 counts per tick (0: unbounded)
                int32_t rate, rate2, inv_rate;         // 1/T, 1/T^2, 2^40*T
                uint16_t hold_settle_ticks; uint8_t law_shift, method; QEso eso; }};
 struct QPd {{ int32_t kp, kd; }};   // Q(kQDrive - kQPos + kQPdShift)

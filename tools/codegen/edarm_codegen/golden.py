@@ -35,7 +35,7 @@ TICKS_PER_JOINT = 6000
 CSV_COLUMNS = ("k", "joint", "event", "r", "y", "u_applied", "z1", "z2", "z3", "r_dot", "r_ddot")
 GAINS_COLUMNS = ("joint method kp kd b0 inv_b0 hold_band_counts hold_release_counts hold_settle_ticks drive_limit "
                  "pd_kp pd_kd_discrete "
-                 "phi00 phi01 phi02 phi10 phi11 phi12 phi20 phi21 phi22 gu0 gu1 gu2 gy0 gy1 gy2 lc0 lc1 lc2")
+                 "phi00 phi01 phi02 phi10 phi11 phi12 phi20 phi21 phi22 gu0 gu1 gu2 gy0 gy1 gy2 lc0 lc1 lc2 td_speed")
 
 # Mode switches per joint, at tick k (the event happens before that tick's step).
 EVENTS = {0: "adrc", 2500: "pd", 3000: "adrc", 3300: "pd", 3600: "off", 4000: "adrc", 4800: "reset"}
@@ -51,10 +51,11 @@ class GoldenJoint:
     friction_cps2: float        # Coulomb-like friction (smoothed), counts/s²
     stiction_cps2: float        # breakaway at rest, counts/s²
     method_swap: bool = False   # use the other discretization than the config's
+    span_fraction: float = 0.2  # raw step, of the soft range: arrives (speed-bounded) within the 0.9 s hold
 
 
 GOLDEN_JOINTS = (
-    GoldenJoint(0, "", {}, 0.7, -1500.0, 600.0, 4000.0),
+    GoldenJoint(0, "", {}, 0.7, -1500.0, 600.0, 4000.0, span_fraction=0.08),
     GoldenJoint(2, "", {"drive_limit": 0.8, "hold_band_counts": 2.5, "hold_release_counts": 3.5, "b0": 40000.0},
                 1.25, 2500.0, 900.0, 6000.0, method_swap=True),
 )
@@ -135,7 +136,7 @@ def generate(cfg=None, seed: int = SEED):
         coeffs = golden_coefficients(cfg, gj)
         gains[gj.index] = coeffs
         start = float(j.homing.park_counts)
-        span = 0.2 * (j.soft_limits[1] - j.soft_limits[0])
+        span = gj.span_fraction * (j.soft_limits[1] - j.soft_limits[0])
         noise = [rng.uniform(-1.0, 1.0) for _ in range(TICKS_PER_JOINT)]
 
         def disturbance(t, q, v, gj=gj, noise=noise):

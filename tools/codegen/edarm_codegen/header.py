@@ -61,7 +61,7 @@ def _joint_block(cfg: Config, index: int, d: JointDesign) -> str:
         f" {j.soft_limits[0]}, {j.soft_limits[1]},",
         f"        {f32(j.counts_per_unit)}, {j.drive_polarity}, {INITIAL_CONTROLLER[j.controller]},",
         f"        {{ {f32(d.kp)}, {f32(d.kd)}, {f32(d.b0)}, {f32(d.inv_b0)}, {f32(d.hold_band_counts)},"
-        f" {f32(d.hold_release_counts)}, {f32(d.hold_friction_drive)}, {f32(d.td_accel)}, {f32(d.drive_limit)},"
+        f" {f32(d.hold_release_counts)}, {f32(d.hold_friction_drive)}, {f32(d.td_accel)}, {f32(d.td_speed)}, {f32(d.drive_limit)},"
         f" {d.hold_settle_ticks},"
         f" {METHOD_ENUM[d.method]},",
         f"          {{ {_mat(eso.phi)},",
@@ -122,7 +122,7 @@ struct EsoCoefficients {{      // observer in "predict + correct" form, state x 
 // to y. The literal phi*x + gamma_y*y cancels two ~1e7 products and drifts ~50x past the
 // golden-run tolerance; the offset form stays within 0.15x (docs/design.md, "float32").
 struct AdrcGains {{ float kp, kd, b0, inv_b0, hold_band_counts, hold_release_counts, hold_friction_drive, td_accel,
-                   drive_limit;
+                   td_speed, drive_limit;
                    uint16_t hold_settle_ticks; uint8_t method; EsoCoefficients eso; }};
 struct PdGains   {{ float kp, td, kd_discrete; }};   // kd_discrete = kp*td/T
 struct MotionLimits {{ float max_speed_cps, max_accel_cps2; }};

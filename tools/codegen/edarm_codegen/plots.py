@@ -38,7 +38,9 @@ def plot_joint(cfg, d, outdir: pathlib.Path) -> list[pathlib.Path]:
     small = 0.5 * d.drive_limit * d.b0 / d.kp     # largest step that stays unsaturated, halved
     big = 0.2 * (j.soft_limits[1] - j.soft_limits[0])
     lin = simulate_step(d, small, 3 * ts, drive_limit=math.inf, hold_band_counts=0.0)
-    sat = simulate_step(d, big, 3 * ts, quantize=True)
+    # The shaped raw step cruises at td_speed: record the move (accelerate, cruise, brake) and its settling.
+    shaped = big / d.td_speed + d.td_speed / d.td_accel if d.td_speed > 0 and d.td_accel > 0 else 0.0
+    sat = simulate_step(d, big, max(3 * ts, shaped + 3 * ts), quantize=True)
     m_lin = step_metrics(lin.t, lin.y, 0.0, small)
     m_sat = step_metrics(sat.t, sat.y, 0.0, big)
 

@@ -101,6 +101,20 @@ def fhan(x1: float, x2: float, r: float, h: float, R=None) -> float:
     return R(R(R(-r * R(R(a / d) - _sign(a))) * sa) - R(r * _sign(a)))
 
 
+def speed_bounded(a: float, x2: float, vmax: float, h: float, R=None) -> float:
+    """The shaping's acceleration a, cut so that the speed after this tick, x2 + h*a, stays
+    within +-vmax (vmax = 0: no bound). Only a speeding up is cut (fhan's braking never is), so
+    the shaped move cruises at vmax and still brakes onto the target time-optimally. Same
+    operations as the firmware's speedBounded."""
+    R = R or _ident
+    if vmax > 0.0:
+        if a > 0.0 and R(x2 + R(h * a)) > vmax:
+            return 0.0 if x2 >= vmax else R(R(vmax - x2) / h)
+        if a < 0.0 and R(x2 + R(h * a)) < -vmax:
+            return 0.0 if x2 <= -vmax else R(R(-vmax - x2) / h)
+    return a
+
+
 def _ident(v: float) -> float:
     return v
 
@@ -127,10 +141,11 @@ class ControllerCoefficients:
     gamma_u: tuple
     gamma_y: tuple
     lc: tuple
+    td_speed: float = 0.0   # |shaped r_dot| <= this (0: no bound)
 
     FIELDS = ("method", "kp", "kd", "b0", "inv_b0", "hold_band_counts", "hold_release_counts", "hold_settle_ticks",
               "hold_friction_drive", "td_accel", "sample_period_s", "drive_limit", "pd_kp", "pd_kd_discrete")
-    N_NUMBERS = len(FIELDS) + 18
+    N_NUMBERS = len(FIELDS) + 19
 
     @classmethod
     def from_design(cls, d) -> ControllerCoefficients:
@@ -144,18 +159,19 @@ class ControllerCoefficients:
                    pd_kp=float(d.pd_kp), pd_kd_discrete=float(d.pd_kd_discrete),
                    phi=tuple(tuple(float(v) for v in row) for row in e.phi),
                    gamma_u=tuple(float(v) for v in e.gamma_u), gamma_y=tuple(float(v) for v in e.gamma_y),
-                   lc=tuple(float(v) for v in e.lc))
+                   lc=tuple(float(v) for v in e.lc), td_speed=float(d.td_speed))
 
     def numbers(self) -> list[float]:
         """Gains-file order (after the joint column): method kp kd b0 inv_b0 hold_band_counts
         hold_release_counts hold_settle_ticks hold_friction_drive td_accel sample_period_s drive_limit pd_kp
-        pd_kd_discrete phi00..phi22 gu0..2 gy0..2 lc0..2."""
+        pd_kd_discrete phi00..phi22 gu0..2 gy0..2 lc0..2 td_speed."""
         out = [float(getattr(self, f)) for f in self.FIELDS]
         for row in self.phi:
             out.extend(row)
         out.extend(self.gamma_u)
         out.extend(self.gamma_y)
         out.extend(self.lc)
+        out.append(float(self.td_speed))
         return out
 
     @classmethod
@@ -174,7 +190,7 @@ class ControllerCoefficients:
         head["hold_settle_ticks"] = int(head["hold_settle_ticks"])
         r = nums[nf:]
         return cls(phi=(tuple(r[0:3]), tuple(r[3:6]), tuple(r[6:9])), gamma_u=tuple(r[9:12]),
-                   gamma_y=tuple(r[12:15]), lc=tuple(r[15:18]), **head)
+                   gamma_y=tuple(r[12:15]), lc=tuple(r[15:18]), td_speed=r[18], **head)
 
     def rounded_to_float32(self) -> ControllerCoefficients:
         """What the firmware actually holds: every coefficient rounded to float32."""
@@ -309,7 +325,7 @@ class ReferenceController:
                 if not self.td_done:
                     T = c.sample_period_s
                     x1 = R(R(self.td_whole - self.td_target) + self.td_frac)
-                    a = fhan(x1, self.td_x2, c.td_accel, T, R)
+                    a = speed_bounded(fhan(x1, self.td_x2, c.td_accel, T, R), self.td_x2, c.td_speed, T, R)
                     shift, rv, ra = x1, self.td_x2, a
                     self.td_frac = R(self.td_frac + R(T * self.td_x2))
                     self.td_x2 = R(self.td_x2 + R(T * a))
