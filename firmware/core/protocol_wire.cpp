@@ -6,6 +6,7 @@
 
 namespace edarm {
 
+// clang-format off: eight entries a line, as CRC tables are printed
 const uint32_t kCrc32Table[256] = {
     0x00000000u, 0x77073096u, 0xEE0E612Cu, 0x990951BAu, 0x076DC419u, 0x706AF48Fu, 0xE963A535u, 0x9E6495A3u,
     0x0EDB8832u, 0x79DCB8A4u, 0xE0D5E91Eu, 0x97D2D988u, 0x09B64C2Bu, 0x7EB17CBDu, 0xE7B82D07u, 0x90BF1D91u,
@@ -40,6 +41,7 @@ const uint32_t kCrc32Table[256] = {
     0xBDBDF21Cu, 0xCABAC28Au, 0x53B39330u, 0x24B4A3A6u, 0xBAD03605u, 0xCDD70693u, 0x54DE5729u, 0x23D967BFu,
     0xB3667A2Eu, 0xC4614AB8u, 0x5D681B02u, 0x2A6F2B94u, 0xB40BBE37u, 0xC30C8EA1u, 0x5A05DF1Bu, 0x2D02EF8Du,
 };
+// clang-format on
 
 namespace wire {
 
@@ -54,7 +56,10 @@ bool isNonce(const char *s) {
 }
 
 bool streq(const char *a, const char *b) {
-    while (*a && *a == *b) { ++a; ++b; }
+    while (*a && *a == *b) {
+        ++a;
+        ++b;
+    }
     return *a == *b;
 }
 
@@ -85,7 +90,10 @@ Num parseU32(const char *s, uint32_t max, uint32_t &out) {
 
 Num parseI32(const char *s, int32_t &out) {
     bool neg = false;
-    if (*s == '-' || *s == '+') { neg = (*s == '-'); ++s; }
+    if (*s == '-' || *s == '+') {
+        neg = (*s == '-');
+        ++s;
+    }
     uint32_t mag = 0;
     Num r = parseU32(s, neg ? 2147483648u : 2147483647u, mag);
     if (r != Num::Ok) return r;
@@ -97,27 +105,39 @@ Num parseI32(const char *s, int32_t &out) {
 // digits are kept (float holds ~7); |value| must stay below ~1e30.
 Num parseFloat(const char *s, float &out) {
     bool neg = false;
-    if (*s == '-' || *s == '+') { neg = (*s == '-'); ++s; }
+    if (*s == '-' || *s == '+') {
+        neg = (*s == '-');
+        ++s;
+    }
     uint32_t mant = 0;
     int digits = 0, exp10 = 0;
     bool any = false;
     for (; *s >= '0' && *s <= '9'; ++s) {
         any = true;
-        if (digits < 9) { mant = mant * 10u + static_cast<uint32_t>(*s - '0'); if (mant) ++digits; }
-        else ++exp10;
+        if (digits < 9) {
+            mant = mant * 10u + static_cast<uint32_t>(*s - '0');
+            if (mant) ++digits;
+        } else ++exp10;
     }
     if (*s == '.') {
         ++s;
         for (; *s >= '0' && *s <= '9'; ++s) {
             any = true;
-            if (digits < 9) { mant = mant * 10u + static_cast<uint32_t>(*s - '0'); if (mant) ++digits; --exp10; }
+            if (digits < 9) {
+                mant = mant * 10u + static_cast<uint32_t>(*s - '0');
+                if (mant) ++digits;
+                --exp10;
+            }
         }
     }
     if (!any) return Num::NotANumber;
     if (*s == 'e' || *s == 'E') {
         ++s;
         bool eneg = false;
-        if (*s == '-' || *s == '+') { eneg = (*s == '-'); ++s; }
+        if (*s == '-' || *s == '+') {
+            eneg = (*s == '-');
+            ++s;
+        }
         // Any number of exponent digits; the value saturates (a huge exponent on a zero
         // mantissa is still 0, on anything else it overflows or underflows below).
         if (*s < '0' || *s > '9') return Num::NotANumber;
@@ -159,15 +179,14 @@ uint8_t tokenize(char *s, char **tok, uint8_t max_tokens) {
     }
     return n;
 }
-} // namespace wire
+}   // namespace wire
 
 namespace {
-template <class Enum>
-const char *nameOf(const char *const *names, unsigned count, Enum value) {
+template <class Enum> const char *nameOf(const char *const *names, unsigned count, Enum value) {
     unsigned i = static_cast<unsigned>(value);
     return i < count ? names[i] : "?";
 }
-} // namespace
+}   // namespace
 
 const char *errorCodeName(ErrorCode code) {
     return nameOf(tables::kErrorNames, static_cast<unsigned>(ErrorCode::Count_), code);
@@ -175,11 +194,7 @@ const char *errorCodeName(ErrorCode code) {
 const char *controllerName(ControllerKind kind) {
     return nameOf(tables::kControllerKindNames, kControllerKindCount, kind);
 }
-const char *homingStateName(HomingState state) {
-    return nameOf(tables::kHomingStateNames, kHomingStateCount, state);
-}
-const char *resetCauseName(ResetCause cause) {
-    return nameOf(tables::kResetCauseNames, kResetCauseCount, cause);
-}
+const char *homingStateName(HomingState state) { return nameOf(tables::kHomingStateNames, kHomingStateCount, state); }
+const char *resetCauseName(ResetCause cause) { return nameOf(tables::kResetCauseNames, kResetCauseCount, cause); }
 
-} // namespace edarm
+}   // namespace edarm

@@ -51,17 +51,20 @@ def _q_profile(c, step):
     out = []
     for _ in range(5000):
         ctl.compute(target, START)
-        out.append((ctl.td_target / 2.0**fp.POS_Q + ctl.td_x1 / 2.0**fp.TD_Q,
-                    ctl.td_v / 2.0**fp.TD_Q / c.sample_period_s))
+        out.append(
+            (ctl.td_target / 2.0**fp.POS_Q + ctl.td_x1 / 2.0**fp.TD_Q, ctl.td_v / 2.0**fp.TD_Q / c.sample_period_s)
+        )
         ctl.commit(0, START)
         if ctl.td_done:
             return START + step, out
     raise AssertionError("the shaping never ended")
 
 
-PROFILES = {"float64": lambda c, s: _float_profile(c, s, False),
-            "float32": lambda c, s: _float_profile(c, s, True),
-            "fixed_point": _q_profile}
+PROFILES = {
+    "float64": lambda c, s: _float_profile(c, s, False),
+    "float32": lambda c, s: _float_profile(c, s, True),
+    "fixed_point": _q_profile,
+}
 
 
 @pytest.mark.parametrize("form", sorted(PROFILES))
@@ -71,9 +74,9 @@ def test_large_steps_cruise_at_the_bound_and_land_without_overshoot(elbow, form,
     vmax = elbow.td_speed
     speeds = [abs(v) for _, v in prof]
     assert max(speeds) <= vmax * (1 + 1e-6) + 1e-6
-    assert max(speeds) > 0.999 * vmax        # these steps are long enough to reach it
+    assert max(speeds) > 0.999 * vmax  # these steps are long enough to reach it
     sign = 1 if step > 0 else -1
-    assert max(sign * (p - target) for p, _ in prof) <= 1e-6   # never past the target
+    assert max(sign * (p - target) for p, _ in prof) <= 1e-6  # never past the target
     assert prof[-1][0] == pytest.approx(target, abs=0.06)
     # the time-optimal trapezoid (cruise at vmax, |a| <= td_accel) takes |step|/vmax + vmax/a
     t_opt = abs(step) / vmax + vmax / elbow.td_accel
@@ -97,12 +100,12 @@ def test_without_a_bound_fhan_alone_overshoots_the_speed(elbow):
 
 def test_only_speeding_up_is_cut():
     T = 0.001
-    assert speed_bounded(20000.0, 1000.0, 1010.0, T) == pytest.approx(10000.0)   # to the bound
-    assert speed_bounded(20000.0, 1010.0, 1010.0, T) == 0.0                      # cruise
-    assert speed_bounded(20000.0, 1200.0, 1010.0, T) == 0.0                      # above: no more
-    assert speed_bounded(-20000.0, 1200.0, 1010.0, T) == -20000.0                # braking: never cut
+    assert speed_bounded(20000.0, 1000.0, 1010.0, T) == pytest.approx(10000.0)  # to the bound
+    assert speed_bounded(20000.0, 1010.0, 1010.0, T) == 0.0  # cruise
+    assert speed_bounded(20000.0, 1200.0, 1010.0, T) == 0.0  # above: no more
+    assert speed_bounded(-20000.0, 1200.0, 1010.0, T) == -20000.0  # braking: never cut
     assert speed_bounded(-20000.0, -1000.0, 1010.0, T) == pytest.approx(-10000.0)
-    assert speed_bounded(5000.0, 0.0, 0.0, T) == 5000.0                          # 0: no bound
+    assert speed_bounded(5000.0, 0.0, 0.0, T) == 5000.0  # 0: no bound
     assert fp.speed_bounded_q(7, 10, 12) == 2 and fp.speed_bounded_q(7, 12, 12) == 0
     assert fp.speed_bounded_q(-7, 12, 12) == -7 and fp.speed_bounded_q(-7, -10, 12) == -2
     assert fp.speed_bounded_q(7, 10, 0) == 7
