@@ -183,8 +183,7 @@ class QGains:
     hold_friction: int  # Q16
     td_d: int  # td_accel*T^2, Q32 counts (0: no shaping)
     td_done_velocity: int  # SHAPING_DONE_CPS*T, Q32 counts per tick
-    td_speed: int  # td_speed*T, Q32 counts per tick, int64 (0: no speed bound); Q24 would
-    # be off by ~2e-5 counts/s, which the law integrates over a long cruise
+    td_speed: int  # td_speed*T, Q32 counts per tick (td_v's format), int64 (0: no speed bound)
     rate: int  # 1/T, ticks per second
     rate2: int
     inv_rate: int  # round(2^40 / rate)
