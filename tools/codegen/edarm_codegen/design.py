@@ -47,6 +47,7 @@ class JointDesign:
     hold_settle_ticks: int
     hold_friction_drive: float
     td_accel: float
+    td_speed: float
     drive_limit: float
     eso: EsoCoefficients
     observer_poles: np.ndarray
@@ -122,6 +123,7 @@ def design_joint(joint: JointConfig, T: float) -> JointDesign:
         hold_settle_ticks=max(1, int(round(a.hold_settle_ms * 1e-3 / T))),
         hold_friction_drive=a.hold_friction_drive,
         td_accel=a.td_accel_cps2,
+        td_speed=a.td_speed_cps,
         drive_limit=a.drive_limit,
         eso=eso,
         observer_poles=observer_poles(eso),
@@ -310,6 +312,7 @@ def drive_per_count(d: JointDesign, ticks: int = 4) -> float:
         hold_band_counts=0.0,
         hold_release_counts=0.0,
         td_accel=0.0,
+        td_speed=0.0,
     )
     c = ReferenceController(coeffs)
     c.enable_adrc(0.0, 0.0)

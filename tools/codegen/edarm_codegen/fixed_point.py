@@ -183,6 +183,7 @@ class QGains:
     hold_friction: int  # Q16
     td_d: int  # td_accel*T^2, Q32 counts (0: no shaping)
     td_done_velocity: int  # SHAPING_DONE_CPS*T, Q32 counts per tick
+    td_speed: int  # td_speed*T, Q32 counts per tick (td_v's format), int64 (0: no speed bound)
     rate: int  # 1/T, ticks per second
     rate2: int
     inv_rate: int  # round(2^40 / rate)
@@ -208,6 +209,7 @@ class QGains:
             self.hold_friction,
             self.td_d,
             self.td_done_velocity,
+            self.td_speed,
             self.rate,
             self.rate2,
             self.inv_rate,
@@ -285,6 +287,12 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
             f"{what}: td_accel {c.td_accel:g} counts/s^2 outside what the tracking "
             f"differentiator's Q32 format holds at {rate} Hz"
         )
+    td_speed = _round(c.td_speed * c.sample_period_s * 2.0**TD_Q) if c.td_speed > 0.0 else 0
+    if td_speed and not (1 << 16) <= td_speed < (1 << 40):
+        raise QuantizationError(
+            f"{what}: td_speed {c.td_speed:g} counts/s outside what the tracking "
+            f"differentiator's Q{TD_Q} format holds at {rate} Hz"
+        )
     if not 0.0 <= c.hold_friction_drive <= 1.0:
         raise QuantizationError(f"{what}: hold_friction_drive {c.hold_friction_drive:g} outside 0..1")
     return QGains(
@@ -301,6 +309,7 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
         hold_friction=_round(c.hold_friction_drive * 2.0**U_Q),
         td_d=td_d,
         td_done_velocity=_round(SHAPING_DONE_CPS * c.sample_period_s * 2.0**TD_Q),
+        td_speed=td_speed,
         rate=rate,
         rate2=rate * rate,
         inv_rate=_round(2.0**40 / rate),
@@ -364,6 +373,17 @@ def fixed_point_problem(joint, d) -> tuple[str, str] | None:
 def narrow(a: int, s: int) -> int:
     """fixed_point.h narrow(): round half up by s bits, saturate to int32."""
     return sat32(round_shift(a, s))
+
+
+def speed_bounded_q(acc: int, v: int, vmax: int) -> int:
+    """fhan_q's acc cut so that v + acc stays within +-vmax (Q32 counts per tick; 0: no bound):
+    only speeding up is cut. The firmware's speedBoundedQ, operation for operation."""
+    if vmax > 0:
+        if acc > 0 and v + acc > vmax:
+            return 0 if v >= vmax else vmax - v
+        if acc < 0 and v + acc < -vmax:
+            return 0 if v <= -vmax else -vmax - v
+    return acc
 
 
 def fhan_q(x1: int, v: int, d: int) -> int:
@@ -514,7 +534,7 @@ class QController:
                 if self.td_done and stuck_off:
                     self._start_shaping(r, (y << 32) - (r << 24), 0)
                 if not self.td_done:
-                    acc = fhan_q(self.td_x1, self.td_v, g.td_d)
+                    acc = speed_bounded_q(fhan_q(self.td_x1, self.td_v, g.td_d), self.td_v, g.td_speed)
                     shift = narrow(self.td_x1, 24)
                     rv = narrow(self.td_v * g.rate, 24)
                     ra = narrow(acc * g.rate2, 28)
@@ -611,7 +631,7 @@ def render_q_section(designs) -> str:
         blocks.append(
             f"    // [{d.name}] law shift {q.law_shift}, observer row shifts {q.shift}\n"
             f"    {{ {{ {q.kp_u}, {q.kd_u}, {q.inv_b0_u}, {q.b0}, {q.drive_limit}, {q.hold_band}, {q.hold_release}, "
-            f"{q.hold_friction}, {q.td_d}, {q.td_done_velocity}, {q.rate}, {q.rate2}, {q.inv_rate}, "
+            f"{q.hold_friction}, {q.td_d}, {q.td_done_velocity}, {q.td_speed}LL, {q.rate}, {q.rate2}, {q.inv_rate}, "
             f"{q.hold_settle_ticks}, {q.law_shift}, {q.method},\n      {{ {phi}, {vec(q.gamma_u)}, {vec(q.lc)}, {vec(q.shift)}, {vec(q.lc_shift)},\n"
             f"        {{ {', '.join(str(v) for v in q.predict)} }} }} }},\n"
             f"      {{ {q.pd_kp}, {q.pd_kd} }} }}"
@@ -640,6 +660,7 @@ struct QEso {{ int32_t phi[3][3]; int32_t gamma_u[3]; int32_t lc[3]; uint8_t shi
 struct QAdrc {{ int32_t kp_u, kd_u, inv_b0_u, b0, drive_limit, hold_band, hold_release;   // hold bands in Q8
                int32_t hold_friction;                 // Q16
                int32_t td_d, td_done_velocity;        // td_accel*T^2, 50 counts/s*T: Q32 counts (per tick)
+               int64_t td_speed;                      // td_speed*T: Q32 counts per tick (0: unbounded)
                int32_t rate, rate2, inv_rate;         // 1/T, 1/T^2, 2^40*T
                uint16_t hold_settle_ticks; uint8_t law_shift, method; QEso eso; }};
 struct QPd {{ int32_t kp, kd; }};   // Q(kQDrive - kQPos + kQPdShift)

@@ -43,7 +43,7 @@ CSV_COLUMNS = ("k", "joint", "event", "r", "y", "u_applied", "z1", "z2", "z3", "
 GAINS_COLUMNS = (
     "joint method kp kd b0 inv_b0 hold_band_counts hold_release_counts hold_settle_ticks drive_limit "
     "pd_kp pd_kd_discrete "
-    "phi00 phi01 phi02 phi10 phi11 phi12 phi20 phi21 phi22 gu0 gu1 gu2 gy0 gy1 gy2 lc0 lc1 lc2"
+    "phi00 phi01 phi02 phi10 phi11 phi12 phi20 phi21 phi22 gu0 gu1 gu2 gy0 gy1 gy2 lc0 lc1 lc2 td_speed"
 )
 
 # Mode switches per joint, at tick k (the event happens before that tick's step).
@@ -60,10 +60,11 @@ class GoldenJoint:
     friction_cps2: float  # Coulomb-like friction (smoothed), counts/s²
     stiction_cps2: float  # breakaway at rest, counts/s²
     method_swap: bool = False  # use the other discretization than the config's
+    span_fraction: float = 0.2  # raw step, of the soft range: arrives (speed-bounded) within the 0.9 s hold
 
 
 GOLDEN_JOINTS = (
-    GoldenJoint(0, "", {}, 0.7, -1500.0, 600.0, 4000.0),
+    GoldenJoint(0, "", {}, 0.7, -1500.0, 600.0, 4000.0, span_fraction=0.08),
     GoldenJoint(
         2,
         "",
@@ -152,7 +153,7 @@ def generate(cfg=None, seed: int = SEED):
         coeffs = golden_coefficients(cfg, gj)
         gains[gj.index] = coeffs
         start = float(j.homing.park_counts)
-        span = 0.2 * (j.soft_limits[1] - j.soft_limits[0])
+        span = gj.span_fraction * (j.soft_limits[1] - j.soft_limits[0])
         noise = [rng.uniform(-1.0, 1.0) for _ in range(TICKS_PER_JOINT)]
 
         def disturbance(t, q, v, gj=gj, noise=noise):
