@@ -105,6 +105,7 @@ class M3Runner:
         self._count = 0
         self.blocks = 0          # blocks of the last call (for cycles())
         self._sizes: dict[tuple[int, int], int] = {}
+        self._block_start, self._block_n = 0, 0
 
         def block_hook(uc, address, size, _user):
             key = (address, size)
@@ -113,9 +114,64 @@ class M3Runner:
                 n = self._sizes[key] = thumb_instruction_count(bytes(uc.mem_read(address, size)))
             self._count += n
             self.blocks += 1
+            self._block_start, self._block_n = address, n
 
         self._hook_kind, self._hook_fn = unicorn.UC_HOOK_BLOCK, block_hook
         self._hook = self.uc.hook_add(self._hook_kind, block_hook)
+        self._elf = pathlib.Path(elf)
+        self._masking = False
+        self._counting = True
+        self.max_masked = 0      # longest interrupt-masked section of the calls since reset_masked()
+
+    def watch_masking(self) -> None:
+        """Also measure interrupt-masked sections: a code hook on every `cpsid i` (PRIMASK set,
+        a CriticalSection begins) and every `msr PRIMASK` (it restores the saved value; sections
+        nest, so the outermost restore ends the section). The section's length is the issued
+        instructions from the cpsid to the msr, both included, exact to the instruction: each
+        hook works out its instruction's place inside the block the block hook just counted."""
+        import unicorn
+
+        dis = subprocess.run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(self._elf)],
+                             capture_output=True, text=True, check=True).stdout
+        begins, ends = [], []
+        for line in dis.splitlines():
+            parts = line.split("\t")
+            if len(parts) < 3 or not parts[0].strip().endswith(":"):
+                continue
+            op, args = parts[1].strip(), parts[2].strip().lower()
+            addr = int(parts[0].strip()[:-1], 16)
+            if op == "cpsid" and args.startswith("i"):
+                begins.append(addr)
+            elif op == "msr" and args.startswith("primask"):
+                ends.append(addr)
+        if not begins or not ends:
+            raise RuntimeError(f"no cpsid i / msr PRIMASK in {self._elf}: nothing masks interrupts")
+        self._depth = 0
+        self._masked_from = 0
+
+        def place(uc, address) -> int:
+            start = self._block_start
+            return self._count - self._block_n + thumb_instruction_count(bytes(uc.mem_read(start, address - start)))
+
+        def begin(uc, address, size, _user):
+            if self._depth == 0 and self._counting:
+                self._masked_from = place(uc, address)
+            self._depth += 1
+
+        def end(uc, address, size, _user):
+            self._depth -= 1
+            if self._depth == 0 and self._counting:
+                self.max_masked = max(self.max_masked, place(uc, address) + 1 - self._masked_from)
+
+        for a in begins:
+            self.uc.hook_add(unicorn.UC_HOOK_CODE, begin, begin=a, end=a)
+        for a in ends:
+            self.uc.hook_add(unicorn.UC_HOOK_CODE, end, begin=a, end=a)
+        self._masking = True
+        self.uc.ctl_flush_tb()
+
+    def reset_masked(self) -> None:
+        self.max_masked = 0
 
     def call(self, name: str, count: bool = True) -> int:
         """Run the exported function `name` (no arguments) to its return; the instructions it
@@ -123,6 +179,7 @@ class M3Runner:
         speed, uncounted (setup work such as homing), and returns 0."""
         self._count = 0
         self.blocks = 0
+        self._counting = count     # uncounted calls do not measure masked sections either
         self.uc.reg_write(self._arm.UC_ARM_REG_SP, self.stack_top)
         self.uc.reg_write(self._arm.UC_ARM_REG_LR, self.return_addr | 1)
         # Translated blocks carry the hooks they were translated with: flush on every change.

@@ -16,6 +16,8 @@ const int32_t kCurrentScaleRecoveryQ16 = 1311;
 
 int32_t roundToCount(float v) { return static_cast<int32_t>(v >= 0.0f ? v + 0.5f : v - 0.5f); }
 int32_t countToQ8(int32_t c) { return c << gains::kQPos; }   // |c| < 2^21 (the design check)
+// Whole counts of a Q8 reference, half away from zero (= roundToCount(q8ToFloat(v)), integer).
+int32_t q8ToCount(int32_t v) { return v >= 0 ? (v + 128) >> 8 : -((-v + 128) >> 8); }
 float q8ToFloat(int32_t v) { return fx::toFloat(v, gains::kQPos); }
 // u * scale / 2^16, rounded; scale in 0..65536 (the current limiter's multiplier).
 int32_t scaleDrive(int32_t u, int32_t scale_q16) { return fx::narrow(fx::mul(u, scale_q16), 16); }
@@ -74,6 +76,8 @@ Board::Joints::Joints() {
             // at the measured position.
             jt.ctl.select(static_cast<ControllerKind>(jt.cfg->initial_controller), 0, 0);
         }
+        jt.live = 0;
+        jt.profile_target = 0;
         jt.motion = Motion::Hold;
         jt.raw_prev = 0;
         jt.offset = 0;
@@ -127,10 +131,7 @@ void Board::controlTick(const BoardInputs &in, BoardOutputs &out) {
 }
 
 void Board::serviceHost(bool host_connected) {
-    {
-        CriticalSection cs;
-        applyPendingStop();
-    }
+    applyPendingStop();
     serviceLink(host_connected);
     finishLink();
 }
@@ -268,7 +269,7 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         j.acc_q4 = 0;
         break;
     case Motion::Profile:
-        if (j.track.step(j.ref_q8, j.vel_q8, j.acc_q4)) {
+        if (j.track[j.live].step(j.ref_q8, j.vel_q8, j.acc_q4)) {
             noteReport();
             j.motion = Motion::Hold;
             j.hold_target_q8 = j.ref_q8;
@@ -328,41 +329,103 @@ void Board::enterFaultHold(Joint &j) {
     j.ctl.forgetDrive(j.position);
 }
 
-// The tick plays the plan just made in j.profile from its first sample on.
-void Board::startProfile(Joint &j) {
-    j.track.load(j.profile, kPeriod, kRate);
+// ---------------------------------------------------------------- planning outside the mask
+//
+// A command's float planning (6 LSPB plans ~ 50 k instructions on the M3) must not run with
+// the control interrupt masked. snapshot() copies what the plans start from inside a short
+// CriticalSection; the plans are made unmasked into each joint's spare track; publishProfile()
+// flips them live inside a second short one, after the command re-validated the state the
+// tick may have changed meanwhile (a fault, the e-stop, a queue that drained).
+//
+// Ticks that ran between the two sections (e = tick_ - snap.tick: 0 in the SIL and the tests,
+// a few on the Due) are fast-forwarded: a joint whose reference did not move (holding) starts
+// its plan fresh, exactly where it stands; a moving joint's new track is advanced by e ticks
+// (ProfileTrack::advance). The old motion and the new plan both left the snapshot's (ref, vel)
+// with |accel| <= max_accel, so where the new track takes over, its reference differs from
+// the one the old motion would have played by at most 1/2*|a_new - a_old|*(e*T)^2 <=
+// max_accel*(e*T)^2 counts and its velocity by 2*max_accel*e*T: at 1 kHz, e = 2 and
+// 3,000 counts/s^2, 0.012 counts (test_firmware_unit: the fast-forward bound).
+
+void Board::snapshot(MotionSnapshot &snap) const {
+    snap.tick = tick_;
+    snap.streaming = player_.streamingMask();
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        snap.ref_q8[i] = joints_[i].ref_q8;
+        snap.vel_q8[i] = joints_[i].vel_q8;
+        snap.motion[i] = joints_[i].motion;
+    }
+}
+
+// Inside a CriticalSection: the spare track of joint `index` (planned from `snap`) goes live.
+void Board::publishProfile(uint8_t index, const MotionSnapshot &snap, int32_t target_count) {
+    Joint &j = joints_[index];
+    ProfileTrack &next = spare(j);
+    if (j.ref_q8 != snap.ref_q8[index] || snap.vel_q8[index] != 0) next.advance(tick_ - snap.tick);
+    j.live ^= 1;
+    j.profile_target = target_count;
     j.motion = Motion::Profile;
 }
 
-// Controlled stop: decelerate from the current reference velocity at max_accel, then hold.
-// A homed joint never stops beyond its soft limits: if the braking distance at max_accel
-// would cross one (a streamed segment ending at the limit, stopped early), it brakes harder,
-// just enough to come to rest on the limit. (Float planning: a stop command in the main loop,
-// or in the tick on a fault or the host watchdog, the rare ticks the budget lists apart.)
-void Board::decelerate(Joint &j) {
-    if (j.motion == Motion::Hold) return;
-    if (j.motion == Motion::Homing) j.homing.abort();
+// Controlled stop of joint `index`, planned (unmasked) from `snap`: decelerate from the
+// reference velocity at max_accel, then hold. A homed joint never stops beyond its soft
+// limits: if the braking distance at max_accel would cross one (a streamed segment ending at
+// the limit, stopped early), it brakes harder, just enough to come to rest on the limit.
+Board::StopPlan Board::planStop(uint8_t index, const MotionSnapshot &snap, int32_t &target_count) {
+    Joint &j = joints_[index];
+    if (snap.motion[index] == Motion::Hold) return StopPlan::None;
     const float amax = j.cfg->motion.max_accel_cps2;
-    const float ref = refFloat(j), vel = velFloat(j);
-    j.profile.planStop(ref, vel, amax);
-    if (j.homed) {
+    const float ref = q8ToFloat(snap.ref_q8[index]), vel = q8ToFloat(snap.vel_q8[index]);
+    LspbProfile plan;
+    plan.planStop(ref, vel, amax);
+    if (j.homed) {   // a moving joint's `homed` changes only by a fault (then it is held)
         const float lo = static_cast<float>(j.cfg->soft_min);
         const float hi = static_cast<float>(j.cfg->soft_max);
-        const float stop = j.profile.finalPosition();
+        const float stop = plan.finalPosition();
         if (stop > hi || stop < lo) {
             const int32_t limit = stop > hi ? j.cfg->soft_max : j.cfg->soft_min;
             float room = static_cast<float>(limit) - ref;
             if (room < 0.0f) room = -room;
             if (room < 0.5f) {
-                holdHere(j);
-                j.hold_target_q8 = j.ref_q8 = countToQ8(limit);
-                return;
+                target_count = limit;
+                return StopPlan::HoldAtLimit;
             }
             const float needed = vel * vel / (2.0f * room);
-            j.profile.planStop(ref, vel, needed > amax ? needed : amax);
+            plan.planStop(ref, vel, needed > amax ? needed : amax);
         }
     }
-    startProfile(j);
+    spare(j).load(plan, kPeriod, kRate);
+    target_count = roundToCount(plan.finalPosition());
+    return StopPlan::Profile;
+}
+
+// Stop every moving joint (queued_only: those in queue motion) and clear the setpoint queue.
+void Board::stopJoints(bool queued_only) {
+    MotionSnapshot snap;
+    {
+        CriticalSection cs;
+        snapshot(snap);
+    }
+    StopPlan plans[kMaxJoints];
+    int32_t targets[kMaxJoints];
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {   // unmasked: the tick runs meanwhile
+        plans[i] = StopPlan::None;
+        targets[i] = 0;
+        if (!queued_only || snap.motion[i] == Motion::Queue) plans[i] = planStop(i, snap, targets[i]);
+    }
+    CriticalSection cs;
+    player_.clear();
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        Joint &j = joints_[i];
+        // Held meanwhile (a fault, the e-stop, the end of its motion): it stays held.
+        if (plans[i] == StopPlan::None || j.motion == Motion::Hold) continue;
+        if (j.motion == Motion::Homing) j.homing.abort();
+        if (plans[i] == StopPlan::HoldAtLimit) {
+            holdHere(j);
+            j.hold_target_q8 = j.ref_q8 = countToQ8(targets[i]);
+        } else {
+            publishProfile(i, snap, targets[i]);
+        }
+    }
 }
 
 bool Board::anyMotion() const {
@@ -376,14 +439,13 @@ bool Board::anyMotion() const {
 // profiles are float planning, so the main loop makes them at its next pass (serviceHost; in
 // tick() right after sense). Until then the other joints go on along their references.
 void Board::applyPendingStop() {
-    if (!stop_pending_) return;
-    stop_pending_ = false;
-    stopAll();
-}
-
-void Board::stopAll() {
-    player_.clear();
-    for (uint8_t i = 0; i < gains::kJointCount; ++i) decelerate(joints_[i]);
+    bool pending;
+    {
+        CriticalSection cs;
+        pending = stop_pending_;
+        stop_pending_ = false;
+    }
+    if (pending) stopJoints(false);
 }
 
 void Board::latch(uint8_t index, uint16_t faults) {
@@ -406,7 +468,7 @@ void Board::latch(uint8_t index, uint16_t faults) {
     holdHere(j);
     if (j.fault_hold && !could_hold) enterFaultHold(j);
     // Coordinated motion must not go on with one joint missing: every other joint stops
-    // (decelerate() skips the faulted ones, which hold already).
+    // (stopJoints() skips the faulted ones, which hold already).
     if (first) stop_pending_ = true;
 }
 
@@ -440,17 +502,30 @@ ErrorCode Board::checkMotion(uint8_t mask, const int32_t *targets, bool queued) 
 }
 
 ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
-    CriticalSection cs;   // called from the host link (main loop on the Due)
-    ++frames_applied_;
-    const ErrorCode err = checkMotion(mask, targets, false);
-    if (err != ErrorCode::Ok) return err;
-    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+    MotionSnapshot snap;
+    {
+        CriticalSection cs;   // called from the host link (main loop on the Due)
+        ++frames_applied_;
+        const ErrorCode err = checkMotion(mask, targets, false);
+        if (err != ErrorCode::Ok) return err;
+        snapshot(snap);
+    }
+    int32_t finals[kMaxJoints];
+    for (uint8_t i = 0; i < gains::kJointCount; ++i) {   // unmasked: the tick runs meanwhile
         if (!(mask & bit(i))) continue;
         Joint &j = joints_[i];
-        j.profile.plan(refFloat(j), velFloat(j), static_cast<float>(targets[i]),
-                       j.cfg->motion.max_speed_cps, j.cfg->motion.max_accel_cps2);
-        startProfile(j);
+        LspbProfile plan;
+        plan.plan(q8ToFloat(snap.ref_q8[i]), q8ToFloat(snap.vel_q8[i]), static_cast<float>(targets[i]),
+                  j.cfg->motion.max_speed_cps, j.cfg->motion.max_accel_cps2);
+        spare(j).load(plan, kPeriod, kRate);
+        finals[i] = roundToCount(plan.finalPosition());
     }
+    CriticalSection cs;
+    // The same checks again: the tick may have latched a fault or the e-stop meanwhile.
+    const ErrorCode err = checkMotion(mask, targets, false);
+    if (err != ErrorCode::Ok) return err;
+    for (uint8_t i = 0; i < gains::kJointCount; ++i)
+        if (mask & bit(i)) publishProfile(i, snap, finals[i]);
     armWatchdog();
     return ErrorCode::Ok;
 }
@@ -539,7 +614,7 @@ ErrorCode Board::home(uint8_t mask) {
         if (!(mask & bit(i))) continue;
         Joint &j = joints_[i];
         j.homed = false;
-        j.homing.start(refFloat(j), j.switch_closed);
+        j.homing.start(q8ToFloat(j.ref_q8), j.switch_closed);
         j.motion = Motion::Homing;
     }
     armWatchdog();
@@ -547,66 +622,95 @@ ErrorCode Board::home(uint8_t mask) {
 }
 
 ErrorCode Board::queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint16_t duration_ms) {
-    CriticalSection cs;   // called from the host link (main loop on the Due)
-    ++frames_applied_;
-    const ErrorCode err = checkMotion(mask, targets, true);
-    if (err != ErrorCode::Ok) return err;
-    if (duration_ms == 0) return ErrorCode::BadValue;
-    const uint32_t ticks = msToTicks(duration_ms);
-    if (ticks > 0xFFFFu) return ErrorCode::BadValue;
-    const float seconds = static_cast<float>(ticks) * kPeriod;
-    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
-        if (!(mask & bit(i))) continue;
-        const Joint &j = joints_[i];
-        const float from = (player_.streamingMask() & bit(i)) ? player_.tailTarget(i) : refFloat(j);
-        float dist = static_cast<float>(targets[i]) - from;
-        if (dist < 0.0f) dist = -dist;
-        // A streamed segment faster than the joint's speed limit is refused, not slowed.
-        if (dist > j.cfg->motion.max_speed_cps * seconds * 1.0001f + 0.5f) return refuse(i, ErrorCode::BadValue);
-        // So is one whose speed change from the previous segment (from rest when the joint
-        // is not streaming) exceeds max_accel over the time between the two segments'
-        // midpoints; whole-count targets may add one count per segment to each speed (a
-        // stopped joint's "previous segment" counts as one of the same duration, so a stream
-        // that resumes after the queue ran dry may restart with a count or two).
-        const float prev_s = player_.tailSeconds(i);
-        float dv = (static_cast<float>(targets[i]) - from) / seconds - player_.tailSpeed(i);
-        if (dv < 0.0f) dv = -dv;
-        const float slack = 1.0f / seconds + 1.0f / (prev_s > 0.0f ? prev_s : seconds);
-        if (dv > j.cfg->motion.max_accel_cps2 * 0.5f * (seconds + prev_s) * 1.0001f + slack)
-            return refuse(i, ErrorCode::BadValue);
+    {
+        CriticalSection cs;   // called from the host link (main loop on the Due)
+        ++frames_applied_;
     }
-    if (player_.freeSlots() == 0) return ErrorCode::QueueFull;
-    TimedSetpoint s;
-    s.mask = mask;
-    s.duration_ticks = static_cast<uint16_t>(ticks);
-    float from[kMaxJoints];
-    for (uint8_t i = 0; i < kMaxJoints; ++i) {
-        s.target[i] = targets[i];
-        from[i] = refFloat(joints_[i]);
+    // Validated and prepared unmasked against a snapshot, queued only if what that depended on
+    // (which joints stream, where a joint new to the stream stands) is unchanged, else done
+    // again. The tick changes it at most twice (the queue drains, clearing every streaming bit
+    // at once; a stepped joint's reference jumps to its target once), so the third attempt
+    // succeeds; a fourth is refused busy rather than looping.
+    for (uint8_t attempt = 0;; ++attempt) {
+        MotionSnapshot snap;
+        {
+            CriticalSection cs;
+            const ErrorCode err = checkMotion(mask, targets, true);
+            if (err != ErrorCode::Ok) return err;
+            snapshot(snap);
+        }
+        if (duration_ms == 0) return ErrorCode::BadValue;
+        const uint32_t ticks = msToTicks(duration_ms);
+        if (ticks > 0xFFFFu) return ErrorCode::BadValue;
+        const float seconds = static_cast<float>(ticks) * kPeriod;
+        for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+            if (!(mask & bit(i))) continue;
+            const Joint &j = joints_[i];
+            const bool streaming = snap.streaming & bit(i);
+            const float from = streaming ? player_.tailTarget(i) : q8ToFloat(snap.ref_q8[i]);
+            float dist = static_cast<float>(targets[i]) - from;
+            if (dist < 0.0f) dist = -dist;
+            // A streamed segment faster than the joint's speed limit is refused, not slowed.
+            if (dist > j.cfg->motion.max_speed_cps * seconds * 1.0001f + 0.5f) return refuse(i, ErrorCode::BadValue);
+            // So is one whose speed change from the previous segment (from rest when the joint
+            // is not streaming) exceeds max_accel over the time between the two segments'
+            // midpoints; whole-count targets may add one count per segment to each speed (a
+            // stopped joint's "previous segment" counts as one of the same duration, so a stream
+            // that resumes after the queue ran dry may restart with a count or two).
+            const float prev_s = streaming ? player_.lastSeconds() : 0.0f;
+            float dv = (static_cast<float>(targets[i]) - from) / seconds - (streaming ? player_.lastSpeed(i) : 0.0f);
+            if (dv < 0.0f) dv = -dv;
+            const float slack = 1.0f / seconds + 1.0f / (prev_s > 0.0f ? prev_s : seconds);
+            if (dv > j.cfg->motion.max_accel_cps2 * 0.5f * (seconds + prev_s) * 1.0001f + slack)
+                return refuse(i, ErrorCode::BadValue);
+        }
+        TimedSetpoint s;
+        s.mask = mask;
+        s.duration_ticks = static_cast<uint16_t>(ticks);
+        float from[kMaxJoints];
+        for (uint8_t i = 0; i < kMaxJoints; ++i) {
+            s.target[i] = targets[i];
+            from[i] = i < gains::kJointCount ? q8ToFloat(snap.ref_q8[i]) : 0.0f;
+        }
+        SetpointPlayer<gains::kSetpointQueueDepth>::Prepared prepared;
+        player_.prepare(s, from, seconds, snap.streaming, prepared);
+
+        CriticalSection cs;
+        const ErrorCode err = checkMotion(mask, targets, true);   // a fault or the e-stop meanwhile
+        if (err != ErrorCode::Ok) return err;
+        bool unchanged = (player_.streamingMask() & mask) == (snap.streaming & mask);
+        for (uint8_t i = 0; i < gains::kJointCount; ++i)
+            if ((mask & bit(i)) && !(snap.streaming & bit(i)) && joints_[i].ref_q8 != snap.ref_q8[i]) unchanged = false;
+        if (!unchanged) {
+            if (attempt < 2) continue;
+            return ErrorCode::Busy;
+        }
+        if (!player_.commit(prepared)) return ErrorCode::QueueFull;
+        for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+            if (!(mask & bit(i))) continue;
+            joints_[i].motion = Motion::Queue;
+            joints_[i].vel_q8 = 0;
+        }
+        armWatchdog();
+        return ErrorCode::Ok;
     }
-    player_.push(s, from, seconds);
-    for (uint8_t i = 0; i < gains::kJointCount; ++i) {
-        if (!(mask & bit(i))) continue;
-        joints_[i].motion = Motion::Queue;
-        joints_[i].vel_q8 = 0;
-    }
-    armWatchdog();
-    return ErrorCode::Ok;
 }
 
 ErrorCode Board::queueClear() {
-    CriticalSection cs;   // called from the host link (main loop on the Due)
-    ++frames_applied_;
-    player_.clear();
-    for (uint8_t i = 0; i < gains::kJointCount; ++i)
-        if (joints_[i].motion == Motion::Queue) decelerate(joints_[i]);
+    {
+        CriticalSection cs;   // called from the host link (main loop on the Due)
+        ++frames_applied_;
+    }
+    stopJoints(true);
     return ErrorCode::Ok;
 }
 
 ErrorCode Board::stop() {
-    CriticalSection cs;   // called from the host link (main loop on the Due)
-    ++frames_applied_;
-    stopAll();
+    {
+        CriticalSection cs;   // called from the host link (main loop on the Due)
+        ++frames_applied_;
+    }
+    stopJoints(false);
     return ErrorCode::Ok;
 }
 
@@ -659,39 +763,59 @@ void Board::hostActivity() {
 }
 
 void Board::status(BoardStatus &out) const {
-    CriticalSection cs;   // called from the host link (main loop on the Due)
-    out.tick = tick_;
-    out.faults = board_faults_;
-    out.overruns = overruns_;
-    out.queue_free = player_.freeSlots();
-    out.queue_waiting = static_cast<uint16_t>(player_.depth() - player_.freeSlots());
-    out.queue_applied = player_.applied();
-    out.frames_applied = frames_applied_;
+    // One tick's state, copied as integers inside a short masked section; the float
+    // conversions (soft float on the M3) run after it, unmasked.
+    struct Raw {
+        int32_t ref_q8, drive_q16, current_ma, target;
+        bool queued;          // target: the queue's float tail, rounded below
+        float queue_target;
+    } raw[kMaxJoints];
+    {
+        CriticalSection cs;   // called from the host link (main loop on the Due)
+        out.tick = tick_;
+        out.faults = board_faults_;
+        out.overruns = overruns_;
+        out.queue_free = player_.freeSlots();
+        out.queue_waiting = static_cast<uint16_t>(player_.depth() - player_.freeSlots());
+        out.queue_applied = player_.applied();
+        out.frames_applied = frames_applied_;
+        for (uint8_t i = 0; i < kMaxJoints; ++i) {
+            JointStatus &s = out.joint[i];
+            const Joint &j = joints_[i];
+            Raw &r = raw[i];
+            s.position = j.position;
+            r.ref_q8 = j.ref_q8;
+            r.drive_q16 = j.drive_q16;
+            r.current_ma = j.current_ma;
+            s.faults = j.faults;
+            s.controller = j.ctl.kind();
+            s.homing = j.homing.state();
+            r.queued = j.motion == Motion::Queue;
+            r.queue_target = 0.0f;
+            switch (j.motion) {
+            case Motion::Profile: r.target = j.profile_target; break;
+            case Motion::Queue: r.target = 0; r.queue_target = player_.tailTarget(i); break;
+            case Motion::Homing: r.target = j.cfg ? j.cfg->homing.park_counts : 0; break;
+            case Motion::Hold:
+            default: r.target = q8ToCount(j.hold_target_q8); break;
+            }
+            uint16_t flags = 0;
+            if (j.homed) flags |= kFlagHomed;
+            if (j.motion != Motion::Hold) flags |= kFlagMoving;
+            if (j.ctl.saturated() && j.drive_q16 != 0) flags |= kFlagSaturated;
+            if (j.current_scale_q16 < kFullScaleQ16) flags |= kFlagCurrentLimited;
+            if (j.ctl.holding()) flags |= kFlagInDeadband;   // the hold latch (bit kept for the protocol)
+            if (j.switch_closed) flags |= kFlagAtLimit;
+            s.flags = flags;
+        }
+    }
     for (uint8_t i = 0; i < kMaxJoints; ++i) {
         JointStatus &s = out.joint[i];
-        const Joint &j = joints_[i];
-        s.position = j.position;
-        s.reference = q8ToFloat(j.ref_q8);
-        s.drive = fx::toFloat(j.drive_q16, gains::kQDrive);
-        s.current_a = static_cast<float>(j.current_ma) * 0.001f;
-        s.faults = j.faults;
-        s.controller = j.ctl.kind();
-        s.homing = j.homing.state();
-        switch (j.motion) {
-        case Motion::Profile: s.target = roundToCount(j.profile.finalPosition()); break;
-        case Motion::Queue: s.target = roundToCount(player_.tailTarget(i)); break;
-        case Motion::Homing: s.target = j.cfg ? j.cfg->homing.park_counts : 0; break;
-        case Motion::Hold:
-        default: s.target = roundToCount(q8ToFloat(j.hold_target_q8)); break;
-        }
-        uint16_t flags = 0;
-        if (j.homed) flags |= kFlagHomed;
-        if (j.motion != Motion::Hold) flags |= kFlagMoving;
-        if (j.ctl.saturated() && j.drive_q16 != 0) flags |= kFlagSaturated;
-        if (j.current_scale_q16 < kFullScaleQ16) flags |= kFlagCurrentLimited;
-        if (j.ctl.holding()) flags |= kFlagInDeadband;   // the hold latch (bit kept for the protocol)
-        if (j.switch_closed) flags |= kFlagAtLimit;
-        s.flags = flags;
+        const Raw &r = raw[i];
+        s.reference = q8ToFloat(r.ref_q8);
+        s.drive = fx::toFloat(r.drive_q16, gains::kQDrive);
+        s.current_a = static_cast<float>(r.current_ma) * 0.001f;
+        s.target = r.queued ? roundToCount(r.queue_target) : r.target;
     }
 }
 

@@ -16,7 +16,6 @@
 #include "controller_q.h"
 #include "generated/edarm_gains.h"
 #include "homing.h"
-#include "lspb.h"
 #include "profile_track.h"
 #include "protocol.h"
 #include "ring_buffer.h"
@@ -106,8 +105,12 @@ private:
         JointControllerQ ctl;
         JointSupervisorQ sup;
         HomingMachine homing;
-        LspbProfile profile;   // the plan (float, made outside the tick) ...
-        ProfileTrack track;    // ... and what the tick plays of it
+        // What the tick plays of an LSPB plan: track[live]. The main loop plans into the spare
+        // track[live ^ 1] with interrupts enabled (the tick never reads it) and publishes it by
+        // flipping `live` inside a short CriticalSection.
+        ProfileTrack track[2];
+        uint8_t live;
+        int32_t profile_target;   // the plan's final position, whole counts (status)
         Motion motion;
         int32_t raw_prev;
         int32_t offset;        // position = raw + offset (set by homing)
@@ -136,16 +139,28 @@ private:
     void latchEstop();
     void holdHere(Joint &j);
     void enterFaultHold(Joint &j);
-    void decelerate(Joint &j);
     void latch(uint8_t index, uint16_t faults);
-    void stopAll();
     void applyPendingStop();
     bool anyMotion() const;
     void updateMotion(uint8_t index, uint8_t queue_driven);
     int32_t limitCurrent(Joint &j);
-    static float refFloat(const Joint &j) { return fx::toFloat(j.ref_q8, gains::kQPos); }
-    static float velFloat(const Joint &j) { return fx::toFloat(j.vel_q8, gains::kQPos); }
-    void startProfile(Joint &j);
+    // Commands plan with interrupts enabled (docs/realtime.md, "Scheduling"): a short masked
+    // section validates and snapshots what the plan starts from, the float planning runs
+    // unmasked into the joints' spare tracks, a second short one re-validates and publishes.
+    struct MotionSnapshot {
+        uint32_t tick;
+        int32_t ref_q8[kMaxJoints];
+        int32_t vel_q8[kMaxJoints];
+        Motion motion[kMaxJoints];
+        uint8_t streaming;
+    };
+    // A planned stop: nothing to do, a hold on the soft limit, or a profile in the spare track.
+    enum class StopPlan : uint8_t { None, HoldAtLimit, Profile };
+    void snapshot(MotionSnapshot &snap) const;
+    static ProfileTrack &spare(Joint &j) { return j.track[j.live ^ 1]; }
+    void publishProfile(uint8_t index, const MotionSnapshot &snap, int32_t target_count);
+    StopPlan planStop(uint8_t index, const MotionSnapshot &snap, int32_t &target_count);
+    void stopJoints(bool queued_only);
     void armWatchdog() { watchdog_armed_ = true; }
     // Something fault / event lines report changed on the board's own initiative (never 0).
     void noteReport() { report_epoch_ = report_epoch_ + 1u == 0u ? 1u : report_epoch_ + 1u; }

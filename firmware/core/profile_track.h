@@ -75,6 +75,22 @@ public:
         return false;
     }
 
+    // Exactly what n calls of step() would leave behind (their outputs dropped), in constant
+    // time: within a segment entered at tick S with sample (p, v) and half-acceleration h, step()
+    // integrates p += v + h, v += 2h, so at tick S + m it holds p + m*v + m^2*h and v + 2*m*h.
+    // The board uses it to fast-forward a plan made outside the interrupt-masked section by the
+    // ticks that ran while it was planned. A plan ending within those ticks ends on the next
+    // step(), which then returns true with the final position.
+    void advance(uint32_t n) {
+        ticks_ += n;
+        if (n == 0 || count_ == 0 || ticks_ >= end_tick_) return;
+        while (index_ + 1 < count_ && ticks_ >= seg_[index_ + 1].start_tick) ++index_;
+        const Segment &g = seg_[index_];
+        const int64_t m = static_cast<int64_t>(ticks_ - g.start_tick);
+        p_ = g.p + m * g.v + m * m * g.a_half;
+        v_ = g.v + 2 * m * static_cast<int64_t>(g.a_half);
+    }
+
 private:
     struct Segment {
         uint32_t start_tick;

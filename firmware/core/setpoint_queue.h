@@ -83,25 +83,50 @@ public:
     // keeps its reference, so that is where it still is when the segment starts).
     bool push(const TimedSetpoint &setpoint, const float from[kMaxJoints], float seconds = 0.0f) {
         if (queue_.freeSlots() == 0) return false;
-        TimedSetpoint s = setpoint;
+        Prepared p;
+        prepare(setpoint, from, seconds, streaming_mask_, p);
+        return commit(p);
+    }
+
+    // push() in two halves, so that its float work runs with the control interrupt enabled:
+    // prepare() (main loop, unmasked) works out the entry's steps and speeds for the joints
+    // streaming in `streaming` (streamingMask() as the caller snapshotted it; only the main
+    // loop writes the tails it reads); commit() (masked) queues it, valid only while
+    // streamingMask() still equals `streaming` on the entry's joints. Same result as push().
+    struct Prepared {
+        TimedSetpoint s;
+        float speed[kMaxJoints];   // counts/s of the new segment (0 when seconds is 0)
+        float seconds;
+    };
+    void prepare(const TimedSetpoint &setpoint, const float from[kMaxJoints], float seconds, uint8_t streaming,
+                 Prepared &out) const {
+        out.s = setpoint;
+        out.seconds = seconds;
         for (uint8_t j = 0; j < kMaxJoints; ++j) {
             const uint8_t bit = static_cast<uint8_t>(1u << j);
-            s.step_q24[j] = 0;
-            if (!(s.mask & bit)) continue;
-            if (!(streaming_mask_ & bit)) tail_[j] = from[j];
-            const float per_tick = (static_cast<float>(s.target[j]) - tail_[j]) / static_cast<float>(s.duration_ticks);
-            s.step_q24[j] = fx::fromFloat(per_tick, 24);
+            out.s.step_q24[j] = 0;
+            out.speed[j] = 0.0f;
+            if (!(out.s.mask & bit)) continue;
+            const float start = (streaming & bit) ? tail_[j] : from[j];
+            const float per_tick = (static_cast<float>(out.s.target[j]) - start) / static_cast<float>(out.s.duration_ticks);
+            out.s.step_q24[j] = fx::fromFloat(per_tick, 24);
+            out.speed[j] = seconds > 0.0f ? (static_cast<float>(out.s.target[j]) - start) / seconds : 0.0f;
         }
-        queue_.push(s);
+    }
+    bool commit(const Prepared &p) {
+        if (!queue_.push(p.s)) return false;
         for (uint8_t j = 0; j < kMaxJoints; ++j)
-            if (s.mask & (1u << j)) {
-                tail_speed_[j] = seconds > 0.0f ? (static_cast<float>(s.target[j]) - tail_[j]) / seconds : 0.0f;
-                tail_[j] = static_cast<float>(s.target[j]);
+            if (p.s.mask & (1u << j)) {
+                tail_speed_[j] = p.speed[j];
+                tail_[j] = static_cast<float>(p.s.target[j]);
             }
-        tail_seconds_ = seconds;
-        streaming_mask_ = static_cast<uint8_t>(streaming_mask_ | s.mask);
+        tail_seconds_ = p.seconds;
+        streaming_mask_ = static_cast<uint8_t>(streaming_mask_ | p.s.mask);
         return true;
     }
+    // The last segment's speed and duration as pushed, whether or not the joint still streams.
+    float lastSpeed(uint8_t j) const { return tail_speed_[j]; }
+    float lastSeconds() const { return tail_seconds_; }
 
     // Advance one tick (integer). refs (Q8 counts), vels (Q8 counts/s): joints in the running
     // entry's mask are overwritten. rate = ticks per second. Returns the mask of joints the

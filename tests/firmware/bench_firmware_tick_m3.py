@@ -13,6 +13,9 @@ Rows:
   isr: ...   the control interrupt (HAL model + Board::controlTick) in a state, max over a
              window of periods; the last row is the worst over every period measured,
              frames and telemetry included (they run in the loop, not here)
+  masked: ... the longest interrupt-masked section (CriticalSection: cpsid i .. msr PRIMASK)
+             a command kind took in the loop, issued instructions: how long it can delay the
+             control interrupt
   loop: ...  one Board::serviceHost call of the main loop (at most kLinesPerService = 4
              host lines, then due telemetry): the worst call while that frame pattern is handled = the loop
              latency it adds before the next byte is read
@@ -95,16 +98,26 @@ def measure() -> list[Row]:
         m3.write("bench_line_len", len(data).to_bytes(4, "little"))
         m3.call("bench_feed")
 
+    masked: list[Row] = []
+
+    def note_masked(name: str) -> None:
+        masked.append(Row(f"masked: {name}", m3.max_masked, 0))
+        m3.reset_masked()
+
     def loop_cost(name: str, *bodies: str, periods: int = 1) -> Row:
-        """Worst serviceHost call while the frames are handled (kLinesPerService lines per call)."""
+        """Worst serviceHost call while the frames are handled (kLinesPerService lines per call),
+        and the longest interrupt-masked section they took."""
+        m3.reset_masked()
         send(*bodies)
         w = max((period()[1] for _ in range(periods)), key=lambda r: r.instructions)
         row = dataclasses.replace(w, name=f"loop: {name}")
         rows.append(row)
         period()
+        note_masked(name)
         return row
 
     m3.call("bench_setup")
+    m3.watch_masking()
     for _ in range(3):
         period()
     send("hello")
@@ -114,7 +127,9 @@ def measure() -> list[Row]:
     m3.call("bench_pd_all")
     worst_isr("hold, 6 joints PD", 20)
     m3.call("bench_adrc_all")
+    m3.reset_masked()
     m3.call("bench_home_all")
+    note_masked("home 6 joints (accepted)")
     worst_isr("homing, 6 joints seeking", 20)
     m3.call("bench_home_complete", count=False)      # every joint homed and parked
     period(), period()
@@ -141,7 +156,7 @@ def measure() -> list[Row]:
     rows.append(dataclasses.replace(max((t[1] for t in tel), key=lambda r: r.instructions),
                                     name="loop: one 6-joint compact telemetry line (T)"))
     send("telem 0")
-    send("stop")
+    loop_cost("stop 6 moving joints (plans 6 stops)", "stop")
     run(300)
     send(PARK6)
     run(4000)
@@ -165,16 +180,20 @@ def measure() -> list[Row]:
     worst_isr("streaming, 6 joints queue-driven", 30)
     # The host goes silent during a long move: the watchdog fires in the tick, which asks the
     # loop to plan the six stop profiles (float) at its next pass.
-    send("stop")
+    loop_cost("stop while streaming", "stop")
     run(1000)
     send(LONG6)
     period()
     for _ in range(HOST_TIMEOUT_TICKS - 10):   # silence: no frame, no hostActivity
         for fn in ("bench_between", "bench_tick", "bench_service"):
             m3.call(fn, count=False)
+    m3.reset_masked()
     worst_isr("host watchdog fires (the loop plans the 6 stops)", 30)
+    note_masked("host watchdog stop (the loop plans the 6 stops)")
     w = max(isr_seen, key=lambda r: r.instructions)
     rows.append(dataclasses.replace(w, name="isr: worst over every period above (frames included)"))
+    rows.extend(masked)
+    rows.append(Row("masked: longest over every command kind above", max(r.instructions for r in masked), 0))
     return rows
 
 
@@ -182,6 +201,8 @@ def table(rows: list[Row]) -> str:
     out = [f"{'Cortex-M3 -Os, isr = HAL + controlTick, loop = serviceHost':52s} {'instr':>7s} {'blocks':>6s} "
            f"{'cycles':>7s} {'us@84MHz':>8s} {'% 1kHz':>6s} {'% 10kHz':>7s}"]
     for r in rows:
+        if r.name.startswith("masked"):
+            continue
         us = r.cycles / F_CPU * 1e6
         out.append(f"{r.name:52s} {r.instructions:7d} {r.blocks:6d} {r.cycles:7.0f} {us:8.1f} "
                    f"{100 * us / PERIOD_US:5.1f}% {100 * us / (PERIOD_US / 10):6.1f}%")
@@ -189,6 +210,11 @@ def table(rows: list[Row]) -> str:
     loop = max((r for r in rows if r.name.startswith("loop")), key=lambda r: r.instructions)
     out.append(f"worst control interrupt: {isr.instructions} instructions, ~{isr.cycles / F_CPU * 1e6:.0f} us; "
                f"worst loop call: {loop.instructions} instructions ({loop.name[6:]}), ~{loop.cycles / F_CPU * 1e6:.0f} us")
+    out.append("")
+    out.append(f"{'longest interrupt-masked section (PRIMASK set, cpsid..msr)':60s} {'instr':>7s} {'~us@1.5CPI':>10s}")
+    for r in rows:
+        if r.name.startswith("masked"):
+            out.append(f"{r.name[8:]:60s} {r.instructions:7d} {micros(r.instructions):10.1f}")
     out.append(cycle_model())
     return "\n".join(out)
 
