@@ -337,14 +337,16 @@ void Board::enterFaultHold(Joint &j) {
 // flips them live inside a second short one, after the command re-validated the state the
 // tick may have changed meanwhile (a fault, the e-stop, a queue that drained).
 //
-// Ticks that ran between the two sections (e = tick_ - snap.tick: 0 in the SIL and the tests,
-// a few on the Due) are fast-forwarded: a joint whose reference did not move (holding) starts
-// its plan fresh, exactly where it stands; a moving joint's new track is advanced by e ticks
+// Ticks that ran between the two sections (e = tick_ - snap.tick: 0 in the SIL and the tests;
+// on the Due the unmasked planning, <= ~2 ms, spans e <= 2 ticks at 1 kHz, <= ~20 at 10 kHz)
+// are fast-forwarded: a joint whose reference did not move (holding) starts its plan fresh,
+// exactly where it stands; a moving joint's new track is advanced by e ticks
 // (ProfileTrack::advance). The old motion and the new plan both left the snapshot's (ref, vel)
-// with |accel| <= max_accel, so where the new track takes over, its reference differs from
-// the one the old motion would have played by at most 1/2*|a_new - a_old|*(e*T)^2 <=
-// max_accel*(e*T)^2 counts and its velocity by 2*max_accel*e*T: at 1 kHz, e = 2 and
-// 3,000 counts/s^2, 0.012 counts (test_firmware_unit: the fast-forward bound).
+// with |accel| <= max_accel, so at the first tick the new track plays (e + 1 after the
+// snapshot) its reference differs from the one the old motion would have played by at most
+// 1/2*|a_new - a_old|*((e+1)*T)^2 <= max_accel*((e+1)*T)^2 counts, its velocity by
+// 2*max_accel*(e+1)*T: with 20,000 counts/s^2 (the fastest joint) and (e+1)*T = 3 ms,
+// 0.18 counts (firmware/tests/test_profile_track.cpp checks the bound).
 
 void Board::snapshot(MotionSnapshot &snap) const {
     snap.tick = tick_;

@@ -119,3 +119,27 @@ def test_link_commands_mask_the_control_interrupt_on_the_m3(rows):
         text = body(method)
         assert "cpsid\ti" in text and "msr\tPRIMASK" in text.replace("primask", "PRIMASK"), method
     assert "cpsid" not in body("edarm::Board::controlTick(")
+
+
+# Longest interrupt-masked section a command may take (issued instructions). The control
+# interrupt is delayed by at most this much: 2,000 instructions is ~36 us at 1.5 CPI / 84 MHz
+# (~3.6 % of the 1 kHz period; with the worst control tick, ~10 k instructions today, the
+# tick still ends well inside its period, and a 2 k-instruction tick as budgeted above plus
+# this delay fits 10 kHz's 100 us). Planning (float LSPB, queue validation, status
+# conversions) runs unmasked; only snapshots and publishing are masked.
+MASKED_SECTION_BUDGET = 2000
+
+
+def test_no_command_masks_the_control_interrupt_for_long(rows):
+    _, r = rows
+    masked = {k: v.instructions for k, v in r.items() if k.startswith("masked: ")}
+    kinds = [k for k in masked if "longest" not in k]
+    # Every command kind the bench drives was measured, with real masked work in it.
+    for kind in ("move 6 joints, accepted (plans 6 LSPB)", "q 6 joints", "4 q pipelined (up to 4 lines per call)",
+                 "stop 6 moving joints (plans 6 stops)", "status (~360-byte reply)", "home 6 joints (accepted)",
+                 "host watchdog stop (the loop plans the 6 stops)", "step 6 joints (raw, shaped in the tick)"):
+        assert f"masked: {kind}" in masked, kind
+        assert masked[f"masked: {kind}"] > 20, kind   # the hooks saw a cpsid .. msr pair
+    worst = max(kinds, key=masked.get)
+    assert masked[worst] <= MASKED_SECTION_BUDGET, f"{worst}: {masked[worst]} instructions masked"
+    assert masked["masked: longest over every command kind above"] == masked[worst]
