@@ -2,7 +2,8 @@
 
     .venv/bin/python benchmarks/bench.py [--quick]
 
-1. Cortex-M3 cost of the control tick per scenario and of each host frame kind
+1. Cortex-M3 cost of the control tick per scenario, of each host frame kind, and the longest
+   interrupt-masked section each command kind takes
    (tests/firmware/bench_firmware_tick_m3.py: issued instructions on the Unicorn model,
    cycles from the stated flash wait-state model).
 2. Cross-build flash / RAM and the forbidden-symbol check (`make -C firmware arm`).
