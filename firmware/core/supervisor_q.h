@@ -1,5 +1,5 @@
-// Per-joint fault detection in the control interrupt: the checks of supervisor.h (the table of
-// codes, detection bounds and safe states is in docs/firmware.md) on integer inputs, with the
+// Per-joint fault detection in the control interrupt (the table of codes, detection bounds and
+// safe states is in docs/firmware.md), on integer inputs, with the
 // config's thresholds converted once in configure(): following / stall errors in Q8 counts,
 // drives in Q16, currents in mA. No float in check().
 #ifndef EDARM_SUPERVISOR_Q_H
