@@ -58,8 +58,9 @@ public:
     // watchdog, setpoints, motion, supervisor, controller, bridges; no parsing, replies or
     // telemetry formatting. serviceHost() runs in the main loop: at most kLinesPerService
     // host lines, then due telemetry / fault / event lines; the commands it applies (the
-    // BoardControl methods) and the status it reads each take a CriticalSection, so the
-    // interrupt sees a command whole and a reply sees one tick's state.
+    // BoardControl methods) and the status it reads change or copy shared state only inside
+    // short CriticalSections (their planning runs unmasked, docs/realtime.md "Scheduling"),
+    // so the interrupt sees a command whole and a reply sees one tick's state.
     void controlTick(const BoardInputs &in, BoardOutputs &out);
     void serviceHost(bool host_connected);
 
