@@ -38,7 +38,7 @@ void makePlans(LspbProfile plans[6]) {
     plans[4].planStop(5000.0f, -900.0f, 10000.0f);
     plans[5].plan(321.0f, 0.0f, 321.0f, 800.0f, 10000.0f);
 }
-}  // namespace
+}   // namespace
 
 TEST(advance_equals_stepping_bit_for_bit) {
     LspbProfile plans[6];
@@ -64,7 +64,9 @@ TEST(advance_equals_stepping_bit_for_bit) {
 
 TEST(fast_forward_after_a_replan_stays_within_max_accel_e_squared) {
     // The old motion: a long move (joint at cruise, accelerating or braking at tick k).
-    struct Case { float p0, target, vmax, amax, new_target; };
+    struct Case {
+        float p0, target, vmax, amax, new_target;
+    };
     const Case cases[] = {
         {1000.0f, 7000.0f, 1200.0f, 20000.0f, 9000.0f},   // retarget further, same direction
         {1000.0f, 7000.0f, 1200.0f, 20000.0f, 1200.0f},   // reversal
@@ -84,7 +86,8 @@ TEST(fast_forward_after_a_replan_stays_within_max_accel_e_squared) {
             for (int i = 0; i < k; ++i) at_k = stepOnce(old_track);
             // What the board plans from: the snapshot's Q8 reference and velocity.
             LspbProfile new_plan;
-            new_plan.plan(edarm::fx::toFloat(at_k.ref, 8), edarm::fx::toFloat(at_k.vel, 8), c.new_target, c.vmax, c.amax);
+            new_plan.plan(edarm::fx::toFloat(at_k.ref, 8), edarm::fx::toFloat(at_k.vel, 8), c.new_target, c.vmax,
+                          c.amax);
             for (uint32_t e = 1; e <= 12; ++e) {
                 ProfileTrack played = old_track, fresh;
                 fresh.load(new_plan, T, kRate);
