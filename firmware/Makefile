@@ -199,3 +199,8 @@ clean:
 	rm -rf $(BUILD)
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)
+
+# The Cortex-M3 compile flags, for the tests that cross-build their own images (one source: ARM_CFLAGS).
+.PHONY: print-arm-cflags
+print-arm-cflags:
+	@echo $(ARM_CFLAGS)

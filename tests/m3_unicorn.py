@@ -18,12 +18,14 @@ benchmarks that quote it. Measure on a Due (DWT cycle counter) for the real figu
 
 from __future__ import annotations
 
+import functools
 import pathlib
 import shutil
 import struct
 import subprocess
 import zlib
 
+FIRMWARE_DIR = pathlib.Path(__file__).resolve().parents[1] / "firmware"
 CPI, F_CPU = 1.5, 84e6
 FLASH_WAIT_STATES = 4  # SAM3X8E datasheet: FWS = 4 for 84 MHz at 3.3 V
 CPI_BASE, CPI_EXTRA = 1.0, 0.3  # model: 1 cycle each, +30 % for loads/stores/multiplies
@@ -53,6 +55,18 @@ def cycle_model() -> str:
         f"(SAM3X flash {FLASH_WAIT_STATES} wait states at 84 MHz, one prefetch refill per branch target; "
         f"a model, not a measurement)"
     )
+
+
+@functools.cache
+def firmware_arm_cflags() -> tuple[str, ...]:
+    """The firmware's Cortex-M3 compile flags, as firmware/Makefile states them (ARM_CFLAGS)."""
+    proc = subprocess.run(
+        ["make", "-s", "--no-print-directory", "-C", str(FIRMWARE_DIR), "print-arm-cflags"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return tuple(proc.stdout.split())
 
 
 def missing_tool() -> str | None:

@@ -15,21 +15,11 @@ from edarm_codegen import golden
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests"))
-from m3_unicorn import M3Runner  # noqa: E402
+from m3_unicorn import M3Runner, firmware_arm_cflags  # noqa: E402
 
 SOURCES = [REPO / "firmware" / "tests" / "q_replay.cpp", REPO / "firmware" / "core" / "controller_q.cpp"]
 WARN = ["-Wall", "-Wextra", "-Werror", "-Wdouble-promotion"]
-ARM_FLAGS = [
-    "-std=gnu++11",
-    "-Os",
-    "-mcpu=cortex-m3",
-    "-mthumb",
-    "-fno-exceptions",
-    "-fno-rtti",
-    "-ffunction-sections",
-    "-fdata-sections",
-    *WARN,
-]
+ARM_FLAGS = list(firmware_arm_cflags())  # the firmware's own Cortex-M3 flags (firmware/Makefile)
 ARM_LINK = ["-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", "-Wl,--gc-sections", "-Wl,-e,q_entry"]
 BATCH = 256
 EVENTS = {"none": 0, "adrc": 1, "pd": 2, "off": 3, "reset": 4}

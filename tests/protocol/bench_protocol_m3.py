@@ -21,27 +21,14 @@ import sys
 import tempfile
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # tests/: the shared harness
-from m3_unicorn import CPI, F_CPU, M3Runner, frame, missing_tool  # noqa: E402
+from m3_unicorn import CPI, F_CPU, M3Runner, firmware_arm_cflags, frame, missing_tool  # noqa: E402
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SOURCES = [
     REPO / "tests" / "protocol" / "m3_bench" / "protocol_m3_bench.cpp",
     *sorted((REPO / "firmware" / "core").glob("protocol_*.cpp")),
 ]
-FLAGS = [
-    "-std=gnu++11",
-    "-Os",
-    "-mcpu=cortex-m3",
-    "-mthumb",
-    "-fno-exceptions",
-    "-fno-rtti",
-    "-ffunction-sections",
-    "-fdata-sections",
-    "-Wall",
-    "-Wextra",
-    "-Werror",
-    "-Wdouble-promotion",
-]
+FLAGS = list(firmware_arm_cflags())  # the firmware's own Cortex-M3 flags (firmware/Makefile)
 LINK = ["-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", "-Wl,--gc-sections", "-Wl,-e,bench_entry"]
 MEM_SIZE = 0x100000
 
