@@ -253,6 +253,27 @@ def _count_found(found, exist):
     return sum(1 for e in exist if any(np.max(np.abs(wrap_angle(e - f))) < 1e-5 for f in found))
 
 
+def _completeness_row(robot, solver, mine_per_pose, numeric_per_pose):
+    """One completeness row: the solver's solutions against their union with the numerical
+    search's (a numerical solution within 1e-5 rad of one of the solver's is the same one)."""
+    found = exist = worse = 0
+    for mine, numeric in zip(mine_per_pose, numeric_per_pose):
+        union = list(mine) + [q for q in numeric if not any(np.max(np.abs(wrap_angle(q - m))) < 1e-5 for m in mine)]
+        f = _count_found(mine, union)
+        found += f
+        exist += len(union)
+        worse += f < len(union)
+    return {
+        "robot": robot,
+        "solver": solver,
+        "poses": len(mine_per_pose),
+        "found": found,
+        "exist": exist,
+        "poses_missing_some": worse,
+        "success_rate": found / max(exist, 1),
+    }
+
+
 def completeness_rows(n, rng):
     """Solutions found / solutions that exist (union with a many-seed numerical search) for
     the solvers that return every solution."""
@@ -263,52 +284,19 @@ def completeness_rows(n, rng):
     t0 = time.perf_counter()
     res = iik.solve_batch(poses)
     ref = numeric_search(ch, poses, 64, rng)
-    found = exist = worse = 0
-    for r, numeric in zip(res, ref):
-        mine = [s.q for s in r.solutions]
-        union = list(mine) + [q for q in numeric if not any(np.max(np.abs(wrap_angle(q - m))) < 1e-5 for m in mine)]
-        f = _count_found(mine, union)
-        found += f
-        exist += len(union)
-        worse += f < len(union)
-    rows.append(
-        {
-            "robot": "iik6",
-            "solver": "iik-bisection: completeness",
-            "poses": n,
-            "found": found,
-            "exist": exist,
-            "poses_missing_some": worse,
-            "success_rate": found / max(exist, 1),
-            "seconds": time.perf_counter() - t0,
-        }
-    )
+    row = _completeness_row("iik6", "iik-bisection: completeness", [[s.q for s in r.solutions] for r in res], ref)
+    rows.append({**row, "seconds": time.perf_counter() - t0})
     ed = ed7220c.ED7220CSolver()
     ch = ed.chain
     poses = ch.fk(ch.random_q(rng, n))
     qb, reach = ed.solve_batch(poses)
     ref = numeric_search(ch, poses, 32, rng)
-    found = exist = worse = 0
+    exact = []
     for k in range(n):
         mine = [wrap_angle(q) for q in qb[k][reach[k]]]
         ep, eo = pose_error(ch.fk(np.array(mine)), poses[k])
-        mine = [m for m, a, b in zip(mine, ep, eo) if a < 1e-9 and b < 1e-9]
-        union = list(mine) + [q for q in ref[k] if not any(np.max(np.abs(wrap_angle(q - m))) < 1e-5 for m in mine)]
-        f = _count_found(mine, union)
-        found += f
-        exist += len(union)
-        worse += f < len(union)
-    rows.append(
-        {
-            "robot": "ed7220c",
-            "solver": "closed-form: completeness",
-            "poses": n,
-            "found": found,
-            "exist": exist,
-            "poses_missing_some": worse,
-            "success_rate": found / max(exist, 1),
-        }
-    )
+        exact.append([m for m, a, b in zip(mine, ep, eo) if a < 1e-9 and b < 1e-9])
+    rows.append(_completeness_row("ed7220c", "closed-form: completeness", exact, ref))
     lwa = schunk_lwa.LWASolver()
     ch = lwa.chain
     Q = ch.random_q(rng, n)
@@ -317,25 +305,8 @@ def completeness_rows(n, rng):
     res = [lwa.solve(T, q) for T, q in zip(poses, Q)]
     t2 = np.array([r.info.get("theta2", 0.0) if r.info.get("theta2") is not None else 0.0 for r in res])
     ref = numeric_search(ch, poses, 48, rng, fixed=(1, t2))
-    found = exist = worse = 0
-    for r, numeric in zip(res, ref):
-        mine = [s.q for s in r.solutions]
-        union = list(mine) + [q for q in numeric if not any(np.max(np.abs(wrap_angle(q - m))) < 1e-5 for m in mine)]
-        f = _count_found(mine, union)
-        found += f
-        exist += len(union)
-        worse += f < len(union)
-    rows.append(
-        {
-            "robot": "schunk_lwa",
-            "solver": "algebraic-theta2: completeness (theta2 fixed)",
-            "poses": n,
-            "found": found,
-            "exist": exist,
-            "poses_missing_some": worse,
-            "success_rate": found / max(exist, 1),
-        }
-    )
+    mine = [[s.q for s in r.solutions] for r in res]
+    rows.append(_completeness_row("schunk_lwa", "algebraic-theta2: completeness (theta2 fixed)", mine, ref))
     return rows
 
 
