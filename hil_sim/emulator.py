@@ -506,6 +506,10 @@ class Emulator:
                 start + max(1, self.ticks_for(fault.duration_s)), lambda f=fault: self._deactivate(f), f"end {fault}"
             )
 
+    def end_fault(self, fault: Fault) -> None:
+        """End one injected fault now (a no-op when it is not active)."""
+        self._deactivate(fault)
+
     def clear_faults(self) -> None:
         for f in list(self.active_faults):
             self._deactivate(f)

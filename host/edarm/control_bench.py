@@ -368,14 +368,10 @@ def _record(
 
 
 def stall_torque_nm(config, joint: str, supply_v: float | None = None) -> float:
-    from hil_sim.params import load_params
-    from hil_sim.plant import Plant
+    """Torque at the joint with full drive and the motor stalled (the emulator's plant model)."""
+    from hil_sim.optimal import joint_facts
 
-    params = load_params(joint_names=config.joint_names)
-    plant = Plant(config, params)
-    jp = plant.joint_params(joint)
-    v = (supply_v or config.board.supply_voltage_v) - params.bridge_drop_v
-    return jp.gear_ratio * jp.kt_nm_per_a * v / jp.resistance_ohm
+    return joint_facts(config, joint, supply_v=supply_v)["stall_torque_nm"]
 
 
 def disturbance_run(arm, variant: Variant, joint: str, controller: str, pd, disturbance: str) -> dict:
@@ -397,7 +393,7 @@ def disturbance_run(arm, variant: Variant, joint: str, controller: str, pd, dist
         t_inject = arm.link.clock()
         fault = emu.inject(spec)
         arm.link.wait(HOLD_S)
-    emu._deactivate(fault) if hasattr(emu, "_deactivate") else None
+    emu.end_fault(fault)
     data = rec.arrays()
     t, y, r = data["t"], data[joint]["pos"], data[joint]["ref"]
     t_abs = t - t[-1] + arm.link.clock() if t.size else t

@@ -388,3 +388,19 @@ def test_sim_fault_gravity_axis_fault_holds_instead_of_falling(sim_port):
     assert "STALL" in js.fault_names
     assert bridge_mode(emu, "shoulder") == held_or_braked(emu, "shoulder")
     assert abs(js.position - where) <= 3
+
+
+def test_end_fault_ends_one_injected_fault_now(sim_port):
+    """The public way to end an injected fault before its duration (the control bench's
+    disturbances use it): the named fault goes, the others stay, ending it twice is a no-op."""
+    port = sim_port("seed=2")
+    client = LinkClient(port)
+    emu = port.emulator
+    push = emu.inject("torque_step:elbow,nm=-1.0")
+    stuck = emu.inject("encoder_stuck:base")
+    client.settle(0.01)  # injected faults start on the next tick
+    assert push in emu.active_faults and stuck in emu.active_faults
+    emu.end_fault(push)
+    assert push not in emu.active_faults and stuck in emu.active_faults
+    emu.end_fault(push)
+    assert emu.active_faults == [stuck]
