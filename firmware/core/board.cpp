@@ -15,7 +15,7 @@ const int32_t kFullScaleQ16 = 1 << gains::kQDrive;
 const int32_t kCurrentScaleRecoveryQ16 = 1311;
 
 int32_t roundToCount(float v) { return static_cast<int32_t>(v >= 0.0f ? v + 0.5f : v - 0.5f); }
-int32_t countToQ8(int32_t c) { return c << gains::kQPos; }   // |c| < 2^21 (the design check)
+int32_t countToQ8(int32_t c) { return fx::shl32(c, gains::kQPos); }   // |c| < 2^21 (the design check)
 // Whole counts of a Q8 reference, half away from zero (= roundToCount(q8ToFloat(v)), integer).
 int32_t q8ToCount(int32_t v) { return v >= 0 ? (v + 128) >> 8 : -((-v + 128) >> 8); }
 float q8ToFloat(int32_t v) { return fx::toFloat(v, gains::kQPos); }

@@ -97,14 +97,12 @@ void JointControllerQ::select(ControllerKind kind, int32_t r_q8, int32_t y) {
         // The shaped reference starts at the measurement, at rest (controller.cpp).
         const int32_t r =
             fx::clamp(r_q8, -(gains::kQMaxPosition << gains::kQPos), gains::kQMaxPosition << gains::kQPos);
-        startShaping(r, (static_cast<int64_t>(y_base_) << 32) - (static_cast<int64_t>(r) << 24), 0);
+        startShaping(r, fx::shl64(y_base_, 32) - fx::shl64(r, 24), 0);
         break;
     }
-    case ControllerKind::Pd:
-        e_prev_ = sat32(static_cast<int64_t>(r_q8) - (static_cast<int64_t>(y) << gains::kQPos));
-        break;
+    case ControllerKind::Pd: e_prev_ = sat32(static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos)); break;
     case ControllerKind::Relay:
-        relay_sign_ = (static_cast<int64_t>(r_q8) - (static_cast<int64_t>(y) << gains::kQPos)) < 0 ? -1 : 1;
+        relay_sign_ = (static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos)) < 0 ? -1 : 1;
         break;
     case ControllerKind::Off:
     default: break;
@@ -119,7 +117,7 @@ void JointControllerQ::resetObserver(int32_t y) {
     x_[0] = 0;
     x_[1] = 0;
     x_[2] = g_ ? sat32(-roundShift(mul(g_->adrc.b0, u_last_), gains::kQDrive - gains::kQX2)) : 0;
-    load_q24_ = u_last_ << 8;   // the load the bumpless init assumes (z3 = -b0*u_last)
+    load_q24_ = fx::shl32(u_last_, 8);   // the load the bumpless init assumes (z3 = -b0*u_last)
 }
 
 const float *JointControllerQ::estimate() const {
@@ -134,8 +132,8 @@ void JointControllerQ::shiftPosition(int32_t delta) {
     y_base_ = clampPosition(y_base_ + delta);
     z_base_ = clampPosition(z_base_ + delta);
     y_prev_ = clampPosition(y_prev_ + delta);
-    r_hold_ = sat32(static_cast<int64_t>(r_hold_) + (static_cast<int64_t>(delta) << gains::kQPos));
-    td_target_ = sat32(static_cast<int64_t>(td_target_) + (static_cast<int64_t>(delta) << gains::kQPos));
+    r_hold_ = sat32(static_cast<int64_t>(r_hold_) + fx::shl64(delta, gains::kQPos));
+    td_target_ = sat32(static_cast<int64_t>(td_target_) + fx::shl64(delta, gains::kQPos));
 }
 
 int32_t JointControllerQ::clampDrive(int32_t u0) {
@@ -161,7 +159,7 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
         r_q8 = fx::clamp(r_q8, -(gains::kQMaxPosition << gains::kQPos), gains::kQMaxPosition << gains::kQPos);
         if (a.method == gains::kZohCurrent) {
             // |dy| <= kQMaxDy: dy*2^16 fits an int32.
-            const int32_t innov = fx::subSat(countStep(y, y_base_) << gains::kQX0, x_[0]);
+            const int32_t innov = fx::subSat(fx::shl32(countStep(y, y_base_), gains::kQX0), x_[0]);
             const gains::QEso &e = a.eso;
             z_[0] = fx::addSat(x_[0], narrow(mul(e.lc[0], innov), e.lc_shift[0]));
             z_[1] = fx::addSat(x_[1], narrow(mul(e.lc[1], innov), e.lc_shift[1]));
@@ -173,7 +171,7 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
         }
         z_base_ = y_base_;
         // Hold latch bookkeeping (controller.cpp): ticks at rest, direction of the last motion.
-        const int32_t abs_err = fx::abs32(r_q8 - (y << gains::kQPos));
+        const int32_t abs_err = fx::abs32(r_q8 - fx::shl32(y, gains::kQPos));
         if (y == y_prev_) {
             if (still_ticks_ < 0xFFFFu) ++still_ticks_;
         } else {
@@ -184,8 +182,8 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
         // Load estimate (controller.cpp): -z3/b0 less the kinetic friction along the motion,
         // learnt while the joint moves slowly; Q24, first order with gain kQLoadFilter (Q16).
         if (still_ticks_ <= gains::kQLoadTicks && fx::abs32(z_[1]) < gains::kQLoadSpeed) {
-            const int32_t sample =
-                fx::subSat(narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift - 8), motion_sign_ * (a.hold_friction << 8));
+            const int32_t sample = fx::subSat(narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift - 8),
+                                              motion_sign_ * fx::shl32(a.hold_friction, 8));
             load_q24_ = fx::addSat(load_q24_, narrow(mul(gains::kQLoadFilter, fx::subSat(sample, load_q24_)), 16));
         }
         // Reference shaping: a resting reference (a hold, a raw step) goes through the tracking
@@ -193,14 +191,13 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
         int32_t shift_q8 = 0, rv = r_dot_q8, ra = r_ddot_q4;
         if (r_dot_q8 == 0 && r_ddot_q4 == 0 && a.td_d > 0) {
             if (r_q8 != td_target_) {   // a new target: shape from where the shaped reference is
-                td_x1_ += static_cast<int64_t>(td_target_ - r_q8) << 24;
+                td_x1_ += fx::shl64(td_target_ - r_q8, 24);
                 td_target_ = r_q8;
                 td_done_ = false;
             }
             const bool stuck_off =
                 still_ticks_ >= a.hold_settle_ticks && (holding_ ? abs_err > a.hold_release : abs_err >= a.hold_band);
-            if (td_done_ && stuck_off)
-                startShaping(r_q8, (static_cast<int64_t>(y) << 32) - (static_cast<int64_t>(r_q8) << 24), 0);
+            if (td_done_ && stuck_off) startShaping(r_q8, fx::shl64(y, 32) - fx::shl64(r_q8, 24), 0);
             if (!td_done_) {
                 const int32_t acc = speedBoundedQ(fhanQ(td_x1_, td_v_, a.td_d), td_v_, a.td_speed);
                 shift_q8 = narrow(td_x1_, 24);
@@ -218,7 +215,7 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
             if (r_dot_q8 == 0 && r_ddot_q4 == 0) td_done_ = true;   // no shaping configured
         }
         // |r|, |y_base| < 2^21 counts: r - y_base*2^8 - z0/2^8 fits an int32 (fixed_point.py).
-        const int32_t ep = fx::addSat(r_q8 - (y_base_ << gains::kQPos) - fx::roundShift8(z_[0]), shift_q8);
+        const int32_t ep = fx::addSat(r_q8 - fx::shl32(y_base_, gains::kQPos) - fx::roundShift8(z_[0]), shift_q8);
         const int32_t ev = fx::subSat(rv, z_[1]);
         const int32_t ea = fx::subSat(ra, z_[2]);
         // Hold latch (controller.cpp): engage within the band when the count arrives on a
@@ -246,13 +243,13 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
             }
         }
         if (holding_)
-            return clampDrive(
-                fx::addSat(u_hold_, narrow(mul(a.kp_u, r_q8 - (y << gains::kQPos)) - mul(a.kd_u, z_[1]), a.law_shift)));
+            return clampDrive(fx::addSat(
+                u_hold_, narrow(mul(a.kp_u, r_q8 - fx::shl32(y, gains::kQPos)) - mul(a.kd_u, z_[1]), a.law_shift)));
         return clampDrive(narrow(mul(a.kp_u, ep) + mul(a.kd_u, ev) + mul(a.inv_b0_u, ea), a.law_shift));
     }
     case ControllerKind::Pd: {
         for (int i = 0; i < 3; ++i) z_[i] = 0;
-        const int32_t e = sat32(static_cast<int64_t>(r_q8) - (static_cast<int64_t>(y) << gains::kQPos));
+        const int32_t e = sat32(static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos));
         const int32_t u0 =
             narrow(mul(pd_kp_, e) + mul(pd_kd_, sat32(static_cast<int64_t>(e) - e_prev_)), gains::kQPdShift);
         e_prev_ = e;
@@ -260,7 +257,7 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
     }
     case ControllerKind::Relay: {
         for (int i = 0; i < 3; ++i) z_[i] = 0;
-        const int64_t e = static_cast<int64_t>(r_q8) - (static_cast<int64_t>(y) << gains::kQPos);
+        const int64_t e = static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos);
         if (e > relay_hysteresis_) relay_sign_ = 1;
         else if (e < -relay_hysteresis_) relay_sign_ = -1;
         return clampDrive(relay_sign_ < 0 ? -relay_amplitude_ : relay_amplitude_);
@@ -281,7 +278,7 @@ void JointControllerQ::commit(int32_t u_q16, int32_t y) {
     // Offset form (as the float controller): x0 is kept relative to the last measurement.
     const gains::QEso &e = g_->adrc.eso;
     y = clampPosition(y);
-    const int32_t dy_q16 = countStep(y, y_base_) << gains::kQX0;
+    const int32_t dy_q16 = fx::shl32(countStep(y, y_base_), gains::kQX0);
     y_base_ = y;
     if (g_->adrc.method == gains::kZohCurrent) {
         // Predictor form x' = A*z + B*u: the generator's phi is A - A*L*e1' (checked when the

@@ -38,6 +38,10 @@ EDARM_FX_INLINE int32_t subSat(int32_t a, int32_t b) {
     return static_cast<int32_t>(r);
 }
 EDARM_FX_INLINE int64_t mul(int32_t a, int32_t b) { return static_cast<int64_t>(a) * b; }
+// v * 2^s: a left shift that is defined for negative v too (C++11 leaves `<<` of a negative
+// value undefined); GCC emits the same shift instruction for it.
+EDARM_FX_INLINE int64_t shl64(int64_t v, uint8_t s) { return v * (static_cast<int64_t>(1) << s); }
+EDARM_FX_INLINE int32_t shl32(int32_t v, uint8_t s) { return v * (static_cast<int32_t>(1) << s); }
 EDARM_FX_INLINE int64_t roundShift(int64_t a, uint8_t s) { return (a + (static_cast<int64_t>(1) << (s - 1))) >> s; }
 // roundShift + sat32 for 1 <= s <= 31 (every shift the generator emits), on the two 32-bit
 // halves: the rounding add, a 3-instruction funnel shift and a fit check, no 64-bit shifter.

@@ -42,7 +42,7 @@ public:
             p_ = seg_[0].p;
             v_ = seg_[0].v;
         } else {
-            p_ = static_cast<int64_t>(final_q8_) << 24;
+            p_ = fx::shl64(final_q8_, 24);
             v_ = 0;
         }
     }

@@ -150,7 +150,8 @@ public:
         for (uint8_t j = 0; j < kMaxJoints; ++j) {
             if (!(current_.mask & (1u << j))) continue;
             const int32_t step = current_.step_q24[j];
-            refs_q8[j] = last ? (current_.target[j] << 8) : start_q8_[j] + fx::narrow(fx::mul(step, elapsed_), 16);
+            refs_q8[j] =
+                last ? fx::shl32(current_.target[j], 8) : start_q8_[j] + fx::narrow(fx::mul(step, elapsed_), 16);
             vels_q8[j] = fx::narrow(fx::mul(step, rate), 16);
         }
         const uint8_t driven = current_.mask;

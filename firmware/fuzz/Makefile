@@ -50,7 +50,9 @@ run: $(BUILD)/fuzz_protocol
 	$(BUILD)/fuzz_protocol -runs=$(RUNS) -seed=$(SEED) -max_len=$(MAX_LEN) \
 	  -dict=protocol.dict -print_final_stats=1 -artifact_prefix=$(BUILD)/ $(CORPUS)
 
+# regressions/: inputs a campaign once failed on (each run once, before the random part).
 smoke: $(BUILD)/fuzz_protocol
+	$(BUILD)/fuzz_protocol regressions/*
 	$(BUILD)/fuzz_protocol -runs=$(RUNS) -seed=$(SEED) -max_len=$(MAX_LEN) -dict=protocol.dict \
 	  -print_final_stats=1 -artifact_prefix=$(BUILD)/
 
