@@ -71,15 +71,7 @@ def register(sub) -> None:
     p.add_argument("--elbow", choices=("up", "down"), default=None, help="IK branch (default: nearest to now)")
     p.add_argument("--linear", action="store_true", help="straight tool line (Cartesian path)")
     _add_motion_options(p)
-    p.add_argument(
-        "--from",
-        dest="from_deg",
-        nargs=5,
-        type=float,
-        metavar="Q",
-        default=None,
-        help="with --dry-run: plan from these joint angles (deg) instead of asking the board",
-    )
+    _add_from_option(p)
     add_port_argument(p)
     add_json_argument(p)
     p.set_defaults(func=cmd_goto)
@@ -101,6 +93,18 @@ def register(sub) -> None:
     p.add_argument("--elbow", choices=("up", "down"), default=None, help="IK branch for Cartesian points")
     p.add_argument("--plot", metavar="PNG", default=None, help="plot planned vs measured joints")
     _add_motion_options(p, duration=False)
+    _add_from_option(p)
+    add_port_argument(p)
+    add_json_argument(p)
+    p.set_defaults(func=cmd_traj)
+
+
+def _add_xyz(p):
+    for axis in "XYZ":
+        p.add_argument(axis.lower(), type=float, metavar=axis, help=f"tool {axis.lower()} in mm")
+
+
+def _add_from_option(p) -> None:
     p.add_argument(
         "--from",
         dest="from_deg",
@@ -110,14 +114,6 @@ def register(sub) -> None:
         default=None,
         help="with --dry-run: plan from these joint angles (deg) instead of asking the board",
     )
-    add_port_argument(p)
-    add_json_argument(p)
-    p.set_defaults(func=cmd_traj)
-
-
-def _add_xyz(p):
-    for axis in "XYZ":
-        p.add_argument(axis.lower(), type=float, metavar=axis, help=f"tool {axis.lower()} in mm")
 
 
 def _add_motion_options(p, duration=True):
