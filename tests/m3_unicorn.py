@@ -18,6 +18,7 @@ benchmarks that quote it. Measure on a Due (DWT cycle counter) for the real figu
 
 from __future__ import annotations
 
+import bisect
 import functools
 import pathlib
 import shutil
@@ -92,6 +93,20 @@ def _load(uc, elf: pathlib.Path) -> dict:
     return {parts[2]: int(parts[0], 16) for parts in (line.split() for line in nm.splitlines()) if len(parts) == 3}
 
 
+@functools.cache
+def _functions(elf: pathlib.Path) -> list[tuple[int, int, str]]:
+    """(start, size, demangled name) of every function symbol in `elf`, by address."""
+    nm = subprocess.run(
+        ["arm-none-eabi-nm", "-C", "-S", "--defined-only", str(elf)], capture_output=True, text=True, check=True
+    ).stdout
+    out = []
+    for line in nm.splitlines():
+        parts = line.split(maxsplit=3)
+        if len(parts) == 4 and parts[2] in "tTwW":
+            out.append((int(parts[0], 16) & ~1, int(parts[1], 16), parts[3]))
+    return sorted(out)
+
+
 def thumb_instruction_count(code: bytes) -> int:
     """Instructions in a run of Thumb-2 code: a halfword whose top five bits are 0b11101,
     0b11110 or 0b11111 starts a 32-bit instruction, anything else is a 16-bit one."""
@@ -122,6 +137,9 @@ class M3Runner:
         self.blocks = 0  # blocks of the last call (for cycles())
         self._sizes: dict[tuple[int, int], int] = {}
         self._block_start, self._block_n = 0, 0
+        # Profiling (start_profile): issued instructions per block start address of the calls
+        # since, for `functions()` to attribute to the image's symbols.
+        self.profile: dict[int, int] | None = None
 
         def block_hook(uc, address, size, _user):
             key = (address, size)
@@ -131,6 +149,8 @@ class M3Runner:
             self._count += n
             self.blocks += 1
             self._block_start, self._block_n = address, n
+            if self.profile is not None:
+                self.profile[address] = self.profile.get(address, 0) + n
 
         self._hook_kind, self._hook_fn = unicorn.UC_HOOK_BLOCK, block_hook
         self._hook = self.uc.hook_add(self._hook_kind, block_hook)
@@ -213,6 +233,30 @@ class M3Runner:
                 self._hook = self.uc.hook_add(self._hook_kind, self._hook_fn)
                 self.uc.ctl_flush_tb()
         return self._count
+
+    def start_profile(self) -> None:
+        """Count issued instructions per executed block from now on (take_profile reads them)."""
+        self.profile = {}
+
+    def take_profile(self) -> dict[int, int]:
+        """The per-block counts since start_profile (or the last take_profile), and restart."""
+        prof, self.profile = self.profile or {}, {} if self.profile is not None else None
+        return prof
+
+    def functions(self, profile: dict[int, int]) -> list[tuple[str, int]]:
+        """A block profile attributed to the image's functions (demangled names, from
+        arm-none-eabi-nm): [(function, issued instructions)], most expensive first. Inlined code
+        counts in the function it was inlined into."""
+        syms = _functions(self._elf)
+        starts = [a for a, _, _ in syms]
+        out: dict[str, int] = {}
+        for addr, n in profile.items():
+            i = bisect.bisect_right(starts, addr) - 1
+            name = f"?{addr:#x}"
+            if i >= 0 and addr < syms[i][0] + max(syms[i][1], 2):
+                name = syms[i][2]
+            out[name] = out.get(name, 0) + n
+        return sorted(out.items(), key=lambda kv: -kv[1])
 
     def u32(self, symbol: str) -> int:
         return struct.unpack("<I", self.read(symbol, 4))[0]

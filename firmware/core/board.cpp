@@ -20,7 +20,7 @@ int32_t countToQ8(int32_t c) { return fx::shl32(c, gains::kQPos); }   // |c| < 2
 int32_t q8ToCount(int32_t v) { return v >= 0 ? (v + 128) >> 8 : -((-v + 128) >> 8); }
 float q8ToFloat(int32_t v) { return fx::toFloat(v, gains::kQPos); }
 // u * scale / 2^16, rounded; scale in 0..65536 (the current limiter's multiplier).
-int32_t scaleDrive(int32_t u, int32_t scale_q16) { return fx::narrow(fx::mul(u, scale_q16), 16); }
+EDARM_FX_INLINE int32_t scaleDrive(int32_t u, int32_t scale_q16) { return fx::narrow(fx::mul(u, scale_q16), 16); }
 bool isFinite(float v) { return v == v && (v - v) == 0.0f; }   // false for NaN and +-inf
 uint32_t msToTicks(uint32_t ms) {
     uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / kPeriod + 0.5f);
@@ -195,51 +195,13 @@ void Board::act(BoardOutputs &out) {
         }
     }
 
-    // 6. Per joint: reference, supervisor, controller, bridge.
-    for (uint8_t i = 0; i < n; ++i) {
-        updateMotion(i, queue_driven);
-        Joint &j = joints_[i];
-        const int32_t y = j.position;
-
-        SupervisorInputQ si;
-        si.raw_delta = j.raw_delta;
-        si.illegal = j.illegal;
-        si.current_ma = j.current_ma;
-        si.switch_closed = j.switch_closed;
-        si.homing = j.homing.active();
-        si.following_applies = j.motion == Motion::Profile || j.motion == Motion::Queue;
-        si.following_error_q8 = fx::sat32(static_cast<int64_t>(j.ref_q8) - countToQ8(y));
-        si.drive_q16 = j.drive_q16;
-        const uint16_t detected = j.sup.check(si);
-        if (detected & ~j.faults) latch(i, detected);
-
-        const int32_t requested = j.ctl.compute(j.ref_q8, y, j.vel_q8, j.acc_q4);
-        int32_t applied = 0;
-        BridgeCommand cmd;
-        if (estop_latched_) {
-            cmd = BridgeCommand::brake();
-        } else if (j.faults && j.fault_hold && j.ctl.kind() != ControllerKind::Off) {
-            // Gravity axis: hold where the fault found it, drive bounded and current-limited,
-            // so the arm does not fall on a shorted motor (docs/firmware.md, "Safe states").
-            const int32_t u = fx::clamp(requested, -j.fault_hold_drive_q16, j.fault_hold_drive_q16);
-            applied = scaleDrive(u, limitCurrent(j));
-            cmd = BridgeCommand::driveQ16(j.cfg->drive_polarity < 0 ? -applied : applied);
-        } else if (j.faults) {
-            cmd = j.safe_mode == BridgeMode::Coast ? BridgeCommand::coast() : BridgeCommand::brake();
-        } else if (j.ctl.kind() == ControllerKind::Off) {
-            cmd = BridgeCommand::coast();
-        } else {
-            applied = scaleDrive(requested, limitCurrent(j));
-            cmd = BridgeCommand::driveQ16(j.cfg->drive_polarity < 0 ? -applied : applied);
-        }
-        j.ctl.commit(applied, y);
-        j.drive_q16 = applied;
-        out.bridge[i] = cmd;
-    }
+    // 6. Per joint: reference, supervisor, controller, bridge; one copy of the code per joint,
+    //    with that joint's generated gains folded in (actJoint<J>).
+    EachJoint<0>::act(*this, queue_driven, out);
     for (uint8_t i = n; i < kMaxJoints; ++i) out.bridge[i] = BridgeCommand::coast();
 }
 
-int32_t Board::limitCurrent(Joint &j) {
+inline __attribute__((always_inline)) int32_t Board::limitCurrent(Joint &j) {
     // The L298 has no current limit of its own: reversing a motor at speed (plugging) draws
     // (V + E)/R, up to twice the stall current. Above current_limit_a the drive is scaled down
     // in proportion to the overshoot (the current is quasi-static, so this lands near the limit
@@ -256,7 +218,7 @@ int32_t Board::limitCurrent(Joint &j) {
     return j.current_scale_q16;
 }
 
-void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
+inline __attribute__((always_inline)) void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
     Joint &j = joints_[index];
     if (estop_latched_ || j.faults) return;   // held where the fault / e-stop found it
     switch (j.motion) {
@@ -305,6 +267,48 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         break;
     }
     }
+}
+
+template <uint8_t J> void Board::actJoint(uint8_t queue_driven, BoardOutputs &out) {
+    const gains::QJointGains &g = gains::kJointsQ[J];
+    updateMotion(J, queue_driven);
+    Joint &j = joints_[J];
+    const int32_t y = j.position;
+
+    SupervisorInputQ si;
+    si.raw_delta = j.raw_delta;
+    si.illegal = j.illegal;
+    si.current_ma = j.current_ma;
+    si.switch_closed = j.switch_closed;
+    si.homing = j.homing.active();
+    si.following_applies = j.motion == Motion::Profile || j.motion == Motion::Queue;
+    si.following_error_q8 = fx::sat32(static_cast<int64_t>(j.ref_q8) - countToQ8(y));
+    si.drive_q16 = j.drive_q16;
+    const uint16_t detected = j.sup.check(si);
+    if (detected & ~j.faults) latch(J, detected);
+
+    const int32_t requested = j.ctl.computeWith(g, j.ref_q8, y, j.vel_q8, j.acc_q4);
+    int32_t applied = 0;
+    BridgeCommand cmd;
+    if (estop_latched_) {
+        cmd = BridgeCommand::brake();
+    } else if (j.faults && j.fault_hold && j.ctl.kind() != ControllerKind::Off) {
+        // Gravity axis: hold where the fault found it, drive bounded and current-limited,
+        // so the arm does not fall on a shorted motor (docs/firmware.md, "Safe states").
+        const int32_t u = fx::clamp(requested, -j.fault_hold_drive_q16, j.fault_hold_drive_q16);
+        applied = scaleDrive(u, limitCurrent(j));
+        cmd = BridgeCommand::driveQ16(gains::kJoints[J].drive_polarity < 0 ? -applied : applied);
+    } else if (j.faults) {
+        cmd = j.safe_mode == BridgeMode::Coast ? BridgeCommand::coast() : BridgeCommand::brake();
+    } else if (j.ctl.kind() == ControllerKind::Off) {
+        cmd = BridgeCommand::coast();
+    } else {
+        applied = scaleDrive(requested, limitCurrent(j));
+        cmd = BridgeCommand::driveQ16(gains::kJoints[J].drive_polarity < 0 ? -applied : applied);
+    }
+    j.ctl.commitWith(g, applied, y);
+    j.drive_q16 = applied;
+    out.bridge[J] = cmd;
 }
 
 // ---------------------------------------------------------------- faults and stops

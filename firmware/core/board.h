@@ -147,6 +147,18 @@ private:
     void applyPendingStop();
     bool anyMotion() const;
     void updateMotion(uint8_t index, uint8_t queue_driven);
+    // Step 6 of the control tick for joint J: reference, supervisor, controller, bridge.
+    template <uint8_t J> void actJoint(uint8_t queue_driven, BoardOutputs &out);
+    // actJoint<0> .. actJoint<kJointCount - 1>, each a compile-time joint (its gains constant).
+    template <uint8_t J, bool End = (J >= gains::kJointCount)> struct EachJoint {
+        static void act(Board &b, uint8_t queue_driven, BoardOutputs &out) {
+            b.actJoint<J>(queue_driven, out);
+            EachJoint<J + 1>::act(b, queue_driven, out);
+        }
+    };
+    template <uint8_t J> struct EachJoint<J, true> {
+        static void act(Board &, uint8_t, BoardOutputs &) {}
+    };
     int32_t limitCurrent(Joint &j);
     // Commands plan with interrupts enabled (docs/realtime.md, "Scheduling"): a short masked
     // section validates and snapshots what the plan starts from, the float planning runs

@@ -46,6 +46,12 @@ public:
     int32_t compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int32_t r_ddot_q4);
     // Advance the observer with the drive (Q16) actually applied this tick.
     void commit(int32_t u_q16, int32_t y);
+    // compute() / commit() on the gains `g` (those configure() gave), inlined into the caller
+    // (controller_q_inl.h): the board passes gains::kJointsQ[J] with J a compile-time joint
+    // index, so the generated shifts and coefficients become constants in its code.
+    inline __attribute__((always_inline)) int32_t computeWith(const gains::QJointGains &g, int32_t r_q8, int32_t y,
+                                                              int32_t r_dot_q8, int32_t r_ddot_q4);
+    inline __attribute__((always_inline)) void commitWith(const gains::QJointGains &g, int32_t u_q16, int32_t y);
 
     // The estimate of compute(): z0 in Q16 relative to estimateBase() (counts), z1 Q8, z2 Q4.
     const int32_t *estimateQ() const { return z_; }
@@ -65,7 +71,7 @@ public:
     int32_t pdKd() const { return pd_kd_; }
 
 private:
-    int32_t clampDrive(int32_t u0);
+    inline __attribute__((always_inline)) int32_t clampDrive(int32_t limit, int32_t u0);
     // Tracking differentiator restart: target r (Q8), position - target x1 (Q32 counts),
     // velocity v (Q32 counts per tick).
     void startShaping(int32_t target_q8, int64_t x1, int64_t v) {
@@ -102,4 +108,6 @@ private:
 };
 
 }   // namespace edarm
+
+#include "controller_q_inl.h"
 #endif

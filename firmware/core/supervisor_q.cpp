@@ -5,7 +5,6 @@
 namespace edarm {
 
 namespace {
-int32_t absi(int32_t v) { return v < 0 ? -v : v; }
 uint32_t msToTicks(uint32_t ms, float period) {
     uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / period + 0.5f);
     return t < 1 ? 1 : t;
@@ -46,69 +45,6 @@ void JointSupervisorQ::reset(bool switch_closed) {
     peak_ticks_ = 0;
     against_drive_ = 0;
     switch_prev_ = switch_closed;
-}
-
-uint16_t JointSupervisorQ::check(const SupervisorInputQ &in) {
-    uint16_t faults = 0;
-    if (!configured_) return 0;
-
-    // Encoder: any illegal transition (a count was lost), or more counts in one tick than
-    // the motor can turn (noise, a loose connector).
-    if (in.illegal != 0 || absi(in.raw_delta) > encoder_jump_counts_) faults |= kFaultEncoder;
-
-    // Overcurrent: above the peak for peak_ms (the board's current limiter pulls a reversal
-    // spike down within 2-3 ticks), or above the sustained level for overcurrent_ms.
-    if (in.current_ma > peak_ma_) {
-        if (++peak_ticks_ >= peak_limit_ticks_) faults |= kFaultOvercurrent;
-    } else {
-        peak_ticks_ = 0;
-    }
-    if (in.current_ma > overcurrent_ma_) {
-        if (++overcurrent_ticks_ >= overcurrent_limit_ticks_) faults |= kFaultOvercurrent;
-    } else {
-        overcurrent_ticks_ = 0;
-    }
-
-    // Limit switch closing outside homing.
-    if (in.switch_closed && !switch_prev_ && !in.homing) faults |= kFaultLimitSwitch;
-    switch_prev_ = in.switch_closed;
-
-    // Following error: profiled / queued motion only.
-    const int32_t abs_error = fx::abs32(in.following_error_q8);
-    if (in.following_applies && abs_error > following_q8_) faults |= kFaultFollowing;
-
-    // Runaway (encoder or motor reversed): under a strong drive the joint keeps moving the
-    // other way. Positive feedback would otherwise drive it into its hard stop.
-    const bool strong = fx::abs32(in.drive_q16) > stall_drive_q16_;
-    if (strong && in.raw_delta != 0) {
-        if ((in.raw_delta > 0) != (in.drive_q16 > 0)) {
-            against_drive_ += absi(in.raw_delta);
-            if (against_drive_ >= runaway_counts_) faults |= kFaultEncoder;
-        } else {
-            against_drive_ = 0;
-        }
-    } else if (!strong) {
-        against_drive_ = 0;
-    }
-
-    // Stall: drive above stall_drive for stall_ms while each motion window saw fewer than
-    // stall_min_counts, and the joint is away from its reference by more than
-    // stall_error_counts (a gravity axis holding at rest under the hold latch is not stuck).
-    if (strong && abs_error > stall_error_q8_) {
-        ++stall_ticks_;
-        window_motion_ += in.raw_delta;
-        if (++window_elapsed_ >= window_ticks_) {
-            if (absi(window_motion_) >= stall_min_counts_) stall_ticks_ = 0;
-            window_elapsed_ = 0;
-            window_motion_ = 0;
-        }
-        if (stall_ticks_ >= stall_limit_ticks_) faults |= kFaultStall;
-    } else {
-        stall_ticks_ = 0;
-        window_elapsed_ = 0;
-        window_motion_ = 0;
-    }
-    return faults;
 }
 
 }   // namespace edarm

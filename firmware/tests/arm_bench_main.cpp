@@ -70,6 +70,7 @@ void plant() {
 }
 }   // namespace
 
+#define BENCH_ENTRY __attribute__((noinline, used))
 extern "C" {
 uint8_t bench_line[1024];
 uint32_t bench_line_len;
@@ -78,7 +79,7 @@ uint32_t bench_tx_bytes;
 uint32_t bench_homed_ticks;   // ticks bench_home_complete ran
 volatile float bench_sink;
 
-void bench_setup(void) {
+BENCH_ENTRY void bench_setup(void) {
     g_board = new (g_storage) edarm::Board(0x1234u, edarm::ResetCause::PowerOn);
     for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) {
         g_raw[j] = 1000 + 100 * j;
@@ -90,7 +91,7 @@ void bench_setup(void) {
 }
 
 // What the SysTick handler does: HAL read, Board::controlTick, HAL write.
-void bench_tick(void) {
+BENCH_ENTRY void bench_tick(void) {
     edarm::BoardInputs in;
     edarm::BoardOutputs out;
     ++g_ticks;
@@ -100,10 +101,10 @@ void bench_tick(void) {
 }
 
 // What loop() does besides moving bytes: the host link (one line at most, due telemetry).
-void bench_service(void) { g_board->serviceHost(true); }
+BENCH_ENTRY void bench_service(void) { g_board->serviceHost(true); }
 
 // Between ticks (not measured as tick cost): the plant moves, the main loop drains TX.
-void bench_between(void) {
+BENCH_ENTRY void bench_between(void) {
     plant();
     uint8_t b;
     uint32_t n = 0;
@@ -115,18 +116,18 @@ void bench_between(void) {
 }
 
 // Queue host bytes into the RX ring (the next bench_tick parses them).
-void bench_feed(void) { g_board->rxRing().pushSome(bench_line, bench_line_len); }
+BENCH_ENTRY void bench_feed(void) { g_board->rxRing().pushSome(bench_line, bench_line_len); }
 
-void bench_pd_all(void) {
+BENCH_ENTRY void bench_pd_all(void) {
     for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) g_board->setController(j, edarm::ControllerKind::Pd);
 }
-void bench_adrc_all(void) {
+BENCH_ENTRY void bench_adrc_all(void) {
     for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) g_board->setController(j, edarm::ControllerKind::Adrc);
 }
-void bench_home_all(void) { g_board->home(0x3F); }
+BENCH_ENTRY void bench_home_all(void) { g_board->home(0x3F); }
 
 // Home every joint against the plant (run uncounted): afterwards moves are accepted.
-void bench_home_complete(void) {
+BENCH_ENTRY void bench_home_complete(void) {
     g_board->home(0x3F);
     uint32_t t = 0;
     for (; t < 200000u; ++t) {
@@ -146,7 +147,7 @@ void bench_home_complete(void) {
 
 // Run bench_run_ticks ticks against the plant, host active (uncounted settling).
 uint32_t bench_run_ticks;
-void bench_run(void) {
+BENCH_ENTRY void bench_run(void) {
     for (uint32_t t = 0; t < bench_run_ticks; ++t) {
         g_board->hostActivity();
         bench_between();
@@ -156,7 +157,7 @@ void bench_run(void) {
 }
 
 // Six LSPB samples: what profiled motion adds to a tick on top of holding.
-void bench_lspb_six(void) {
+BENCH_ENTRY void bench_lspb_six(void) {
     float p, v;
     for (int j = 0; j < 6; ++j) {
         g_profile.sample(1.234f + 0.001f * static_cast<float>(j), p, v);
@@ -164,7 +165,7 @@ void bench_lspb_six(void) {
     }
 }
 
-void bench_entry(void) {   // keeps every entry point in the image
+BENCH_ENTRY void bench_entry(void) {   // keeps every entry point in the image
     bench_setup();
     bench_feed();
     bench_tick();

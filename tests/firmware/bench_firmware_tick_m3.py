@@ -1,6 +1,10 @@
 """Benchmark (not a test): Cortex-M3 instructions of the firmware's control tick, per scenario.
 
-    .venv/bin/python tests/firmware/bench_firmware_tick_m3.py      (or: make bench)
+    .venv/bin/python tests/firmware/bench_firmware_tick_m3.py [--profile]     (or: make bench)
+
+--profile adds, for every isr row, where its instructions go: issued instructions per function
+of the image (block addresses attributed with arm-none-eabi-nm; inlined code counts where it
+was inlined).
 
 Builds the core with the firmware's Cortex-M3 flags (`make -C firmware arm-bench`:
 arm-none-eabi-g++ -std=gnu++11 -Os -mcpu=cortex-m3 -mthumb, newlib-nano, soft float) around
@@ -50,6 +54,8 @@ class Row:
     name: str
     instructions: int
     blocks: int
+    # --profile: issued instructions per executed block address of this call
+    profile: tuple[tuple[int, int], ...] = dataclasses.field(default=(), compare=False, repr=False)
 
     @property
     def cycles(self) -> float:
@@ -64,12 +70,14 @@ def build() -> None:
     )
 
 
-def measure() -> list[Row]:
+def measure(profile: bool = False) -> list[Row]:
     """Every scenario row; builds the image first. `isr:` rows are the control interrupt
     (HAL model + Board::controlTick), `loop:` rows one Board::serviceHost call (the host link
-    in the main loop)."""
+    in the main loop). profile: the isr rows carry their per-block profile."""
     build()
     m3 = M3Runner(ELF, MEM_SIZE)
+    if profile:
+        m3.start_profile()
     rows: list[Row] = []
     seq = [0]
     isr_seen: list[Row] = []
@@ -77,8 +85,9 @@ def measure() -> list[Row]:
     def period() -> tuple[Row, Row]:
         """One period as on the Due: plant + TX drain, the interrupt, then the link once."""
         m3.call("bench_between")
+        m3.take_profile()
         n = m3.call("bench_tick")
-        isr = Row("", n, m3.blocks)
+        isr = Row("", n, m3.blocks, tuple(m3.take_profile().items()))
         isr_seen.append(isr)
         n = m3.call("bench_service")
         return isr, Row("", n, m3.blocks)
@@ -240,12 +249,37 @@ def table(rows: list[Row]) -> str:
     return "\n".join(out)
 
 
-def main() -> int:
+def profile_table(rows: list[Row], elf: pathlib.Path = ELF, top: int = 14) -> str:
+    """Per-function split of each isr row (inlined code counts where it was inlined)."""
+    m3 = M3Runner(elf, MEM_SIZE)
+    out = []
+    for r in rows:
+        if not r.name.startswith("isr") or not r.profile:
+            continue
+        out.append(f"\n{r.name}: {r.instructions} instructions")
+        funcs = m3.functions(dict(r.profile))
+        for name, n in funcs[:top]:
+            out.append(f"  {n:6d} {100 * n / r.instructions:5.1f}%  {name[:90]}")
+        rest = sum(n for _, n in funcs[top:])
+        if rest:
+            out.append(f"  {rest:6d} {100 * rest / r.instructions:5.1f}%  ({len(funcs) - top} more functions)")
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--profile", action="store_true", help="also print each isr row's per-function split")
+    args = ap.parse_args(argv)
     missing = missing_tool()
     if missing:
         print(f"needs {missing}", file=sys.stderr)
         return 2
-    print(table(measure()))
+    rows = measure(profile=args.profile)
+    print(table(rows))
+    if args.profile:
+        print(profile_table(rows))
     return 0
 
 
