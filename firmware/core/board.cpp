@@ -180,18 +180,21 @@ void Board::act(BoardOutputs &out) {
         noteReport();
     }
 
-    // 5. Streamed setpoints.
-    int32_t refs[kMaxJoints];
-    int32_t vels[kMaxJoints];
-    for (uint8_t i = 0; i < kMaxJoints; ++i) {
-        refs[i] = joints_[i].ref_q8;
-        vels[i] = joints_[i].vel_q8;
-    }
-    const uint8_t queue_driven = estop_latched_ ? 0 : player_.step(refs, vels, kRate);
-    for (uint8_t i = 0; i < n; ++i) {
-        if ((queue_driven & bit(i)) && joints_[i].motion == Motion::Queue) {
-            joints_[i].ref_q8 = refs[i];
-            joints_[i].vel_q8 = vels[i];
+    // 5. Streamed setpoints (nothing to do while the queue is idle: its step would return 0).
+    uint8_t queue_driven = 0;
+    if (!estop_latched_ && !player_.idle()) {
+        int32_t refs[kMaxJoints];
+        int32_t vels[kMaxJoints];
+        for (uint8_t i = 0; i < kMaxJoints; ++i) {
+            refs[i] = joints_[i].ref_q8;
+            vels[i] = joints_[i].vel_q8;
+        }
+        queue_driven = player_.step(refs, vels, kRate);
+        for (uint8_t i = 0; i < n; ++i) {
+            if ((queue_driven & bit(i)) && joints_[i].motion == Motion::Queue) {
+                joints_[i].ref_q8 = refs[i];
+                joints_[i].vel_q8 = vels[i];
+            }
         }
     }
 
@@ -282,7 +285,7 @@ template <uint8_t J> void Board::actJoint(uint8_t queue_driven, BoardOutputs &ou
     si.switch_closed = j.switch_closed;
     si.homing = j.homing.active();
     si.following_applies = j.motion == Motion::Profile || j.motion == Motion::Queue;
-    si.following_error_q8 = fx::sat32(static_cast<int64_t>(j.ref_q8) - countToQ8(y));
+    si.following_error_q8 = fx::subSat(j.ref_q8, countToQ8(y));   // = sat32(int64 difference)
     si.drive_q16 = j.drive_q16;
     const uint16_t detected = j.sup.check(si);
     if (detected & ~j.faults) latch(J, detected);
@@ -306,7 +309,7 @@ template <uint8_t J> void Board::actJoint(uint8_t queue_driven, BoardOutputs &ou
         applied = scaleDrive(requested, limitCurrent(j));
         cmd = BridgeCommand::driveQ16(gains::kJoints[J].drive_polarity < 0 ? -applied : applied);
     }
-    j.ctl.commitWith(g, applied, y);
+    j.ctl.commitAfterCompute(g, applied);
     j.drive_q16 = applied;
     out.bridge[J] = cmd;
 }

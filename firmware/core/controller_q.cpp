@@ -10,7 +10,7 @@ using fx::roundShift;
 using fx::sat32;
 
 JointControllerQ::JointControllerQ()
-    : g_(0), y_base_(0), z_base_(0), e_prev_(0), u_last_(0), pd_kp_(0), pd_kd_(0), relay_amplitude_(0),
+    : g_(0), y_base_(0), dy_q16_(0), z_base_(0), e_prev_(0), u_last_(0), pd_kp_(0), pd_kd_(0), relay_amplitude_(0),
       relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), load_q24_(0), td_x1_(0), td_v_(0), td_target_(0),
       still_ticks_(0), motion_sign_(0), td_done_(true), relay_sign_(1), kind_(ControllerKind::Off), holding_(false),
       saturated_(false) {

@@ -52,6 +52,9 @@ public:
     inline __attribute__((always_inline)) int32_t computeWith(const gains::QJointGains &g, int32_t r_q8, int32_t y,
                                                               int32_t r_dot_q8, int32_t r_ddot_q4);
     inline __attribute__((always_inline)) void commitWith(const gains::QJointGains &g, int32_t u_q16, int32_t y);
+    // commitWith() for the y the last computeWith() had (the board's tick): reuses its clamped
+    // count and count step.
+    inline __attribute__((always_inline)) void commitAfterCompute(const gains::QJointGains &g, int32_t u_q16);
 
     // The estimate of compute(): z0 in Q16 relative to estimateBase() (counts), z1 Q8, z2 Q4.
     const int32_t *estimateQ() const { return z_; }
@@ -72,6 +75,9 @@ public:
 
 private:
     inline __attribute__((always_inline)) int32_t clampDrive(int32_t limit, int32_t u0);
+    // The observer step of commit(): y clamped, dy_q16 = its count step from y_base_ in Q16.
+    inline __attribute__((always_inline)) void advance(const gains::QJointGains &g, int32_t u_q16, int32_t y,
+                                                       int32_t dy_q16);
     // Tracking differentiator restart: target r (Q8), position - target x1 (Q32 counts),
     // velocity v (Q32 counts per tick).
     void startShaping(int32_t target_q8, int64_t x1, int64_t v) {
@@ -86,6 +92,7 @@ private:
     int32_t z_[3];
     mutable float z_float_[3];
     int32_t y_base_;
+    int32_t dy_q16_;   // compute(): count step from y_base_ (Q16), for commitAfterCompute()
     int32_t z_base_;
     int32_t e_prev_;
     int32_t u_last_;

@@ -72,14 +72,14 @@ EDARM_FX_INLINE int32_t JointControllerQ::clampDrive(int32_t lim, int32_t u0) {
 EDARM_FX_INLINE int32_t JointControllerQ::computeWith(const gains::QJointGains &g, int32_t r_q8, int32_t y,
                                                       int32_t r_dot_q8, int32_t r_ddot_q4) {
     saturated_ = false;
-    switch (kind_) {
-    case ControllerKind::Adrc: {
+    if (kind_ == ControllerKind::Adrc) {
         const gains::QAdrc &a = g.adrc;
         y = detail::clampPosition(y);
         r_q8 = fx::clamp(r_q8, -(gains::kQMaxPosition << gains::kQPos), gains::kQMaxPosition << gains::kQPos);
+        // |dy| <= kQMaxDy: dy*2^16 fits an int32. Kept for commitAfterCompute() (same y, same base).
+        dy_q16_ = fx::shl32(detail::countStep(y, y_base_), gains::kQX0);
         if (a.method == gains::kZohCurrent) {
-            // |dy| <= kQMaxDy: dy*2^16 fits an int32.
-            const int32_t innov = fx::subSat(fx::shl32(detail::countStep(y, y_base_), gains::kQX0), x_[0]);
+            const int32_t innov = fx::subSat(dy_q16_, x_[0]);
             const gains::QEso &e = a.eso;
             z_[0] = fx::addSat(x_[0], fx::narrow(fx::mul(e.lc[0], innov), e.lc_shift[0]));
             z_[1] = fx::addSat(x_[1], fx::narrow(fx::mul(e.lc[1], innov), e.lc_shift[1]));
@@ -171,11 +171,11 @@ EDARM_FX_INLINE int32_t JointControllerQ::computeWith(const gains::QJointGains &
         return clampDrive(a.drive_limit,
                           fx::narrow(fx::mul(a.kp_u, ep) + fx::mul(a.kd_u, ev) + fx::mul(a.inv_b0_u, ea), a.law_shift));
     }
+    switch (kind_) {
     case ControllerKind::Pd: {
         for (int i = 0; i < 3; ++i) z_[i] = 0;
         const int32_t e = fx::sat32(static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos));
-        const int32_t u0 = fx::narrow(
-            fx::mul(pd_kp_, e) + fx::mul(pd_kd_, fx::sat32(static_cast<int64_t>(e) - e_prev_)), gains::kQPdShift);
+        const int32_t u0 = fx::narrow(fx::mul(pd_kp_, e) + fx::mul(pd_kd_, fx::subSat(e, e_prev_)), gains::kQPdShift);
         e_prev_ = e;
         return clampDrive(g.adrc.drive_limit, u0);
     }
@@ -194,15 +194,28 @@ EDARM_FX_INLINE int32_t JointControllerQ::computeWith(const gains::QJointGains &
 }
 
 EDARM_FX_INLINE void JointControllerQ::commitWith(const gains::QJointGains &g, int32_t u_q16, int32_t y) {
-    u_last_ = u_q16;
     if (kind_ != ControllerKind::Adrc) {
+        u_last_ = u_q16;
         for (int i = 0; i < 3; ++i) z_[i] = 0;
         return;
     }
+    y = detail::clampPosition(y);
+    advance(g, u_q16, y, fx::shl32(detail::countStep(y, y_base_), gains::kQX0));
+}
+
+EDARM_FX_INLINE void JointControllerQ::commitAfterCompute(const gains::QJointGains &g, int32_t u_q16) {
+    if (kind_ != ControllerKind::Adrc) {
+        u_last_ = u_q16;
+        for (int i = 0; i < 3; ++i) z_[i] = 0;
+        return;
+    }
+    advance(g, u_q16, y_prev_, dy_q16_);   // compute() left the clamped y and its count step there
+}
+
+EDARM_FX_INLINE void JointControllerQ::advance(const gains::QJointGains &g, int32_t u_q16, int32_t y, int32_t dy_q16) {
+    u_last_ = u_q16;
     // Offset form (as the float controller): x0 is kept relative to the last measurement.
     const gains::QEso &e = g.adrc.eso;
-    y = detail::clampPosition(y);
-    const int32_t dy_q16 = fx::shl32(detail::countStep(y, y_base_), gains::kQX0);
     y_base_ = y;
     if (g.adrc.method == gains::kZohCurrent) {
         // Predictor form x' = A*z + B*u: the generator's phi is A - A*L*e1' (checked when the

@@ -24,6 +24,33 @@ EDARM_FX_INLINE int32_t sat32(int64_t a) {
     return a > INT32_MAX ? INT32_MAX : (a < INT32_MIN ? INT32_MIN : static_cast<int32_t>(a));
 }
 // sat32(int64(a) + b) and sat32(int64(a) - b) in 32-bit arithmetic (overflow from the signs).
+// On Thumb-2 (the Cortex-M3) from the V flag instead: ADDS/SUBS, then under IT VS the saturated
+// value ~(a >> 31) ^ 2^31 = INT32_MIN for a < 0, INT32_MAX otherwise (the sign the true sum
+// has when it overflows is a's): four instructions and no branch, the same results.
+#if defined(__thumb2__)
+EDARM_FX_INLINE int32_t addSat(int32_t a, int32_t b) {
+    int32_t r;
+    __asm__("adds %0, %1, %2\n\t"
+            "itt vs\n\t"
+            "mvnvs %0, %1, asr #31\n\t"
+            "eorvs %0, %0, #0x80000000"
+            : "=&r"(r)
+            : "r"(a), "r"(b)
+            : "cc");
+    return r;
+}
+EDARM_FX_INLINE int32_t subSat(int32_t a, int32_t b) {
+    int32_t r;
+    __asm__("subs %0, %1, %2\n\t"
+            "itt vs\n\t"
+            "mvnvs %0, %1, asr #31\n\t"
+            "eorvs %0, %0, #0x80000000"
+            : "=&r"(r)
+            : "r"(a), "r"(b)
+            : "cc");
+    return r;
+}
+#else
 EDARM_FX_INLINE int32_t addSat(int32_t a, int32_t b) {
     const uint32_t r = static_cast<uint32_t>(a) + static_cast<uint32_t>(b);
     if (static_cast<int32_t>((static_cast<uint32_t>(a) ^ r) & (static_cast<uint32_t>(b) ^ r)) < 0)
@@ -37,6 +64,7 @@ EDARM_FX_INLINE int32_t subSat(int32_t a, int32_t b) {
         return a < 0 ? INT32_MIN : INT32_MAX;
     return static_cast<int32_t>(r);
 }
+#endif
 EDARM_FX_INLINE int64_t mul(int32_t a, int32_t b) { return static_cast<int64_t>(a) * b; }
 // v * 2^s: a left shift that is defined for negative v too (C++11 leaves `<<` of a negative
 // value undefined); GCC emits the same shift instruction for it.

@@ -48,7 +48,7 @@ public:
     }
 
     // One tick. Returns true on the tick the plan ends (the reference is the final position).
-    bool step(int32_t &ref_q8, int32_t &vel_q8, int32_t &acc_q4) {
+    inline __attribute__((always_inline)) bool step(int32_t &ref_q8, int32_t &vel_q8, int32_t &acc_q4) {
         ++ticks_;
         if (ticks_ >= end_tick_ || count_ == 0) {
             ref_q8 = final_q8_;
