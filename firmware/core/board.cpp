@@ -20,7 +20,9 @@ int32_t countToQ8(int32_t c) { return fx::shl32(c, gains::kQPos); }   // |c| < 2
 int32_t q8ToCount(int32_t v) { return v >= 0 ? (v + 128) >> 8 : -((-v + 128) >> 8); }
 float q8ToFloat(int32_t v) { return fx::toFloat(v, gains::kQPos); }
 // u * scale / 2^16, rounded; scale in 0..65536 (the current limiter's multiplier).
-EDARM_FX_INLINE int32_t scaleDrive(int32_t u, int32_t scale_q16) { return fx::narrow(fx::mul(u, scale_q16), 16); }
+EDARM_FX_INLINE int32_t scaleDrive(int32_t u, int32_t scale_q16) {
+    return scale_q16 == kFullScaleQ16 ? u : fx::narrow(fx::mul(u, scale_q16), 16);   // full scale: exactly u
+}
 bool isFinite(float v) { return v == v && (v - v) == 0.0f; }   // false for NaN and +-inf
 uint32_t msToTicks(uint32_t ms) {
     uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / kPeriod + 0.5f);

@@ -13,11 +13,9 @@ namespace edarm {
 namespace detail {
 // Positions the formats hold (design check: the encoder range is inside); a count beyond
 // (a broken encoder) is clamped, so y*2^8 cannot overflow.
-EDARM_FX_INLINE int32_t clampPosition(int32_t y) { return fx::clamp(y, -gains::kQMaxPosition, gains::kQMaxPosition); }
+EDARM_FX_INLINE int32_t clampPosition(int32_t y) { return fx::clampSym(y, gains::kQMaxPosition); }
 // Both inside +-kQMaxPosition: the difference is exact in int32; then clamp to kQMaxDy.
-EDARM_FX_INLINE int32_t countStep(int32_t y, int32_t y_base) {
-    return fx::clamp(y - y_base, -gains::kQMaxDy, gains::kQMaxDy);
-}
+EDARM_FX_INLINE int32_t countStep(int32_t y, int32_t y_base) { return fx::clampSym(y - y_base, gains::kQMaxDy); }
 
 // Han's fhan in tick units (docs/design.md; the float form is controller.cpp's fhan): x1 =
 // position - target (Q32 counts), v = velocity * T (Q32 counts per tick), d = td_accel * T^2
@@ -58,13 +56,9 @@ EDARM_FX_INLINE int32_t speedBoundedQ(int32_t acc, int64_t v, int64_t vmax) {
 }   // namespace detail
 
 EDARM_FX_INLINE int32_t JointControllerQ::clampDrive(int32_t lim, int32_t u0) {
-    if (u0 > lim) {
+    if (static_cast<uint32_t>(u0) + static_cast<uint32_t>(lim) > 2u * static_cast<uint32_t>(lim)) {   // |u0| > lim
         saturated_ = true;
-        return lim;
-    }
-    if (u0 < -lim) {
-        saturated_ = true;
-        return -lim;
+        return u0 < 0 ? -lim : lim;
     }
     return u0;
 }
@@ -75,7 +69,7 @@ EDARM_FX_INLINE int32_t JointControllerQ::computeWith(const gains::QJointGains &
     if (kind_ == ControllerKind::Adrc) {
         const gains::QAdrc &a = g.adrc;
         y = detail::clampPosition(y);
-        r_q8 = fx::clamp(r_q8, -(gains::kQMaxPosition << gains::kQPos), gains::kQMaxPosition << gains::kQPos);
+        r_q8 = fx::clampSym(r_q8, gains::kQMaxPosition << gains::kQPos);
         // |dy| <= kQMaxDy: dy*2^16 fits an int32. Kept for commitAfterCompute() (same y, same base).
         dy_q16_ = fx::shl32(detail::countStep(y, y_base_), gains::kQX0);
         if (a.method == gains::kZohCurrent) {

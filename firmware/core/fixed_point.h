@@ -93,6 +93,13 @@ inline int32_t fromFloat(float v, uint8_t q) {
 }
 inline float toFloat(int32_t v, uint8_t q) { return static_cast<float>(v) * (1.0f / static_cast<float>(1ul << q)); }
 EDARM_FX_INLINE int32_t clamp(int32_t a, int32_t lo, int32_t hi) { return a > hi ? hi : (a < lo ? lo : a); }
+// clamp(a, -lim, lim) for 0 <= lim < 2^31: one unsigned compare finds both sides (a + lim wraps
+// below 0 exactly when a < -lim), so the common in-range case is an add, a compare and a branch.
+EDARM_FX_INLINE int32_t clampSym(int32_t a, int32_t lim) {
+    if (static_cast<uint32_t>(a) + static_cast<uint32_t>(lim) > 2u * static_cast<uint32_t>(lim))
+        return a < 0 ? -lim : lim;
+    return a;
+}
 EDARM_FX_INLINE int32_t abs32(int32_t a) { return a < 0 ? (a == INT32_MIN ? INT32_MAX : -a) : a; }
 EDARM_FX_INLINE int64_t abs64(int64_t a) { return a < 0 ? -a : a; }   // |a| < 2^63 wherever it is used
 

@@ -27,9 +27,15 @@ inline bool fastRead(uint8_t pin) {
     return (d.pPort->PIO_PDSR & d.ulPin) != 0;
 }
 
-// Direction pins change rarely (only when a bridge changes mode or direction), so the
-// plain digitalWrite() is fast enough and keeps the write order observable in tests.
-inline void setPin(uint8_t pin, bool high) { digitalWrite(pin, high ? HIGH : LOW); }
+// Bridge pins are PIO outputs (secureOutputs() makes them so before any write): set / clear
+// straight through PIO_SODR / PIO_CODR, what digitalWrite() ends in for an output, without its
+// table lookup, PIO_OSR test and libsam call (~25 instructions a pin). A holding joint whose
+// drive changes sign changes direction in the control interrupt, up to every tick.
+inline void setPin(uint8_t pin, bool high) {
+    const PinDescription &d = g_APinDescription[pin];
+    if (high) d.pPort->PIO_SODR = d.ulPin;
+    else d.pPort->PIO_CODR = d.ulPin;
+}
 
 uint32_t enableMask() {
     uint32_t m = 0;

@@ -15,43 +15,135 @@ alignas(edarm::Board) unsigned char g_storage[sizeof(edarm::Board)];
 edarm::Board *g_board = 0;
 edarm::LspbProfile g_profile;
 
-// HAL model: what due_hal.cpp reads and writes each tick, as volatile words.
-volatile int32_t g_reg_encoder[edarm::kMaxJoints];
-volatile uint32_t g_reg_adc[edarm::kMaxJoints];
-volatile uint32_t g_reg_pins;   // bit j = limit switch j level, bit 7 = e-stop
-volatile uint32_t g_reg_pwm_duty[edarm::kMaxJoints];
-volatile uint32_t g_reg_dir_pins;
+// HAL model: what DueHal::read / DueHal::write (firmware/edarm_due/due_hal.cpp) do each tick,
+// access for access, on plain RAM "registers": the same pin tables (edarm_pins.h: encoder kind,
+// shunt and switch pins, bridge pins and PWM channel), the same PinDescription lookups
+// (port, mask, ADC channel), the two hardware quadrature decoders (TC_CV, TC_QISR) and the
+// four pin-change decoders (count, illegal total), ADC_CDR, PIO_PDSR; out, per bridge, the
+// L298 levels, the duty in PWM counts, CDTYUPD; on a change of direction the override
+// (OSS / OSCUPD) and the two direction pins (PinDescription lookup, PIO_SODR / PIO_CODR).
+// Kept no cheaper than the glue: change both together.
+struct ModelPio {
+    volatile uint32_t PDSR, OSR, SODR, CODR, PUER, PUDR;
+};
+struct ModelPin {   // the fields of the core's PinDescription the tick reads
+    ModelPio *port;
+    uint32_t mask;
+    uint32_t adc_channel;
+};
+struct ModelTc {
+    volatile uint32_t CV, QISR;
+};
+struct ModelPwmChannel {
+    volatile uint32_t CMR, CDTY, CDTYUPD, CPRD, CPRDUPD, CCNT, DT, DTUPD;
+};
+struct ModelPwm {
+    volatile uint32_t OSS, OSCUPD;
+    ModelPwmChannel ch[8];
+};
+struct ModelDecoder {   // QuadratureDecoder's fields the tick reads
+    volatile int32_t count;
+    volatile uint16_t illegal_total;
+};
+enum { kQdecTc0 = 0, kQdecTc2 = 1, kPinChange = 2 };
+const uint8_t kEncoderKind[edarm::kMaxJoints] = {kQdecTc0, kQdecTc2, kPinChange, kPinChange, kPinChange, kPinChange};
+const uint8_t kShuntPin[edarm::kMaxJoints] = {54, 55, 56, 57, 58, 59};
+const uint8_t kLimitPin[edarm::kMaxJoints] = {34, 36, 38, 40, 42, 43};
+const uint8_t kEstopPin = 3;
+struct ModelBridgePins {
+    uint8_t in1, in2, enable, pwm_channel;
+};
+const ModelBridgePins kBridgePins[edarm::kMaxJoints] = {{22, 23, 35, 0}, {24, 25, 37, 1}, {26, 27, 39, 2},
+                                                        {28, 29, 41, 3}, {30, 31, 44, 5}, {32, 33, 45, 6}};
+ModelPio g_pio[4];
+ModelPin g_pins[64];   // filled by bench_setup (the core's table is const flash data)
+ModelTc g_tc[2];
+ModelDecoder g_decoder[edarm::kMaxJoints];
+uint16_t g_illegal_seen[edarm::kMaxJoints];
+volatile uint32_t g_adc_cdr[16];
+ModelPwm g_pwm;
 const uint32_t kPwmPeriod = 4200;              // 84 MHz / 20 kHz
-const uint32_t kAdcMicroampsPerCount = 1612;   // 3.3 V / 4095 / shunt, as edarm_pins.h
-uint8_t g_in1[edarm::kMaxJoints], g_in2[edarm::kMaxJoints];
+const uint32_t kAdcMicroampsPerCount = 1612;   // 3.3 V / 4095 / shunt, as due_hal.cpp
+uint32_t g_pwm_period = kPwmPeriod;            // DueHal::pwm_period_ (a member, set in begin())
+bool g_in1[edarm::kMaxJoints], g_in2[edarm::kMaxJoints];
+
+inline bool fastRead(uint8_t pin) {
+    const ModelPin &d = g_pins[pin];
+    return (d.port->PDSR & d.mask) != 0;
+}
+// DueHal's setPin(): the bridge pins are outputs, set / cleared through PIO_SODR / PIO_CODR.
+inline void setPin(uint8_t pin, bool high) {
+    const ModelPin &d = g_pins[pin];
+    if (high) d.port->SODR = d.mask;
+    else d.port->CODR = d.mask;
+}
 
 void halRead(edarm::BoardInputs &in) {
     for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) {
-        in.encoder_count[j] = g_reg_encoder[j];
-        in.encoder_illegal[j] = 0;
-        in.current_ma[j] = static_cast<int32_t>(((g_reg_adc[j] & 0xFFFu) * kAdcMicroampsPerCount + 500u) / 1000u);
-        in.limit_switch[j] = (g_reg_pins >> j) & 1u;
+        if (kEncoderKind[j] == kPinChange) {
+            in.encoder_count[j] = g_decoder[j].count;
+            const uint16_t total = g_decoder[j].illegal_total;
+            in.encoder_illegal[j] = static_cast<uint16_t>(total - g_illegal_seen[j]);
+            g_illegal_seen[j] = total;
+        } else {
+            ModelTc &tc = g_tc[kEncoderKind[j] == kQdecTc0 ? 0 : 1];
+            in.encoder_count[j] = static_cast<int32_t>(tc.CV);
+            in.encoder_illegal[j] = (tc.QISR & 4u) ? 1 : 0;
+        }
+        const uint32_t raw = g_adc_cdr[g_pins[kShuntPin[j]].adc_channel] & 0xFFFu;
+        in.current_ma[j] = static_cast<int32_t>((raw * kAdcMicroampsPerCount + 500u) / 1000u);
+        in.limit_switch[j] = !fastRead(kLimitPin[j]);   // closed = low
     }
-    in.estop_input = (g_reg_pins >> 7) & 1u;
+    in.estop_input = fastRead(kEstopPin);
     in.host_connected = true;
 }
 
 void halWrite(const edarm::BoardOutputs &out) {
     for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) {
-        const edarm::BridgeCommand &c = out.bridge[j];
-        const int32_t d = c.dutyQ16();
-        const uint8_t in1 = c.mode() == edarm::BridgeMode::Brake || (c.mode() == edarm::BridgeMode::Drive && d >= 0);
-        const uint8_t in2 = c.mode() == edarm::BridgeMode::Brake || (c.mode() == edarm::BridgeMode::Drive && d < 0);
-        uint32_t duty = (static_cast<uint32_t>(d < 0 ? -d : d) * kPwmPeriod + 32768u) >> 16;
-        if (duty > kPwmPeriod) duty = kPwmPeriod;
-        if (in1 != g_in1[j] || in2 != g_in2[j]) {
-            g_reg_pwm_duty[j] = 0;
-            g_reg_dir_pins = (g_reg_dir_pins & ~(3u << (2 * j))) | (static_cast<uint32_t>(in1 | in2 << 1) << (2 * j));
-            g_in1[j] = in1;
-            g_in2[j] = in2;
+        const ModelBridgePins &p = kBridgePins[j];
+        const edarm::L298Pins levels = edarm::l298Pins(out.bridge[j]);
+        uint32_t duty = (levels.enable_duty_q16 * g_pwm_period + (edarm::kDutyFullQ16 >> 1)) >> 16;
+        if (duty > g_pwm_period) duty = g_pwm_period;
+        ModelPwmChannel &ch = g_pwm.ch[p.pwm_channel];
+        const uint32_t en_bit = 1u << p.pwm_channel;
+        if (levels.in1 != g_in1[j] || levels.in2 != g_in2[j]) {
+            g_pwm.OSS = en_bit;
+            setPin(p.in1, levels.in1);
+            setPin(p.in2, levels.in2);
+            g_in1[j] = levels.in1;
+            g_in2[j] = levels.in2;
+            ch.CDTYUPD = duty;
+            g_pwm.OSCUPD = en_bit;
+            continue;
         }
-        g_reg_pwm_duty[j] = duty;
+        ch.CDTYUPD = duty;
     }
+}
+
+// Where the plant's counts and switch levels land: the decoder of each joint's kind, the
+// switch pin's PIO (one port here), the e-stop pin.
+void modelSetEncoder(uint8_t j, int32_t count) {
+    if (kEncoderKind[j] == kPinChange) g_decoder[j].count = count;
+    else g_tc[kEncoderKind[j]].CV = static_cast<uint32_t>(count);
+}
+void modelSetSwitchClosed(uint8_t j, bool closed) {
+    const ModelPin &d = g_pins[kLimitPin[j]];
+    d.port->PDSR = closed ? (d.port->PDSR & ~d.mask) : (d.port->PDSR | d.mask);
+}
+void modelSetup() {
+    for (uint8_t pin = 0; pin < 64; ++pin) {
+        g_pins[pin].port = &g_pio[pin & 3u];
+        g_pins[pin].mask = 1u << (pin & 31u);
+        g_pins[pin].adc_channel = pin >= 54 ? 61u - pin : 0;   // A0 = AD7 .. (the Due's order)
+    }
+    for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) {
+        g_adc_cdr[g_pins[kShuntPin[j]].adc_channel] = 180;   // ~0.3 A
+        modelSetSwitchClosed(j, false);
+        g_pins[kBridgePins[j].in1].port->OSR |= g_pins[kBridgePins[j].in1].mask;   // outputs
+        g_pins[kBridgePins[j].in2].port->OSR |= g_pins[kBridgePins[j].in2].mask;
+    }
+    const ModelPin &e = g_pins[kEstopPin];
+    e.port->PDSR &= ~e.mask;   // e-stop contact closed (not pressed)
 }
 
 // Plant: raw count follows the reference (at most 40 counts a tick), the switch closes below
@@ -64,8 +156,8 @@ void plant() {
         if (err > 40) err = 40;
         if (err < -40) err = -40;
         g_raw[j] += err;
-        g_reg_encoder[j] = g_raw[j] + ((g_ticks & 1u) ? 1 : 0);
-        g_reg_pins = (g_reg_pins & ~(1u << j)) | (g_raw[j] < 200 ? 1u << j : 0u);
+        modelSetEncoder(j, g_raw[j] + ((g_ticks & 1u) ? 1 : 0));
+        modelSetSwitchClosed(j, g_raw[j] < 200);
     }
 }
 }   // namespace
@@ -81,23 +173,30 @@ volatile float bench_sink;
 
 BENCH_ENTRY void bench_setup(void) {
     g_board = new (g_storage) edarm::Board(0x1234u, edarm::ResetCause::PowerOn);
+    modelSetup();
     for (uint8_t j = 0; j < edarm::kMaxJoints; ++j) {
         g_raw[j] = 1000 + 100 * j;
-        g_reg_encoder[j] = g_raw[j];
-        g_reg_adc[j] = 180;   // ~0.3 A
+        modelSetEncoder(j, g_raw[j]);
     }
-    g_reg_pins = 0;
     g_profile.plan(100.0f, 0.0f, 7100.0f, 1200.0f, 20000.0f);
 }
 
 // What the SysTick handler does: HAL read, Board::controlTick, HAL write.
+// As edarm_runtime.cpp's sysTickHook: the cycle counter around it, the watchdog fed, the
+// overrun check (DWT_CYCCNT, WDT_CR and SCB_ICSR as RAM words here).
+volatile uint32_t g_dwt_cyccnt, g_wdt_cr, g_scb_icsr;
+uint32_t g_cycles_per_tick = 84000;
 BENCH_ENTRY void bench_tick(void) {
+    const uint32_t start = g_dwt_cyccnt;
     edarm::BoardInputs in;
     edarm::BoardOutputs out;
     ++g_ticks;
     halRead(in);
     g_board->controlTick(in, out);
     halWrite(out);
+    g_wdt_cr = 0xA5000001u;   // WDT_CR: KEY | WDRSTT
+    const uint32_t used = g_dwt_cyccnt - start;
+    if (used > g_cycles_per_tick || (g_scb_icsr & (1u << 26))) g_board->noteOverrun();
 }
 
 // What loop() does besides moving bytes: the host link (one line at most, due telemetry).
