@@ -245,7 +245,13 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
                 td_done_ = true;
             }
         }
-        if (holding_) { return clampDrive(u_hold_ + (adrc_->kp * error - adrc_->kd * z_[1]) * adrc_->inv_b0); }
+        if (holding_) {
+            // The D term only brakes: within a count the observer's speed rings against the
+            // motion (it sees no edge and pulls z1 back), and -kd*z2 would then push the joint
+            // on, one count past the target.
+            const float v = z_[1] * motion_sign_ < 0.0f ? 0.0f : z_[1];
+            return clampDrive(u_hold_ + (adrc_->kp * error - adrc_->kd * v) * adrc_->inv_b0);
+        }
         return clampDrive(law);
     }
     case ControllerKind::Pd: {

@@ -242,9 +242,13 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
                 }
             }
         }
-        if (holding_)
+        if (holding_) {
+            // The D term only brakes (controller.cpp): z2 against the last motion counts as 0.
+            int32_t v = z_[1];
+            if ((v > 0 && motion_sign_ < 0) || (v < 0 && motion_sign_ > 0)) v = 0;
             return clampDrive(fx::addSat(
-                u_hold_, narrow(mul(a.kp_u, r_q8 - fx::shl32(y, gains::kQPos)) - mul(a.kd_u, z_[1]), a.law_shift)));
+                u_hold_, narrow(mul(a.kp_u, r_q8 - fx::shl32(y, gains::kQPos)) - mul(a.kd_u, v), a.law_shift)));
+        }
         return clampDrive(narrow(mul(a.kp_u, ep) + mul(a.kd_u, ev) + mul(a.inv_b0_u, ea), a.law_shift));
     }
     case ControllerKind::Pd: {

@@ -47,7 +47,8 @@ Per tick, ADRC (the float law of reference.py, in these formats):
        |r - y*2^8| < ARRIVED_BAND) or resting, still >= hold_settle_ticks and
        |u_last - narrow(-inv_b0_u*z2, law_shift)| < HOLD_AGREEMENT: r_hold = r,
        u_hold = clamp(roundShift(load, 8)), the shaping (if not done) ends on r (done).
-       While holding u = clamp(sat32(u_hold + narrow(kp_u*(r - y*2^8) - kd_u*z1, law_shift))),
+       While holding v = z1, or 0 if z1 points against motion_sign (the D term only brakes),
+       u = clamp(sat32(u_hold + narrow(kp_u*(r - y*2^8) - kd_u*v, law_shift))),
        else clamp(law, +-drive_limit)
   commit, ZOH-current (predictor form: phi = A - A*L*e1', A the integrator chain, checked by
           quantize): w0 = sat32(z0 - dy*2^16); y_base = y;
@@ -566,9 +567,8 @@ class QController:
                         self._start_shaping(r, 0, 0)
                         self.td_done = True
             if self.holding:
-                return self._clamp(
-                    sat32(self.u_hold + narrow(g.kp_u * (r - (y << POS_Q)) - g.kd_u * z[1], g.law_shift))
-                )
+                v = 0 if z[1] * self.motion_sign < 0 else z[1]  # braking only (controller_q.cpp)
+                return self._clamp(sat32(self.u_hold + narrow(g.kp_u * (r - (y << POS_Q)) - g.kd_u * v, g.law_shift)))
             return self._clamp(narrow(g.kp_u * ep + g.kd_u * ev + g.inv_b0_u * ea, g.law_shift))
         self.z = [0, 0, 0]
         if self.mode == PD:

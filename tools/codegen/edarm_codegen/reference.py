@@ -30,7 +30,8 @@ Per tick:
            the shaping runs) or resting, still >= settle and |u_last + z3*inv_b0| < 0.05:
            r_hold = r, u_hold = clamp(load); the shaping, if not done, ends on r (done).
            Without shaping (td_accel = 0) a resting reference counts as shaped.
-           u = clamp(u_hold + (kp*(r - z1) - kd*z2)*inv_b0) while holding, else clamp(law)
+           u = clamp(u_hold + (kp*(r - y) - kd*v)*inv_b0) while holding, else clamp(law);
+           v = z2, or 0 when z2 points against motion_sign (the hold's D term only brakes)
            (the board may override u; pass the applied value)
         4. x = phi*x + gamma_u*u_applied + gamma_y*y
   PD    e = r - y; u0 = kp*e + kd_discrete*(e - e_prev); e_prev = e; u = clamp(u0)
@@ -397,7 +398,8 @@ class ReferenceController:
                     self._start_shaping(r, r, 0.0)
                     self.td_done = True
             if self.holding:
-                return clamp(R(self.u_hold + R(R(R(c.kp * R(r - y)) - R(c.kd * z[1])) * c.inv_b0)))
+                v = 0.0 if z[1] * self.motion_sign < 0.0 else z[1]  # braking only (controller.cpp)
+                return clamp(R(self.u_hold + R(R(R(c.kp * R(r - y)) - R(c.kd * v)) * c.inv_b0)))
             return clamp(law)
         elif self.mode == PD:
             e = R(r - y)
