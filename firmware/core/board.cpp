@@ -68,7 +68,7 @@ Board::Joints::Joints() {
         if (jt.cfg) {
             jt.ctl.configure(gains::kJointsQ[i]);
             jt.sup.configure(jt.cfg->supervisor, kPeriod);
-            jt.homing.configure(jt.cfg->homing, jt.cfg->motion, kPeriod);
+            jt.homing.configure(jt.cfg->homing, jt.cfg->motion, kPeriod, kRate);
             // Thresholds of the tick, converted once.
             jt.current_limit_ma = milliamps(jt.cfg->supervisor.current_limit_a);
             jt.fault_hold_drive_q16 = fx::fromFloat(jt.cfg->supervisor.fault_hold_drive, gains::kQDrive);
@@ -282,17 +282,14 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         }
         break;
     case Motion::Homing: {
-        // The homing machine is float (its slow seek and backoff moves); homing is not a
-        // real-time path of the running arm (docs/firmware.md, real-time budget).
-        const HomingMachine::Step s = j.homing.step(static_cast<float>(j.position), j.switch_closed);
+        const HomingMachine::Step s = j.homing.step(j.position, j.switch_closed);   // integer
         if (s.rezero) {
-            const int32_t d = roundToCount(s.rezero_delta);
-            j.offset += d;
-            j.position += d;
-            j.ctl.shiftPosition(d);
+            j.offset += s.rezero_delta;
+            j.position += s.rezero_delta;
+            j.ctl.shiftPosition(s.rezero_delta);
         }
-        j.ref_q8 = fx::fromFloat(s.reference, gains::kQPos);
-        j.vel_q8 = fx::fromFloat(s.velocity, gains::kQPos);
+        j.ref_q8 = s.reference_q8;
+        j.vel_q8 = s.velocity_q8;
         j.acc_q4 = 0;
         if (j.homing.state() == HomingState::Homed) {
             noteReport();
@@ -611,7 +608,7 @@ ErrorCode Board::home(uint8_t mask) {
         if (!(mask & bit(i))) continue;
         Joint &j = joints_[i];
         j.homed = false;
-        j.homing.start(q8ToFloat(j.ref_q8), j.switch_closed);
+        j.homing.start(j.ref_q8, j.switch_closed);
         j.motion = Motion::Homing;
     }
     armWatchdog();

@@ -1,17 +1,51 @@
 #include "homing.h"
 
+#include "lspb.h"
+
 namespace edarm {
 
+namespace {
+
+// A non-negative float in Q32 (configure time only), as whole counts and a fraction: a direct
+// float -> int64 conversion would pull in libgcc's double-based helper. 0 <= v < 2^31.
+int64_t toQ32(float v) {
+    int32_t whole = static_cast<int32_t>(v);
+    if (static_cast<float>(whole) > v) --whole;
+    const float frac = v - static_cast<float>(whole);   // exact, in [0, 1)
+    return static_cast<int64_t>(whole) * 4294967296LL + static_cast<uint32_t>(frac * 4294967296.0f);
+}
+
+// A rate or step in Q32 per tick that a positive config value never rounds to 0.
+int64_t atLeastOneLsb(int64_t v) { return v > 0 ? v : 1; }
+
+const uint8_t kQ32ToRef = 32 - gains::kQPos;   // Q32 counts -> the board's Q8 reference
+int32_t countsToRef(int32_t c) { return fx::shl32(c, gains::kQPos); }
+
+}   // namespace
+
 HomingMachine::HomingMachine()
-    : p_(0), limits_(0), period_(0.001f), timeout_ticks_(0), state_(HomingState::NotHomed), state_ticks_(0),
-      profile_start_(0), reference_(0.0f), velocity_(0.0f) {}
+    : direction_(1), switch_counts_(0), timeout_ticks_(0), rate_(1000), seek_q32_(1), slow_q32_(1), accel_q32_(1),
+      state_(HomingState::NotHomed), state_ticks_(0), position_q32_(0), velocity_q32_(0), backoff_from_q8_(0),
+      reference_q8_(0), velocity_q8_(0) {}
 
 void HomingMachine::configure(const gains::HomingParams &params, const gains::MotionLimits &limits,
-                              float sample_period_s) {
-    p_ = &params;
-    limits_ = &limits;
-    period_ = sample_period_s;
+                              float sample_period_s, int32_t rate_hz) {
+    direction_ = params.direction < 0 ? -1 : 1;
+    switch_counts_ = params.switch_counts;
+    rate_ = rate_hz;
     timeout_ticks_ = static_cast<uint32_t>(static_cast<float>(params.timeout_ms) * 0.001f / sample_period_s + 0.5f);
+    seek_q32_ = atLeastOneLsb(toQ32(params.seek_cps * sample_period_s));
+    slow_q32_ = atLeastOneLsb(toQ32(params.slow_cps * sample_period_s));
+    accel_q32_ = atLeastOneLsb(toQ32(limits.max_accel_cps2 * sample_period_s * sample_period_s));
+    // The two moves, from rest: the backoff (relative: from 0, away from the switch, at the seek
+    // speed) and the park (from switch_counts, where the re-zeroing puts the reference).
+    LspbProfile plan;
+    plan.plan(0.0f, 0.0f, -static_cast<float>(direction_) * static_cast<float>(params.backoff_counts), params.seek_cps,
+              limits.max_accel_cps2);
+    backoff_.load(plan, sample_period_s, rate_hz);
+    plan.plan(static_cast<float>(params.switch_counts), 0.0f, static_cast<float>(params.park_counts),
+              limits.max_speed_cps, limits.max_accel_cps2);
+    park_.load(plan, sample_period_s, rate_hz);
 }
 
 void HomingMachine::enter(HomingState s) {
@@ -19,75 +53,87 @@ void HomingMachine::enter(HomingState s) {
     state_ticks_ = 0;
 }
 
-void HomingMachine::planBackoff(float from, bool new_state) {
-    const float away = -static_cast<float>(p_->direction) * static_cast<float>(p_->backoff_counts);
-    profile_.plan(from, 0.0f, from + away, p_->seek_cps, limits_->max_accel_cps2);
+void HomingMachine::beginBackoff(int32_t from_q8, bool new_state) {
+    backoff_from_q8_ = from_q8;
+    backoff_.rewind();
     if (new_state) enter(HomingState::BackingOff);
-    profile_start_ = state_ticks_;
 }
 
-void HomingMachine::start(float reference, bool switch_closed) {
-    reference_ = reference;
-    velocity_ = 0.0f;
+void HomingMachine::start(int32_t reference_q8, bool switch_closed) {
+    position_q32_ = fx::shl64(reference_q8, kQ32ToRef);
+    velocity_q32_ = 0;
+    reference_q8_ = reference_q8;
+    velocity_q8_ = 0;
     if (switch_closed) {
-        planBackoff(reference, true);
+        beginBackoff(reference_q8, true);
     } else {
         enter(HomingState::Seeking);
     }
 }
 
-// Accelerate the velocity reference towards `direction * target_speed` within max_accel.
-float HomingMachine::ramp(float target_speed) {
-    const float goal = static_cast<float>(p_->direction) * target_speed;
-    const float dv = limits_->max_accel_cps2 * period_;
-    if (velocity_ < goal) {
-        velocity_ += dv;
-        if (velocity_ > goal) velocity_ = goal;
-    } else if (velocity_ > goal) {
-        velocity_ -= dv;
-        if (velocity_ < goal) velocity_ = goal;
+// Accelerate the velocity towards `direction * target_speed` within max_accel, then integrate.
+void HomingMachine::ramp(int64_t target_speed_q32) {
+    const int64_t goal = direction_ < 0 ? -target_speed_q32 : target_speed_q32;
+    if (velocity_q32_ < goal) {
+        velocity_q32_ += accel_q32_;
+        if (velocity_q32_ > goal) velocity_q32_ = goal;
+    } else if (velocity_q32_ > goal) {
+        velocity_q32_ -= accel_q32_;
+        if (velocity_q32_ < goal) velocity_q32_ = goal;
     }
-    reference_ += velocity_ * period_;
-    return reference_;
+    position_q32_ += velocity_q32_;
+    reference_q8_ = fx::narrow(position_q32_, kQ32ToRef);
+    velocity_q8_ = fx::narrow(velocity_q32_ * rate_, kQ32ToRef);
 }
 
-HomingMachine::Step HomingMachine::step(float position, bool switch_closed) {
+void HomingMachine::output(Step &out) const {
+    out.reference_q8 = reference_q8_;
+    out.velocity_q8 = velocity_q8_;
+}
+
+HomingMachine::Step HomingMachine::step(int32_t position, bool switch_closed) {
     Step out;
     out.rezero = false;
-    out.rezero_delta = 0.0f;
+    out.rezero_delta = 0;
     if (!active()) {
-        out.reference = reference_;
-        out.velocity = 0.0f;
+        out.reference_q8 = reference_q8_;
+        out.velocity_q8 = 0;
         return out;
     }
     ++state_ticks_;
     if (state_ticks_ > timeout_ticks_) {
         enter(HomingState::Failed);
-        velocity_ = 0.0f;
-        out.reference = reference_;
-        out.velocity = 0.0f;
+        velocity_q32_ = 0;
+        velocity_q8_ = 0;
+        output(out);
         return out;
     }
+    int32_t acc_q4;   // the moves' acceleration: not fed forward while homing
     switch (state_) {
     case HomingState::Seeking:
         if (switch_closed) {
             // Stop the reference where the joint is; back off from there.
-            reference_ = position;
-            velocity_ = 0.0f;
-            planBackoff(position, true);
+            reference_q8_ = countsToRef(position);
+            velocity_q32_ = 0;
+            velocity_q8_ = 0;
+            beginBackoff(reference_q8_, true);
         } else {
-            ramp(p_->seek_cps);
+            ramp(seek_q32_);
         }
         break;
     case HomingState::BackingOff: {
-        const float t = static_cast<float>(state_ticks_ - profile_start_) * period_;
-        profile_.sample(t, reference_, velocity_);
-        if (profile_.finished(t)) {
-            velocity_ = 0.0f;
+        int32_t rel_q8;
+        const bool finished = backoff_.step(rel_q8, velocity_q8_, acc_q4);
+        reference_q8_ = backoff_from_q8_ + rel_q8;
+        if (finished) {
+            velocity_q8_ = 0;
             if (switch_closed) {
                 // Still on the switch: back off once more (the state timeout keeps running).
-                planBackoff(reference_, false);
+                beginBackoff(reference_q8_, false);
             } else {
+                // The approach ramps from rest where the backoff ended.
+                position_q32_ = fx::shl64(reference_q8_, kQ32ToRef);
+                velocity_q32_ = 0;
                 enter(HomingState::Approaching);
             }
         }
@@ -97,30 +143,25 @@ HomingMachine::Step HomingMachine::step(float position, bool switch_closed) {
         if (switch_closed) {
             // Switch edge: this position is switch_counts from now on.
             out.rezero = true;
-            out.rezero_delta = static_cast<float>(p_->switch_counts) - position;
-            reference_ = static_cast<float>(p_->switch_counts);
-            velocity_ = 0.0f;
-            profile_.plan(reference_, 0.0f, static_cast<float>(p_->park_counts), limits_->max_speed_cps,
-                          limits_->max_accel_cps2);
+            out.rezero_delta = switch_counts_ - position;
+            reference_q8_ = countsToRef(switch_counts_);
+            velocity_q32_ = 0;
+            velocity_q8_ = 0;
+            park_.rewind();
             enter(HomingState::Parking);
-            profile_start_ = 0;
         } else {
-            ramp(p_->slow_cps);
+            ramp(slow_q32_);
         }
         break;
-    case HomingState::Parking: {
-        const float t = static_cast<float>(state_ticks_ - profile_start_) * period_;
-        profile_.sample(t, reference_, velocity_);
-        if (profile_.finished(t)) {
-            velocity_ = 0.0f;
+    case HomingState::Parking:
+        if (park_.step(reference_q8_, velocity_q8_, acc_q4)) {
+            velocity_q8_ = 0;
             enter(HomingState::Homed);
         }
         break;
-    }
     default: break;
     }
-    out.reference = reference_;
-    out.velocity = velocity_;
+    output(out);
     return out;
 }
 

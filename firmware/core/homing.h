@@ -6,6 +6,13 @@
 //   Parking     LSPB move to park_counts; then Homed.
 // Each state has its own timeout (timeout_ms): exceeding it ends in Failed
 // (kFaultHomingTimeout). The machine only produces a reference; the board does the rest.
+//
+// step() runs in the control interrupt and is integer arithmetic only. The ramps integrate in
+// Q32 counts and Q32 counts per tick (int64; the same units as ProfileTrack), their speed and
+// acceleration converted once in configure(). Both LSPB moves start from rest over a distance
+// the config fixes (the backoff: backoff_counts from wherever the switch stopped the seek; the
+// park: switch_counts to park_counts), so configure() plans them in float once and the tick
+// only replays them (ProfileTrack::rewind), the backoff shifted to where it starts.
 #ifndef EDARM_HOMING_H
 #define EDARM_HOMING_H
 
@@ -13,28 +20,30 @@
 
 #include "board_control.h"
 #include "generated/edarm_gains.h"
-#include "lspb.h"
+#include "profile_track.h"
 
 namespace edarm {
 
 class HomingMachine {
 public:
     HomingMachine();
-    void configure(const gains::HomingParams &params, const gains::MotionLimits &limits, float sample_period_s);
+    // Float work, once (board construction): ramp constants, the two LSPB moves, the timeout.
+    void configure(const gains::HomingParams &params, const gains::MotionLimits &limits, float sample_period_s,
+                   int32_t rate_hz);
 
-    // Begin from the current reference / position; switch_closed = switch state now.
-    void start(float reference, bool switch_closed);
+    // Begin from the current reference (Q8 counts) at rest; switch_closed = switch state now.
+    void start(int32_t reference_q8, bool switch_closed);
     void abort() { state_ = HomingState::NotHomed; }
     void fail() { state_ = HomingState::Failed; }
 
     struct Step {
-        float reference;   // reference for this tick (counts, after any re-zeroing)
-        float velocity;
-        bool rezero;          // the switch edge was seen this tick:
-        float rezero_delta;   //   add this to the encoder offset, reference and observer
+        int32_t reference_q8;   // reference for this tick (Q8 counts, after any re-zeroing)
+        int32_t velocity_q8;    // Q8 counts/s
+        bool rezero;            // the switch edge was seen this tick:
+        int32_t rezero_delta;   //   add this to the encoder offset, reference and observer (counts)
     };
     // One control tick. position = measured count (before this tick's re-zeroing).
-    Step step(float position, bool switch_closed);
+    Step step(int32_t position, bool switch_closed);
 
     HomingState state() const { return state_; }
     bool active() const {
@@ -42,22 +51,36 @@ public:
                state_ == HomingState::Approaching || state_ == HomingState::Parking;
     }
     uint32_t ticksInState() const { return state_ticks_; }
+    // Ramp constants (tests): the seek / approach speeds and the per-tick speed change, in Q32
+    // counts per tick (never 0: a positive speed or acceleration that rounds below one LSB
+    // becomes one LSB, so the machine never stalls on rounding).
+    int64_t seekSpeedQ32() const { return seek_q32_; }
+    int64_t slowSpeedQ32() const { return slow_q32_; }
+    int64_t accelQ32() const { return accel_q32_; }
 
 private:
     void enter(HomingState s);
-    void planBackoff(float from, bool new_state);
-    float ramp(float target_speed);
+    void beginBackoff(int32_t from_q8, bool new_state);
+    void ramp(int64_t target_speed_q32);
+    void output(Step &out) const;
 
-    const gains::HomingParams *p_;
-    const gains::MotionLimits *limits_;
-    float period_;
+    int8_t direction_;
+    int32_t switch_counts_;
     uint32_t timeout_ticks_;
+    int32_t rate_;        // ticks per second
+    int64_t seek_q32_;    // seek_cps, Q32 counts per tick
+    int64_t slow_q32_;    // slow_cps, Q32 counts per tick
+    int64_t accel_q32_;   // max_accel, Q32 counts per tick^2 (the ramp's speed change per tick)
     HomingState state_;
     uint32_t state_ticks_;
-    uint32_t profile_start_;   // state tick at which profile_ was planned
-    float reference_;
-    float velocity_;
-    LspbProfile profile_;
+    int64_t position_q32_;   // the ramp's reference, Q32 counts
+    int64_t velocity_q32_;   // the ramp's velocity, Q32 counts per tick
+    // The LSPB moves: the backoff relative to backoff_from_q8_, the park absolute.
+    ProfileTrack backoff_;
+    ProfileTrack park_;
+    int32_t backoff_from_q8_;
+    int32_t reference_q8_;   // this tick's output
+    int32_t velocity_q8_;
 };
 
 }   // namespace edarm

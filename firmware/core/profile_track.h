@@ -24,8 +24,6 @@ public:
     void load(const LspbProfile &plan, float period_s, int32_t rate) {
         rate_ = rate;
         count_ = plan.segmentCount();
-        index_ = 0;
-        ticks_ = 0;
         end_tick_ = firstTickAtOrAfter(plan.duration(), period_s);
         final_q8_ = fx::fromFloat(plan.finalPosition(), 8);
         for (uint8_t s = 0; s < count_; ++s) {
@@ -38,6 +36,13 @@ public:
             g.a_half = fx::fromFloat(a * period_s * period_s * 2147483648.0f, 0);
             g.a_q4 = fx::fromFloat(a, 4);
         }
+        rewind();
+    }
+
+    // Back to the plan's start (integer: a plan made once, replayed; the homing moves).
+    void rewind() {
+        index_ = 0;
+        ticks_ = 0;
         if (count_) {
             p_ = seg_[0].p;
             v_ = seg_[0].v;
