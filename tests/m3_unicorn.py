@@ -138,6 +138,8 @@ class M3Runner:
         self._masking = False
         self._counting = True
         self.max_masked = 0  # longest interrupt-masked section of the calls since reset_masked()
+        self.max_masked_cycles = 0.0  # the longest one in model cycles (cycles())
+        self._masked_blocks_from = 0
 
     def watch_masking(self) -> None:
         """Also measure interrupt-masked sections: a code hook on every `cpsid i` (PRIMASK set,
@@ -176,12 +178,17 @@ class M3Runner:
         def begin(uc, address, size, _user):
             if self._depth == 0 and self._counting:
                 self._masked_from = place(uc, address)
+                self._masked_blocks_from = self.blocks  # the cpsid's block is counted already
             self._depth += 1
 
         def end(uc, address, size, _user):
             self._depth -= 1
             if self._depth == 0 and self._counting:
-                self.max_masked = max(self.max_masked, place(uc, address) + 1 - self._masked_from)
+                n = place(uc, address) + 1 - self._masked_from
+                self.max_masked = max(self.max_masked, n)
+                # The wait-state model over the section's blocks (the first one counted whole).
+                c = cycles(n, self.blocks - self._masked_blocks_from + 1)
+                self.max_masked_cycles = max(self.max_masked_cycles, c)
 
         for a in begins:
             self.uc.hook_add(unicorn.UC_HOOK_CODE, begin, begin=a, end=a)
@@ -192,6 +199,7 @@ class M3Runner:
 
     def reset_masked(self) -> None:
         self.max_masked = 0
+        self.max_masked_cycles = 0.0
 
     def call(self, name: str, count: bool = True) -> int:
         """Run the exported function `name` (no arguments) to its return; the instructions it
