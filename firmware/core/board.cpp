@@ -105,7 +105,12 @@ Board::Board(uint32_t boot_id, ResetCause reset_cause)
       host_timeout_ticks_(msToTicks(gains::kHostTimeoutMs)), board_faults_(0), watchdog_armed_(false),
       estop_latched_(false), estop_input_(false), estop_agree_(0), started_(false), stop_pending_(false),
       host_connected_(false), joints_(all_.j), info_(makeInfo(boot_id, reset_cause)), tx_sink_(tx_),
-      protocol_(*this, info_, tx_sink_) {}
+      protocol_(*this, info_, tx_sink_) {
+#if EDARM_PLAN_HOOKS
+    plan_hook_ = 0;
+    plan_hook_context_ = 0;
+#endif
+}
 
 const char *Board::jointName(uint8_t joint) const {
     // From the config table, not joints_: the protocol may ask while the board is constructed.
@@ -408,6 +413,7 @@ void Board::stopJoints(bool queued_only) {
         targets[i] = 0;
         if (!queued_only || snap.motion[i] == Motion::Queue) plans[i] = planStop(i, snap, targets[i]);
     }
+    planPoint(PlanPoint::Stop);
     CriticalSection cs;
     player_.clear();
     for (uint8_t i = 0; i < gains::kJointCount; ++i) {
@@ -515,6 +521,7 @@ ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
         spare(j).load(plan, kPeriod, kRate);
         finals[i] = roundToCount(plan.finalPosition());
     }
+    planPoint(PlanPoint::Move);
     CriticalSection cs;
     // The same checks again: the tick may have latched a fault or the e-stop meanwhile.
     const ErrorCode err = checkMotion(mask, targets, false);
@@ -557,30 +564,43 @@ ErrorCode Board::setController(uint8_t joint, ControllerKind kind) {
 }
 
 ErrorCode Board::setPdGains(uint8_t joint, float kp, float td) {
+    // The checks and the float conversion depend on no shared state: unmasked.
+    ErrorCode err = ErrorCode::Ok;
+    int32_t kp_q = 0, kd_q = 0;
+    if (joint >= gains::kJointCount) err = ErrorCode::BadJoint;
+    else if (!isFinite(kp) || !isFinite(td) || kp < 0.0f || td < 0.0f) err = ErrorCode::BadValue;
+    else if (!JointControllerQ::pdGainsQ(kp, td, kPeriod, kp_q, kd_q))   // below 2 drive per count, kd too
+        err = ErrorCode::BadValue;
     CriticalSection cs;   // called from the host link (main loop on the Due)
     ++frames_applied_;
-    if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
-    if (!isFinite(kp) || !isFinite(td) || kp < 0.0f || td < 0.0f) return ErrorCode::BadValue;
-    // The fixed-point PD holds gains below 2 drive per count (kd = kp*td/T too).
-    if (!joints_[joint].ctl.setPdGains(kp, td, kPeriod)) return ErrorCode::BadValue;
-    return ErrorCode::Ok;
+    if (err == ErrorCode::Ok) joints_[joint].ctl.setPdGainsQ(kp_q, kd_q);
+    return err;
 }
 
 ErrorCode Board::setRelay(uint8_t joint, float amplitude, float hysteresis_counts) {
+    // Argument checks and float conversions unmasked (the drive limit is the config's).
+    ErrorCode err = ErrorCode::Ok;
+    int32_t amplitude_q16 = 0, hysteresis_q8 = 0;
+    if (joint >= gains::kJointCount) {
+        err = ErrorCode::BadJoint;
+    } else if (!isFinite(amplitude) || !isFinite(hysteresis_counts) || amplitude <= 0.0f ||
+               amplitude > fx::toFloat(joints_[joint].ctl.driveLimit(), gains::kQDrive) || hysteresis_counts < 0.0f ||
+               hysteresis_counts > static_cast<float>(gains::kQMaxPosition)) {
+        err = ErrorCode::BadValue;
+    } else {
+        amplitude_q16 = fx::fromFloat(amplitude, gains::kQDrive);
+        hysteresis_q8 = fx::fromFloat(hysteresis_counts, gains::kQPos);
+    }
     CriticalSection cs;   // called from the host link (main loop on the Due)
     ++frames_applied_;
-    if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
+    if (err != ErrorCode::Ok) return err;
     Joint &j = joints_[joint];
-    if (!isFinite(amplitude) || !isFinite(hysteresis_counts) || amplitude <= 0.0f ||
-        amplitude > fx::toFloat(j.ctl.driveLimit(), gains::kQDrive) || hysteresis_counts < 0.0f ||
-        hysteresis_counts > static_cast<float>(gains::kQMaxPosition))
-        return ErrorCode::BadValue;
     if (estop_latched_) return ErrorCode::EStop;
     if (j.faults) return ErrorCode::Faulted;
     if (!j.homed) return ErrorCode::NotHomed;
     if (j.homing.active() || j.motion != Motion::Hold || (player_.streamingMask() & bit(joint))) return ErrorCode::Busy;
     if (j.ctl.kind() == ControllerKind::Off) holdHere(j);
-    j.ctl.setRelay(fx::fromFloat(amplitude, gains::kQDrive), fx::fromFloat(hysteresis_counts, gains::kQPos));
+    j.ctl.setRelay(amplitude_q16, hysteresis_q8);
     j.ctl.select(ControllerKind::Relay, j.ref_q8, j.position);
     armWatchdog();
     return ErrorCode::Ok;
@@ -668,6 +688,7 @@ ErrorCode Board::queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint
         }
         SetpointPlayer<gains::kSetpointQueueDepth>::Prepared prepared;
         player_.prepare(s, from, seconds, snap.streaming, prepared);
+        planPoint(PlanPoint::Queue);
 
         CriticalSection cs;
         const ErrorCode err = checkMotion(mask, targets, true);   // a fault or the e-stop meanwhile
@@ -730,15 +751,21 @@ void Board::latchEstop() {
 }
 
 ErrorCode Board::clear() {
-    CriticalSection cs;   // called from the host link (main loop on the Due)
-    ++frames_applied_;
-    if (estop_input_) return ErrorCode::EStop;   // the hardware button is still pressed
-    const bool was_estop = estop_latched_;
-    estop_latched_ = false;
-    board_faults_ = 0;
+    // One short masked section per joint, then one for the board: each joint restarts whole
+    // (faults off, supervisor reset, bumpless hold where it stands) inside its own, so the
+    // interrupt is never masked for six restarts at once. While the e-stop is latched the
+    // restarted joints still brake; it is released last, once every joint has restarted.
+    bool was_estop;
+    {
+        CriticalSection cs;   // called from the host link (main loop on the Due)
+        ++frames_applied_;
+        if (estop_input_) return ErrorCode::EStop;   // the hardware button is still pressed
+        was_estop = estop_latched_;
+    }
     for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        CriticalSection cs;
         Joint &j = joints_[i];
-        if (!j.faults && !was_estop) continue;
+        if (!j.faults && !was_estop) continue;   // a fault latched from here on is newer than the clear
         j.faults = 0;
         j.fault_hold = false;
         if (j.homing.state() == HomingState::Failed) j.homing.abort();
@@ -747,6 +774,10 @@ ErrorCode Board::clear() {
         holdHere(j);
         j.ctl.select(j.ctl.kind(), countToQ8(j.position), j.position);   // bumpless restart where it is
     }
+    CriticalSection cs;
+    if (estop_input_) return ErrorCode::EStop;   // pressed meanwhile: the latch stays
+    estop_latched_ = false;
+    board_faults_ = 0;
     return ErrorCode::Ok;
 }
 

@@ -26,6 +26,15 @@ namespace edarm {
 
 static_assert(gains::kJointCount <= kMaxJoints, "generated header has more joints than the board");
 
+// Test builds (host, SIL; never the Cortex-M3 image): a hook the commands call at their plan
+// points, between the planning they do with interrupts enabled and the masked section that
+// re-validates and publishes. On the Due the control interrupt may run there; the
+// single-threaded builds cannot interleave, so tests run control ticks from the hook.
+#if !defined(__arm__)
+#define EDARM_PLAN_HOOKS 1
+#endif
+enum class PlanPoint : uint8_t { Move, Queue, Stop };
+
 // Sensor readings for one tick (filled by the Due HAL or the SIL).
 struct BoardInputs {
     int32_t encoder_count[kMaxJoints];      // raw quadrature count
@@ -96,6 +105,13 @@ public:
     bool estopLatched() const { return estop_latched_; }
     const BoardInfo &info() const { return info_; }
     const Protocol &protocol() const { return protocol_; }
+#if EDARM_PLAN_HOOKS
+    typedef void (*PlanHook)(void *context, PlanPoint point);
+    void setPlanHook(PlanHook hook, void *context) {
+        plan_hook_ = hook;
+        plan_hook_context_ = context;
+    }
+#endif
 
 private:
     enum class Motion : uint8_t { Hold, Profile, Queue, Homing };
@@ -166,6 +182,13 @@ private:
     StopPlan planStop(uint8_t index, const MotionSnapshot &snap, int32_t &target_count);
     void stopJoints(bool queued_only);
     void armWatchdog() { watchdog_armed_ = true; }
+    void planPoint(PlanPoint point) {
+#if EDARM_PLAN_HOOKS
+        if (plan_hook_) plan_hook_(plan_hook_context_, point);
+#else
+        (void)point;
+#endif
+    }
     // Something fault / event lines report changed on the board's own initiative (never 0).
     void noteReport() { report_epoch_ = report_epoch_ + 1u == 0u ? 1u : report_epoch_ + 1u; }
     void sense(const BoardInputs &in);
@@ -202,6 +225,10 @@ private:
     BoardInfo info_;
     RingSink<TxRing> tx_sink_;
     Protocol protocol_;
+#if EDARM_PLAN_HOOKS
+    PlanHook plan_hook_;
+    void *plan_hook_context_;
+#endif
 };
 
 }   // namespace edarm

@@ -71,13 +71,20 @@ void JointControllerQ::configure(const gains::QJointGains &g) {
     pd_kd_ = g.pd.kd;
 }
 
-bool JointControllerQ::setPdGains(float kp, float td, float sample_period_s) {
+bool JointControllerQ::pdGainsQ(float kp, float td, float sample_period_s, int32_t &kp_q, int32_t &kd_q) {
     const float kd = kp * td / sample_period_s;
     const float scale = static_cast<float>(1ul << (gains::kQDrive - gains::kQPos + gains::kQPdShift));
     // !(0 <= g < 2) is also true for NaN.
     if (!(kp >= 0.0f && kp < 2.0f) || !(kd >= 0.0f && kd < 2.0f)) return false;
-    pd_kp_ = static_cast<int32_t>(kp * scale + 0.5f);
-    pd_kd_ = static_cast<int32_t>(kd * scale + 0.5f);
+    kp_q = static_cast<int32_t>(kp * scale + 0.5f);
+    kd_q = static_cast<int32_t>(kd * scale + 0.5f);
+    return true;
+}
+
+bool JointControllerQ::setPdGains(float kp, float td, float sample_period_s) {
+    int32_t kp_q, kd_q;
+    if (!pdGainsQ(kp, td, sample_period_s, kp_q, kd_q)) return false;
+    setPdGainsQ(kp_q, kd_q);
     return true;
 }
 

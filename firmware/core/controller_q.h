@@ -23,6 +23,13 @@ public:
     // PD gains at run time (kd_discrete = kp*td/T, in float32); false (nothing changed) when a
     // gain is not finite or outside 0..2 drive per count, the range the Q28 format holds.
     bool setPdGains(float kp, float td, float sample_period_s);
+    // setPdGains in two halves: the float conversion (false: out of range), then the integer
+    // store (the board converts outside its interrupt-masked section, stores inside).
+    static bool pdGainsQ(float kp, float td, float sample_period_s, int32_t &kp_q, int32_t &kd_q);
+    void setPdGainsQ(int32_t kp_q, int32_t kd_q) {
+        pd_kp_ = kp_q;
+        pd_kd_ = kd_q;
+    }
     void setRelay(int32_t amplitude_q16, int32_t hysteresis_q8);
 
     ControllerKind kind() const { return kind_; }
