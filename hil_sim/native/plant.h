@@ -123,6 +123,27 @@ typedef struct {
     double tick_delay_s;    /* latency of the current control tick after its nominal instant */
 } plant_state;
 
+/* Per-joint constants of the integration step, derived once from the parameters (which do
+ * not change after plant_init): the same expressions the step used to evaluate every substep. */
+typedef struct {
+    double rotor_inertia; /* reflected to the joint: gear_ratio^2 * rotor inertia */
+    double diag_inertia;  /* joint inertia + the reflected rotor: the mass matrix diagonal off the arm */
+    double stuck_speed;   /* stuck_speed_cps in joint units/s */
+    double coulomb;       /* motor-side Coulomb friction at the joint: gear_ratio * coulomb_nm */
+    double stiction;      /* gear_ratio * stiction_nm */
+    double viscous;       /* viscous_nm_s * gear_ratio */
+} plant_joint_const;
+
+/* The arm's mass matrix in the form the step uses: a diagonal for every joint, and the
+ * planar arm's 3x3 block (shoulder, elbow, wrist pitch: the coupled joints, in joint-index
+ * order); every off-diagonal entry outside the block is zero. */
+typedef struct {
+    double diag[PJ];    /* M[j][j] */
+    double block[3][3]; /* M restricted to the coupled joints (plant.block_idx) */
+    double bias[PJ];    /* velocity + gravity forces h */
+    double grav[PJ];    /* the gravity part of h */
+} plant_arm_terms;
+
 typedef struct {
     plant_params p;
     plant_inputs in;
@@ -137,6 +158,11 @@ typedef struct {
     FILE *log;
     float probe[PJ][12];
     edarm_sensors sensed; /* the last sensor reading handed to the board (tests, log) */
+    /* derived at plant_init (not part of the Python binding) */
+    plant_joint_const jc[PJ];
+    int nblock;        /* coupled joints present (0 without a shoulder) */
+    int block_idx[3];  /* their joint indices, ascending */
+    int block_pos[PJ]; /* joint -> position in the block, -1 if lone */
 } plant;
 
 typedef void (*sil_tick_fn)(void *, const edarm_sensors *, edarm_actuators *);

@@ -39,8 +39,8 @@ static void update_arm_constants(plant *pl) {
     pl->payload_cached = pl->in.payload_kg;
 }
 
-/* Solve A x = b in place (n <= PJ), Gaussian elimination with partial pivoting. */
-static int solve(int n, double A[PJ][PJ], double *b) {
+/* Solve A x = b in place (n <= 3: the arm block), Gaussian elimination with partial pivoting. */
+static int solve(int n, double A[3][3], double *b) {
     int i, j, k;
     for (k = 0; k < n; ++k) {
         int piv = k;
@@ -78,22 +78,20 @@ static int solve(int n, double A[PJ][PJ], double *b) {
     return 0;
 }
 
-/* Mass matrix M (joint space, including reflected rotor inertia), velocity + gravity
- * bias h, and the gravity part alone (the load the gear friction scales with). */
-static void arm_terms(plant *pl, double M[PJ][PJ], double *h, double *grav) {
+/* Mass matrix M (joint space, including reflected rotor inertia; in block form, see
+ * plant_arm_terms), velocity + gravity bias h, and the gravity part alone (the load the gear
+ * friction scales with). */
+static void arm_terms(plant *pl, plant_arm_terms *t) {
     const plant_params *p = &pl->p;
-    int n = p->njoints, j, k;
+    int n = p->njoints, j;
     const int ib = pl->arm_idx[ROLE_BASE], is = pl->arm_idx[ROLE_SHOULDER];
     const int ie = pl->arm_idx[ROLE_ELBOW], iw = pl->arm_idx[ROLE_WRIST_PITCH];
     for (j = 0; j < n; ++j) {
-        for (k = 0; k < n; ++k) M[j][k] = 0.0;
-        h[j] = 0.0;
-        grav[j] = 0.0;
-        {
-            const plant_joint_params *jp = &p->joint[j];
-            M[j][j] = jp->joint_inertia + jp->gear_ratio * jp->gear_ratio * jp->rotor_inertia;
-        }
+        t->diag[j] = pl->jc[j].diag_inertia;
+        t->bias[j] = 0.0;
+        t->grav[j] = 0.0;
     }
+    memset(t->block, 0, sizeof(t->block));
     if (is < 0) return;
     {
         /* Planar chain in absolute link angles phi (elevation above horizontal). */
@@ -149,8 +147,8 @@ static void arm_terms(plant *pl, double M[PJ][PJ], double *h, double *grav) {
                     J1 += pl->m_eff[a] * r[a] * r[a] + pl->i_eff[a] * c[a] * c[a];
                     J1d += dJ[a] * phid[a];
                 }
-                M[ib][ib] += J1;
-                h[ib] += J1d * q1d;
+                t->diag[ib] += J1;
+                t->bias[ib] += J1d * q1d;
             }
             for (a = 0; a < 3; ++a) cb[a] -= 0.5 * dJ[a] * q1d * q1d;
         }
@@ -176,11 +174,15 @@ static void arm_terms(plant *pl, double M[PJ][PJ], double *h, double *grav) {
                     hs += cb[b] + gb[b];
                     gs += gb[b];
                 }
-                h[idx[a]] += hs;
-                grav[idx[a]] += gs;
-                for (b = 0; b < 3; ++b)
-                    if (idx[b] >= 0) M[idx[a]][idx[b]] += Ms[a][b];
+                t->bias[idx[a]] += hs;
+                t->grav[idx[a]] += gs;
+                for (b = 0; b < 3; ++b) {
+                    if (idx[b] < 0) continue;
+                    if (a == b) t->diag[idx[a]] += Ms[a][a];
+                    else t->block[pl->block_pos[idx[a]]][pl->block_pos[idx[b]]] += Ms[a][b];
+                }
             }
+            for (a = 0; a < pl->nblock; ++a) t->block[a][a] = t->diag[pl->block_idx[a]];
         }
     }
 }
@@ -235,6 +237,29 @@ void plant_board_reset(plant *pl) {
     }
 }
 
+/* The step's per-joint constants and the arm block's layout (after arm_idx is known). */
+static void derive_constants(plant *pl) {
+    const plant_params *p = &pl->p;
+    const int is = pl->arm_idx[ROLE_SHOULDER];
+    int j;
+    pl->nblock = 0;
+    for (j = 0; j < PJ; ++j) pl->block_pos[j] = -1;
+    for (j = 0; j < p->njoints; ++j) {
+        const plant_joint_params *jp = &p->joint[j];
+        plant_joint_const *c = &pl->jc[j];
+        c->rotor_inertia = jp->gear_ratio * jp->gear_ratio * jp->rotor_inertia;
+        c->diag_inertia = jp->joint_inertia + c->rotor_inertia;
+        c->stuck_speed = p->stuck_speed_cps / fabs(jp->counts_per_unit);
+        c->coulomb = jp->gear_ratio * jp->coulomb_nm;
+        c->stiction = jp->gear_ratio * jp->stiction_nm;
+        c->viscous = jp->viscous_nm_s * jp->gear_ratio;
+        if (is >= 0 && (j == is || j == pl->arm_idx[ROLE_ELBOW] || j == pl->arm_idx[ROLE_WRIST_PITCH])) {
+            pl->block_idx[pl->nblock] = j;
+            pl->block_pos[j] = pl->nblock++;
+        }
+    }
+}
+
 void plant_init(plant *pl, const plant_params *params) {
     int j;
     memset(pl, 0, sizeof(*pl));
@@ -251,6 +276,7 @@ void plant_init(plant *pl, const plant_params *params) {
         pl->s.counts[j] = jp->start_counts;
         pl->manual.mode[j] = EDARM_BRIDGE_COAST;
     }
+    derive_constants(pl);
     pl->s.rng = pl->p.seed ^ 0x5DEECE66Dull;
     pl->s.noise_rng = pl->p.seed ^ 0x2545F4914F6CDD1Dull;
     update_arm_constants(pl);
@@ -260,7 +286,7 @@ void plant_init(plant *pl, const plant_params *params) {
 /* Effective input gain seen at the motor encoder at the current pose, at rest:
  * counts/s^2 per unit of drive (the b0 the ESO assumes). */
 double plant_input_gain(plant *pl, int j) {
-    double M[PJ][PJ], h[PJ], g[PJ];
+    plant_arm_terms t;
     const plant_joint_params *jp = &pl->p.joint[j];
     double saved[PJ];
     int k;
@@ -270,19 +296,19 @@ double plant_input_gain(plant *pl, int j) {
         saved[k] = pl->s.qd[k];
         pl->s.qd[k] = 0.0;
     }
-    arm_terms(pl, M, h, g);
+    arm_terms(pl, &t);
     for (k = 0; k < pl->p.njoints; ++k) pl->s.qd[k] = saved[k];
     return fabs(jp->gear_ratio * jp->kt_nm_per_a * (pl->in.supply_v - pl->p.bridge_drop_v) / jp->resistance_ohm /
-                M[j][j] * jp->counts_per_unit);
+                t.diag[j] * jp->counts_per_unit);
 }
 
 /* Gravity load at the joint (N·m) at the current pose, for docs and tests. */
 double plant_gravity_torque(plant *pl, int j) {
-    double M[PJ][PJ], h[PJ], g[PJ];
+    plant_arm_terms t;
     if (j < 0 || j >= pl->p.njoints) return 0.0;
     if (pl->payload_cached != pl->in.payload_kg) update_arm_constants(pl);
-    arm_terms(pl, M, h, g);
-    return g[j];
+    arm_terms(pl, &t);
+    return t.grav[j];
 }
 
 void plant_set_position(plant *pl, int j, double counts) {
@@ -357,6 +383,77 @@ void plant_apply_actuators(plant *pl, const edarm_actuators *act) {
     }
 }
 
+/* Accelerations of the engaged/free joints for one friction guess: stuck joints get zero
+ * acceleration; any whose holding force exceeds stiction is released, in the direction the
+ * net force pushes. The mass matrix is block diagonal (plant_arm_terms): a lone joint is
+ * solved by one division and decides its release alone (its holding force does not depend
+ * on anyone's acceleration), so it needs no new solve; only the coupled arm block goes
+ * through elimination, again only when one of its joints was released. The arithmetic and
+ * its order are those of eliminating the whole system with the zero entries skipped. */
+static void solve_accelerations(const plant *pl, const plant_arm_terms *t, const double *F, const double *Fc,
+                                const double *Fs, int *stuck, int *dir, const int *engaged, double *acc) {
+    const int n = pl->p.njoints, nb = pl->nblock;
+    double alone[PJ];
+    int alone_valid[PJ], j, it, a, c, solved = 0;
+    int lone_ok = 1;     /* every lone joint free from the start has a usable diagonal */
+    int released_ok = 1; /* ... and every lone joint released here */
+    for (j = 0; j < n; ++j) {
+        int released = 0;
+        alone_valid[j] = 0;
+        if (pl->block_pos[j] >= 0) continue;
+        if (stuck[j] == 1) {
+            double net = F[j] - t->bias[j];
+            if (fabs(net) > Fs[j]) {
+                stuck[j] = 0;
+                dir[j] = (int)sgn(net);
+                released = 1;
+            }
+        }
+        if (!stuck[j]) {
+            double d = t->diag[j] - (engaged[j] ? 0.0 : pl->jc[j].rotor_inertia); /* the rotor is not attached */
+            if (fabs(d) < 1e-300) {
+                if (released) released_ok = 0;
+                else lone_ok = 0;
+            } else {
+                alone[j] = (F[j] - t->bias[j] - Fc[j] * dir[j]) / d;
+                alone_valid[j] = 1;
+            }
+        }
+    }
+    for (it = 0; it <= n; ++it) {
+        double A[3][3], b[3];
+        int free_pos[3], nf = 0, released = 0;
+        for (a = 0; a < nb; ++a)
+            if (!stuck[pl->block_idx[a]]) free_pos[nf++] = a;
+        for (a = 0; a < nf; ++a) {
+            j = pl->block_idx[free_pos[a]];
+            b[a] = F[j] - t->bias[j] - Fc[j] * dir[j];
+            for (c = 0; c < nf; ++c) A[a][c] = t->block[free_pos[a]][free_pos[c]];
+            if (!engaged[j]) A[a][a] -= pl->jc[j].rotor_inertia;
+        }
+        for (a = 0; a < nb; ++a) acc[pl->block_idx[a]] = 0.0;
+        /* a lone joint released above joins the check from the second solve on */
+        solved = lone_ok && (it == 0 || released_ok) && (nf == 0 || solve(nf, A, b) == 0);
+        if (solved)
+            for (a = 0; a < nf; ++a) acc[pl->block_idx[free_pos[a]]] = b[a];
+        for (a = 0; a < nb; ++a) {
+            double net;
+            j = pl->block_idx[a];
+            if (stuck[j] != 1) continue;
+            net = F[j] - t->bias[j];
+            for (c = 0; c < nb; ++c) net -= t->block[a][c] * acc[pl->block_idx[c]];
+            if (fabs(net) > Fs[j]) {
+                stuck[j] = 0;
+                dir[j] = (int)sgn(net);
+                released = 1;
+            }
+        }
+        if (!released) break;
+    }
+    for (j = 0; j < n; ++j)
+        if (pl->block_pos[j] < 0) acc[j] = (solved && alone_valid[j]) ? alone[j] : 0.0;
+}
+
 /* One integration step of length h: quasi-static motor current, coupled rigid body,
  * Karnopp stick/slip friction with gear-load-dependent friction (optionally Stribeck),
  * gear backlash between motor and joint, hard stops.
@@ -368,19 +465,15 @@ void plant_apply_actuators(plant *pl, const edarm_actuators *act) {
  * a pulling contact force; a free joint re-engages with an inelastic impact. */
 static void step(plant *pl, double h, double *isum) {
     const plant_params *p = &pl->p;
-    int n = p->njoints, j, k, it, pass;
-    double M[PJ][PJ], bias[PJ], grav[PJ], F[PJ], Fc[PJ], Fs[PJ], acc[PJ], Tm[PJ], Fx[PJ], Jm[PJ];
-    double accm[PJ], alone_acc[PJ];
-    int stuck[PJ], dir[PJ], engaged[PJ], side[PJ], coupled[PJ];
+    const int n = p->njoints;
+    int j, k, pass, any_side = 0;
+    plant_arm_terms t;
+    double F[PJ], Fc[PJ], Fs[PJ], acc[PJ], Tm[PJ], Fx[PJ], accm[PJ];
+    int stuck[PJ], dir[PJ], engaged[PJ], side[PJ];
     double vbus = pl->in.supply_v - p->bridge_drop_v;
     if (vbus < 0.0) vbus = 0.0;
     if (pl->payload_cached != pl->in.payload_kg) update_arm_constants(pl);
-    arm_terms(pl, M, bias, grav);
-    /* the planar arm's joints share mass-matrix rows (arm_terms); every other row is diagonal */
-    for (j = 0; j < n; ++j)
-        coupled[j] =
-            pl->arm_idx[ROLE_SHOULDER] >= 0 &&
-            (j == pl->arm_idx[ROLE_SHOULDER] || j == pl->arm_idx[ROLE_ELBOW] || j == pl->arm_idx[ROLE_WRIST_PITCH]);
+    arm_terms(pl, &t);
     for (j = 0; j < n; ++j) {
         const plant_joint_params *jp = &p->joint[j];
         const plant_joint_faults *f = &pl->in.joint[j];
@@ -393,12 +486,10 @@ static void step(plant *pl, double h, double *isum) {
             /* COAST: bridge open, the back-EMF stays below the supply so no diode conducts */
         }
         isum[j] += i * h;
-        Tm[j] =
-            jp->gear_ratio * (jp->kt_nm_per_a * i * jp->wiring_sign - jp->viscous_nm_s * jp->gear_ratio * pl->s.qmd[j]);
+        Tm[j] = jp->gear_ratio * (jp->kt_nm_per_a * i * jp->wiring_sign - pl->jc[j].viscous * pl->s.qmd[j]);
         Fx[j] = f->ext_torque;
         if (f->ext_sine_amp != 0.0)
             Fx[j] += f->ext_sine_amp * sin(2.0 * PLANT_PI * f->ext_sine_hz * (pl->s.t - f->ext_sine_t0));
-        Jm[j] = jp->gear_ratio * jp->gear_ratio * jp->rotor_inertia;
         engaged[j] = 1;
         side[j] = 0;
         if (jp->backlash > 0.0 && !f->jammed) {
@@ -407,6 +498,7 @@ static void step(plant *pl, double h, double *isum) {
             if (gap >= half - tol && rel >= 0.0) side[j] = 1;        /* motor ahead, pushing + */
             else if (gap <= -half + tol && rel <= 0.0) side[j] = -1; /* motor behind, pushing - */
             else engaged[j] = 0;
+            any_side |= side[j] != 0;
         }
     }
     /* pass: solve with the engagement guess; disengage joints whose contact would pull */
@@ -415,15 +507,14 @@ static void step(plant *pl, double h, double *isum) {
         for (j = 0; j < n; ++j) {
             const plant_joint_params *jp = &p->joint[j];
             const plant_joint_faults *f = &pl->in.joint[j];
-            double eps = p->stuck_speed_cps / fabs(jp->counts_per_unit);
             if (engaged[j]) {
                 F[j] = Tm[j] + Fx[j];
-                Fc[j] = jp->gear_ratio * jp->coulomb_nm + jp->load_coulomb * fabs(grav[j]);
-                Fs[j] = jp->gear_ratio * jp->stiction_nm + jp->load_stiction * fabs(grav[j]);
+                Fc[j] = pl->jc[j].coulomb + jp->load_coulomb * fabs(t.grav[j]);
+                Fs[j] = pl->jc[j].stiction + jp->load_stiction * fabs(t.grav[j]);
                 if (f->jammed) {
                     stuck[j] = 2;
                     dir[j] = 0;
-                } else if (fabs(pl->s.qd[j]) < eps) {
+                } else if (fabs(pl->s.qd[j]) < pl->jc[j].stuck_speed) {
                     stuck[j] = 1;
                     dir[j] = 0;
                 } else {
@@ -442,74 +533,18 @@ static void step(plant *pl, double h, double *isum) {
                 dir[j] = 0;
             }
         }
-        /* Stuck joints get zero acceleration; release any whose holding force exceeds
-         * stiction, in the direction the net force pushes, and solve again.
-         * The mass matrix is block diagonal: the planar arm (shoulder, elbow, wrist pitch) is
-         * coupled, every other joint is alone on its row. Lone joints are solved by one
-         * division and their release needs no new solve; only the coupled block goes through
-         * elimination, and again only when one of its joints was released. Same arithmetic,
-         * in the same order, as eliminating the whole system (zeros skipped there too). */
-        int lone_released[PJ], any_lone_released = 0, solved = 0;
-        for (j = 0; j < n; ++j) lone_released[j] = 0;
-        for (it = 0; it <= n; ++it) {
-            double A[PJ][PJ], b[PJ];
-            int free_idx[PJ], nf = 0, released = 0, a, c, ok = 1;
-            for (j = 0; j < n; ++j) {
-                if (stuck[j]) continue;
-                if (coupled[j]) {
-                    free_idx[nf++] = j;
-                } else {
-                    double d = M[j][j] - (engaged[j] ? 0.0 : Jm[j]); /* the rotor is not attached */
-                    if (fabs(d) < 1e-300) ok = 0;
-                    else alone_acc[j] = (F[j] - bias[j] - Fc[j] * dir[j]) / d;
-                }
-            }
-            for (a = 0; a < nf; ++a) {
-                j = free_idx[a];
-                b[a] = F[j] - bias[j] - Fc[j] * dir[j];
-                for (c = 0; c < nf; ++c) A[a][c] = M[j][free_idx[c]];
-                if (!engaged[j]) A[a][a] -= Jm[j];
-            }
-            for (j = 0; j < n; ++j) acc[j] = 0.0;
-            solved = ok && (nf == 0 || solve(nf, A, b) == 0);
-            if (solved) {
-                for (a = 0; a < nf; ++a) acc[free_idx[a]] = b[a];
-                for (j = 0; j < n; ++j)
-                    if (!stuck[j] && !coupled[j]) acc[j] = alone_acc[j];
-            }
-            for (j = 0; j < n; ++j) {
-                double net;
-                if (stuck[j] != 1) continue;
-                net = F[j] - bias[j];
-                if (coupled[j])
-                    for (k = 0; k < n; ++k) net -= M[j][k] * acc[k];
-                else net -= M[j][j] * acc[j];
-                if (fabs(net) > Fs[j]) {
-                    stuck[j] = 0;
-                    dir[j] = (int)sgn(net);
-                    if (coupled[j]) released = 1;
-                    else lone_released[j] = any_lone_released = 1;
-                }
-            }
-            if (!released) break;
-        }
-        if (any_lone_released && solved) {
-            /* a lone joint released above: its acceleration from its own row, with its new
-             * direction (what a new solve would give it; nobody else's row changes) */
-            for (j = 0; j < n; ++j) {
-                double d;
-                if (!lone_released[j] || stuck[j]) continue;
-                d = M[j][j] - (engaged[j] ? 0.0 : Jm[j]);
-                if (fabs(d) >= 1e-300) acc[j] = (F[j] - bias[j] - Fc[j] * dir[j]) / d;
-            }
-        }
+        solve_accelerations(pl, &t, F, Fc, Fs, stuck, dir, engaged, acc);
+        if (!any_side) break; /* no tooth contact to test */
         /* contact force the joint side needs from the motor: M_joint acc + bias - external */
         for (j = 0; j < n; ++j) {
             double need;
+            const int a = pl->block_pos[j];
             if (!side[j] || !engaged[j]) continue;
-            need = bias[j] - Fx[j];
-            for (k = 0; k < n; ++k) need += M[j][k] * acc[k];
-            need -= Jm[j] * acc[j];
+            need = t.bias[j] - Fx[j];
+            if (a >= 0)
+                for (k = 0; k < pl->nblock; ++k) need += t.block[a][k] * acc[pl->block_idx[k]];
+            else need += t.diag[j] * acc[j];
+            need -= pl->jc[j].rotor_inertia * acc[j];
             if (need * side[j] < 0.0) {
                 engaged[j] = 0;
                 separated = 1;
@@ -520,22 +555,22 @@ static void step(plant *pl, double h, double *isum) {
     /* motor sides of disengaged joints: rotor alone, no-load friction (Karnopp) */
     for (j = 0; j < n; ++j) {
         const plant_joint_params *jp = &p->joint[j];
-        double fc, fs, eps, v;
+        const plant_joint_const *jc = &pl->jc[j];
+        double fc, fs, v;
         accm[j] = acc[j];
         if (engaged[j]) continue;
-        fc = jp->gear_ratio * jp->coulomb_nm;
-        fs = jp->gear_ratio * jp->stiction_nm;
-        eps = p->stuck_speed_cps / fabs(jp->counts_per_unit);
+        fc = jc->coulomb;
+        fs = jc->stiction;
         v = pl->s.qmd[j];
-        if (fabs(v) < eps) {
-            accm[j] = fabs(Tm[j]) > fs ? (Tm[j] - fc * sgn(Tm[j])) / Jm[j] : 0.0;
+        if (fabs(v) < jc->stuck_speed) {
+            accm[j] = fabs(Tm[j]) > fs ? (Tm[j] - fc * sgn(Tm[j])) / jc->rotor_inertia : 0.0;
             if (fabs(Tm[j]) <= fs) pl->s.qmd[j] = 0.0;
         } else {
             if (jp->stribeck_speed > 0.0) {
                 double r = v / jp->stribeck_speed;
                 fc += (fs - fc) * exp(-r * r);
             }
-            accm[j] = (Tm[j] - fc * sgn(v)) / Jm[j];
+            accm[j] = (Tm[j] - fc * sgn(v)) / jc->rotor_inertia;
         }
     }
     for (j = 0; j < n; ++j) {
@@ -579,9 +614,9 @@ static void step(plant *pl, double h, double *isum) {
             gap = pl->s.qm[j] - pl->s.q[j];
             if (gap > half || gap < -half) {
                 /* the teeth meet: inelastic impact, momentum shared over rotor and joint */
-                double mj = M[j][j] - Jm[j], vc;
+                double jm = pl->jc[j].rotor_inertia, mj = t.diag[j] - jm, vc;
                 if (mj < 0.0) mj = 0.0;
-                vc = (Jm[j] * pl->s.qmd[j] + mj * pl->s.qd[j]) / (Jm[j] + mj);
+                vc = (jm * pl->s.qmd[j] + mj * pl->s.qd[j]) / (jm + mj);
                 pl->s.qm[j] = pl->s.q[j] + (gap > 0.0 ? half : -half);
                 pl->s.qmd[j] = vc;
                 pl->s.qd[j] = vc;
