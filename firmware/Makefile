@@ -52,15 +52,19 @@ $(GAINS): $(CONFIG)
 	fi
 
 # ---- SIL shared library
+# Optimised as a release (the emulator's speed is the firmware tick's speed): -O3 and link-time
+# optimisation across the core's files (-flto=auto: GCC and clang, no serial-LTRANS warning); no -march,
+# the library must run on any x86-64. hil_sim/native_build.py repeats these for a wheel.
+SIL_OPT   := -O3 -flto=auto
 sil: $(BUILD)/libedarm_sil.so
 $(BUILD)/libedarm_sil.so: $(SIL_OBJS)
-	$(CXX) -shared -o $@.$$$$.tmp $^ && mv $@.$$$$.tmp $@
+	$(CXX) -shared $(SIL_OPT) -o $@.$$$$.tmp $^ && mv $@.$$$$.tmp $@
 $(BUILD)/sil/core/%.o: core/%.cpp $(GAINS) Makefile
 	@mkdir -p $(dir $@)
-	$(CXX) $(HOST_FLAGS) -fPIC -fvisibility=hidden -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
+	$(CXX) $(HOST_FLAGS) $(SIL_OPT) -fPIC -fvisibility=hidden -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 $(BUILD)/sil/edarm_sil.o: sil/edarm_sil.cpp $(GAINS) Makefile
 	@mkdir -p $(dir $@)
-	$(CXX) $(HOST_FLAGS) -fPIC -DEDARM_SIL_BUILD -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
+	$(CXX) $(HOST_FLAGS) $(SIL_OPT) -fPIC -DEDARM_SIL_BUILD -c $< -o $@.$$$$.tmp && mv $@.$$$$.tmp $@
 
 # ---- host warning check (the same flags the SIL uses, plus -pedantic)
 check: $(HOST_OBJS) $(BUILD)/sil/edarm_sil.o

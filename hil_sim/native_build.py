@@ -36,7 +36,9 @@ FIRMWARE_DIR = REPO_ROOT / "firmware" if IN_CHECKOUT else PACKAGE_DIR / "firmwar
 SIL_HEADER_DIR = FIRMWARE_DIR / "sil"
 SIL_LIBRARY = FIRMWARE_DIR / "build" / "libedarm_sil.so"
 # firmware/Makefile's SIL objects: HOST_STD + WARN (less -Werror: a user's compiler may warn
-# where ours does not) -O2 -fPIC; core with hidden visibility, the SIL ABI file exporting.
+# where ours does not) + SIL_OPT (-O3, link-time optimisation) -fPIC; core with hidden
+# visibility, the SIL ABI file exporting. A toolchain without LTO gets the same build without it.
+SIL_LTO = ("-flto=auto",)
 SIL_CXXFLAGS = (
     "-std=c++11",
     "-fno-exceptions",
@@ -129,7 +131,21 @@ def _installed_sil_library() -> pathlib.Path:
     if not core or not sil.exists():
         raise NativeBuildError(f"the firmware sources are missing from {FIRMWARE_DIR}: reinstall edarm")
     headers = sorted((FIRMWARE_DIR / "core").rglob("*.h")) + sorted((FIRMWARE_DIR / "sil").glob("*.h"))
-    key = native_build.digest((*core, sil, *headers), SIL_CXXFLAGS)
+    key = native_build.digest((*core, sil, *headers), (*SIL_CXXFLAGS, *SIL_LTO))
+
+    def compile_and_link(cxx: str, work: pathlib.Path, output: pathlib.Path, lto: tuple) -> None:
+        objects = []
+        for src in (*core, sil):
+            obj = work / (src.stem + ".o")
+            extra = ("-DEDARM_SIL_BUILD",) if src == sil else ("-fvisibility=hidden",)
+            native_build.run_step(
+                [cxx, *SIL_CXXFLAGS, *lto, *extra, "-c", str(src), "-o", str(obj)],
+                f"compiling the firmware core for the emulator failed ({src.name})",
+            )
+            objects.append(str(obj))
+        native_build.run_step(
+            [cxx, "-shared", "-O3", *lto, "-o", str(output), *objects], "linking the emulator's SIL library failed"
+        )
 
     def build(work: pathlib.Path, output: pathlib.Path) -> None:
         cxx = native_build.find_tool(
@@ -138,18 +154,10 @@ def _installed_sil_library() -> pathlib.Path:
             "the emulator compiles the firmware core on first use and needs a C++ compiler: install g++ "
             "(Debian: apt-get install g++), or point EDARM_SIL_LIB at a built libedarm_sil.so",
         )
-        objects = []
-        for src in (*core, sil):
-            obj = work / (src.stem + ".o")
-            extra = ("-DEDARM_SIL_BUILD",) if src == sil else ("-fvisibility=hidden",)
-            native_build.run_step(
-                [cxx, *SIL_CXXFLAGS, *extra, "-c", str(src), "-o", str(obj)],
-                f"compiling the firmware core for the emulator failed ({src.name})",
-            )
-            objects.append(str(obj))
-        native_build.run_step(
-            [cxx, "-shared", "-o", str(output), *objects], "linking the emulator's SIL library failed"
-        )
+        try:
+            compile_and_link(cxx, work, output, SIL_LTO)
+        except NativeBuildError:
+            compile_and_link(cxx, work, output, ())  # no LTO plugin: slower, same results
 
     return native_build.build_library(_build_dir(), "libedarm_sil", key, build)
 
