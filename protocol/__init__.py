@@ -381,7 +381,14 @@ def decode_compact(lines, names=()) -> dict:
         # raw lines: one pass of C-level operations per line (CRC, compare, slice)
         lines = [x.rstrip(b"\r\n") for x in lines] if any(x.endswith((b"\n", b"\r")) for x in lines) else lines
         crc = zlib.crc32
-        bad = [x for x in lines if x[:2] != b"T " or x[-9:-8] != b"*" or b"%08X" % crc(x[:-9]) != x[-8:]]
+        # every CRC at once: the lines' hex digits joined against the computed ones (one bytes
+        # compare instead of a %-format per line); a mismatch is then located line by line
+        sums = np.fromiter((crc(x[:-9]) for x in lines), dtype=np.uint32, count=len(lines)).astype(">u4")
+        framed = all(x[:2] == b"T " and x[-9:-8] == b"*" for x in lines)
+        if framed and binascii.b2a_hex(sums.tobytes()).upper() == b"".join([x[-8:] for x in lines]):
+            bad = []
+        else:
+            bad = [x for x in lines if x[:2] != b"T " or x[-9:-8] != b"*" or b"%08X" % crc(x[:-9]) != x[-8:]]
         if bad:
             x = bad[0]
             if x[:2] != b"T " or x[-9:-8] != b"*":

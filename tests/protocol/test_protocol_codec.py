@@ -236,6 +236,25 @@ def test_compact_telemetry_values_round_trip_and_refusals():
         P.decode_compact([line, short])
 
 
+def test_compact_telemetry_crc_checked_on_every_line_of_a_batch():
+    """The batch CRC check (all lines at once) still names a bad line anywhere in the batch,
+    and refuses a CRC written in lowercase hex (the protocol's is uppercase)."""
+    import base64
+
+    lines = [P.with_crc(b"T " + base64.b64encode(bytes([k, 7, 3, 1]) + bytes(8))) for k in range(40)]  # no joints
+    assert P.decode_compact(lines)["tick"].size == 40
+    for k in (0, 17, 39):
+        bad = list(lines)
+        bad[k] = bad[k][:-1] + (b"0" if bad[k][-1:] != b"0" else b"1")
+        with pytest.raises(ValueError, match="bad CRC"):
+            P.decode_compact(bad)
+    k = next(i for i, x in enumerate(lines) if any(c in b"ABCDEF" for c in x[-8:]))
+    lower = list(lines)
+    lower[k] = lower[k][:-8] + lower[k][-8:].lower()
+    with pytest.raises(ValueError, match="bad CRC"):
+        P.decode_compact(lower)
+
+
 def test_error_lines_use_known_codes(golden):
     seen = set()
     for line in board_lines(golden):
