@@ -157,11 +157,15 @@ EDARM_FX_INLINE int32_t JointControllerQ::computeWith(const gains::QJointGains &
                 }
             }
         }
-        if (holding_)
-            return clampDrive(a.drive_limit,
-                              fx::addSat(u_hold_, fx::narrow(fx::mul(a.kp_u, r_q8 - fx::shl32(y, gains::kQPos)) -
-                                                                 fx::mul(a.kd_u, z_[1]),
-                                                             a.law_shift)));
+        if (holding_) {
+            // The D term only brakes (controller.cpp): z2 against the last motion counts as 0.
+            int32_t v = z_[1];
+            if ((v > 0 && motion_sign_ < 0) || (v < 0 && motion_sign_ > 0)) v = 0;
+            return clampDrive(
+                a.drive_limit,
+                fx::addSat(u_hold_, fx::narrow(fx::mul(a.kp_u, r_q8 - fx::shl32(y, gains::kQPos)) - fx::mul(a.kd_u, v),
+                                               a.law_shift)));
+        }
         return clampDrive(a.drive_limit,
                           fx::narrow(fx::mul(a.kp_u, ep) + fx::mul(a.kd_u, ev) + fx::mul(a.inv_b0_u, ea), a.law_shift));
     }
