@@ -70,6 +70,9 @@ def build() -> None:
     )
 
 
+worst_period = [""]  # measure(): the phase the worst period fell in
+
+
 def measure(profile: bool = False) -> list[Row]:
     """Every scenario row; builds the image first. `isr:` rows are the control interrupt
     (HAL model + Board::controlTick), `loop:` rows one Board::serviceHost call (the host link
@@ -81,13 +84,14 @@ def measure(profile: bool = False) -> list[Row]:
     rows: list[Row] = []
     seq = [0]
     isr_seen: list[Row] = []
+    phase = ["setup"]  # what the bench is doing: names the worst period (its profile row)
 
     def period() -> tuple[Row, Row]:
         """One period as on the Due: plant + TX drain, the interrupt, then the link once."""
         m3.call("bench_between")
         m3.take_profile()
         n = m3.call("bench_tick")
-        isr = Row("", n, m3.blocks, tuple(m3.take_profile().items()))
+        isr = Row(phase[0], n, m3.blocks, tuple(m3.take_profile().items()))
         isr_seen.append(isr)
         n = m3.call("bench_service")
         return isr, Row("", n, m3.blocks)
@@ -97,11 +101,13 @@ def measure(profile: bool = False) -> list[Row]:
         m3.call("bench_run", count=False)
 
     def worst_isr(name: str, n: int) -> Row:
+        phase[0] = name
         w = max((period()[0] for _ in range(n)), key=lambda r: r.instructions)
         rows.append(dataclasses.replace(w, name=f"isr: {name}"))
         return w
 
     def send(*bodies: str) -> None:
+        phase[0] = "after " + " / ".join(b.split()[0] for b in bodies)
         data = b""
         for body in bodies:
             seq[0] += 1
@@ -216,6 +222,7 @@ def measure(profile: bool = False) -> list[Row]:
     note_masked("host watchdog stop (the loop plans the 6 stops)")
     w = max(isr_seen, key=lambda r: r.instructions)
     rows.append(dataclasses.replace(w, name="isr: worst over every period above (frames included)"))
+    worst_period[0] = w.name
     rows.extend(masked)
     rows.append(Row("masked: longest over every command kind above", max(r.instructions for r in masked), 0))
     return rows
@@ -278,6 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rows = measure(profile=args.profile)
     print(table(rows))
+    print(f"the worst period came {worst_period[0]}")
     if args.profile:
         print(profile_table(rows))
     return 0

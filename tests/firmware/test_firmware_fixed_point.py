@@ -168,6 +168,43 @@ def test_saturates_at_the_extremes_instead_of_wrapping(changes):
         assert sign * u == g.drive_limit  # stuck far from the target: the observer's z3 has saturated it
 
 
+def _extreme_ticks() -> list[tuple]:
+    """(slot, event, r, y, r_dot, r_ddot): the extremes above as one replay, on both slots: a
+    full-range ADRC hold with int32-extreme velocity feed-forward and an observer jump beyond
+    its per-tick range, a raw step across the whole range (tracking differentiator, stuck
+    joint), PD at full range."""
+    big, r_max = fp.MAX_POSITION, fp.to_q(fp.MAX_POSITION, fp.POS_Q)
+    ticks = []
+    for slot in (0, 1):
+        ticks.append((slot, rp.EVENTS["adrc"], fp.to_q(-big, fp.POS_Q), -big, 0, 0))
+        for k in range(600):
+            y = -big if k < 10 else big
+            ticks.append((slot, 0, r_max, y, fp.I32_MAX if k % 2 else fp.I32_MIN, fp.I32_MIN if k % 3 else fp.I32_MAX))
+        ticks.append((slot, rp.EVENTS["adrc"], r_max, big, 0, 0))
+        ticks += [(slot, 0, -r_max, big, 0, 0)] * 600
+        ticks.append((slot, rp.EVENTS["pd"], -r_max, big, 0, 0))
+        ticks += [(slot, 0, (-1) ** k * r_max, (-1) ** (k + 1) * big, 0, 0) for k in range(50)]
+    return ticks
+
+
+@pytest.mark.parametrize("changes", [{"b0": 1.6e7}, {"omega_o": 1900.0, "omega_c": 100.0}])
+def test_native_and_cortex_m3_saturate_like_the_python_model_at_the_extremes(changes, tmp_path, fw):
+    """The saturating paths (the M3 build's V-flag add/sub, the narrowing shifts, the clamps)
+    replayed bit for bit against the Python model at the extremes the config accepts."""
+    fw.require_tool("g++", "g++")
+    qg = [_extreme_gains(**changes), _extreme_gains()]
+    ticks = _extreme_ticks()
+    expected = rp.python_run(qg, ticks)
+    assert any(o[-1] & 1 for o in expected)  # the drive saturates
+    assert any(abs(v) == fp.I32_MAX or v == fp.I32_MIN for o in expected for v in o[1:8])  # a state saturates
+    assert first_mismatch(rp.native_run(rp.build_native(tmp_path), qg, ticks), expected) is None
+    missing = missing_tool()
+    if missing:
+        pytest.skip(f"Cortex-M3 half: install {missing}")
+    got, _ = rp.m3_run(rp.m3_runner(rp.build_m3(tmp_path), qg), ticks)
+    assert first_mismatch(got, expected) is None
+
+
 def test_designs_the_formats_cannot_hold_are_refused():
     with pytest.raises(fp.QuantizationError, match="b0"):
         _extreme_gains(b0=2.0e7)
