@@ -228,7 +228,7 @@ inline __attribute__((always_inline)) int32_t Board::limitCurrent(Joint &j) {
     return j.current_scale_q16;
 }
 
-inline __attribute__((always_inline)) void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
+void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
     Joint &j = joints_[index];
     if (estop_latched_ || j.faults) return;   // held where the fault / e-stop found it
     switch (j.motion) {

@@ -98,6 +98,42 @@ void JointControllerQ::shiftPosition(int32_t delta) {
     td_target_ = sat32(static_cast<int64_t>(td_target_) + fx::shl64(delta, gains::kQPos));
 }
 
+void JointControllerQ::shapeStep(const gains::QAdrc &a, int32_t &shift_q8, int32_t &rv, int32_t &ra) {
+    const int32_t acc = detail::speedBoundedQ(detail::fhanQ(td_x1_, td_v_, a.td_d), td_v_, a.td_speed);
+    shift_q8 = fx::narrow(td_x1_, 24);
+    rv = fx::narrow(td_v_ * a.rate, 24);
+    ra = fx::narrow(fx::mul(acc, a.rate2), 28);
+    td_x1_ += td_v_;
+    td_v_ += acc;
+    if (fx::abs64(td_x1_) < gains::kQTdDonePosition && fx::abs64(td_v_) < a.td_done_velocity) {
+        startShaping(td_target_, 0, 0);   // exactly on the target, at rest
+        td_done_ = true;
+    }
+}
+
+int32_t JointControllerQ::computeOther(int32_t drive_limit, int32_t r_q8, int32_t y) {
+    switch (kind_) {
+    case ControllerKind::Pd: {
+        for (int i = 0; i < 3; ++i) z_[i] = 0;
+        const int32_t e = fx::sat32(static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos));
+        const int32_t u0 = fx::narrow(fx::mul(pd_kp_, e) + fx::mul(pd_kd_, fx::subSat(e, e_prev_)), gains::kQPdShift);
+        e_prev_ = e;
+        return clampDrive(drive_limit, u0);
+    }
+    case ControllerKind::Relay: {
+        for (int i = 0; i < 3; ++i) z_[i] = 0;
+        const int64_t e = static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos);
+        if (e > relay_hysteresis_) relay_sign_ = 1;
+        else if (e < -relay_hysteresis_) relay_sign_ = -1;
+        return clampDrive(drive_limit, relay_sign_ < 0 ? -relay_amplitude_ : relay_amplitude_);
+    }
+    case ControllerKind::Off:
+    default:
+        for (int i = 0; i < 3; ++i) z_[i] = 0;
+        return 0;
+    }
+}
+
 int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int32_t r_ddot_q4) {
     if (!g_) {
         saturated_ = false;

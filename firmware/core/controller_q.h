@@ -82,6 +82,12 @@ public:
 
 private:
     inline __attribute__((always_inline)) int32_t clampDrive(int32_t limit, int32_t u0);
+    // One tracking-differentiator step while a resting reference is shaped: the shaped offset
+    // (Q8), velocity (Q8) and acceleration (Q4) to track. Out of line (one copy, not per joint):
+    // it runs only after a raw step.
+    void shapeStep(const gains::QAdrc &a, int32_t &shift_q8, int32_t &rv, int32_t &ra);
+    // compute() for PD, the relay and off (one copy, not per joint: the board's hot path is ADRC).
+    int32_t computeOther(int32_t drive_limit, int32_t r_q8, int32_t y);
     // The observer step of commit(): y clamped, dy_q16 = its count step from y_base_ in Q16.
     inline __attribute__((always_inline)) void advance(const gains::QJointGains &g, int32_t u_q16, int32_t y,
                                                        int32_t dy_q16);

@@ -113,18 +113,7 @@ EDARM_FX_INLINE int32_t JointControllerQ::computeWith(const gains::QJointGains &
             const bool stuck_off =
                 still_ticks_ >= a.hold_settle_ticks && (holding_ ? abs_err > a.hold_release : abs_err >= a.hold_band);
             if (td_done_ && stuck_off) startShaping(r_q8, fx::shl64(y, 32) - fx::shl64(r_q8, 24), 0);
-            if (!td_done_) {
-                const int32_t acc = detail::speedBoundedQ(detail::fhanQ(td_x1_, td_v_, a.td_d), td_v_, a.td_speed);
-                shift_q8 = fx::narrow(td_x1_, 24);
-                rv = fx::narrow(td_v_ * a.rate, 24);
-                ra = fx::narrow(fx::mul(acc, a.rate2), 28);
-                td_x1_ += td_v_;
-                td_v_ += acc;
-                if (fx::abs64(td_x1_) < gains::kQTdDonePosition && fx::abs64(td_v_) < a.td_done_velocity) {
-                    startShaping(td_target_, 0, 0);   // exactly on the target, at rest
-                    td_done_ = true;
-                }
-            }
+            if (!td_done_) shapeStep(a, shift_q8, rv, ra);
         } else {
             startShaping(r_q8, 0, fx::roundShift(fx::mul(r_dot_q8, a.inv_rate), 16));
             if (r_dot_q8 == 0 && r_ddot_q4 == 0) td_done_ = true;   // no shaping configured
@@ -169,26 +158,7 @@ EDARM_FX_INLINE int32_t JointControllerQ::computeWith(const gains::QJointGains &
         return clampDrive(a.drive_limit,
                           fx::narrow(fx::mul(a.kp_u, ep) + fx::mul(a.kd_u, ev) + fx::mul(a.inv_b0_u, ea), a.law_shift));
     }
-    switch (kind_) {
-    case ControllerKind::Pd: {
-        for (int i = 0; i < 3; ++i) z_[i] = 0;
-        const int32_t e = fx::sat32(static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos));
-        const int32_t u0 = fx::narrow(fx::mul(pd_kp_, e) + fx::mul(pd_kd_, fx::subSat(e, e_prev_)), gains::kQPdShift);
-        e_prev_ = e;
-        return clampDrive(g.adrc.drive_limit, u0);
-    }
-    case ControllerKind::Relay: {
-        for (int i = 0; i < 3; ++i) z_[i] = 0;
-        const int64_t e = static_cast<int64_t>(r_q8) - fx::shl64(y, gains::kQPos);
-        if (e > relay_hysteresis_) relay_sign_ = 1;
-        else if (e < -relay_hysteresis_) relay_sign_ = -1;
-        return clampDrive(g.adrc.drive_limit, relay_sign_ < 0 ? -relay_amplitude_ : relay_amplitude_);
-    }
-    case ControllerKind::Off:
-    default:
-        for (int i = 0; i < 3; ++i) z_[i] = 0;
-        return 0;
-    }
+    return computeOther(g.adrc.drive_limit, r_q8, y);   // PD, relay, off: not specialised per joint
 }
 
 EDARM_FX_INLINE void JointControllerQ::commitWith(const gains::QJointGains &g, int32_t u_q16, int32_t y) {
