@@ -87,12 +87,31 @@ def test_control_interrupt_fits_the_1khz_period(rows):
     assert worst.cycles < bench.F_CPU / 1000, f"~{worst.cycles / bench.F_CPU * 1e6:.0f} us"
 
 
+# What the interrupt costs today (docs/realtime.md, "Figures"), with ~8 % margin: a change that
+# makes the control tick dearer has to move these on purpose (the budget above is the goal).
+CURRENT_COST = {
+    "isr: hold, 6 joints ADRC (homed)": 3700,
+    "isr: moving, 6 joints LSPB": 4100,
+    "isr: streaming, 6 joints queue-driven": 4200,
+    "isr: homing, 6 joints seeking": 4400,
+    "isr: raw step, 6 joints tracking differentiator": 5200,
+    WORST_ALL: 5400,
+}
+
+
+def test_control_interrupt_does_not_get_dearer(rows):
+    _, r = rows
+    over = {k: r[k].instructions for k, bound in CURRENT_COST.items() if r[k].instructions > bound}
+    assert not over, f"control interrupt dearer than {CURRENT_COST}: {over}"
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="the interrupt runs the fixed-point law with integer references, supervisor and "
-    "limiter, but costs ~4.4-5.8k instructions (hold / moving / streaming / raw "
-    "step; saturating 64-bit arithmetic of six observers and laws) and 10.0k while "
-    "homing (the homing machine is still float): `make bench`",
+    reason="the fixed-point interrupt (per-joint code with each joint's gains folded in, integer "
+    "homing) costs ~3.4-3.9k issued instructions holding, moving, streaming and homing and ~5.0k "
+    "in a raw step's first ticks (tracking differentiator: fhan and its exact 64-bit square root), "
+    "about 570-830 a joint against the ~330 the budget allows: `make bench`, "
+    "`bench_firmware_tick_m3.py --profile` for the per-function split",
 )
 def test_control_interrupt_within_budget_and_10khz(rows):
     bench, r = rows
@@ -140,7 +159,7 @@ def test_link_commands_mask_the_control_interrupt_on_the_m3(rows):
 
 # Longest interrupt-masked section a command may take (issued instructions). The control
 # interrupt is delayed by at most this much: 2,000 instructions is ~36 us at 1.5 CPI / 84 MHz
-# (~3.6 % of the 1 kHz period; with the worst control tick, ~10 k instructions today, the
+# (~3.6 % of the 1 kHz period; with the worst control tick, ~5 k instructions today, the
 # tick still ends well inside its period, and a 2 k-instruction tick as budgeted above plus
 # this delay fits 10 kHz's 100 us). Planning (float LSPB, queue validation, status
 # conversions) runs unmasked; only snapshots and publishing are masked.
