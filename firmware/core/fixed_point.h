@@ -24,6 +24,33 @@ EDARM_FX_INLINE int32_t sat32(int64_t a) {
     return a > INT32_MAX ? INT32_MAX : (a < INT32_MIN ? INT32_MIN : static_cast<int32_t>(a));
 }
 // sat32(int64(a) + b) and sat32(int64(a) - b) in 32-bit arithmetic (overflow from the signs).
+// On Thumb-2 (the Cortex-M3) from the V flag instead: ADDS/SUBS, then under IT VS the saturated
+// value ~(a >> 31) ^ 2^31 = INT32_MIN for a < 0, INT32_MAX otherwise (the sign the true sum
+// has when it overflows is a's): four instructions and no branch, the same results.
+#if defined(__thumb2__)
+EDARM_FX_INLINE int32_t addSat(int32_t a, int32_t b) {
+    int32_t r;
+    __asm__("adds %0, %1, %2\n\t"
+            "itt vs\n\t"
+            "mvnvs %0, %1, asr #31\n\t"
+            "eorvs %0, %0, #0x80000000"
+            : "=&r"(r)
+            : "r"(a), "r"(b)
+            : "cc");
+    return r;
+}
+EDARM_FX_INLINE int32_t subSat(int32_t a, int32_t b) {
+    int32_t r;
+    __asm__("subs %0, %1, %2\n\t"
+            "itt vs\n\t"
+            "mvnvs %0, %1, asr #31\n\t"
+            "eorvs %0, %0, #0x80000000"
+            : "=&r"(r)
+            : "r"(a), "r"(b)
+            : "cc");
+    return r;
+}
+#else
 EDARM_FX_INLINE int32_t addSat(int32_t a, int32_t b) {
     const uint32_t r = static_cast<uint32_t>(a) + static_cast<uint32_t>(b);
     if (static_cast<int32_t>((static_cast<uint32_t>(a) ^ r) & (static_cast<uint32_t>(b) ^ r)) < 0)
@@ -37,6 +64,7 @@ EDARM_FX_INLINE int32_t subSat(int32_t a, int32_t b) {
         return a < 0 ? INT32_MIN : INT32_MAX;
     return static_cast<int32_t>(r);
 }
+#endif
 EDARM_FX_INLINE int64_t mul(int32_t a, int32_t b) { return static_cast<int64_t>(a) * b; }
 // v * 2^s: a left shift that is defined for negative v too (C++11 leaves `<<` of a negative
 // value undefined); GCC emits the same shift instruction for it.
@@ -65,6 +93,13 @@ inline int32_t fromFloat(float v, uint8_t q) {
 }
 inline float toFloat(int32_t v, uint8_t q) { return static_cast<float>(v) * (1.0f / static_cast<float>(1ul << q)); }
 EDARM_FX_INLINE int32_t clamp(int32_t a, int32_t lo, int32_t hi) { return a > hi ? hi : (a < lo ? lo : a); }
+// clamp(a, -lim, lim) for 0 <= lim < 2^31: one unsigned compare finds both sides (a + lim wraps
+// below 0 exactly when a < -lim), so the common in-range case is an add, a compare and a branch.
+EDARM_FX_INLINE int32_t clampSym(int32_t a, int32_t lim) {
+    if (static_cast<uint32_t>(a) + static_cast<uint32_t>(lim) > 2u * static_cast<uint32_t>(lim))
+        return a < 0 ? -lim : lim;
+    return a;
+}
 EDARM_FX_INLINE int32_t abs32(int32_t a) { return a < 0 ? (a == INT32_MIN ? INT32_MAX : -a) : a; }
 EDARM_FX_INLINE int64_t abs64(int64_t a) { return a < 0 ? -a : a; }   // |a| < 2^63 wherever it is used
 
