@@ -32,6 +32,7 @@ sys.path.insert(0, str(REPO / "tests"))
 sys.path.insert(0, str(REPO / "tests" / "firmware"))
 
 import bench_firmware_tick_m3 as tick_bench  # noqa: E402
+import bench_overrun_m3 as overrun_bench  # noqa: E402
 import control_rate  # noqa: E402
 import fixed_point_replay as replay  # noqa: E402
 from m3_unicorn import missing_tool  # noqa: E402
@@ -160,6 +161,8 @@ def main() -> int:
     else:
         section("Cortex-M3 control tick and host frames (issued instructions, Unicorn model)")
         print(tick_bench.table(tick_bench.measure()))
+        section("Frame patterns against the 1 and 10 kHz periods (masked sections + worst interrupt)")
+        print(overrun_bench.table(overrun_bench.measure()))
         section("cross-build size: make -C firmware arm")
         out = subprocess.run(
             ["make", "--no-print-directory", "-s", "-C", str(REPO / "firmware"), "arm"],

@@ -74,16 +74,18 @@ void HomingMachine::start(int32_t reference_q8, bool switch_closed) {
 // Accelerate the velocity towards `direction * target_speed` within max_accel, then integrate.
 void HomingMachine::ramp(int64_t target_speed_q32) {
     const int64_t goal = direction_ < 0 ? -target_speed_q32 : target_speed_q32;
-    if (velocity_q32_ < goal) {
-        velocity_q32_ += accel_q32_;
-        if (velocity_q32_ > goal) velocity_q32_ = goal;
-    } else if (velocity_q32_ > goal) {
-        velocity_q32_ -= accel_q32_;
-        if (velocity_q32_ < goal) velocity_q32_ = goal;
+    if (velocity_q32_ != goal) {   // at speed (most ticks) the velocity output stands
+        if (velocity_q32_ < goal) {
+            velocity_q32_ += accel_q32_;
+            if (velocity_q32_ > goal) velocity_q32_ = goal;
+        } else {
+            velocity_q32_ -= accel_q32_;
+            if (velocity_q32_ < goal) velocity_q32_ = goal;
+        }
+        velocity_q8_ = fx::narrow(velocity_q32_ * rate_, kQ32ToRef);
     }
     position_q32_ += velocity_q32_;
     reference_q8_ = fx::narrow(position_q32_, kQ32ToRef);
-    velocity_q8_ = fx::narrow(velocity_q32_ * rate_, kQ32ToRef);
 }
 
 void HomingMachine::output(Step &out) const {

@@ -38,7 +38,9 @@ from m3_unicorn import F_CPU, FLASH_WAIT_STATES, M3Runner, cycle_model, cycles, 
 
 ENTRY_CYCLES = 12 + 2 * (FLASH_WAIT_STATES + 1)
 EXIT_CYCLES = 12 + (FLASH_WAIT_STATES + 1)
-HOMING_MAX_PERIODS = 20000  # the bench plant homes all six joints in ~12,900 ticks
+WHOLE_MAX_PERIODS = 20000  # the bench plant homes all six joints in ~12,900 ticks
+HOMING = "home 6 joints, the whole homing run (seek, backoff, approach, re-zero, park)"
+WHOLE_MOVE = "a whole 6-joint move, every period (accelerate, cruise, brake)"
 DEBUG = bool(__import__("os").environ.get("R15H_DEBUG"))
 HOST_KEEPALIVE = 200
 RX_BATCH = 480  # bytes fed at once: fit the board's 512-byte RX ring ...
@@ -53,6 +55,7 @@ class Pattern:
     isr_instructions: int
     isr_cycles: float
     periods: int
+    replies: bytes = dataclasses.field(repr=False, default=b"")  # what the board sent meanwhile
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,14 +120,18 @@ def measure() -> Evidence:
 
     def begin() -> None:
         m3.reset_masked()
+        replies.clear()
         state.update(isr=0, isr_cycles=0.0, periods=0)
 
     def end(name: str) -> None:
+        sent = b"".join(replies)
         if DEBUG:
-            print(name, b"".join(replies)[-300:])
+            print(name, sent[-300:])
         replies.clear()
         patterns.append(
-            Pattern(name, m3.max_masked, m3.max_masked_cycles, state["isr"], state["isr_cycles"], state["periods"])
+            Pattern(
+                name, m3.max_masked, m3.max_masked_cycles, state["isr"], state["isr_cycles"], state["periods"], sent
+            )
         )
 
     def pattern(name: str, *bodies: str, periods: int = 30, data: bytes | None = None) -> bytes:
@@ -156,21 +163,24 @@ def measure() -> Evidence:
     pattern("hello", "hello", periods=3)
     pattern("move 6 joints, refused (not homed)", tick_bench.MOVE6, periods=3)
 
-    # A whole homing run, every period counted: the host polls status now and then.
-    begin()
-    feed(encode("home"))
-    done = 0
-    for k in range(HOMING_MAX_PERIODS):
-        period()
-        tx = m3.read("bench_tx", min(m3.u32("bench_tx_bytes"), 2048))
-        done += tx.count(b" done")
-        if done >= 6:
-            break
-        if k % HOST_KEEPALIVE == HOST_KEEPALIVE - 1:
-            feed(encode("status"))
-    if done < 6:
-        raise RuntimeError(f"homing did not finish in {HOMING_MAX_PERIODS} periods ({done} joints done)")
-    end("home 6 joints, the whole homing run (seek, backoff, approach, re-zero, park)")
+    def whole(name: str, body: str, marker: bytes) -> None:
+        """A whole motion, every period counted, until six joints reported `marker`; the
+        host polls status now and then (the host watchdog stays quiet)."""
+        begin()
+        feed(encode(body))
+        done = 0
+        for k in range(WHOLE_MAX_PERIODS):
+            period()
+            done += replies[-1].count(marker)
+            if done >= 6:
+                break
+            if k % HOST_KEEPALIVE == HOST_KEEPALIVE - 1:
+                feed(encode("status"))
+        if done < 6:
+            raise RuntimeError(f"{name}: not over in {WHOLE_MAX_PERIODS} periods ({done} joints)")
+        end(name)
+
+    whole(HOMING, "home", b" done")
     settle(200)
 
     pattern("ctl base pd", "ctl base pd", periods=5)
@@ -210,6 +220,9 @@ def measure() -> Evidence:
             m3.call(fn, count=False)
     pattern("host watchdog stop (the loop plans the 6 stops)", periods=30, data=b"")
     settle(1000)
+    pattern("move to the park pose, last", tick_bench.PARK6, periods=5)
+    settle(4000)
+    whole(WHOLE_MOVE, tick_bench.MOVE6, b"event idle")
     pattern("home base (accepted)", "home base", periods=5)
 
     worst_isr = max(patterns, key=lambda p: p.isr_cycles)

@@ -91,8 +91,8 @@ def test_control_interrupt_fits_the_1khz_period(rows):
     strict=True,
     reason="the interrupt runs the fixed-point law with integer references, supervisor and "
     "limiter, but costs ~4.4-5.8k instructions (hold / moving / streaming / raw "
-    "step; saturating 64-bit arithmetic of six observers and laws) and 10.0k while "
-    "homing (the homing machine is still float): `make bench`",
+    "step; saturating 64-bit arithmetic of six observers and laws; homing, integer, "
+    "about the same): `make bench`",
 )
 def test_control_interrupt_within_budget_and_10khz(rows):
     bench, r = rows
