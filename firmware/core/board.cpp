@@ -287,14 +287,12 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         }
         break;
     case Motion::Homing: {
-        const HomingMachine::Step s = j.homing.step(j.position, j.switch_closed);   // integer
-        if (s.rezero) {
-            j.offset += s.rezero_delta;
-            j.position += s.rezero_delta;
-            j.ctl.shiftPosition(s.rezero_delta);
+        int32_t delta;   // integer (core/homing.h)
+        if (j.homing.tick(j.position, j.switch_closed, j.ref_q8, j.vel_q8, delta)) {
+            j.offset += delta;
+            j.position += delta;
+            j.ctl.shiftPosition(delta);
         }
-        j.ref_q8 = s.reference_q8;
-        j.vel_q8 = s.velocity_q8;
         j.acc_q4 = 0;
         if (j.homing.state() == HomingState::Homed) {
             noteReport();
@@ -502,6 +500,17 @@ ErrorCode Board::checkMotion(uint8_t mask, const int32_t *targets, bool queued) 
     return ErrorCode::Ok;
 }
 
+// checkMotion again, after planning unmasked: of what it checks, the tick can only latch the
+// e-stop or a fault (which also clears `homed`); the rest it changes only towards passing (a
+// profile, the stream or homing ends) or not at all (controller kind, soft limits: commands).
+ErrorCode Board::recheckMotion(uint8_t mask) const {
+    refused_joint_ = kNoJoint;
+    if (estop_latched_) return ErrorCode::EStop;
+    for (uint8_t i = 0; i < gains::kJointCount; ++i)
+        if ((mask & bit(i)) && joints_[i].faults) return refuse(i, ErrorCode::Faulted);
+    return ErrorCode::Ok;
+}
+
 ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
     MotionSnapshot snap;
     {
@@ -523,8 +532,7 @@ ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
     }
     planPoint(PlanPoint::Move);
     CriticalSection cs;
-    // The same checks again: the tick may have latched a fault or the e-stop meanwhile.
-    const ErrorCode err = checkMotion(mask, targets, false);
+    const ErrorCode err = recheckMotion(mask);   // a fault or the e-stop meanwhile
     if (err != ErrorCode::Ok) return err;
     for (uint8_t i = 0; i < gains::kJointCount; ++i)
         if (mask & bit(i)) publishProfile(i, snap, finals[i]);
@@ -691,7 +699,7 @@ ErrorCode Board::queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint
         planPoint(PlanPoint::Queue);
 
         CriticalSection cs;
-        const ErrorCode err = checkMotion(mask, targets, true);   // a fault or the e-stop meanwhile
+        const ErrorCode err = recheckMotion(mask);   // a fault or the e-stop meanwhile
         if (err != ErrorCode::Ok) return err;
         bool unchanged = (player_.streamingMask() & mask) == (snap.streaming & mask);
         for (uint8_t i = 0; i < gains::kJointCount; ++i)

@@ -152,6 +152,7 @@ private:
     };
 
     ErrorCode checkMotion(uint8_t mask, const int32_t *targets, bool queued) const;
+    ErrorCode recheckMotion(uint8_t mask) const;
     ErrorCode refuse(uint8_t joint, ErrorCode code) const {
         refused_joint_ = joint;
         return code;

@@ -18,7 +18,6 @@ int64_t toQ32(float v) {
 // A rate or step in Q32 per tick that a positive config value never rounds to 0.
 int64_t atLeastOneLsb(int64_t v) { return v > 0 ? v : 1; }
 
-const uint8_t kQ32ToRef = 32 - gains::kQPos;   // Q32 counts -> the board's Q8 reference
 int32_t countsToRef(int32_t c) { return fx::shl32(c, gains::kQPos); }
 
 }   // namespace
@@ -71,99 +70,52 @@ void HomingMachine::start(int32_t reference_q8, bool switch_closed) {
     }
 }
 
-// Accelerate the velocity towards `direction * target_speed` within max_accel, then integrate.
-void HomingMachine::ramp(int64_t target_speed_q32) {
-    const int64_t goal = direction_ < 0 ? -target_speed_q32 : target_speed_q32;
-    if (velocity_q32_ != goal) {   // at speed (most ticks) the velocity output stands
-        if (velocity_q32_ < goal) {
-            velocity_q32_ += accel_q32_;
-            if (velocity_q32_ > goal) velocity_q32_ = goal;
-        } else {
-            velocity_q32_ -= accel_q32_;
-            if (velocity_q32_ < goal) velocity_q32_ = goal;
-        }
-        velocity_q8_ = fx::narrow(velocity_q32_ * rate_, kQ32ToRef);
-    }
-    position_q32_ += velocity_q32_;
-    reference_q8_ = fx::narrow(position_q32_, kQ32ToRef);
+void HomingMachine::timeOut() {
+    enter(HomingState::Failed);
+    velocity_q32_ = 0;
+    velocity_q8_ = 0;
 }
 
-void HomingMachine::output(Step &out) const {
-    out.reference_q8 = reference_q8_;
-    out.velocity_q8 = velocity_q8_;
+// Stop the reference where the joint is; back off from there.
+void HomingMachine::seekEnded(int32_t position) {
+    reference_q8_ = countsToRef(position);
+    velocity_q32_ = 0;
+    velocity_q8_ = 0;
+    beginBackoff(reference_q8_, true);
+}
+
+void HomingMachine::backoffEnded(bool switch_closed) {
+    velocity_q8_ = 0;
+    if (switch_closed) {
+        // Still on the switch: back off once more (the state timeout keeps running).
+        beginBackoff(reference_q8_, false);
+    } else {
+        // The approach ramps from rest where the backoff ended.
+        position_q32_ = fx::shl64(reference_q8_, kQ32ToRef);
+        velocity_q32_ = 0;
+        enter(HomingState::Approaching);
+    }
+}
+
+// Switch edge: this position is switch_counts from now on; park from there.
+int32_t HomingMachine::switchEdge(int32_t position) {
+    reference_q8_ = countsToRef(switch_counts_);
+    velocity_q32_ = 0;
+    velocity_q8_ = 0;
+    park_.rewind();
+    enter(HomingState::Parking);
+    return switch_counts_ - position;
+}
+
+void HomingMachine::parked() {
+    velocity_q8_ = 0;
+    enter(HomingState::Homed);
 }
 
 HomingMachine::Step HomingMachine::step(int32_t position, bool switch_closed) {
     Step out;
-    out.rezero = false;
     out.rezero_delta = 0;
-    if (!active()) {
-        out.reference_q8 = reference_q8_;
-        out.velocity_q8 = 0;
-        return out;
-    }
-    ++state_ticks_;
-    if (state_ticks_ > timeout_ticks_) {
-        enter(HomingState::Failed);
-        velocity_q32_ = 0;
-        velocity_q8_ = 0;
-        output(out);
-        return out;
-    }
-    int32_t acc_q4;   // the moves' acceleration: not fed forward while homing
-    switch (state_) {
-    case HomingState::Seeking:
-        if (switch_closed) {
-            // Stop the reference where the joint is; back off from there.
-            reference_q8_ = countsToRef(position);
-            velocity_q32_ = 0;
-            velocity_q8_ = 0;
-            beginBackoff(reference_q8_, true);
-        } else {
-            ramp(seek_q32_);
-        }
-        break;
-    case HomingState::BackingOff: {
-        int32_t rel_q8;
-        const bool finished = backoff_.step(rel_q8, velocity_q8_, acc_q4);
-        reference_q8_ = backoff_from_q8_ + rel_q8;
-        if (finished) {
-            velocity_q8_ = 0;
-            if (switch_closed) {
-                // Still on the switch: back off once more (the state timeout keeps running).
-                beginBackoff(reference_q8_, false);
-            } else {
-                // The approach ramps from rest where the backoff ended.
-                position_q32_ = fx::shl64(reference_q8_, kQ32ToRef);
-                velocity_q32_ = 0;
-                enter(HomingState::Approaching);
-            }
-        }
-        break;
-    }
-    case HomingState::Approaching:
-        if (switch_closed) {
-            // Switch edge: this position is switch_counts from now on.
-            out.rezero = true;
-            out.rezero_delta = switch_counts_ - position;
-            reference_q8_ = countsToRef(switch_counts_);
-            velocity_q32_ = 0;
-            velocity_q8_ = 0;
-            park_.rewind();
-            enter(HomingState::Parking);
-        } else {
-            ramp(slow_q32_);
-        }
-        break;
-    case HomingState::Parking:
-        if (park_.step(reference_q8_, velocity_q8_, acc_q4)) {
-            velocity_q8_ = 0;
-            enter(HomingState::Homed);
-        }
-        break;
-    default: break;
-    }
-    output(out);
+    out.rezero = tick(position, switch_closed, out.reference_q8, out.velocity_q8, out.rezero_delta);
     return out;
 }
 

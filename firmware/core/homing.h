@@ -42,7 +42,53 @@ public:
         bool rezero;            // the switch edge was seen this tick:
         int32_t rezero_delta;   //   add this to the encoder offset, reference and observer (counts)
     };
-    // One control tick. position = measured count (before this tick's re-zeroing).
+    // One control tick (the control interrupt; inlined there): position = measured count
+    // (before this tick's re-zeroing); writes this tick's reference (Q8 counts) and velocity
+    // (Q8 counts/s). Returns true on the tick the switch edge was seen: add rezero_delta to the
+    // encoder offset, reference and observer. The transitions are out of line.
+    EDARM_FX_INLINE bool tick(int32_t position, bool switch_closed, int32_t &reference_q8, int32_t &velocity_q8,
+                              int32_t &rezero_delta) {
+        bool rezero = false;
+        int32_t acc_q4;   // the moves' acceleration: not fed forward while homing
+        if (!active()) {
+            reference_q8 = reference_q8_;
+            velocity_q8 = 0;
+            return false;
+        }
+        if (++state_ticks_ > timeout_ticks_) {
+            timeOut();
+        } else {
+            switch (state_) {
+            case HomingState::Seeking:
+                if (switch_closed) seekEnded(position);
+                else ramp(seek_q32_);
+                break;
+            case HomingState::BackingOff: {
+                int32_t rel_q8;
+                const bool finished = backoff_.step(rel_q8, velocity_q8_, acc_q4);
+                reference_q8_ = backoff_from_q8_ + rel_q8;
+                if (finished) backoffEnded(switch_closed);
+                break;
+            }
+            case HomingState::Approaching:
+                if (switch_closed) {
+                    rezero_delta = switchEdge(position);
+                    rezero = true;
+                } else {
+                    ramp(slow_q32_);
+                }
+                break;
+            case HomingState::Parking:
+                if (park_.step(reference_q8_, velocity_q8_, acc_q4)) parked();
+                break;
+            default: break;
+            }
+        }
+        reference_q8 = reference_q8_;
+        velocity_q8 = velocity_q8_;
+        return rezero;
+    }
+    // tick() as one value (tests).
     Step step(int32_t position, bool switch_closed);
 
     HomingState state() const { return state_; }
@@ -61,8 +107,29 @@ public:
 private:
     void enter(HomingState s);
     void beginBackoff(int32_t from_q8, bool new_state);
-    void ramp(int64_t target_speed_q32);
-    void output(Step &out) const;
+    // Accelerate the velocity towards `direction * target_speed` within max_accel, integrate.
+    EDARM_FX_INLINE void ramp(int64_t target_speed_q32) {
+        const int64_t goal = direction_ < 0 ? -target_speed_q32 : target_speed_q32;
+        if (velocity_q32_ != goal) {   // at speed (most ticks) the velocity output stands
+            if (velocity_q32_ < goal) {
+                velocity_q32_ += accel_q32_;
+                if (velocity_q32_ > goal) velocity_q32_ = goal;
+            } else {
+                velocity_q32_ -= accel_q32_;
+                if (velocity_q32_ < goal) velocity_q32_ = goal;
+            }
+            velocity_q8_ = fx::narrow(velocity_q32_ * rate_, kQ32ToRef);
+        }
+        position_q32_ += velocity_q32_;
+        reference_q8_ = fx::narrow(position_q32_, kQ32ToRef);
+    }
+    void timeOut();
+    void seekEnded(int32_t position);
+    void backoffEnded(bool switch_closed);
+    int32_t switchEdge(int32_t position);
+    void parked();
+
+    static const uint8_t kQ32ToRef = 32 - gains::kQPos;   // Q32 counts -> the board's Q8 reference
 
     int8_t direction_;
     int32_t switch_counts_;

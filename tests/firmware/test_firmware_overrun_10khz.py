@@ -17,13 +17,16 @@ PERIOD_10KHZ_CYCLES = 84e6 / 10000
 PERIOD_1KHZ_CYCLES = 84e6 / 1000
 CONTROL_TICK_BUDGET = 2000  # issued instructions (test_firmware_tick_budget.py)
 # Longest interrupt-masked section of any command (issued instructions): the control interrupt
-# waits at most this long. 1,000 instructions is ~2,300 model cycles (27 us at 84 MHz).
-MASKED_SECTION_BOUND = 1000
+# waits at most this long. Measured: 575 (`q`, ~1,300 model cycles, 15 us at 84 MHz).
+MASKED_SECTION_BOUND = 600
 HOMING = "home 6 joints, the whole homing run (seek, backoff, approach, re-zero, park)"
 WHOLE_MOVE = "a whole 6-joint move, every period (accelerate, cruise, brake)"
-# The worst homing tick may exceed the worst moving tick by this share (measured: 5,138 against
-# 4,897 instructions, +4.9 %; the float homing machine cost 2.1x a moving tick).
-HOMING_OVER_MOVING = 1.06
+# The worst homing tick may exceed the worst moving tick by this share. Measured: 5,013 against
+# 4,867 instructions, +3.0 %: the homing machine and its two tracks cost what ProfileTrack does
+# (558 against 552 instructions for six joints on those ticks); the rest is the control law's
+# tracking-differentiator path on the one tick a homing phase ends at rest. The float homing
+# machine cost 2.1x a moving tick.
+HOMING_OVER_MOVING = 1.04
 # Every command kind the board takes from the link, and the pipelined patterns.
 ACCEPTED = {
     "ctl base pd": b"ok ",
