@@ -53,8 +53,8 @@ float speedBounded(float a, float x2, float vmax, float h) {
 JointController::JointController()
     : adrc_(0), pd_kp_(0.0f), pd_kd_(0.0f), kind_(ControllerKind::Off), e_prev_(0.0f), relay_amplitude_(0.0f),
       relay_hysteresis_(0.0f), relay_sign_(1.0f), u_last_(0.0f), y_base_(0.0f), y_prev_(0.0f), u_hold_(0.0f),
-      load_(0.0f), r_hold_(0.0f), td_target_(0.0f), td_whole_(0.0f), td_frac_(0.0f), td_x2_(0.0f), motion_sign_(0.0f),
-      td_done_(true), still_ticks_(0), holding_(false), saturated_(false) {
+      load_(0.0f), inv_speed_(0.0f), r_hold_(0.0f), td_target_(0.0f), td_whole_(0.0f), td_frac_(0.0f), td_x2_(0.0f),
+      motion_sign_(0.0f), td_done_(true), still_ticks_(0), holding_(false), saturated_(false) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = 0.0f;
         z_[i] = 0.0f;
@@ -65,6 +65,7 @@ void JointController::configure(const gains::AdrcGains &adrc, const gains::PdGai
     adrc_ = &adrc;
     pd_kp_ = pd.kp;
     pd_kd_ = pd.kd_discrete;
+    inv_speed_ = adrc.td_speed > 0.0f ? 1.0f / adrc.td_speed : 0.0f;
 }
 
 void JointController::setPdGains(float kp, float td, float sample_period_s) {
@@ -168,10 +169,13 @@ float JointController::compute(float r, float y, float r_dot, float r_ddot) {
         }
         y_prev_ = y;
         // Load estimate: -z3/b0 is the drive for zero acceleration; less the kinetic friction
-        // along the motion it is the load the hold must carry (gravity, b0 error). At rest under
-        // stiction z3 only mirrors the drive applied, so it is learnt while the joint moves.
+        // along the motion and the back-EMF (z2/td_speed: full drive's share at no-load speed)
+        // it is the load the hold must carry (gravity). At rest under stiction z3 only mirrors
+        // the drive applied, so it is learnt while the joint moves.
         if (still_ticks_ <= kLoadTicks && absf(z_[1]) < kLoadSpeedCps)
-            load_ += kLoadFilter * ((-z_[2] * adrc_->inv_b0 - motion_sign_ * adrc_->hold_friction_drive) - load_);
+            load_ +=
+                kLoadFilter *
+                (((-z_[2] * adrc_->inv_b0 - motion_sign_ * adrc_->hold_friction_drive) - z_[1] * inv_speed_) - load_);
         float r_shift = 0.0f;   // shaped reference - r
         float rv = r_dot;
         float ra = r_ddot;

@@ -87,6 +87,7 @@ private:
     float y_prev_;           // last tick's measurement (hold latch: is the joint at rest?)
     float u_hold_;           // drive frozen by the hold latch
     float load_;             // load estimate: the drive that holds the joint (learnt while it moves slowly)
+    float inv_speed_;        // 1 / no-load speed (td_speed; 0 without a bound): z2 * this = back-EMF drive
     float r_hold_;           // reference the latch engaged on
     float td_target_;        // tracking differentiator: the resting reference it converges to ...
     float td_whole_;         // ... its position, as a whole number of counts (exact in float32) ...

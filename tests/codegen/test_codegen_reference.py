@@ -101,8 +101,27 @@ def test_load_estimate_is_learnt_while_moving_not_at_rest(coeffs):
         c.compute(0.0, 0.0)
     assert c.load == before and abs(before - 0.2) < 0.01
     c.compute(0.0, 1.0)  # the count changed, slowly: one filter step
-    sample = -c.z[2] * coeffs.inv_b0 - 1.0 * coeffs.hold_friction_drive
+    # -z3/b0 less the kinetic friction along the motion and the back-EMF (z2 / no-load speed)
+    assert coeffs.td_speed > 0 and c.z[1] != 0.0
+    sample = -c.z[2] * coeffs.inv_b0 - 1.0 * coeffs.hold_friction_drive - c.z[1] / coeffs.td_speed
     assert c.load == pytest.approx(before + LOAD_FILTER * (sample - before))
+
+
+def test_latched_d_term_only_brakes(coeffs):
+    """While latched, an observer speed against the last motion (inside the count the observer
+    sees no edge and z2 swings back) gives no D term; along the motion it brakes."""
+    c = _latched_at(coeffs, 0.0, 0.1)
+    for y in (1.0, 1.0, 2.0, 2.0, 3.0):  # arrive at 3 moving up
+        c.commit(c.compute(3.0, y), y)
+    assert c.holding and c.motion_sign == 1.0
+    x = list(c.x)
+    c.x = [3.0, -20.0, x[2]]  # on the count, the observer's speed rung back to -20 counts/s
+    u = c.compute(3.0, 3.0)
+    assert c.z[1] == pytest.approx(-20.0) and c.holding
+    assert u == pytest.approx(c.u_hold)  # -kd*z2 would push the joint on: cut
+    c.x = [3.0, 20.0, x[2]]  # along the motion: the D term brakes
+    u = c.compute(3.0, 3.0)
+    assert u == pytest.approx(c.u_hold - coeffs.kd * 20.0 * coeffs.inv_b0)
 
 
 def test_hold_latch_never_engages_on_a_moving_reference(coeffs):

@@ -38,7 +38,8 @@ Per tick, ADRC (the float law of reference.py, in these formats):
        Otherwise x1 = 0, v = round_shift(r_dot*inv_rate, 16) (inv_rate = 2^40/rate), not done.
   ep = sat32(r - y_base*2^8 - roundShift(z0, 8) + shift)
   load estimate (Q24): if still <= LOAD_TICKS and |z1| < LOAD_SPEED:
-       sample = sat32(narrow(-inv_b0_u*z2, law_shift - 8) - motion_sign*(hold_friction << 8)),
+       sample = sat32(sat32(narrow(-inv_b0_u*z2, law_shift - 8) - motion_sign*(hold_friction << 8))
+                      - narrow(z1*inv_speed, 8)) (back-EMF; inv_speed = 2^56 // (td_speed*rate), 0 unbounded),
        load = sat32(load + narrow(LOAD_GAIN*sat32(sample - load), 16)); observer reset: load = u_last << 8
   without shaping (d = 0) a resting reference counts as shaped (done)
   hold latch (reference.py, integer compares): resting = r_dot = r_ddot = 0 and done; release if
@@ -441,6 +442,8 @@ class QController:
         self.td_done = True
         self.motion_sign = 0
         self.load = 0  # load estimate, Q24
+        # back-EMF share of z2 in the load estimate: 2^24/(no-load speed) (controller_q.cpp configure)
+        self.inv_speed = (1 << 56) // (g.td_speed * g.rate) if g.td_speed > 0 else 0
 
     def _start_shaping(self, target: int, x1: int, v: int) -> None:
         self.td_target, self.td_x1, self.td_v, self.td_done = target, x1, v, False
@@ -520,8 +523,11 @@ class QController:
             self.y_prev = y
             if self.still <= LOAD_TICKS and abs(z[1]) < LOAD_SPEED:
                 sample = sat32(
-                    narrow(-(g.inv_b0_u * z[2]), g.law_shift - (LOAD_Q - U_Q))
-                    - self.motion_sign * (g.hold_friction << (LOAD_Q - U_Q))
+                    sat32(
+                        narrow(-(g.inv_b0_u * z[2]), g.law_shift - (LOAD_Q - U_Q))
+                        - self.motion_sign * (g.hold_friction << (LOAD_Q - U_Q))
+                    )
+                    - narrow(z[1] * self.inv_speed, 8)
                 )
                 self.load = sat32(self.load + narrow(LOAD_GAIN * sat32(sample - self.load), 16))
             shift, rv, ra = 0, r_dot, r_ddot

@@ -21,8 +21,9 @@ Per tick:
            (r_dot, r_ddot: from a profile or queue, or the shaped ones)
         3. load estimate (still = ticks the measurement y has not changed, 0 when it changes;
            counted before step 1b): if still <= 2 and |z2| < 300 counts/s,
-           load += 0.03*((-z3*inv_b0 - motion_sign*hold_friction_drive) - load) (motion_sign = sign
-           of the last change of y, 0 before any).
+           load += 0.03*((-z3*inv_b0 - motion_sign*hold_friction_drive - z2/td_speed) - load)
+           (motion_sign = sign of the last change of y, 0 before any; z2/td_speed: the back-EMF's
+           share, 0 when td_speed = 0).
            hold latch. Resting = r_dot = r_ddot = 0 and the shaping done.
            Release if holding and (not resting or r != r_hold or |r - y| > release).
            Engage if not holding, |r - y| < hold_band and either arrived (r_dot = r_ddot = 0,
@@ -259,6 +260,8 @@ class ReferenceController:
         self.td_done = True
         self.motion_sign = 0.0  # direction of the last change of the count
         self.load = 0.0  # load estimate: the drive that holds the joint
+        # back-EMF: the drive full speed takes, per count/s (1/no-load speed; 0 without a speed bound)
+        self.inv_speed = self._r(1.0 / self.c.td_speed) if self.c.td_speed > 0.0 else 0.0
 
     # ---------------------------------------------------------------- mode changes
     def enable_adrc(self, y: float, r: float | None = None) -> None:
@@ -347,7 +350,9 @@ class ReferenceController:
                 self.motion_sign = 1.0 if y > self.y_prev else -1.0
             self.y_prev = y
             if self.still <= LOAD_TICKS and abs(z[1]) < LOAD_SPEED_CPS:
-                sample = R(R(-z[2] * c.inv_b0) - R(self.motion_sign * c.hold_friction_drive))
+                sample = R(
+                    R(R(-z[2] * c.inv_b0) - R(self.motion_sign * c.hold_friction_drive)) - R(z[1] * self.inv_speed)
+                )
                 self.load = R(self.load + R(R(LOAD_FILTER) * R(sample - self.load)))
             shift, rv, ra = 0.0, r_dot, r_ddot
             if r_dot == 0.0 and r_ddot == 0.0 and c.td_accel > 0.0:
