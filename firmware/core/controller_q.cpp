@@ -56,9 +56,9 @@ int32_t speedBoundedQ(int32_t acc, int64_t v, int64_t vmax) {
 
 JointControllerQ::JointControllerQ()
     : g_(0), y_base_(0), z_base_(0), e_prev_(0), u_last_(0), pd_kp_(0), pd_kd_(0), relay_amplitude_(0),
-      relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), load_q24_(0), inv_speed_(0), td_x1_(0), td_v_(0),
-      td_target_(0), still_ticks_(0), motion_sign_(0), td_done_(true), relay_sign_(1), kind_(ControllerKind::Off),
-      holding_(false), saturated_(false) {
+      relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), load_q24_(0), td_x1_(0), td_v_(0), td_target_(0),
+      still_ticks_(0), motion_sign_(0), td_done_(true), relay_sign_(1), kind_(ControllerKind::Off), holding_(false),
+      saturated_(false), inv_speed_(0) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = z_[i] = 0;
         z_float_[i] = 0.0f;
@@ -69,9 +69,11 @@ void JointControllerQ::configure(const gains::QJointGains &g) {
     g_ = &g;
     pd_kp_ = g.pd.kp;
     pd_kd_ = g.pd.kd;
-    // td_speed * rate = the no-load speed * 2^32 (fixed_point.QController: the same division).
+    // td_speed * rate = the no-load speed * 2^32: inv_speed_ = round(2^16 / no-load speed)
+    // (fixed_point.QController: the same division).
     const int64_t speed_q32 = g.adrc.td_speed * g.adrc.rate;
-    inv_speed_ = speed_q32 > 0 ? static_cast<int32_t>((static_cast<int64_t>(1) << 56) / speed_q32) : 0;
+    inv_speed_ =
+        speed_q32 > 0 ? static_cast<int32_t>(((static_cast<int64_t>(1) << 48) + speed_q32 / 2) / speed_q32) : 0;
 }
 
 bool JointControllerQ::setPdGains(float kp, float td, float sample_period_s) {
@@ -184,11 +186,12 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
         y_prev_ = y;
         // Load estimate (controller.cpp): -z3/b0 less the kinetic friction along the motion and
         // the back-EMF, learnt while the joint moves slowly; Q24, first order with gain
-        // kQLoadFilter (Q16). |z2| < kQLoadSpeed keeps z2 * inv_speed_ inside an int32.
+        // kQLoadFilter (Q16). z1 (Q8) * inv_speed_ is the back-EMF drive in Q24; |z1| <
+        // kQLoadSpeed (2^16.2) and inv_speed_ <= 2^16 / (1 count/s) keep it inside an int32.
         if (still_ticks_ <= gains::kQLoadTicks && fx::abs32(z_[1]) < gains::kQLoadSpeed) {
             const int32_t sample = fx::subSat(fx::subSat(narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift - 8),
                                                          motion_sign_ * fx::shl32(a.hold_friction, 8)),
-                                              narrow(mul(z_[1], inv_speed_), 8));
+                                              z_[1] * inv_speed_);
             load_q24_ = fx::addSat(load_q24_, narrow(mul(gains::kQLoadFilter, fx::subSat(sample, load_q24_)), 16));
         }
         // Reference shaping: a resting reference (a hold, a raw step) goes through the tracking

@@ -89,7 +89,6 @@ private:
     int32_t r_hold_;         //   the reference it engaged on (Q8),
     int32_t u_hold_;         //   the frozen load estimate (Q16),
     int32_t load_q24_;       // load estimate: the drive that holds the joint (Q24)
-    int32_t inv_speed_;      // 2^24 / no-load speed (counts/s): z2 (Q8) * this >> 8 = back-EMF drive (Q24)
     int64_t td_x1_;          // tracking differentiator: position - target (Q32 counts),
     int64_t td_v_;           //   velocity (Q32 counts per tick),
     int32_t td_target_;      //   the resting reference it converges to (Q8)
@@ -100,6 +99,9 @@ private:
     ControllerKind kind_;
     bool holding_;
     bool saturated_;
+    // round(2^16 / no-load speed in counts/s): z1 (Q8) * this = the back-EMF drive (Q24).
+    // Last: it fills the tail padding (the object does not grow).
+    int32_t inv_speed_;
 };
 
 }   // namespace edarm
