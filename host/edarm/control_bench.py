@@ -902,7 +902,10 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m edarm.control_bench", description=__doc__.splitlines()[0])
     p.add_argument("--full", action="store_true", help="every variant, every controller, both step directions")
     p.add_argument(
-        "--variant", action="append", help="only this variant (repeatable): " + ", ".join(v.name for v in VARIANTS)
+        "--variant",
+        action="append",
+        # argparse %-formats help strings: "supply -20%" needs its % doubled
+        help="only this variant (repeatable): " + ", ".join(v.name for v in VARIANTS).replace("%", "%%"),
     )
     p.add_argument("--json", action="store_true", help="print the records and figures as JSON")
     p.add_argument("--seed", type=int, default=1)
