@@ -80,9 +80,11 @@ def test_the_graph_reaches_the_interrupt_path(call_graph):
     r = reachable(calls, ROOT)
     for part in (
         "5Board3act",
-        "16JointControllerQ7compute",
+        # The law, the supervisor and ProfileTrack::step are inlined into each joint's
+        # actJoint<J>; what stays out of line must still be reached.
+        "5Board8actJoint",
+        "6detail5fhanQ",
         "13HomingMachine",
-        "12ProfileTrack4step",
         "SetpointPlayer",
     ):
         assert any(part in k for k in r), part
