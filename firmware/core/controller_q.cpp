@@ -13,7 +13,7 @@ JointControllerQ::JointControllerQ()
     : g_(0), y_base_(0), dy_q16_(0), z_base_(0), e_prev_(0), u_last_(0), pd_kp_(0), pd_kd_(0), relay_amplitude_(0),
       relay_hysteresis_(0), y_prev_(0), r_hold_(0), u_hold_(0), load_q24_(0), td_x1_(0), td_v_(0), td_target_(0),
       still_ticks_(0), motion_sign_(0), td_done_(true), relay_sign_(1), kind_(ControllerKind::Off), holding_(false),
-      saturated_(false) {
+      saturated_(false), inv_speed_(0) {
     for (int i = 0; i < 3; ++i) {
         x_[i] = z_[i] = 0;
         z_float_[i] = 0.0f;
@@ -24,6 +24,11 @@ void JointControllerQ::configure(const gains::QJointGains &g) {
     g_ = &g;
     pd_kp_ = g.pd.kp;
     pd_kd_ = g.pd.kd;
+    // td_speed * rate = the no-load speed * 2^32: inv_speed_ = round(2^16 / no-load speed)
+    // (fixed_point.QController: the same division).
+    const int64_t speed_q32 = g.adrc.td_speed * g.adrc.rate;
+    inv_speed_ =
+        speed_q32 > 0 ? static_cast<int32_t>(((static_cast<int64_t>(1) << 48) + speed_q32 / 2) / speed_q32) : 0;
 }
 
 bool JointControllerQ::pdGainsQ(float kp, float td, float sample_period_s, int32_t &kp_q, int32_t &kd_q) {

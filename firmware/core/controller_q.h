@@ -125,6 +125,9 @@ private:
     ControllerKind kind_;
     bool holding_;
     bool saturated_;
+    // round(2^16 / no-load speed in counts/s): z1 (Q8) * this = the back-EMF drive (Q24).
+    // Last: it fills the tail padding (the object does not grow).
+    int32_t inv_speed_;
 };
 
 }   // namespace edarm

@@ -93,11 +93,14 @@ EDARM_FX_INLINE int32_t JointControllerQ::computeWith(const gains::QJointGains &
             motion_sign_ = y > y_prev_ ? 1 : -1;
         }
         y_prev_ = y;
-        // Load estimate (controller.cpp): -z3/b0 less the kinetic friction along the motion,
-        // learnt while the joint moves slowly; Q24, first order with gain kQLoadFilter (Q16).
+        // Load estimate (controller.cpp): -z3/b0 less the kinetic friction along the motion and
+        // the back-EMF, learnt while the joint moves slowly; Q24, first order with gain
+        // kQLoadFilter (Q16). z1 (Q8) * inv_speed_ is the back-EMF drive in Q24; |z1| <
+        // kQLoadSpeed (2^16.2) and inv_speed_ <= 2^16 / (1 count/s) keep it inside an int32.
         if (still_ticks_ <= gains::kQLoadTicks && fx::abs32(z_[1]) < gains::kQLoadSpeed) {
-            const int32_t sample = fx::subSat(fx::narrow(-fx::mul(a.inv_b0_u, z_[2]), a.law_shift - 8),
-                                              motion_sign_ * fx::shl32(a.hold_friction, 8));
+            const int32_t sample = fx::subSat(fx::subSat(fx::narrow(-fx::mul(a.inv_b0_u, z_[2]), a.law_shift - 8),
+                                                         motion_sign_ * fx::shl32(a.hold_friction, 8)),
+                                              z_[1] * inv_speed_);
             load_q24_ =
                 fx::addSat(load_q24_, fx::narrow(fx::mul(gains::kQLoadFilter, fx::subSat(sample, load_q24_)), 16));
         }
