@@ -78,11 +78,12 @@ def reachable(calls: dict[str, set[str]], root: str) -> set[str]:
 def test_the_graph_reaches_the_interrupt_path(call_graph):
     calls, _ = call_graph
     r = reachable(calls, ROOT)
+    # The per-joint step (law, supervisor, limiter and motion inlined), the homing transitions,
+    # the track they replay, the queue player.
     for part in (
-        "5Board3act",
-        "16JointControllerQ7compute",
-        "13HomingMachine",
-        "12ProfileTrack4step",
+        "5Board8actJoint",
+        "13HomingMachine9seekEnded",
+        "12ProfileTrack6rewind",
         "SetpointPlayer",
     ):
         assert any(part in k for k in r), part

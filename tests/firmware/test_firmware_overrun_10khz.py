@@ -17,16 +17,15 @@ PERIOD_10KHZ_CYCLES = 84e6 / 10000
 PERIOD_1KHZ_CYCLES = 84e6 / 1000
 CONTROL_TICK_BUDGET = 2000  # issued instructions (test_firmware_tick_budget.py)
 # Longest interrupt-masked section of any command (issued instructions): the control interrupt
-# waits at most this long. Measured: 575 (`q`, ~1,300 model cycles, 15 us at 84 MHz).
+# waits at most this long. Measured: 575 (`q`; the longest in cycles, `step`: 1,300, 15.5 us).
 MASKED_SECTION_BOUND = 600
 HOMING = "home 6 joints, the whole homing run (seek, backoff, approach, re-zero, park)"
 WHOLE_MOVE = "a whole 6-joint move, every period (accelerate, cruise, brake)"
-# The worst homing tick may exceed the worst moving tick by this share. Measured: 5,013 against
-# 4,867 instructions, +3.0 %: the homing machine and its two tracks cost what ProfileTrack does
-# (558 against 552 instructions for six joints on those ticks); the rest is the control law's
-# tracking-differentiator path on the one tick a homing phase ends at rest. The float homing
-# machine cost 2.1x a moving tick.
-HOMING_OVER_MOVING = 1.04
+# The worst homing tick may exceed the worst moving tick by this share. Measured: 4,008 against
+# 3,965 instructions (+1.1 %); the difference is the control law's tracking-differentiator
+# path on the one tick a homing phase ends at rest. The float homing machine cost 2.1x a
+# moving tick.
+HOMING_OVER_MOVING = 1.03
 # Every command kind the board takes from the link, and the pipelined patterns.
 ACCEPTED = {
     "ctl base pd": b"ok ",
@@ -129,8 +128,9 @@ def test_no_frame_pattern_overruns_a_1khz_tick(evidence):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the control interrupt itself is ~4.4-5.9k instructions (~9-12k model cycles, more "
-    "than the 8,400 of a 10 kHz period) until it meets its 2,000-instruction budget: "
+    reason="the control interrupt itself is ~3.4-4.9k instructions (~7-10k model cycles; with "
+    "the longest masked section, more than the 8,400 of a 10 kHz period) until it meets its "
+    "2,000-instruction budget: "
     "test_firmware_tick_budget.py, `make bench`",
 )
 def test_no_frame_pattern_overruns_a_10khz_tick(evidence):

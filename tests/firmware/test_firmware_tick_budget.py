@@ -90,7 +90,7 @@ def test_control_interrupt_fits_the_1khz_period(rows):
 @pytest.mark.xfail(
     strict=True,
     reason="the interrupt runs the fixed-point law with integer references, supervisor and "
-    "limiter, but costs ~4.4-5.8k instructions (hold / moving / streaming / raw "
+    "limiter, but costs ~3.4-4.9k instructions (hold / moving / streaming / raw "
     "step; saturating 64-bit arithmetic of six observers and laws; homing, integer, "
     "about the same): `make bench`",
 )
