@@ -78,10 +78,13 @@ def reachable(calls: dict[str, set[str]], root: str) -> set[str]:
 def test_the_graph_reaches_the_interrupt_path(call_graph):
     calls, _ = call_graph
     r = reachable(calls, ROOT)
-    # The per-joint step (law, supervisor, limiter and motion inlined), the homing transitions,
-    # the track they replay, the queue player.
+    # The law, the supervisor and ProfileTrack::step are inlined into each joint's actJoint<J>;
+    # what stays out of line must still be reached: the tracking differentiator's step, the
+    # homing transitions, the track they replay, the queue player.
     for part in (
+        "5Board3act",
         "5Board8actJoint",
+        "6detail5fhanQ",
         "13HomingMachine9seekEnded",
         "12ProfileTrack6rewind",
         "SetpointPlayer",
