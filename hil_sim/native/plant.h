@@ -163,6 +163,7 @@ typedef struct {
     int nblock;        /* coupled joints present (0 without a shoulder) */
     int block_idx[3];  /* their joint indices, ascending */
     int block_pos[PJ]; /* joint -> position in the block, -1 if lone */
+    int role_pos[3];   /* shoulder, elbow, wrist pitch -> position in the block, -1 if absent */
 } plant;
 
 typedef void (*sil_tick_fn)(void *, const edarm_sensors *, edarm_actuators *);

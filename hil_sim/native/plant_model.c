@@ -97,7 +97,7 @@ static void arm_terms(plant *pl, plant_arm_terms *t) {
         /* Planar chain in absolute link angles phi (elevation above horizontal). */
         int idx[3] = {is, ie, iw};
         double phi[3], phid[3], c[3], s[3], H[3][3], cb[3], gb[3], dJ[3];
-        double r[3], L[3][3];
+        double r[3];
         double q1d = ib >= 0 ? pl->s.qd[ib] : 0.0;
         double acc = 0.0, accd = 0.0;
         int a, b;
@@ -128,19 +128,19 @@ static void arm_terms(plant *pl, plant_arm_terms *t) {
         /* Base inertia J1 = Jb + sum m_i r_i^2 + sum I_i cos^2 phi_i, with r_i the COM
          * radius from the vertical axis; dJ1/dphi gives the centrifugal coupling. */
         {
-            double lens[3] = {p->a2, p->a3, 0.0};
+            /* L[a][b]: the lever of link b in COM a's radius (the link length up to the COM's
+             * own link, its COM distance there, nothing beyond) */
+            const double lens[3] = {p->a2, p->a3, 0.0};
+#define ARM_LEVER(a, b) ((b) == (a) ? pl->c_eff[a] : lens[b])
             for (a = 0; a < 3; ++a) {
                 r[a] = 0.0;
-                for (b = 0; b <= a; ++b) {
-                    L[a][b] = (b == a) ? pl->c_eff[a] : lens[b];
-                    r[a] += L[a][b] * c[b];
-                }
-                for (b = a + 1; b < 3; ++b) L[a][b] = 0.0;
+                for (b = 0; b <= a; ++b) r[a] += ARM_LEVER(a, b) * c[b];
             }
             for (b = 0; b < 3; ++b) {
                 dJ[b] = -2.0 * pl->i_eff[b] * c[b] * s[b];
-                for (a = b; a < 3; ++a) dJ[b] += 2.0 * pl->m_eff[a] * r[a] * (-L[a][b] * s[b]);
+                for (a = b; a < 3; ++a) dJ[b] += 2.0 * pl->m_eff[a] * r[a] * (-ARM_LEVER(a, b) * s[b]);
             }
+#undef ARM_LEVER
             if (ib >= 0) {
                 double J1 = p->base_inertia, J1d = 0.0;
                 for (a = 0; a < 3; ++a) {
@@ -179,7 +179,7 @@ static void arm_terms(plant *pl, plant_arm_terms *t) {
                 for (b = 0; b < 3; ++b) {
                     if (idx[b] < 0) continue;
                     if (a == b) t->diag[idx[a]] += Ms[a][a];
-                    else t->block[pl->block_pos[idx[a]]][pl->block_pos[idx[b]]] += Ms[a][b];
+                    else t->block[pl->role_pos[a]][pl->role_pos[b]] += Ms[a][b];
                 }
             }
             for (a = 0; a < pl->nblock; ++a) t->block[a][a] = t->diag[pl->block_idx[a]];
@@ -257,6 +257,10 @@ static void derive_constants(plant *pl) {
             pl->block_idx[pl->nblock] = j;
             pl->block_pos[j] = pl->nblock++;
         }
+    }
+    for (j = 0; j < 3; ++j) {
+        const int idx = pl->arm_idx[ROLE_SHOULDER + j];
+        pl->role_pos[j] = idx >= 0 ? pl->block_pos[idx] : -1;
     }
 }
 
@@ -581,7 +585,7 @@ static void step(plant *pl, double h, double *isum) {
         } else {
             double nv = v + acc[j] * h;
             /* Coulomb friction cannot reverse the motion: stop at zero, re-test stiction next step. */
-            if (dir[j] != 0 && sgn(v) == dir[j] && sgn(nv) == -dir[j]) nv = 0.0;
+            if (dir[j] > 0 ? (v > 0.0 && nv < 0.0) : (dir[j] < 0 && v < 0.0 && nv > 0.0)) nv = 0.0;
             v = nv;
         }
         pl->s.q[j] += v * h;
