@@ -5,6 +5,7 @@ after the telemetry is decoded). Wall-clock real-time factors depend on the mach
 load; this count does not (to within a fraction of a percent).
 
     .venv/bin/python benchmarks/emulator_instructions.py [--duration 10] [--telemetry-hz 50]
+    .venv/bin/python benchmarks/emulator_instructions.py --plant-only   # the plant alone
 
 Needs valgrind (Debian: apt-get install valgrind); takes ~1-3 min (the run is ~50x slower
 under valgrind). Real time at a given speed: ticks/s = (instructions per second of one core)
@@ -43,16 +44,71 @@ r = b.run_bench(float(sys.argv[1]), telemetry_hz=int(sys.argv[2]), telemetry_for
 print("TICKS", r["ticks"], "LINES", r["telemetry_lines"], "SKIPPED", r["telemetry_skipped"])
 """
 
+# The plant alone (no board): every joint driven (alternating signs, reversed every second),
+# instructions counted inside the native calls only (callgrind --toggle-collect=ffi_call*).
+CHILD_PLANT = r"""
+import sys
+from edarm_config import load_config
+from hil_sim.params import load_params
+from hil_sim.plant import BRIDGE_DRIVE, Plant
+config = load_config()
+pl = Plant(config, load_params(joint_names=config.joint_names), seed=0)
+n = len(pl.names)
+for j in range(n):
+    pl.set_manual(j, 0.3 if j % 2 else -0.2, BRIDGE_DRIVE)
+ticks = int(round(float(sys.argv[1]) / pl.dt))
+done = 0
+while done < ticks:
+    done += pl.run(min(1000, ticks - done))
+    for j in range(n):
+        pl.set_manual(j, -pl.manual.duty[j], BRIDGE_DRIVE)
+print("TICKS", done)
+"""
+
+
+def plant_only(duration: float) -> int:
+    with tempfile.TemporaryDirectory() as tmp:
+        child = pathlib.Path(tmp) / "child.py"
+        child.write_text(CHILD_PLANT)
+        proc = subprocess.run(
+            [
+                "valgrind",
+                "--tool=callgrind",
+                "--toggle-collect=ffi_call*",
+                "--callgrind-out-file=/dev/null",
+                str(PY if PY.exists() else sys.executable),
+                str(child),
+                str(duration),
+            ],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+        )
+    m = re.search(r"TICKS (\d+)", proc.stdout)
+    total = re.search(r"Collected\s*:\s*([\d,]+)", proc.stderr)
+    if proc.returncode != 0 or not m or not total:
+        print(f"emulator_instructions: the run failed:\n{proc.stdout}\n{proc.stderr[-2000:]}", file=sys.stderr)
+        return 1
+    ticks = int(m.group(1))
+    instructions = int(total.group(1).replace(",", ""))
+    print(f"plant alone, {ticks} ticks, every joint driven: {instructions / ticks:,.0f} x86 instructions per tick")
+    return 0
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds (default 10)")
+    ap.add_argument("--duration", type=float, default=None, help="simulated seconds (default 10; 8 with --plant-only)")
     ap.add_argument("--telemetry-hz", type=int, default=50)
     ap.add_argument("--telemetry-format", choices=("compact", "text"), default="compact")
+    ap.add_argument("--plant-only", action="store_true", help="the plant alone (no board, no host), 8 s")
     args = ap.parse_args(argv)
     if not shutil.which("valgrind") or not shutil.which("callgrind_control"):
         print("emulator_instructions: needs valgrind (Debian: apt-get install valgrind)", file=sys.stderr)
         return 2
+    if args.plant_only:
+        return plant_only(args.duration or 8.0)
+    args.duration = args.duration or 10.0
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp) / "callgrind.out"
         child = pathlib.Path(tmp) / "child.py"
