@@ -20,7 +20,9 @@ int32_t countToQ8(int32_t c) { return fx::shl32(c, gains::kQPos); }   // |c| < 2
 int32_t q8ToCount(int32_t v) { return v >= 0 ? (v + 128) >> 8 : -((-v + 128) >> 8); }
 float q8ToFloat(int32_t v) { return fx::toFloat(v, gains::kQPos); }
 // u * scale / 2^16, rounded; scale in 0..65536 (the current limiter's multiplier).
-int32_t scaleDrive(int32_t u, int32_t scale_q16) { return fx::narrow(fx::mul(u, scale_q16), 16); }
+EDARM_FX_INLINE int32_t scaleDrive(int32_t u, int32_t scale_q16) {
+    return scale_q16 == kFullScaleQ16 ? u : fx::narrow(fx::mul(u, scale_q16), 16);   // full scale: exactly u
+}
 bool isFinite(float v) { return v == v && (v - v) == 0.0f; }   // false for NaN and +-inf
 uint32_t msToTicks(uint32_t ms) {
     uint32_t t = static_cast<uint32_t>(static_cast<float>(ms) * 0.001f / kPeriod + 0.5f);
@@ -68,7 +70,7 @@ Board::Joints::Joints() {
         if (jt.cfg) {
             jt.ctl.configure(gains::kJointsQ[i]);
             jt.sup.configure(jt.cfg->supervisor, kPeriod);
-            jt.homing.configure(jt.cfg->homing, jt.cfg->motion, kPeriod);
+            jt.homing.configure(jt.cfg->homing, jt.cfg->motion, kPeriod, kRate);
             // Thresholds of the tick, converted once.
             jt.current_limit_ma = milliamps(jt.cfg->supervisor.current_limit_a);
             jt.fault_hold_drive_q16 = fx::fromFloat(jt.cfg->supervisor.fault_hold_drive, gains::kQDrive);
@@ -105,7 +107,12 @@ Board::Board(uint32_t boot_id, ResetCause reset_cause)
       host_timeout_ticks_(msToTicks(gains::kHostTimeoutMs)), board_faults_(0), watchdog_armed_(false),
       estop_latched_(false), estop_input_(false), estop_agree_(0), started_(false), stop_pending_(false),
       host_connected_(false), joints_(all_.j), info_(makeInfo(boot_id, reset_cause)), tx_sink_(tx_),
-      protocol_(*this, info_, tx_sink_) {}
+      protocol_(*this, info_, tx_sink_) {
+#if EDARM_PLAN_HOOKS
+    plan_hook_ = 0;
+    plan_hook_context_ = 0;
+#endif
+}
 
 const char *Board::jointName(uint8_t joint) const {
     // From the config table, not joints_: the protocol may ask while the board is constructed.
@@ -180,66 +187,31 @@ void Board::act(BoardOutputs &out) {
         noteReport();
     }
 
-    // 5. Streamed setpoints.
-    int32_t refs[kMaxJoints];
-    int32_t vels[kMaxJoints];
-    for (uint8_t i = 0; i < kMaxJoints; ++i) {
-        refs[i] = joints_[i].ref_q8;
-        vels[i] = joints_[i].vel_q8;
-    }
-    const uint8_t queue_driven = estop_latched_ ? 0 : player_.step(refs, vels, kRate);
-    for (uint8_t i = 0; i < n; ++i) {
-        if ((queue_driven & bit(i)) && joints_[i].motion == Motion::Queue) {
-            joints_[i].ref_q8 = refs[i];
-            joints_[i].vel_q8 = vels[i];
+    // 5. Streamed setpoints (nothing to do while the queue is idle: its step would return 0).
+    uint8_t queue_driven = 0;
+    if (!estop_latched_ && !player_.idle()) {
+        int32_t refs[kMaxJoints];
+        int32_t vels[kMaxJoints];
+        for (uint8_t i = 0; i < kMaxJoints; ++i) {
+            refs[i] = joints_[i].ref_q8;
+            vels[i] = joints_[i].vel_q8;
+        }
+        queue_driven = player_.step(refs, vels, kRate);
+        for (uint8_t i = 0; i < n; ++i) {
+            if ((queue_driven & bit(i)) && joints_[i].motion == Motion::Queue) {
+                joints_[i].ref_q8 = refs[i];
+                joints_[i].vel_q8 = vels[i];
+            }
         }
     }
 
-    // 6. Per joint: reference, supervisor, controller, bridge.
-    for (uint8_t i = 0; i < n; ++i) {
-        updateMotion(i, queue_driven);
-        Joint &j = joints_[i];
-        const int32_t y = j.position;
-
-        SupervisorInputQ si;
-        si.raw_delta = j.raw_delta;
-        si.illegal = j.illegal;
-        si.current_ma = j.current_ma;
-        si.switch_closed = j.switch_closed;
-        si.homing = j.homing.active();
-        si.following_applies = j.motion == Motion::Profile || j.motion == Motion::Queue;
-        si.following_error_q8 = fx::sat32(static_cast<int64_t>(j.ref_q8) - countToQ8(y));
-        si.drive_q16 = j.drive_q16;
-        const uint16_t detected = j.sup.check(si);
-        if (detected & ~j.faults) latch(i, detected);
-
-        const int32_t requested = j.ctl.compute(j.ref_q8, y, j.vel_q8, j.acc_q4);
-        int32_t applied = 0;
-        BridgeCommand cmd;
-        if (estop_latched_) {
-            cmd = BridgeCommand::brake();
-        } else if (j.faults && j.fault_hold && j.ctl.kind() != ControllerKind::Off) {
-            // Gravity axis: hold where the fault found it, drive bounded and current-limited,
-            // so the arm does not fall on a shorted motor (docs/firmware.md, "Safe states").
-            const int32_t u = fx::clamp(requested, -j.fault_hold_drive_q16, j.fault_hold_drive_q16);
-            applied = scaleDrive(u, limitCurrent(j));
-            cmd = BridgeCommand::driveQ16(j.cfg->drive_polarity < 0 ? -applied : applied);
-        } else if (j.faults) {
-            cmd = j.safe_mode == BridgeMode::Coast ? BridgeCommand::coast() : BridgeCommand::brake();
-        } else if (j.ctl.kind() == ControllerKind::Off) {
-            cmd = BridgeCommand::coast();
-        } else {
-            applied = scaleDrive(requested, limitCurrent(j));
-            cmd = BridgeCommand::driveQ16(j.cfg->drive_polarity < 0 ? -applied : applied);
-        }
-        j.ctl.commit(applied, y);
-        j.drive_q16 = applied;
-        out.bridge[i] = cmd;
-    }
+    // 6. Per joint: reference, supervisor, controller, bridge; one copy of the code per joint,
+    //    with that joint's generated gains folded in (actJoint<J>).
+    EachJoint<0>::act(*this, queue_driven, out);
     for (uint8_t i = n; i < kMaxJoints; ++i) out.bridge[i] = BridgeCommand::coast();
 }
 
-int32_t Board::limitCurrent(Joint &j) {
+inline __attribute__((always_inline)) int32_t Board::limitCurrent(Joint &j) {
     // The L298 has no current limit of its own: reversing a motor at speed (plugging) draws
     // (V + E)/R, up to twice the stall current. Above current_limit_a the drive is scaled down
     // in proportion to the overshoot (the current is quasi-static, so this lands near the limit
@@ -256,7 +228,7 @@ int32_t Board::limitCurrent(Joint &j) {
     return j.current_scale_q16;
 }
 
-void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
+inline __attribute__((always_inline)) void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
     Joint &j = joints_[index];
     if (estop_latched_ || j.faults) return;   // held where the fault / e-stop found it
     switch (j.motion) {
@@ -282,17 +254,12 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         }
         break;
     case Motion::Homing: {
-        // The homing machine is float (its slow seek and backoff moves); homing is not a
-        // real-time path of the running arm (docs/firmware.md, real-time budget).
-        const HomingMachine::Step s = j.homing.step(static_cast<float>(j.position), j.switch_closed);
-        if (s.rezero) {
-            const int32_t d = roundToCount(s.rezero_delta);
-            j.offset += d;
-            j.position += d;
-            j.ctl.shiftPosition(d);
+        int32_t delta;   // integer (core/homing.h)
+        if (j.homing.tick(j.position, j.switch_closed, j.ref_q8, j.vel_q8, delta)) {
+            j.offset += delta;
+            j.position += delta;
+            j.ctl.shiftPosition(delta);
         }
-        j.ref_q8 = fx::fromFloat(s.reference, gains::kQPos);
-        j.vel_q8 = fx::fromFloat(s.velocity, gains::kQPos);
         j.acc_q4 = 0;
         if (j.homing.state() == HomingState::Homed) {
             noteReport();
@@ -305,6 +272,48 @@ void Board::updateMotion(uint8_t index, uint8_t queue_driven) {
         break;
     }
     }
+}
+
+template <uint8_t J> void Board::actJoint(uint8_t queue_driven, BoardOutputs &out) {
+    const gains::QJointGains &g = gains::kJointsQ[J];
+    updateMotion(J, queue_driven);
+    Joint &j = joints_[J];
+    const int32_t y = j.position;
+
+    SupervisorInputQ si;
+    si.raw_delta = j.raw_delta;
+    si.illegal = j.illegal;
+    si.current_ma = j.current_ma;
+    si.switch_closed = j.switch_closed;
+    si.homing = j.homing.active();
+    si.following_applies = j.motion == Motion::Profile || j.motion == Motion::Queue;
+    si.following_error_q8 = fx::subSat(j.ref_q8, countToQ8(y));   // = sat32(int64 difference)
+    si.drive_q16 = j.drive_q16;
+    const uint16_t detected = j.sup.check(si);
+    if (detected & ~j.faults) latch(J, detected);
+
+    const int32_t requested = j.ctl.computeWith(g, j.ref_q8, y, j.vel_q8, j.acc_q4);
+    int32_t applied = 0;
+    BridgeCommand cmd;
+    if (estop_latched_) {
+        cmd = BridgeCommand::brake();
+    } else if (j.faults && j.fault_hold && j.ctl.kind() != ControllerKind::Off) {
+        // Gravity axis: hold where the fault found it, drive bounded and current-limited,
+        // so the arm does not fall on a shorted motor (docs/firmware.md, "Safe states").
+        const int32_t u = fx::clamp(requested, -j.fault_hold_drive_q16, j.fault_hold_drive_q16);
+        applied = scaleDrive(u, limitCurrent(j));
+        cmd = BridgeCommand::driveQ16(gains::kJoints[J].drive_polarity < 0 ? -applied : applied);
+    } else if (j.faults) {
+        cmd = j.safe_mode == BridgeMode::Coast ? BridgeCommand::coast() : BridgeCommand::brake();
+    } else if (j.ctl.kind() == ControllerKind::Off) {
+        cmd = BridgeCommand::coast();
+    } else {
+        applied = scaleDrive(requested, limitCurrent(j));
+        cmd = BridgeCommand::driveQ16(gains::kJoints[J].drive_polarity < 0 ? -applied : applied);
+    }
+    j.ctl.commitAfterCompute(g, applied);
+    j.drive_q16 = applied;
+    out.bridge[J] = cmd;
 }
 
 // ---------------------------------------------------------------- faults and stops
@@ -411,6 +420,7 @@ void Board::stopJoints(bool queued_only) {
         targets[i] = 0;
         if (!queued_only || snap.motion[i] == Motion::Queue) plans[i] = planStop(i, snap, targets[i]);
     }
+    planPoint(PlanPoint::Stop);
     CriticalSection cs;
     player_.clear();
     for (uint8_t i = 0; i < gains::kJointCount; ++i) {
@@ -499,6 +509,17 @@ ErrorCode Board::checkMotion(uint8_t mask, const int32_t *targets, bool queued) 
     return ErrorCode::Ok;
 }
 
+// checkMotion again, after planning unmasked: of what it checks, the tick can only latch the
+// e-stop or a fault (which also clears `homed`); the rest it changes only towards passing (a
+// profile, the stream or homing ends) or not at all (controller kind, soft limits: commands).
+ErrorCode Board::recheckMotion(uint8_t mask) const {
+    refused_joint_ = kNoJoint;
+    if (estop_latched_) return ErrorCode::EStop;
+    for (uint8_t i = 0; i < gains::kJointCount; ++i)
+        if ((mask & bit(i)) && joints_[i].faults) return refuse(i, ErrorCode::Faulted);
+    return ErrorCode::Ok;
+}
+
 ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
     MotionSnapshot snap;
     {
@@ -518,9 +539,9 @@ ErrorCode Board::moveTo(uint8_t mask, const int32_t targets[kMaxJoints]) {
         spare(j).load(plan, kPeriod, kRate);
         finals[i] = roundToCount(plan.finalPosition());
     }
+    planPoint(PlanPoint::Move);
     CriticalSection cs;
-    // The same checks again: the tick may have latched a fault or the e-stop meanwhile.
-    const ErrorCode err = checkMotion(mask, targets, false);
+    const ErrorCode err = recheckMotion(mask);   // a fault or the e-stop meanwhile
     if (err != ErrorCode::Ok) return err;
     for (uint8_t i = 0; i < gains::kJointCount; ++i)
         if (mask & bit(i)) publishProfile(i, snap, finals[i]);
@@ -560,30 +581,43 @@ ErrorCode Board::setController(uint8_t joint, ControllerKind kind) {
 }
 
 ErrorCode Board::setPdGains(uint8_t joint, float kp, float td) {
+    // The checks and the float conversion depend on no shared state: unmasked.
+    ErrorCode err = ErrorCode::Ok;
+    int32_t kp_q = 0, kd_q = 0;
+    if (joint >= gains::kJointCount) err = ErrorCode::BadJoint;
+    else if (!isFinite(kp) || !isFinite(td) || kp < 0.0f || td < 0.0f) err = ErrorCode::BadValue;
+    else if (!JointControllerQ::pdGainsQ(kp, td, kPeriod, kp_q, kd_q))   // below 2 drive per count, kd too
+        err = ErrorCode::BadValue;
     CriticalSection cs;   // called from the host link (main loop on the Due)
     ++frames_applied_;
-    if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
-    if (!isFinite(kp) || !isFinite(td) || kp < 0.0f || td < 0.0f) return ErrorCode::BadValue;
-    // The fixed-point PD holds gains below 2 drive per count (kd = kp*td/T too).
-    if (!joints_[joint].ctl.setPdGains(kp, td, kPeriod)) return ErrorCode::BadValue;
-    return ErrorCode::Ok;
+    if (err == ErrorCode::Ok) joints_[joint].ctl.setPdGainsQ(kp_q, kd_q);
+    return err;
 }
 
 ErrorCode Board::setRelay(uint8_t joint, float amplitude, float hysteresis_counts) {
+    // Argument checks and float conversions unmasked (the drive limit is the config's).
+    ErrorCode err = ErrorCode::Ok;
+    int32_t amplitude_q16 = 0, hysteresis_q8 = 0;
+    if (joint >= gains::kJointCount) {
+        err = ErrorCode::BadJoint;
+    } else if (!isFinite(amplitude) || !isFinite(hysteresis_counts) || amplitude <= 0.0f ||
+               amplitude > fx::toFloat(joints_[joint].ctl.driveLimit(), gains::kQDrive) || hysteresis_counts < 0.0f ||
+               hysteresis_counts > static_cast<float>(gains::kQMaxPosition)) {
+        err = ErrorCode::BadValue;
+    } else {
+        amplitude_q16 = fx::fromFloat(amplitude, gains::kQDrive);
+        hysteresis_q8 = fx::fromFloat(hysteresis_counts, gains::kQPos);
+    }
     CriticalSection cs;   // called from the host link (main loop on the Due)
     ++frames_applied_;
-    if (joint >= gains::kJointCount) return ErrorCode::BadJoint;
+    if (err != ErrorCode::Ok) return err;
     Joint &j = joints_[joint];
-    if (!isFinite(amplitude) || !isFinite(hysteresis_counts) || amplitude <= 0.0f ||
-        amplitude > fx::toFloat(j.ctl.driveLimit(), gains::kQDrive) || hysteresis_counts < 0.0f ||
-        hysteresis_counts > static_cast<float>(gains::kQMaxPosition))
-        return ErrorCode::BadValue;
     if (estop_latched_) return ErrorCode::EStop;
     if (j.faults) return ErrorCode::Faulted;
     if (!j.homed) return ErrorCode::NotHomed;
     if (j.homing.active() || j.motion != Motion::Hold || (player_.streamingMask() & bit(joint))) return ErrorCode::Busy;
     if (j.ctl.kind() == ControllerKind::Off) holdHere(j);
-    j.ctl.setRelay(fx::fromFloat(amplitude, gains::kQDrive), fx::fromFloat(hysteresis_counts, gains::kQPos));
+    j.ctl.setRelay(amplitude_q16, hysteresis_q8);
     j.ctl.select(ControllerKind::Relay, j.ref_q8, j.position);
     armWatchdog();
     return ErrorCode::Ok;
@@ -611,7 +645,7 @@ ErrorCode Board::home(uint8_t mask) {
         if (!(mask & bit(i))) continue;
         Joint &j = joints_[i];
         j.homed = false;
-        j.homing.start(q8ToFloat(j.ref_q8), j.switch_closed);
+        j.homing.start(j.ref_q8, j.switch_closed);
         j.motion = Motion::Homing;
     }
     armWatchdog();
@@ -671,9 +705,10 @@ ErrorCode Board::queuePush(uint8_t mask, const int32_t targets[kMaxJoints], uint
         }
         SetpointPlayer<gains::kSetpointQueueDepth>::Prepared prepared;
         player_.prepare(s, from, seconds, snap.streaming, prepared);
+        planPoint(PlanPoint::Queue);
 
         CriticalSection cs;
-        const ErrorCode err = checkMotion(mask, targets, true);   // a fault or the e-stop meanwhile
+        const ErrorCode err = recheckMotion(mask);   // a fault or the e-stop meanwhile
         if (err != ErrorCode::Ok) return err;
         bool unchanged = (player_.streamingMask() & mask) == (snap.streaming & mask);
         for (uint8_t i = 0; i < gains::kJointCount; ++i)
@@ -733,15 +768,21 @@ void Board::latchEstop() {
 }
 
 ErrorCode Board::clear() {
-    CriticalSection cs;   // called from the host link (main loop on the Due)
-    ++frames_applied_;
-    if (estop_input_) return ErrorCode::EStop;   // the hardware button is still pressed
-    const bool was_estop = estop_latched_;
-    estop_latched_ = false;
-    board_faults_ = 0;
+    // One short masked section per joint, then one for the board: each joint restarts whole
+    // (faults off, supervisor reset, bumpless hold where it stands) inside its own, so the
+    // interrupt is never masked for six restarts at once. While the e-stop is latched the
+    // restarted joints still brake; it is released last, once every joint has restarted.
+    bool was_estop;
+    {
+        CriticalSection cs;   // called from the host link (main loop on the Due)
+        ++frames_applied_;
+        if (estop_input_) return ErrorCode::EStop;   // the hardware button is still pressed
+        was_estop = estop_latched_;
+    }
     for (uint8_t i = 0; i < gains::kJointCount; ++i) {
+        CriticalSection cs;
         Joint &j = joints_[i];
-        if (!j.faults && !was_estop) continue;
+        if (!j.faults && !was_estop) continue;   // a fault latched from here on is newer than the clear
         j.faults = 0;
         j.fault_hold = false;
         if (j.homing.state() == HomingState::Failed) j.homing.abort();
@@ -750,6 +791,10 @@ ErrorCode Board::clear() {
         holdHere(j);
         j.ctl.select(j.ctl.kind(), countToQ8(j.position), j.position);   // bumpless restart where it is
     }
+    CriticalSection cs;
+    if (estop_input_) return ErrorCode::EStop;   // pressed meanwhile: the latch stays
+    estop_latched_ = false;
+    board_faults_ = 0;
     return ErrorCode::Ok;
 }
 

@@ -26,6 +26,15 @@ namespace edarm {
 
 static_assert(gains::kJointCount <= kMaxJoints, "generated header has more joints than the board");
 
+// Test builds (host, SIL; never the Cortex-M3 image): a hook the commands call at their plan
+// points, between the planning they do with interrupts enabled and the masked section that
+// re-validates and publishes. On the Due the control interrupt may run there; the
+// single-threaded builds cannot interleave, so tests run control ticks from the hook.
+#if !defined(__arm__)
+#define EDARM_PLAN_HOOKS 1
+#endif
+enum class PlanPoint : uint8_t { Move, Queue, Stop };
+
 // Sensor readings for one tick (filled by the Due HAL or the SIL).
 struct BoardInputs {
     int32_t encoder_count[kMaxJoints];      // raw quadrature count
@@ -96,6 +105,13 @@ public:
     bool estopLatched() const { return estop_latched_; }
     const BoardInfo &info() const { return info_; }
     const Protocol &protocol() const { return protocol_; }
+#if EDARM_PLAN_HOOKS
+    typedef void (*PlanHook)(void *context, PlanPoint point);
+    void setPlanHook(PlanHook hook, void *context) {
+        plan_hook_ = hook;
+        plan_hook_context_ = context;
+    }
+#endif
 
 private:
     enum class Motion : uint8_t { Hold, Profile, Queue, Homing };
@@ -136,6 +152,7 @@ private:
     };
 
     ErrorCode checkMotion(uint8_t mask, const int32_t *targets, bool queued) const;
+    ErrorCode recheckMotion(uint8_t mask) const;
     ErrorCode refuse(uint8_t joint, ErrorCode code) const {
         refused_joint_ = joint;
         return code;
@@ -147,6 +164,18 @@ private:
     void applyPendingStop();
     bool anyMotion() const;
     void updateMotion(uint8_t index, uint8_t queue_driven);
+    // Step 6 of the control tick for joint J: reference, supervisor, controller, bridge.
+    template <uint8_t J> void actJoint(uint8_t queue_driven, BoardOutputs &out);
+    // actJoint<0> .. actJoint<kJointCount - 1>, each a compile-time joint (its gains constant).
+    template <uint8_t J, bool End = (J >= gains::kJointCount)> struct EachJoint {
+        static void act(Board &b, uint8_t queue_driven, BoardOutputs &out) {
+            b.actJoint<J>(queue_driven, out);
+            EachJoint<J + 1>::act(b, queue_driven, out);
+        }
+    };
+    template <uint8_t J> struct EachJoint<J, true> {
+        static void act(Board &, uint8_t, BoardOutputs &) {}
+    };
     int32_t limitCurrent(Joint &j);
     // Commands plan with interrupts enabled (docs/realtime.md, "Scheduling"): a short masked
     // section validates and snapshots what the plan starts from, the float planning runs
@@ -166,6 +195,13 @@ private:
     StopPlan planStop(uint8_t index, const MotionSnapshot &snap, int32_t &target_count);
     void stopJoints(bool queued_only);
     void armWatchdog() { watchdog_armed_ = true; }
+    void planPoint(PlanPoint point) {
+#if EDARM_PLAN_HOOKS
+        if (plan_hook_) plan_hook_(plan_hook_context_, point);
+#else
+        (void)point;
+#endif
+    }
     // Something fault / event lines report changed on the board's own initiative (never 0).
     void noteReport() { report_epoch_ = report_epoch_ + 1u == 0u ? 1u : report_epoch_ + 1u; }
     void sense(const BoardInputs &in);
@@ -202,6 +238,10 @@ private:
     BoardInfo info_;
     RingSink<TxRing> tx_sink_;
     Protocol protocol_;
+#if EDARM_PLAN_HOOKS
+    PlanHook plan_hook_;
+    void *plan_hook_context_;
+#endif
 };
 
 }   // namespace edarm

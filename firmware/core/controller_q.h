@@ -23,6 +23,13 @@ public:
     // PD gains at run time (kd_discrete = kp*td/T, in float32); false (nothing changed) when a
     // gain is not finite or outside 0..2 drive per count, the range the Q28 format holds.
     bool setPdGains(float kp, float td, float sample_period_s);
+    // setPdGains in two halves: the float conversion (false: out of range), then the integer
+    // store (the board converts outside its interrupt-masked section, stores inside).
+    static bool pdGainsQ(float kp, float td, float sample_period_s, int32_t &kp_q, int32_t &kd_q);
+    void setPdGainsQ(int32_t kp_q, int32_t kd_q) {
+        pd_kp_ = kp_q;
+        pd_kd_ = kd_q;
+    }
     void setRelay(int32_t amplitude_q16, int32_t hysteresis_q8);
 
     ControllerKind kind() const { return kind_; }
@@ -46,6 +53,15 @@ public:
     int32_t compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int32_t r_ddot_q4);
     // Advance the observer with the drive (Q16) actually applied this tick.
     void commit(int32_t u_q16, int32_t y);
+    // compute() / commit() on the gains `g` (those configure() gave), inlined into the caller
+    // (controller_q_inl.h): the board passes gains::kJointsQ[J] with J a compile-time joint
+    // index, so the generated shifts and coefficients become constants in its code.
+    inline __attribute__((always_inline)) int32_t computeWith(const gains::QJointGains &g, int32_t r_q8, int32_t y,
+                                                              int32_t r_dot_q8, int32_t r_ddot_q4);
+    inline __attribute__((always_inline)) void commitWith(const gains::QJointGains &g, int32_t u_q16, int32_t y);
+    // commitWith() for the y the last computeWith() had (the board's tick): reuses its clamped
+    // count and count step.
+    inline __attribute__((always_inline)) void commitAfterCompute(const gains::QJointGains &g, int32_t u_q16);
 
     // The estimate of compute(): z0 in Q16 relative to estimateBase() (counts), z1 Q8, z2 Q4.
     const int32_t *estimateQ() const { return z_; }
@@ -65,7 +81,10 @@ public:
     int32_t pdKd() const { return pd_kd_; }
 
 private:
-    int32_t clampDrive(int32_t u0);
+    inline __attribute__((always_inline)) int32_t clampDrive(int32_t limit, int32_t u0);
+    // The observer step of commit(): y clamped, dy_q16 = its count step from y_base_ in Q16.
+    inline __attribute__((always_inline)) void advance(const gains::QJointGains &g, int32_t u_q16, int32_t y,
+                                                       int32_t dy_q16);
     // Tracking differentiator restart: target r (Q8), position - target x1 (Q32 counts),
     // velocity v (Q32 counts per tick).
     void startShaping(int32_t target_q8, int64_t x1, int64_t v) {
@@ -80,6 +99,7 @@ private:
     int32_t z_[3];
     mutable float z_float_[3];
     int32_t y_base_;
+    int32_t dy_q16_;   // compute(): count step from y_base_ (Q16), for commitAfterCompute()
     int32_t z_base_;
     int32_t e_prev_;
     int32_t u_last_;
@@ -99,7 +119,12 @@ private:
     ControllerKind kind_;
     bool holding_;
     bool saturated_;
+    // round(2^16 / no-load speed in counts/s): z1 (Q8) * this = the back-EMF drive (Q24).
+    // Last: it fills the tail padding (the object does not grow).
+    int32_t inv_speed_;
 };
 
 }   // namespace edarm
+
+#include "controller_q_inl.h"
 #endif

@@ -38,7 +38,8 @@ Per tick, ADRC (the float law of reference.py, in these formats):
        Otherwise x1 = 0, v = round_shift(r_dot*inv_rate, 16) (inv_rate = 2^40/rate), not done.
   ep = sat32(r - y_base*2^8 - roundShift(z0, 8) + shift)
   load estimate (Q24): if still <= LOAD_TICKS and |z1| < LOAD_SPEED:
-       sample = sat32(narrow(-inv_b0_u*z2, law_shift - 8) - motion_sign*(hold_friction << 8)),
+       sample = sat32(sat32(narrow(-inv_b0_u*z2, law_shift - 8) - motion_sign*(hold_friction << 8))
+                      - z1*inv_speed) (back-EMF, Q24; inv_speed = round(2^48 / (td_speed*rate)), 0 unbounded),
        load = sat32(load + narrow(LOAD_GAIN*sat32(sample - load), 16)); observer reset: load = u_last << 8
   without shaping (d = 0) a resting reference counts as shaped (done)
   hold latch (reference.py, integer compares): resting = r_dot = r_ddot = 0 and done; release if
@@ -47,7 +48,8 @@ Per tick, ADRC (the float law of reference.py, in these formats):
        |r - y*2^8| < ARRIVED_BAND) or resting, still >= hold_settle_ticks and
        |u_last - narrow(-inv_b0_u*z2, law_shift)| < HOLD_AGREEMENT: r_hold = r,
        u_hold = clamp(roundShift(load, 8)), the shaping (if not done) ends on r (done).
-       While holding u = clamp(sat32(u_hold + narrow(kp_u*(r - y*2^8) - kd_u*z1, law_shift))),
+       While holding v = z1, or 0 if z1 points against motion_sign (the D term only brakes),
+       u = clamp(sat32(u_hold + narrow(kp_u*(r - y*2^8) - kd_u*v, law_shift))),
        else clamp(law, +-drive_limit)
   commit, ZOH-current (predictor form: phi = A - A*L*e1', A the integrator chain, checked by
           quantize): w0 = sat32(z0 - dy*2^16); y_base = y;
@@ -293,6 +295,12 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
             f"{what}: td_speed {c.td_speed:g} counts/s outside what the tracking "
             f"differentiator's Q{TD_Q} format holds at {rate} Hz"
         )
+    if td_speed and LOAD_SPEED * (((1 << 48) + td_speed * rate // 2) // (td_speed * rate)) >= 1 << 31:
+        # the load estimate's back-EMF term z1*round(2^16/td_speed) must stay an int32 for
+        # |z1| < LOAD_SPEED (QController.inv_speed): td_speed above ~2.3 counts/s
+        raise QuantizationError(
+            f"{what}: td_speed {c.td_speed:g} counts/s too slow for the load estimate's back-EMF term (0: no bound)"
+        )
     if not 0.0 <= c.hold_friction_drive <= 1.0:
         raise QuantizationError(f"{what}: hold_friction_drive {c.hold_friction_drive:g} outside 0..1")
     return QGains(
@@ -440,6 +448,9 @@ class QController:
         self.td_done = True
         self.motion_sign = 0
         self.load = 0  # load estimate, Q24
+        # back-EMF in the load estimate: round(2^16 / no-load speed) (controller_q.cpp configure)
+        d = g.td_speed * g.rate
+        self.inv_speed = ((1 << 48) + d // 2) // d if d > 0 else 0
 
     def _start_shaping(self, target: int, x1: int, v: int) -> None:
         self.td_target, self.td_x1, self.td_v, self.td_done = target, x1, v, False
@@ -519,8 +530,11 @@ class QController:
             self.y_prev = y
             if self.still <= LOAD_TICKS and abs(z[1]) < LOAD_SPEED:
                 sample = sat32(
-                    narrow(-(g.inv_b0_u * z[2]), g.law_shift - (LOAD_Q - U_Q))
-                    - self.motion_sign * (g.hold_friction << (LOAD_Q - U_Q))
+                    sat32(
+                        narrow(-(g.inv_b0_u * z[2]), g.law_shift - (LOAD_Q - U_Q))
+                        - self.motion_sign * (g.hold_friction << (LOAD_Q - U_Q))
+                    )
+                    - z[1] * self.inv_speed
                 )
                 self.load = sat32(self.load + narrow(LOAD_GAIN * sat32(sample - self.load), 16))
             shift, rv, ra = 0, r_dot, r_ddot
@@ -566,9 +580,8 @@ class QController:
                         self._start_shaping(r, 0, 0)
                         self.td_done = True
             if self.holding:
-                return self._clamp(
-                    sat32(self.u_hold + narrow(g.kp_u * (r - (y << POS_Q)) - g.kd_u * z[1], g.law_shift))
-                )
+                v = 0 if z[1] * self.motion_sign < 0 else z[1]  # braking only (controller_q.cpp)
+                return self._clamp(sat32(self.u_hold + narrow(g.kp_u * (r - (y << POS_Q)) - g.kd_u * v, g.law_shift)))
             return self._clamp(narrow(g.kp_u * ep + g.kd_u * ev + g.inv_b0_u * ea, g.law_shift))
         self.z = [0, 0, 0]
         if self.mode == PD:

@@ -21,8 +21,9 @@ Per tick:
            (r_dot, r_ddot: from a profile or queue, or the shaped ones)
         3. load estimate (still = ticks the measurement y has not changed, 0 when it changes;
            counted before step 1b): if still <= 2 and |z2| < 300 counts/s,
-           load += 0.03*((-z3*inv_b0 - motion_sign*hold_friction_drive) - load) (motion_sign = sign
-           of the last change of y, 0 before any).
+           load += 0.03*((-z3*inv_b0 - motion_sign*hold_friction_drive - z2/td_speed) - load)
+           (motion_sign = sign of the last change of y, 0 before any; z2/td_speed: the back-EMF's
+           share, 0 when td_speed = 0).
            hold latch. Resting = r_dot = r_ddot = 0 and the shaping done.
            Release if holding and (not resting or r != r_hold or |r - y| > release).
            Engage if not holding, |r - y| < hold_band and either arrived (r_dot = r_ddot = 0,
@@ -30,7 +31,8 @@ Per tick:
            the shaping runs) or resting, still >= settle and |u_last + z3*inv_b0| < 0.05:
            r_hold = r, u_hold = clamp(load); the shaping, if not done, ends on r (done).
            Without shaping (td_accel = 0) a resting reference counts as shaped.
-           u = clamp(u_hold + (kp*(r - z1) - kd*z2)*inv_b0) while holding, else clamp(law)
+           u = clamp(u_hold + (kp*(r - y) - kd*v)*inv_b0) while holding, else clamp(law);
+           v = z2, or 0 when z2 points against motion_sign (the hold's D term only brakes)
            (the board may override u; pass the applied value)
         4. x = phi*x + gamma_u*u_applied + gamma_y*y
   PD    e = r - y; u0 = kp*e + kd_discrete*(e - e_prev); e_prev = e; u = clamp(u0)
@@ -258,6 +260,8 @@ class ReferenceController:
         self.td_done = True
         self.motion_sign = 0.0  # direction of the last change of the count
         self.load = 0.0  # load estimate: the drive that holds the joint
+        # back-EMF: the drive full speed takes, per count/s (1/no-load speed; 0 without a speed bound)
+        self.inv_speed = self._r(1.0 / self.c.td_speed) if self.c.td_speed > 0.0 else 0.0
 
     # ---------------------------------------------------------------- mode changes
     def enable_adrc(self, y: float, r: float | None = None) -> None:
@@ -346,7 +350,9 @@ class ReferenceController:
                 self.motion_sign = 1.0 if y > self.y_prev else -1.0
             self.y_prev = y
             if self.still <= LOAD_TICKS and abs(z[1]) < LOAD_SPEED_CPS:
-                sample = R(R(-z[2] * c.inv_b0) - R(self.motion_sign * c.hold_friction_drive))
+                sample = R(
+                    R(R(-z[2] * c.inv_b0) - R(self.motion_sign * c.hold_friction_drive)) - R(z[1] * self.inv_speed)
+                )
                 self.load = R(self.load + R(R(LOAD_FILTER) * R(sample - self.load)))
             shift, rv, ra = 0.0, r_dot, r_ddot
             if r_dot == 0.0 and r_ddot == 0.0 and c.td_accel > 0.0:
@@ -397,7 +403,8 @@ class ReferenceController:
                     self._start_shaping(r, r, 0.0)
                     self.td_done = True
             if self.holding:
-                return clamp(R(self.u_hold + R(R(R(c.kp * R(r - y)) - R(c.kd * z[1])) * c.inv_b0)))
+                v = 0.0 if z[1] * self.motion_sign < 0.0 else z[1]  # braking only (controller.cpp)
+                return clamp(R(self.u_hold + R(R(R(c.kp * R(r - y)) - R(c.kd * v)) * c.inv_b0)))
             return clamp(law)
         elif self.mode == PD:
             e = R(r - y)
