@@ -9,7 +9,7 @@ import pytest
 from edarm_config import load_config
 from edarm_codegen import fixed_point as fp
 from edarm_codegen.design import design_joint
-from edarm_codegen.reference import LOAD_FILTER, ControllerCoefficients
+from edarm_codegen.reference import ControllerCoefficients
 from codegen_helpers import DEFAULT_CONFIG
 
 
