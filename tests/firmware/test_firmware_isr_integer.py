@@ -78,14 +78,16 @@ def reachable(calls: dict[str, set[str]], root: str) -> set[str]:
 def test_the_graph_reaches_the_interrupt_path(call_graph):
     calls, _ = call_graph
     r = reachable(calls, ROOT)
-    # The controller's tick body and ProfileTrack::step are inlined (per joint, into
-    # Board::actJoint<J> and Board::updateMotion): the walk must reach those.
+    # The law, the supervisor and ProfileTrack::step are inlined into each joint's actJoint<J>
+    # (and Board::updateMotion); what stays out of line must still be reached: the tracking
+    # differentiator's step, the homing transitions, the track they replay, the queue player.
     for part in (
         "5Board3act",
         "5Board8actJoint",
         "5Board12updateMotion",
         "16JointControllerQ9shapeStep",
-        "13HomingMachine",
+        "13HomingMachine9seekEnded",
+        "12ProfileTrack6rewind",
         "SetpointPlayer",
     ):
         assert any(part in k for k in r), part
