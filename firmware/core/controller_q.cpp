@@ -69,11 +69,11 @@ void JointControllerQ::configure(const gains::QJointGains &g) {
     g_ = &g;
     pd_kp_ = g.pd.kp;
     pd_kd_ = g.pd.kd;
-    // td_speed * rate = the no-load speed * 2^32: inv_speed_ = round(2^16 / no-load speed)
-    // (fixed_point.QController: the same division).
+    // td_speed * rate = the no-load speed * 2^32: inv_speed_ = round(2^20 / no-load speed)
+    // (fixed_point.inv_speed_q: the same division).
     const int64_t speed_q32 = g.adrc.td_speed * g.adrc.rate;
     inv_speed_ =
-        speed_q32 > 0 ? static_cast<int32_t>(((static_cast<int64_t>(1) << 48) + speed_q32 / 2) / speed_q32) : 0;
+        speed_q32 > 0 ? static_cast<int32_t>(((static_cast<int64_t>(1) << 52) + speed_q32 / 2) / speed_q32) : 0;
 }
 
 bool JointControllerQ::pdGainsQ(float kp, float td, float sample_period_s, int32_t &kp_q, int32_t &kd_q) {
@@ -193,12 +193,14 @@ int32_t JointControllerQ::compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int
         y_prev_ = y;
         // Load estimate (controller.cpp): -z3/b0 less the kinetic friction along the motion and
         // the back-EMF, learnt while the joint moves slowly; Q24, first order with gain
-        // kQLoadFilter (Q16). z1 (Q8) * inv_speed_ is the back-EMF drive in Q24; |z1| <
-        // kQLoadSpeed (2^16.2) and inv_speed_ <= 2^16 / (1 count/s) keep it inside an int32.
+        // kQLoadFilter (Q16). z1 (Q8) * inv_speed_ is the back-EMF drive in Q28, rounded half up
+        // to Q24; |z1| < kQLoadSpeed and the no-load speed fixed_point.quantize accepts keep the
+        // product inside an int32.
         if (still_ticks_ <= gains::kQLoadTicks && fx::abs32(z_[1]) < gains::kQLoadSpeed) {
+            const int32_t bemf_q28 = z_[1] * inv_speed_;
             const int32_t sample = fx::subSat(fx::subSat(narrow(-mul(a.inv_b0_u, z_[2]), a.law_shift - 8),
                                                          motion_sign_ * fx::shl32(a.hold_friction, 8)),
-                                              z_[1] * inv_speed_);
+                                              (bemf_q28 >> 4) + ((bemf_q28 >> 3) & 1));
             load_q24_ = fx::addSat(load_q24_, narrow(mul(gains::kQLoadFilter, fx::subSat(sample, load_q24_)), 16));
         }
         // Reference shaping: a resting reference (a hold, a raw step) goes through the tracking

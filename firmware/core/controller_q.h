@@ -106,7 +106,7 @@ private:
     ControllerKind kind_;
     bool holding_;
     bool saturated_;
-    // round(2^16 / no-load speed in counts/s): z1 (Q8) * this = the back-EMF drive (Q24).
+    // round(2^20 / no-load speed in counts/s): z1 (Q8) * this = the back-EMF drive (Q28).
     // Last: it fills the tail padding (the object does not grow).
     int32_t inv_speed_;
 };

@@ -51,6 +51,6 @@ def test_the_back_emf_product_stays_an_int32():
     cfg = load_config(DEFAULT_CONFIG)
     c = ControllerCoefficients.from_design(design_joint(cfg.joints[0], cfg.board.sample_period_s))
     with pytest.raises(fp.QuantizationError, match="td_speed"):
-        fp.quantize(dataclasses.replace(c, td_speed=2.0))
-    q = fp.QController(fp.quantize(dataclasses.replace(c, td_speed=4.0)))
+        fp.quantize(dataclasses.replace(c, td_speed=30.0))
+    q = fp.QController(fp.quantize(dataclasses.replace(c, td_speed=40.0)))
     assert fp.LOAD_SPEED * q.inv_speed < 2**31

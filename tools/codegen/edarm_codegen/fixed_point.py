@@ -39,7 +39,8 @@ Per tick, ADRC (the float law of reference.py, in these formats):
   ep = sat32(r - y_base*2^8 - roundShift(z0, 8) + shift)
   load estimate (Q24): if still <= LOAD_TICKS and |z1| < LOAD_SPEED:
        sample = sat32(sat32(narrow(-inv_b0_u*z2, law_shift - 8) - motion_sign*(hold_friction << 8))
-                      - z1*inv_speed) (back-EMF, Q24; inv_speed = round(2^48 / (td_speed*rate)), 0 unbounded),
+                      - round_shift(z1*inv_speed, 4)) (back-EMF, Q28 -> Q24; inv_speed =
+                      inv_speed_q = round(2^20 / no-load speed), 0 unbounded),
        load = sat32(load + narrow(LOAD_GAIN*sat32(sample - load), 16)); observer reset: load = u_last << 8
   without shaping (d = 0) a resting reference counts as shaped (done)
   hold latch (reference.py, integer compares): resting = r_dot = r_ddot = 0 and done; release if
@@ -295,9 +296,9 @@ def quantize(c: ControllerCoefficients, what: str = "joint") -> QGains:
             f"{what}: td_speed {c.td_speed:g} counts/s outside what the tracking "
             f"differentiator's Q{TD_Q} format holds at {rate} Hz"
         )
-    if td_speed and LOAD_SPEED * (((1 << 48) + td_speed * rate // 2) // (td_speed * rate)) >= 1 << 31:
-        # the load estimate's back-EMF term z1*round(2^16/td_speed) must stay an int32 for
-        # |z1| < LOAD_SPEED (QController.inv_speed): td_speed above ~2.3 counts/s
+    if td_speed and LOAD_SPEED * inv_speed_q(td_speed, rate) >= 1 << 31:
+        # the load estimate's back-EMF term z1*inv_speed_q must stay an int32 for |z1| <
+        # LOAD_SPEED: td_speed above ~37.5 counts/s
         raise QuantizationError(
             f"{what}: td_speed {c.td_speed:g} counts/s too slow for the load estimate's back-EMF term (0: no bound)"
         )
@@ -378,6 +379,13 @@ def fixed_point_problem(joint, d) -> tuple[str, str] | None:
     return None
 
 
+def inv_speed_q(td_speed: int, rate: int) -> int:
+    """round(2^20 / no-load speed in counts/s) from td_speed (Q32 counts per tick) and the rate:
+    the load estimate's back-EMF coefficient (controller_q.cpp configure); 0 without a bound."""
+    d = td_speed * rate
+    return ((1 << 52) + d // 2) // d if d > 0 else 0
+
+
 def narrow(a: int, s: int) -> int:
     """fixed_point.h narrow(): round half up by s bits, saturate to int32."""
     return sat32(round_shift(a, s))
@@ -448,9 +456,8 @@ class QController:
         self.td_done = True
         self.motion_sign = 0
         self.load = 0  # load estimate, Q24
-        # back-EMF in the load estimate: round(2^16 / no-load speed) (controller_q.cpp configure)
-        d = g.td_speed * g.rate
-        self.inv_speed = ((1 << 48) + d // 2) // d if d > 0 else 0
+        # back-EMF in the load estimate: round(2^20 / no-load speed) (controller_q.cpp configure)
+        self.inv_speed = inv_speed_q(g.td_speed, g.rate)
 
     def _start_shaping(self, target: int, x1: int, v: int) -> None:
         self.td_target, self.td_x1, self.td_v, self.td_done = target, x1, v, False
@@ -534,7 +541,7 @@ class QController:
                         narrow(-(g.inv_b0_u * z[2]), g.law_shift - (LOAD_Q - U_Q))
                         - self.motion_sign * (g.hold_friction << (LOAD_Q - U_Q))
                     )
-                    - z[1] * self.inv_speed
+                    - round_shift(z[1] * self.inv_speed, 4)
                 )
                 self.load = sat32(self.load + narrow(LOAD_GAIN * sat32(sample - self.load), 16))
             shift, rv, ra = 0, r_dot, r_ddot
