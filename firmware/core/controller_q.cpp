@@ -24,11 +24,11 @@ void JointControllerQ::configure(const gains::QJointGains &g) {
     g_ = &g;
     pd_kp_ = g.pd.kp;
     pd_kd_ = g.pd.kd;
-    // td_speed * rate = the no-load speed * 2^32: inv_speed_ = round(2^16 / no-load speed)
-    // (fixed_point.QController: the same division).
+    // td_speed * rate = the no-load speed * 2^32: inv_speed_ = round(2^20 / no-load speed)
+    // (fixed_point.inv_speed_q: the same division).
     const int64_t speed_q32 = g.adrc.td_speed * g.adrc.rate;
     inv_speed_ =
-        speed_q32 > 0 ? static_cast<int32_t>(((static_cast<int64_t>(1) << 48) + speed_q32 / 2) / speed_q32) : 0;
+        speed_q32 > 0 ? static_cast<int32_t>(((static_cast<int64_t>(1) << 52) + speed_q32 / 2) / speed_q32) : 0;
 }
 
 bool JointControllerQ::pdGainsQ(float kp, float td, float sample_period_s, int32_t &kp_q, int32_t &kd_q) {
