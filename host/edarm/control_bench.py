@@ -1,7 +1,7 @@
 """ADRC against PD on the emulated arm, off the happy path: the experiments behind the demo's
 side-by-side tables and the "must show" figures of the control design.
 
-    python -m edarm.control_bench [--full] [--json] [--out DIR]     (also: make bench-control)
+    python -m edarm.control_bench [--full] [--variant NAME] [--json] [--plot PNG]     (also: make bench-control)
 
 Every experiment goes through the Arm API on an in-process emulator (sim://), so the
 firmware's own controller runs against the native plant. A *variant* is a plant the
@@ -773,7 +773,8 @@ def figures_text(figs: list[dict]) -> str:
     lines = []
     for f in figs:
         v = f["value"]
-        val = _fmt(v, ".3g") if isinstance(v, float) else str(v)
+        # 4 digits: a ratio of 1.3034 against the 1.3 limit must not print as "1.3 ... FAIL"
+        val = _fmt(v, ".4g") if isinstance(v, float) else str(v)
         lines.append(
             f"{'PASS' if f['pass'] else 'FAIL'}  {f['figure']}: {val} (limit {f['limit']})"
             + (f"  [{f['detail']}]" if f["detail"] else "")
