@@ -53,6 +53,15 @@ public:
     int32_t compute(int32_t r_q8, int32_t y, int32_t r_dot_q8, int32_t r_ddot_q4);
     // Advance the observer with the drive (Q16) actually applied this tick.
     void commit(int32_t u_q16, int32_t y);
+    // compute() / commit() on the gains `g` (those configure() gave), inlined into the caller
+    // (controller_q_inl.h): the board passes gains::kJointsQ[J] with J a compile-time joint
+    // index, so the generated shifts and coefficients become constants in its code.
+    inline __attribute__((always_inline)) int32_t computeWith(const gains::QJointGains &g, int32_t r_q8, int32_t y,
+                                                              int32_t r_dot_q8, int32_t r_ddot_q4);
+    inline __attribute__((always_inline)) void commitWith(const gains::QJointGains &g, int32_t u_q16, int32_t y);
+    // commitWith() for the y the last computeWith() had (the board's tick): reuses its clamped
+    // count and count step.
+    inline __attribute__((always_inline)) void commitAfterCompute(const gains::QJointGains &g, int32_t u_q16);
 
     // The estimate of compute(): z0 in Q16 relative to estimateBase() (counts), z1 Q8, z2 Q4.
     const int32_t *estimateQ() const { return z_; }
@@ -72,7 +81,16 @@ public:
     int32_t pdKd() const { return pd_kd_; }
 
 private:
-    int32_t clampDrive(int32_t u0);
+    inline __attribute__((always_inline)) int32_t clampDrive(int32_t limit, int32_t u0);
+    // One tracking-differentiator step while a resting reference is shaped: the shaped offset
+    // (Q8), velocity (Q8) and acceleration (Q4) to track. Out of line (one copy, not per joint):
+    // it runs only after a raw step.
+    void shapeStep(const gains::QAdrc &a, int32_t &shift_q8, int32_t &rv, int32_t &ra);
+    // compute() for PD, the relay and off (one copy, not per joint: the board's hot path is ADRC).
+    int32_t computeOther(int32_t drive_limit, int32_t r_q8, int32_t y);
+    // The observer step of commit(): y clamped, dy_q16 = its count step from y_base_ in Q16.
+    inline __attribute__((always_inline)) void advance(const gains::QJointGains &g, int32_t u_q16, int32_t y,
+                                                       int32_t dy_q16);
     // Tracking differentiator restart: target r (Q8), position - target x1 (Q32 counts),
     // velocity v (Q32 counts per tick).
     void startShaping(int32_t target_q8, int64_t x1, int64_t v) {
@@ -87,6 +105,7 @@ private:
     int32_t z_[3];
     mutable float z_float_[3];
     int32_t y_base_;
+    int32_t dy_q16_;   // compute(): count step from y_base_ (Q16), for commitAfterCompute()
     int32_t z_base_;
     int32_t e_prev_;
     int32_t u_last_;
@@ -112,4 +131,6 @@ private:
 };
 
 }   // namespace edarm
+
+#include "controller_q_inl.h"
 #endif
