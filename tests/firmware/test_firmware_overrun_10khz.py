@@ -21,8 +21,8 @@ CONTROL_TICK_BUDGET = 2000  # issued instructions (test_firmware_tick_budget.py)
 MASKED_SECTION_BOUND = 600
 HOMING = "home 6 joints, the whole homing run (seek, backoff, approach, re-zero, park)"
 WHOLE_MOVE = "a whole 6-joint move, every period (accelerate, cruise, brake)"
-# The worst homing tick may exceed the worst moving tick by this share. Measured: 4,048 against
-# 4,001 instructions (+1.2 %); the difference is the control law's tracking-differentiator
+# The worst homing tick may exceed the worst moving tick by this share. Measured: 4,038 against
+# 3,972 instructions (+1.7 %); the difference is the control law's tracking-differentiator
 # path on the one tick a homing phase ends at rest. The float homing machine cost 2.1x a
 # moving tick.
 HOMING_OVER_MOVING = 1.03
