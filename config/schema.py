@@ -435,10 +435,19 @@ def ziegler_nichols_pd(ku: float, tu: float) -> tuple[float, float]:
     return 0.8 * ku, tu / 8.0
 
 
-def _motion(r: _Reader) -> MotionConfig:
-    return MotionConfig(
+def _motion(r: _Reader, T: float) -> MotionConfig:
+    m = MotionConfig(
         max_speed_cps=r.number("max_speed_cps", positive=True), max_accel_cps2=r.number("max_accel_cps2", positive=True)
     )
+    # The board's profile player holds half an acceleration step, a*T^2/2, as a Q32 fraction
+    # of a count in an int32 (firmware/core/profile_track.h): a*T^2 must stay below 1 count.
+    if m.max_accel_cps2 * T * T >= 1.0:
+        r.fail(
+            "max_accel_cps2",
+            f"must be below 1 count per tick^2 = {1.0 / (T * T):.6g} counts/s^2 at this sample period, "
+            f"got {m.max_accel_cps2:g}",
+        )
+    return m
 
 
 def _supervisor(r: _Reader) -> SupervisorConfig:
@@ -513,7 +522,7 @@ def _joint(r: _Reader, T: float, warn_at: Callable[[str, str], None]) -> tuple[J
 
     adrc = sub("adrc", _adrc, T, lambda f, msg: warn_at(f"{r.where}.adrc.{f}", msg))
     pd = sub("pd", _pd)
-    motion = sub("motion", _motion)
+    motion = sub("motion", _motion, T)
     supervisor = sub("supervisor", _supervisor)
     if supervisor.stall_drive > adrc.drive_limit:
         raise ConfigError(

@@ -228,6 +228,13 @@ def test_default_config_has_no_warnings(cfg):
             "<= overcurrent_a",
         ),
         (r"^  peak_ms = 3", "  peak_ms = 0", "joint[0].supervisor.peak_ms", ""),
+        # one count per tick^2 at 1 kHz: the profile player's half-step field would saturate
+        (
+            r"^  max_accel_cps2 = 20000\.0",
+            "  max_accel_cps2 = 1000000.0",
+            "joint[0].motion.max_accel_cps2",
+            "1 count per tick^2",
+        ),
     ],
 )
 def test_more_bad_inputs(tmp_path, pattern, repl, field, words):
