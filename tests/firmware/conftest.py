@@ -4,9 +4,12 @@ ctypes binding of its ABI (hil_sim.sil_abi)."""
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import fcntl
+import importlib.util
 import pathlib
+import sys
 import shutil
 import subprocess
 
@@ -55,6 +58,28 @@ def load_sil(path: pathlib.Path = SIL_LIB) -> ctypes.CDLL:
     return sil_abi.load_sil(path)
 
 
+def load_m3_bench(script: str, module_name: str):
+    """tests/firmware/SCRIPT (a Cortex-M3 benchmark, not a test module) imported as
+    MODULE_NAME; skips when its tools (arm-none-eabi-g++, unicorn) are missing."""
+    spec = importlib.util.spec_from_file_location(module_name, pathlib.Path(__file__).with_name(script))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    missing = module.missing_tool()
+    if missing:
+        pytest.skip(f"install {missing}")
+    return module
+
+
+@contextlib.contextmanager
+def build_lock():
+    """The lock every firmware build takes (make() above): one build of firmware/build at a time."""
+    BUILD.mkdir(exist_ok=True)
+    with open(BUILD / ".make.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
 class FirmwareTools:
     """What the firmware tests share (a fixture: conftest modules are not importable)."""
 
@@ -64,6 +89,8 @@ class FirmwareTools:
     make = staticmethod(make)
     make_ok = staticmethod(make_ok)
     require_tool = staticmethod(require_tool)
+    load_m3_bench = staticmethod(load_m3_bench)
+    build_lock = staticmethod(build_lock)
     Sensors = sil_abi.Sensors
     Actuators = sil_abi.Actuators
 

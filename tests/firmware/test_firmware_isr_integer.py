@@ -7,37 +7,21 @@ edge, so the test refuses one as well."""
 
 from __future__ import annotations
 
-import fcntl
-import importlib.util
-import pathlib
 import re
 import subprocess
-import sys
 
 import pytest
 
-BENCH = pathlib.Path(__file__).with_name("bench_firmware_tick_m3.py")
+BENCH = "bench_firmware_tick_m3.py"
 # Mangled names (demangled template names hold '>', which the disassembly's <name+off> uses).
 ROOT = "_ZN5edarm5Board11controlTick"
 FLOAT_HELPER = re.compile(r"^(__aeabi_(f|d|[a-z0-9]*2[fd])|__(add|sub|mul|div)[sd]f3|sqrtf?|sinf?|cosf?|atan2f?)")
 
 
-def load_bench():
-    spec = importlib.util.spec_from_file_location("edarm_bench_firmware_tick_m3_isr", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def call_graph(fw):
-    bench = load_bench()
-    missing = bench.missing_tool()
-    if missing:
-        pytest.skip(f"install {missing}")
-    with open(fw.build / ".make.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    bench = fw.load_m3_bench(BENCH, "edarm_bench_firmware_tick_m3_isr")
+    with fw.build_lock():
         bench.build()
         dis = subprocess.run(
             ["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(bench.ELF)],

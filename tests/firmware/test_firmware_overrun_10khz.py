@@ -5,14 +5,10 @@ cycles, no wall clock. Figures: `make bench`."""
 
 from __future__ import annotations
 
-import fcntl
-import importlib.util
-import pathlib
-import sys
 
 import pytest
 
-BENCH = pathlib.Path(__file__).with_name("bench_overrun_m3.py")
+BENCH = "bench_overrun_m3.py"
 PERIOD_10KHZ_CYCLES = 84e6 / 10000
 PERIOD_1KHZ_CYCLES = 84e6 / 1000
 CONTROL_TICK_BUDGET = 2000  # issued instructions (test_firmware_tick_budget.py)
@@ -54,22 +50,10 @@ ACCEPTED = {
 }
 
 
-def load_bench():
-    spec = importlib.util.spec_from_file_location("edarm_bench_overrun_m3", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def evidence(fw):
-    bench = load_bench()
-    missing = bench.missing_tool()
-    if missing:
-        pytest.skip(f"install {missing}")
-    with open(fw.build / ".make.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    bench = fw.load_m3_bench(BENCH, "edarm_bench_overrun_m3")
+    with fw.build_lock():
         return bench, bench.measure()
 
 

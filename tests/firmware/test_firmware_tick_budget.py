@@ -3,34 +3,18 @@ see bench_firmware_tick_m3.py and tests/m3_unicorn.py). Figures: `make bench`.""
 
 from __future__ import annotations
 
-import fcntl
-import importlib.util
-import pathlib
-import sys
 
 import pytest
 
-BENCH = pathlib.Path(__file__).with_name("bench_firmware_tick_m3.py")
+BENCH = "bench_firmware_tick_m3.py"
 CONTROL_TICK_BUDGET = 2000  # issued instructions, 6 joints, HAL included
 WORST_ALL = "isr: worst over every period above (frames included)"
 
 
-def load_bench():
-    spec = importlib.util.spec_from_file_location("edarm_bench_firmware_tick_m3", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def rows(fw):
-    bench = load_bench()
-    missing = bench.missing_tool()
-    if missing:
-        pytest.skip(f"install {missing}")
-    with open(fw.build / ".make.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    bench = fw.load_m3_bench(BENCH, "edarm_bench_firmware_tick_m3")
+    with fw.build_lock():
         return bench, {r.name: r for r in bench.measure()}
 
 
