@@ -66,24 +66,23 @@ print("TICKS", done)
 """
 
 
+def callgrind(tmp: str, script: str, options: list[str], args: list[str]) -> subprocess.CompletedProcess:
+    """SCRIPT run by the project's Python under valgrind's callgrind with OPTIONS."""
+    child = pathlib.Path(tmp) / "child.py"
+    child.write_text(script)
+    return subprocess.run(
+        ["valgrind", "--tool=callgrind", *options, str(PY if PY.exists() else sys.executable), str(child), *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
+
+
 def plant_only(duration: float) -> int:
     with tempfile.TemporaryDirectory() as tmp:
-        child = pathlib.Path(tmp) / "child.py"
-        child.write_text(CHILD_PLANT)
-        proc = subprocess.run(
-            [
-                "valgrind",
-                "--tool=callgrind",
-                "--toggle-collect=ffi_call*",
-                "--callgrind-out-file=/dev/null",
-                str(PY if PY.exists() else sys.executable),
-                str(child),
-                str(duration),
-            ],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            env={**os.environ, "PYTHONPATH": str(REPO)},
+        proc = callgrind(
+            tmp, CHILD_PLANT, ["--toggle-collect=ffi_call*", "--callgrind-out-file=/dev/null"], [str(duration)]
         )
     m = re.search(r"TICKS (\d+)", proc.stdout)
     total = re.search(r"Collected\s*:\s*([\d,]+)", proc.stderr)
@@ -111,24 +110,11 @@ def main(argv=None) -> int:
     args.duration = args.duration or 10.0
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp) / "callgrind.out"
-        child = pathlib.Path(tmp) / "child.py"
-        child.write_text(CHILD)
-        proc = subprocess.run(
-            [
-                "valgrind",
-                "--tool=callgrind",
-                "--instr-atstart=no",
-                f"--callgrind-out-file={out}",
-                str(PY if PY.exists() else sys.executable),
-                str(child),
-                str(args.duration),
-                str(args.telemetry_hz),
-                args.telemetry_format,
-            ],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            env={**os.environ, "PYTHONPATH": str(REPO)},
+        proc = callgrind(
+            tmp,
+            CHILD,
+            ["--instr-atstart=no", f"--callgrind-out-file={out}"],
+            [str(args.duration), str(args.telemetry_hz), args.telemetry_format],
         )
         m = re.search(r"TICKS (\d+) LINES (\d+) SKIPPED (\S+)", proc.stdout)
         total = re.search(r"I\s+refs:\s+([\d,]+)", proc.stderr)
