@@ -149,7 +149,10 @@ def pty_cases(board, folder):
             board.wait_for(f"move base={goal}")
             proc.send_signal(signum)
             _, err = proc.communicate(timeout=COMMAND_S)
-            board.wait_for(" stop*")
+            try:
+                board.wait_for(" stop*")
+            except AssertionError as exc:
+                raise AssertionError(f"{exc}; edarm exited {proc.returncode}, its stderr:\n{err}") from None
             return proc.returncode, err.strip().splitlines()[-1]
 
         return run
