@@ -148,11 +148,14 @@ def pty_cases(board, folder):
             proc = edarm("--port", board.path, "move", f"base={goal}", "--wait", env_extra=env)
             board.wait_for(f"move base={goal}")
             proc.send_signal(signum)
-            _, err = proc.communicate(timeout=COMMAND_S)
+            out, err = proc.communicate(timeout=COMMAND_S)
             try:
                 board.wait_for(" stop*")
             except AssertionError as exc:
-                raise AssertionError(f"{exc}; edarm exited {proc.returncode}, its stderr:\n{err}") from None
+                raise AssertionError(
+                    f"{exc} after {signal.Signals(signum).name} to `move base={goal} --wait`; edarm exited "
+                    f"{proc.returncode}, stdout:\n{out}\nstderr:\n{err}"
+                ) from None
             return proc.returncode, err.strip().splitlines()[-1]
 
         return run
