@@ -20,11 +20,20 @@ BOARD_START_S = 120.0  # generous: homing the emulated arm, on a loaded 2-core m
 COMMAND_S = 60.0
 
 
+# `python -m edarm` with Ctrl-C as a terminal's foreground job has it: a test run started in
+# the background (`make test &`, nohup) inherits SIGINT ignored, and Python then installs no
+# KeyboardInterrupt handler, so the Ctrl-C cases would test nothing.
+EDARM_AS_FOREGROUND = (
+    "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "sys.argv[0] = 'edarm'; runpy.run_module('edarm', run_name='__main__', alter_sys=True)"
+)
+
+
 def edarm(*argv, env_extra=None):
     """`python -m edarm ARGV` as a subprocess (stdout/stderr piped, no stdin)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1", **(env_extra or {}))
     return subprocess.Popen(
-        [sys.executable, "-m", "edarm", *argv],
+        [sys.executable, "-c", EDARM_AS_FOREGROUND, *argv],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
